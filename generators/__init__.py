@@ -1,0 +1,1 @@
+"""Labeled data from SAPIEN / ManiSkill simulation (`generators` CLI). Imports the core, never the reverse."""

@@ -1,0 +1,70 @@
+"""The `generators` command line: list, describe and run registered generators.
+
+Generators register as entry points of the group `shelftote.generators` (name -> a class with `describe()`
+and `run(...)`), so third-party packages can add their own. `run` checks for a usable Vulkan device before
+starting anything that renders, and stops at once with what to install when there is none.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata as md
+import sys
+
+from shelftote.errors import InputError
+
+GROUP = "shelftote.generators"
+
+
+def registry() -> dict[str, md.EntryPoint]:
+    return {ep.name: ep for ep in md.entry_points(group=GROUP)}
+
+
+def _load(name: str):
+    reg = registry()
+    if name not in reg:
+        known = ", ".join(sorted(reg)) or "none installed"
+        raise InputError(None, f"unknown generator {name!r} (known: {known})")
+    return reg[name].load()
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="generators", description="Labeled data from SAPIEN / ManiSkill.")
+    sub = p.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="registered generators")
+    s = sub.add_parser("describe", help="what a generator makes and its options")
+    s.add_argument("name")
+    s = sub.add_parser("run", help="run a generator")
+    s.add_argument("name")
+    s.add_argument("rest", nargs=argparse.REMAINDER)
+    a = p.parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        if a.command == "list":
+            reg = registry()
+            if not reg:
+                print("no generators installed")
+            for name in sorted(reg):
+                print(f"{name:<14} {getattr(reg[name].load(), 'summary', '')}")
+            return 0
+        gen = _load(a.name)
+        if a.command == "describe":
+            print(gen.describe())
+            return 0
+        if getattr(gen, "needs_render", True):
+            from shelftote.doctor import VULKAN_HELP, vulkan_status
+
+            ok, detail = vulkan_status()
+            if not ok:
+                print(f"generators: no usable Vulkan device ({detail}); {VULKAN_HELP}", file=sys.stderr)
+                return 2
+        return int(gen.main(a.rest) or 0)
+    except InputError as e:
+        print(f"generators: {e.line()}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("generators: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

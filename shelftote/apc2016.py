@@ -1,0 +1,298 @@
+"""Importer for the APC 2016 Shelf&Tote layout (apc-vision-toolbox) and its `.mat` prediction lists.
+
+Scene folder::
+
+    cam.info.txt                  '#' header (environment, bin id, object list as JSON), then color K (3x3),
+                                  depth K (3x3), depth-to-color (4x4), bin-to-world (4x4), and one
+                                  camera-to-world (4x4) per frame, tab separated
+    frame-NNNNNN.color.png        640x480 RGB
+    frame-NNNNNN.depth.png        uint16 deci-mm circularly shifted right by 3 bits, registered to color
+    segm/frame-NNNNNN.segm.png    ground-truth labels, value = 6 * object id (when present)
+    masks/frame-NNNNNN.OBJ.mask.png, masks/OBJ.thresh.txt   the original system's confidences (predictions)
+
+Calibration folder (`calibration/shelf/cam.poses.<BIN>.txt`, `calibration/tote/cam.poses.txt`): camera-to-pivot
+poses; the original `loadCalib.m` sets cam_to_world[k] = cam_to_world[pivot] @ cam_to_pivot[k], the pivot
+being frame 7 for the shelf and frame 0 for the tote.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import images
+from .camera import Intrinsics
+from .catalog import BIN_IDS, Catalog
+from .errors import InputError
+from .predictions import PoseRows
+from .scene import Frame, ObjectInstance, Scene
+from .transforms import rigid_problem
+
+PIVOT = {"shelf": 7, "tote": 0}
+WIDTH, HEIGHT = 640, 480
+LABEL_STEP = 6
+
+
+@dataclass
+class CamInfo:
+    environment: str
+    bin_id: str
+    objects: list[str]
+    color_K: np.ndarray
+    depth_K: np.ndarray
+    depth_to_color: np.ndarray
+    bin_to_world: np.ndarray
+    cam_to_world: list[np.ndarray]
+
+
+def _numeric_rows(path: Path) -> list[tuple[int, list[float]]]:
+    """(line number, values) for every non-comment, non-empty line."""
+    rows = []
+    for lineno, line in enumerate(path.read_text(errors="replace").splitlines(), start=1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        try:
+            rows.append((lineno, [float(v) for v in s.split()]))
+        except ValueError:
+            raise InputError(path, f"non-numeric value in {s[:60]!r}", row=lineno) from None
+    return rows
+
+
+def _matrices(path: Path, rows, sizes: list[int]) -> list[np.ndarray]:
+    out, i = [], 0
+    for n in sizes:
+        block = rows[i:i + n]
+        if len(block) < n:
+            raise InputError(path, f"expected {n} more matrix rows, file ended after {len(rows)} rows")
+        for lineno, vals in block:
+            if len(vals) != n:
+                raise InputError(path, f"expected {n} numbers in a {n}x{n} matrix row, got {len(vals)}", row=lineno)
+        out.append(np.array([v for _, v in block], dtype=np.float64))
+        i += n
+    return out
+
+
+def _check_rigid(path: Path, T: np.ndarray, lineno: int, what: str) -> None:
+    problem = rigid_problem(T, tol=1e-3)
+    if problem:
+        raise InputError(path, f"{what} is not a rigid transform: {problem}", row=lineno)
+
+
+def parse_cam_info(path: str | Path) -> CamInfo:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    header = {}
+    for lineno, line in enumerate(path.read_text(errors="replace").splitlines()[:8], start=1):
+        m = re.match(r"#\s*(Environment|Bin ID|Objects)\s*:\s*(.*)$", line.strip())
+        if m:
+            header[m.group(1)] = (lineno, m.group(2).strip())
+    for key in ("Environment", "Bin ID", "Objects"):
+        if key not in header:
+            raise InputError(path, f"missing '# {key}:' header line")
+    env = header["Environment"][1]
+    if env not in PIVOT:
+        raise InputError(path, f"environment must be shelf or tote, got {env!r}", row=header["Environment"][0])
+    bin_id = header["Bin ID"][1]
+    if env == "shelf" and bin_id not in BIN_IDS:
+        raise InputError(path, f"shelf bin id must be one of A-L, got {bin_id!r}", row=header["Bin ID"][0])
+    try:
+        objects = json.loads(header["Objects"][1])
+        if not isinstance(objects, list) or not all(isinstance(o, str) for o in objects):
+            raise ValueError("not a list of names")
+    except (json.JSONDecodeError, ValueError) as e:
+        raise InputError(path, f"object list is not a JSON list of names ({e})", row=header["Objects"][0]) from None
+    rows = _numeric_rows(path)
+    n_rest = len(rows) - 14
+    if n_rest <= 0 or n_rest % 4:
+        raise InputError(path, f"expected 14 rows of intrinsics/extrinsics and 4 rows per frame, got {len(rows)} "
+                               "numeric rows")
+    n_frames = n_rest // 4
+    mats = _matrices(path, rows, [3, 3, 4, 4] + [4] * n_frames)
+    _check_rigid(path, mats[2], rows[6][0], "depth-to-color matrix")
+    _check_rigid(path, mats[3], rows[10][0], "bin-to-world matrix")
+    for k in range(n_frames):
+        _check_rigid(path, mats[4 + k], rows[14 + 4 * k][0], f"camera pose of frame {k}")
+    return CamInfo(env, "tote" if env == "tote" else bin_id, objects, mats[0], mats[1], mats[2], mats[3],
+                   list(mats[4:]))
+
+
+def parse_calibration(path: str | Path) -> tuple[int, list[np.ndarray]]:
+    """(pivot frame, [cam_to_pivot 4x4 per frame]) from a `cam.poses*.txt` file."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    pivots = set(re.findall(r"to frame-(\d+)", path.read_text(errors="replace")))
+    rows = _numeric_rows(path)
+    if not rows or len(rows) % 4:
+        raise InputError(path, f"expected 4 rows per pose, got {len(rows)} numeric rows")
+    mats = _matrices(path, rows, [4] * (len(rows) // 4))
+    for k, T in enumerate(mats):
+        _check_rigid(path, T, rows[4 * k][0], f"camera-to-pivot pose {k}")
+    if len(pivots) > 1:
+        raise InputError(path, f"poses name several pivot frames: {sorted(pivots)}")
+    return (int(pivots.pop()) if pivots else None), mats
+
+
+def find_calibration(scene_dir: Path, env: str, bin_id: str) -> Path | None:
+    """The calibration file the original `runEval.m` would use: `calibration/` 1-3 folders above the scene."""
+    name = Path("tote") / "cam.poses.txt" if env == "tote" else Path("shelf") / f"cam.poses.{bin_id}.txt"
+    for up in (scene_dir.parent, scene_dir.parent.parent, scene_dir.parent.parent.parent):
+        p = up / "calibration" / name
+        if p.is_file():
+            return p
+    return None
+
+
+def venue_from_path(path: Path) -> str | None:
+    parts = {p.lower() for p in path.parts}
+    for v in ("competition", "office", "warehouse"):
+        if v in parts or any(v in p for p in parts):
+            return v
+    return None
+
+
+def find_scene_dirs(src: str | Path) -> list[Path]:
+    src = Path(src)
+    if not src.exists():
+        raise InputError(src, "not found")
+    if (src / "cam.info.txt").is_file():
+        return [src]
+    dirs = sorted(p.parent for p in src.rglob("cam.info.txt"))
+    if not dirs:
+        raise InputError(src, "no scene folders (holding cam.info.txt) found")
+    return dirs
+
+
+def read_scene(scene_dir: str | Path, scene_id: int, catalog: Catalog, *, venue: str | None = None,
+               name: str | None = None, split: str = "test", calibration: Path | None | bool = True) -> Scene:
+    """Import one APC 2016 scene. `calibration`: True = look for it as the original did, a path = use that
+    file, False/None = keep the recorded (kinematic) camera poses."""
+    scene_dir = Path(scene_dir)
+    ci = parse_cam_info(scene_dir / "cam.info.txt")
+    venue = venue or venue_from_path(scene_dir.resolve())
+    if venue is None:
+        raise InputError(scene_dir, "cannot tell the venue (office, warehouse, competition) from the path; "
+                                    "pass --venue")
+    for obj in ci.objects:
+        if obj not in catalog.names():
+            raise InputError(scene_dir / "cam.info.txt", f"unknown object {obj!r} in the object list", row=3)
+    poses = list(ci.cam_to_world)
+    calib_file = find_calibration(scene_dir, ci.environment, ci.bin_id) if calibration is True else calibration
+    extra = {"source": {"format": "apc2016", "path": str(scene_dir)},
+             "bin_to_world": ci.bin_to_world.tolist(), "depth_K": ci.depth_K.tolist(),
+             "depth_to_color": ci.depth_to_color.tolist(), "camera_poses": "recorded",
+             "cam_to_world_recorded": [T.tolist() for T in ci.cam_to_world]}
+    if calib_file:
+        pivot, cam_to_pivot = parse_calibration(calib_file)
+        pivot = PIVOT[ci.environment] if pivot is None else pivot
+        if len(cam_to_pivot) != len(poses):
+            raise InputError(calib_file, f"has {len(cam_to_pivot)} poses, the scene has {len(poses)} frames")
+        poses = [ci.cam_to_world[pivot] @ T for T in cam_to_pivot]
+        extra.update(camera_poses="calibrated", calibration_file=str(calib_file), calibration_pivot=pivot)
+    intr = Intrinsics.from_K(ci.color_K, WIDTH, HEIGHT)
+    frames = []
+    for k, T in enumerate(poses):
+        base = scene_dir / f"frame-{k:06d}"
+        color_p, depth_p = Path(f"{base}.color.png"), Path(f"{base}.depth.png")
+        for p in (color_p, depth_p):
+            if not p.is_file():
+                raise InputError(p, "file not found (cam.info.txt lists this frame)")
+        segm_p = scene_dir / "segm" / f"frame-{k:06d}.segm.png"
+        frames.append(Frame(
+            im_id=k, intrinsics=intr, cam_to_world=T,
+            color_source=(lambda p=color_p: images.read_color(p, (HEIGHT, WIDTH))),
+            depth_source=(lambda p=depth_p: images.read_depth_apc2016(p, (HEIGHT, WIDTH))),
+            label_source=(lambda p=segm_p: read_segm_label(p)) if segm_p.is_file() else None,
+        ))
+    objects = [ObjectInstance(catalog.id_of(o), o) for o in ci.objects]
+    return Scene(scene_id=scene_id, environment=ci.environment, bin_id=ci.bin_id, venue=venue, objects=objects,
+                 frames=frames, name=name or scene_dir.name, split=split, extra=extra)
+
+
+def read_segm_label(path: Path) -> np.ndarray:
+    """`segm` PNG (value = 6 * object id) -> uint8 object ids, 0 background."""
+    raw = images.read_uint8(path, (HEIGHT, WIDTH))
+    bad = raw % LABEL_STEP != 0
+    if bad.any():
+        v = int(raw[bad][0])
+        raise InputError(path, f"label value {v} is not a multiple of {LABEL_STEP} (value = 6 * object id)")
+    return (raw // LABEL_STEP).astype(np.uint8)
+
+
+def read_confidences(scene_dir: Path, objects: list[str], n_frames: int):
+    """The original system's masks: ({object: threshold}, loader(k, object) -> uint16 HxW) or None if absent."""
+    masks = Path(scene_dir) / "masks"
+    if not masks.is_dir():
+        return None
+    thresholds = {}
+    for obj in sorted(set(objects)):
+        p = masks / f"{obj}.thresh.txt"
+        if not p.is_file():
+            raise InputError(p, "file not found (masks/ holds confidences for this object)")
+        try:
+            thresholds[obj] = float(p.read_text().split()[0])
+        except (ValueError, IndexError):
+            raise InputError(p, "expected one number (the confidence threshold)") from None
+
+    def load(k: int, obj: str) -> np.ndarray:
+        return images.read_uint16(masks / f"frame-{k:06d}.{obj}.mask.png", (HEIGHT, WIDTH))
+
+    return thresholds, load
+
+
+# --- .mat prediction lists -------------------------------------------------------------------------------------
+
+def read_predictions_mat(path: str | Path, catalog: Catalog) -> list[dict]:
+    """Entries of the original `predictions.mat`: scene name, object id, 4x4 world pose (m), confidence,
+    segmentation precision and recall."""
+    import scipy.io
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    try:
+        m = scipy.io.loadmat(str(path))
+    except (ValueError, OSError, NotImplementedError) as e:
+        raise InputError(path, f"not a MATLAB .mat file ({e})") from None
+    key = "predictions" if "predictions" in m else "labels" if "labels" in m else None
+    if key is None:
+        raise InputError(path, "holds neither 'predictions' nor 'labels'")
+    out = []
+    for i, cell in enumerate(np.asarray(m[key]).reshape(-1), start=1):
+        e = np.asarray(cell).reshape(-1)[0]
+        try:
+            scene = str(np.asarray(e["sceneName"]).reshape(-1)[0])
+            obj = str(np.asarray(e["objectName"]).reshape(-1)[0])
+            pose = np.asarray(e["objectPose"], dtype=np.float64).reshape(4, 4)
+        except (ValueError, KeyError, IndexError) as err:
+            raise InputError(path, f"entry is missing sceneName/objectName/objectPose ({err})", row=i) from None
+        if obj not in catalog.names():
+            raise InputError(path, f"unknown object {obj!r}", row=i)
+
+        def num(field: str) -> float:
+            try:
+                return float(np.asarray(e[field]).reshape(-1)[0])
+            except (ValueError, KeyError, IndexError):
+                return float("nan")
+
+        out.append({"scene": scene, "obj_id": catalog.id_of(obj), "obj_to_world": pose,
+                    "confidence": num("confidence"), "segm_precision": num("segmPrecision"),
+                    "segm_recall": num("segmRecall"), "occlusion": num("occlusion")})
+    return out
+
+
+def predictions_to_rows(entries: list[dict], scene_ids: dict[str, int]) -> PoseRows:
+    """World-frame pose rows (im_id = -1) for `entries`, scene names mapped through `scene_ids`."""
+    n = len(entries)
+    T = np.array([e["obj_to_world"] for e in entries]).reshape(n, 4, 4)
+    return PoseRows(scene_id=np.array([scene_ids[e["scene"]] for e in entries], dtype=np.int64),
+                    im_id=np.full(n, -1, dtype=np.int64),
+                    obj_id=np.array([e["obj_id"] for e in entries], dtype=np.int64),
+                    score=np.array([e["confidence"] for e in entries]), R=T[:, :3, :3], t_m=T[:, :3, 3],
+                    time=np.full(n, -1.0), row=np.arange(1, n + 1))

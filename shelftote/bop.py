@@ -1,0 +1,275 @@
+"""Canonical format: BOP scenewise, plus `scene_info.json` per scene and `dataset_info.json` at the root.
+
+Layout (a BOP tool reads it unchanged)::
+
+    DATASET/dataset_info.json            {"format": "shelftote-bop", "version": 1, "name", "splits", ...}
+    DATASET/models/models_info.json      BOP fields + "name", "apc16_symmetry", "source"
+    DATASET/models/obj_000001.ply        mesh in millimetres
+    DATASET/<split>/<scene_id:06d>/scene_camera.json   cam_K, depth_scale, cam_R_w2c, cam_t_w2c (mm)
+                                 scene_gt.json       obj_id, cam_R_m2c, cam_t_m2c (mm), row-major R
+                                 scene_gt_info.json  bbox_obj, bbox_visib, px_count_*, visib_fract
+                                 rgb/000000.png depth/000000.png (uint16, mm = value * depth_scale)
+                                 mask/ mask_visib/ <im_id:06d>_<gt_index:06d>.png
+                                 label/000000.png    uint8 object ids, 0 background, 255 unlabeled
+                                 scene_info.json     what BOP has no field for (see `write_scene`)
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from . import images
+from .camera import Intrinsics
+from .errors import InputError
+from .scene import Frame, ObjectInstance, Scene
+from .transforms import inv, make, rigid_problem
+
+FORMAT = "shelftote-bop"
+FORMAT_VERSION = 1
+DEPTH_SCALE_MM = 0.1  # depth PNG unit: 0.1 mm, lossless for the original deci-millimetre data
+
+
+def _dump(path: Path, obj) -> None:
+    path.write_text(json.dumps(obj, indent=1, sort_keys=False) + "\n")
+
+
+def _load_json(path: Path):
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise InputError(path, f"invalid JSON at line {e.lineno}: {e.msg}") from None
+
+
+def _flat(a) -> list[float]:
+    return [float(x) for x in np.asarray(a, dtype=np.float64).reshape(-1)]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# writing
+
+def write_dataset_info(root: Path, name: str, splits: list[str], extra: dict | None = None) -> None:
+    info = {"format": FORMAT, "version": FORMAT_VERSION, "name": name, "splits": sorted(splits),
+            "depth_unit_mm": DEPTH_SCALE_MM}
+    info.update(extra or {})
+    _dump(root / "dataset_info.json", info)
+
+
+def bbox(mask: np.ndarray) -> list[int]:
+    """BOP bounding box [x, y, w, h] of a boolean mask; [-1, -1, -1, -1] when empty."""
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return [-1, -1, -1, -1]
+    return [int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1)]
+
+
+def write_scene(scene_dir: Path, scene: Scene) -> None:
+    """Write one scene. Images are taken from the frames' sources; absent layers are skipped."""
+    scene_dir = Path(scene_dir)
+    for sub in ("rgb", "depth"):
+        (scene_dir / sub).mkdir(parents=True, exist_ok=True)
+    posed = scene.posed_objects()
+    cams, gts, gt_infos = {}, {}, {}
+    has_masks = False
+    for fr in scene.frames:
+        key = str(fr.im_id)
+        w2c = inv(fr.cam_to_world)
+        cams[key] = {"cam_K": _flat(fr.intrinsics.K), "depth_scale": DEPTH_SCALE_MM,
+                     "cam_R_w2c": _flat(w2c[:3, :3]), "cam_t_w2c": _flat(w2c[:3, 3] * 1000.0)}
+        color = fr.color
+        if color is not None:
+            images.write_color(scene_dir / "rgb" / f"{fr.im_id:06d}.png", color)
+        depth = fr.depth
+        if depth is not None:
+            d = np.round(np.nan_to_num(depth).astype(np.float64) * 1000.0 / DEPTH_SCALE_MM)
+            images.write_png(scene_dir / "depth" / f"{fr.im_id:06d}.png", np.clip(d, 0, 65535).astype(np.uint16))
+        label = fr.label
+        if label is not None:
+            (scene_dir / "label").mkdir(exist_ok=True)
+            images.write_png(scene_dir / "label" / f"{fr.im_id:06d}.png", label.astype(np.uint8))
+        gts[key] = []
+        infos = []
+        for gt_index, inst in posed:
+            o2c = w2c @ inst.obj_to_world
+            gts[key].append({"obj_id": inst.obj_id, "cam_R_m2c": _flat(o2c[:3, :3]),
+                             "cam_t_m2c": _flat(o2c[:3, 3] * 1000.0)})
+            if gt_index in fr.mask_sources:
+                has_masks = True
+                full, visib = fr.mask(gt_index, visible=False), fr.mask(gt_index, visible=True)
+                for sub, m in (("mask", full), ("mask_visib", visib)):
+                    (scene_dir / sub).mkdir(exist_ok=True)
+                    images.write_png(scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png",
+                                     m.astype(np.uint8) * 255)
+                n_all, n_vis = int(full.sum()), int(visib.sum())
+                n_valid = int((visib & (depth > 0)).sum()) if depth is not None else 0
+                infos.append({"bbox_obj": bbox(full), "bbox_visib": bbox(visib), "px_count_all": n_all,
+                              "px_count_valid": n_valid, "px_count_visib": n_vis,
+                              "visib_fract": (n_vis / n_all) if n_all else 0.0})
+        gt_infos[key] = infos
+    _dump(scene_dir / "scene_camera.json", cams)
+    _dump(scene_dir / "scene_gt.json", gts)
+    if has_masks:
+        _dump(scene_dir / "scene_gt_info.json", gt_infos)
+    gt_index_of = {id(inst): i for i, inst in posed}
+    info = {
+        "scene_id": scene.scene_id, "name": scene.name, "environment": scene.environment,
+        "bin_id": scene.bin_id, "venue": scene.venue, "clutter": scene.clutter,
+        "objects": [{"obj_id": o.obj_id, "name": o.name, "gt_index": gt_index_of.get(id(o)),
+                     "obj_to_world": None if o.obj_to_world is None else np.asarray(o.obj_to_world).tolist(),
+                     "occlusion": o.occlusion} for o in scene.objects],
+        "width": scene.frames[0].intrinsics.width if scene.frames else None,
+        "height": scene.frames[0].intrinsics.height if scene.frames else None,
+    }
+    info.update(scene.extra)
+    _dump(scene_dir / "scene_info.json", info)
+
+
+def write_models_info(models_dir: Path, entries: dict[int, dict]) -> None:
+    models_dir.mkdir(parents=True, exist_ok=True)
+    _dump(models_dir / "models_info.json", {str(k): v for k, v in sorted(entries.items())})
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# reading
+
+class Dataset:
+    """A canonical dataset on disk. Scenes are read on demand; images lazily."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        if not self.root.is_dir():
+            raise InputError(self.root, "dataset folder not found")
+        info_path = self.root / "dataset_info.json"
+        if not info_path.is_file():
+            raise InputError(info_path, "not a shelftote dataset (no dataset_info.json); "
+                                        "convert one with `shelftote convert` or download one")
+        self.info = _load_json(info_path)
+        if self.info.get("format") != FORMAT:
+            raise InputError(info_path, f"format is {self.info.get('format')!r}, expected {FORMAT!r}")
+        mi = self.root / "models" / "models_info.json"
+        self.models_info = {int(k): v for k, v in _load_json(mi).items()} if mi.is_file() else {}
+
+    @property
+    def name(self) -> str:
+        return self.info.get("name", self.root.name)
+
+    def splits(self) -> list[str]:
+        return [s for s in self.info.get("splits", []) if (self.root / s).is_dir()]
+
+    def scene_ids(self, split: str) -> list[int]:
+        d = self.root / split
+        return sorted(int(p.name) for p in d.iterdir() if p.is_dir() and p.name.isdigit()) if d.is_dir() else []
+
+    def scene_dir(self, split: str, scene_id: int) -> Path:
+        return self.root / split / f"{scene_id:06d}"
+
+    def scenes(self, split: str | None = None) -> Iterator[Scene]:
+        for s in ([split] if split else self.splits()):
+            for sid in self.scene_ids(s):
+                yield self.scene(s, sid)
+
+    def scene(self, split: str, scene_id: int) -> Scene:
+        return read_scene(self.scene_dir(split, scene_id), split)
+
+    def model_path(self, obj_id: int) -> Path:
+        return self.root / "models" / f"obj_{obj_id:06d}.ply"
+
+    def summary(self) -> dict:
+        """Counts for `shelftote info`."""
+        out = {"name": self.name, "root": str(self.root), "splits": {}, "scenes": 0, "frames": 0,
+               "objects": 0, "environments": {}, "venues": {}}
+        obj_ids = set()
+        for s in self.splits():
+            n_sc = n_fr = 0
+            for sid in self.scene_ids(s):
+                d = self.scene_dir(s, sid)
+                info = _load_json(d / "scene_info.json")
+                cams = _load_json(d / "scene_camera.json")
+                n_sc += 1
+                n_fr += len(cams)
+                out["environments"][info["environment"]] = out["environments"].get(info["environment"], 0) + 1
+                out["venues"][info["venue"]] = out["venues"].get(info["venue"], 0) + 1
+                obj_ids.update(o["obj_id"] for o in info["objects"])
+                out["objects"] += len(info["objects"])
+            out["splits"][s] = {"scenes": n_sc, "frames": n_fr}
+            out["scenes"] += n_sc
+            out["frames"] += n_fr
+        out["object_ids"] = sorted(obj_ids)
+        out["models"] = len(self.models_info)
+        return out
+
+
+def read_scene(scene_dir: str | Path, split: str = "test") -> Scene:
+    """Read one canonical scene folder into a `Scene` with lazy images."""
+    d = Path(scene_dir)
+    info = _load_json(d / "scene_info.json")
+    cams = _load_json(d / "scene_camera.json")
+    w, h = info.get("width"), info.get("height")
+    shape = (h, w) if w and h else None
+    frames = []
+    for key in sorted(cams, key=int):
+        c = cams[key]
+        im_id = int(key)
+        try:
+            K = np.asarray(c["cam_K"], dtype=np.float64).reshape(3, 3)
+            w2c = make(np.asarray(c["cam_R_w2c"]).reshape(3, 3), np.asarray(c["cam_t_w2c"]) / 1000.0)
+            scale = float(c.get("depth_scale", 1.0))
+        except (KeyError, ValueError, TypeError) as e:
+            raise InputError(d / "scene_camera.json", f"image {key}: bad camera entry ({e})") from None
+        problem = rigid_problem(w2c, tol=1e-3)
+        if problem:
+            raise InputError(d / "scene_camera.json", f"image {key}: camera pose {problem}")
+        intr = Intrinsics.from_K(K, w or 640, h or 480)
+        frames.append(Frame(
+            im_id=im_id, intrinsics=intr, cam_to_world=inv(w2c),
+            color_source=_lazy(images.read_color, d / "rgb" / f"{im_id:06d}.png", shape),
+            depth_source=_lazy(_read_depth, d / "depth" / f"{im_id:06d}.png", shape, scale),
+            label_source=_lazy(images.read_uint8, d / "label" / f"{im_id:06d}.png", shape),
+            mask_sources={},
+        ))
+    objects = []
+    for o in info["objects"]:
+        T = None if o.get("obj_to_world") is None else np.asarray(o["obj_to_world"], dtype=np.float64)
+        objects.append(ObjectInstance(int(o["obj_id"]), o.get("name", ""), T, o.get("occlusion")))
+    n_posed = sum(o.obj_to_world is not None for o in objects)
+    if (d / "mask_visib").is_dir():
+        for fr in frames:
+            for g in range(n_posed):
+                full = d / "mask" / f"{fr.im_id:06d}_{g:06d}.png"
+                vis = d / "mask_visib" / f"{fr.im_id:06d}_{g:06d}.png"
+                if vis.is_file():
+                    fr.mask_sources[g] = (_lazy(images.read_uint8, full, shape), _lazy(images.read_uint8, vis, shape))
+    known = {"scene_id", "name", "environment", "bin_id", "venue", "clutter", "objects", "width", "height"}
+    extra = {k: v for k, v in info.items() if k not in known}
+    return Scene(scene_id=int(info["scene_id"]), environment=info["environment"], bin_id=info["bin_id"],
+                 venue=info["venue"], objects=objects, frames=frames, name=info.get("name", ""), split=split,
+                 extra=extra)
+
+
+def _lazy(fn, path: Path, *args):
+    if not path.is_file():
+        return None
+    return lambda: fn(path, *args)
+
+
+def _read_depth(path: Path, shape, depth_scale_mm: float) -> np.ndarray:
+    raw = images.read_uint16(path, shape)
+    # divide by the units per meter (10000 for 0.1 mm) so that values match the importers' decoding bit for bit
+    return raw.astype(np.float32) / np.float32(1000.0 / depth_scale_mm)
+
+
+def read_scene_gt(scene_dir: str | Path) -> dict[int, list[dict]]:
+    """`scene_gt.json` as {im_id: [{obj_id, obj_to_cam (4x4 m)}]}."""
+    path = Path(scene_dir) / "scene_gt.json"
+    raw = _load_json(path)
+    out = {}
+    for key, lst in raw.items():
+        out[int(key)] = [{"obj_id": int(g["obj_id"]),
+                          "obj_to_cam": make(np.asarray(g["cam_R_m2c"]).reshape(3, 3),
+                                             np.asarray(g["cam_t_m2c"]) / 1000.0)} for g in lst]
+    return out

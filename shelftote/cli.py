@@ -1,0 +1,175 @@
+"""The `shelftote` command line. A thin layer: each subcommand imports its library code lazily, so
+`shelftote --help` is instant and never loads SAPIEN, torch or open3d."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import InputError
+
+
+def _cmd_info(a) -> int:
+    from .bop import Dataset
+
+    s = Dataset(a.dataset).summary()
+    if a.json:
+        print(json.dumps(s))
+        return 0
+    print(f"{s['name']}  ({s['root']})")
+    for split, c in s["splits"].items():
+        print(f"  {split:>6}: {c['scenes']} scenes, {c['frames']} frames")
+    print(f"  scenes {s['scenes']}, frames {s['frames']}, object instances {s['objects']}, "
+          f"distinct objects {len(s['object_ids'])}, models {s['models']}")
+    print("  environments: " + ", ".join(f"{k} {v}" for k, v in sorted(s["environments"].items())))
+    print("  venues: " + ", ".join(f"{k} {v}" for k, v in sorted(s["venues"].items())))
+    return 0
+
+
+def _cmd_convert(a) -> int:
+    from . import convert
+
+    if a.format == "apc2016":
+        calib = False if a.no_calibration else (Path(a.calibration) if a.calibration else True)
+        r = convert.convert_apc2016(a.src, a.dest, models_dir=a.models, venue=a.venue, calibration=calib,
+                                    overwrite=a.overwrite)
+        print(f"converted {r['scenes']} scenes, {r['frames']} frames, {r['objects']} objects -> {r['dest']}")
+    else:
+        r = convert.convert_apc2016_predictions(a.src, a.dest, dataset=a.dataset)
+        print(f"converted {r['predictions']} predictions over {r['scenes']} scenes -> {r['out']}")
+    return 0
+
+
+def _cmd_heightmap(a) -> int:
+    import numpy as np
+
+    from . import arc2017, images
+    from .atomic import atomic_dir
+    from .heightmap import HeightmapSpec, heightmap
+
+    views, bin_pos = arc2017.read_capture(a.capture)
+    color, height = heightmap(views, HeightmapSpec.arc2017(bin_pos), fill_missing=a.fill_missing)
+    out = Path(a.out)
+    with atomic_dir(out, overwrite=True) as tmp:
+        images.write_color(tmp / "heightmap.color.png", color)
+        images.write_png(tmp / "heightmap.depth.png", images.encode_deci_mm(height))
+    h = height[height > 0]
+    print(f"{out}: heightmap {height.shape[1]}x{height.shape[0]} at 2 mm, {len(h)} pixels above the bin floor"
+          + (f", heights {np.percentile(h, 5) * 100:.1f}-{np.percentile(h, 95) * 100:.1f} cm (5-95 %)" if len(h) else ""))
+    return 0
+
+
+def _cmd_show(a) -> int:
+    from . import images
+    from .bop import Dataset
+    from .show import draw_frame, load_models
+
+    ds = Dataset(a.dataset)
+    split = a.split or (ds.splits()[0] if ds.splits() else None)
+    if split is None or a.scene not in ds.scene_ids(split):
+        raise InputError(a.dataset, f"no scene {a.scene} in split {split!r} (have {ds.scene_ids(split) if split else []})")
+    scene = ds.scene(split, a.scene)
+    frames = {f.im_id: f for f in scene.frames}
+    im = a.frame if a.frame is not None else sorted(frames)[len(frames) // 2]
+    if im not in frames:
+        raise InputError(a.dataset, f"scene {a.scene} has no frame {im} (frames {min(frames)}-{max(frames)})")
+    models = load_models(ds, [o.obj_id for o in scene.objects if o.obj_to_world is not None])
+    img = draw_frame(scene, frames[im], models)
+    out = Path(a.out or f"scene{a.scene:06d}_frame{im:06d}.png")
+    images.write_color(out, img)
+    print(out)
+    return 0
+
+
+def _cmd_doctor(a) -> int:
+    from .doctor import report
+
+    rows, ok = report(check_vulkan=not a.no_vulkan)
+    w = max(len(r[0]) for r in rows)
+    for what, st, detail in rows:
+        print(f"{what:<{w}}  {st:<12} {detail}")
+    return 0 if ok else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    p = argparse.ArgumentParser(prog="shelftote", description="APC 2016 Shelf&Tote and ARC 2017 benchmarks: "
+                                "data, generators, exact metrics, baselines.")
+    p.add_argument("--version", action="version", version=f"shelftote {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    s = sub.add_parser("info", help="summarise a canonical dataset")
+    s.add_argument("dataset")
+    s.add_argument("--json", action="store_true", help="one JSON object")
+    s.set_defaults(fn=_cmd_info)
+
+    s = sub.add_parser("convert", help="import an original layout into the canonical format")
+    s.add_argument("format", choices=["apc2016", "apc2016-predictions"],
+                   help="apc2016: scene folder(s) -> dataset; apc2016-predictions: predictions.mat -> pose CSV")
+    s.add_argument("src")
+    s.add_argument("dest")
+    s.add_argument("--models", help="models folder with objects/NAME.ply scans (else procedural stand-ins)")
+    s.add_argument("--venue", choices=["office", "warehouse", "competition"], help="when the path does not say")
+    s.add_argument("--calibration", help="a cam.poses file to apply (default: found beside the scenes)")
+    s.add_argument("--no-calibration", action="store_true", help="keep the recorded camera poses")
+    s.add_argument("--dataset", help="apc2016-predictions: map scene names to this dataset's scene ids")
+    s.add_argument("--overwrite", action="store_true")
+    s.set_defaults(fn=_cmd_convert)
+
+    s = sub.add_parser("heightmap", help="ARC 2017 heightmap from a capture folder")
+    s.add_argument("capture", help="folder with input-K.*, background-K.*, camera-K.*, bin-position.txt")
+    s.add_argument("out", help="output folder (heightmap.color.png, heightmap.depth.png in 1e-4 m)")
+    s.add_argument("--fill-missing", action="store_true", help="fill holes seen by no camera at 3 cm")
+    s.set_defaults(fn=_cmd_heightmap)
+
+    s = sub.add_parser("show", help="draw a frame with masks, model outlines and axes")
+    s.add_argument("dataset")
+    s.add_argument("scene", type=int)
+    s.add_argument("--split")
+    s.add_argument("--frame", type=int)
+    s.add_argument("--out")
+    s.set_defaults(fn=_cmd_show)
+
+    s = sub.add_parser("doctor", help="check the installation and the Vulkan device")
+    s.add_argument("--no-vulkan", action="store_true", help="skip the SAPIEN render probe")
+    s.set_defaults(fn=_cmd_doctor)
+
+    for name, mod in _PLUGINS.items():
+        s = sub.add_parser(name, help=mod[1], add_help=False)
+        s.add_argument("args", nargs=argparse.REMAINDER)
+        s.set_defaults(fn=None, plugin=name)
+    return p
+
+
+# Subcommands that live in other top-level packages (they import the core, never the reverse): name ->
+# (module path, help). Their parsers are built by the module itself.
+_PLUGINS: dict[str, tuple[str, str]] = {}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.fn is None:
+            import importlib
+
+            mod = importlib.import_module(_PLUGINS[args.plugin][0])
+            return int(mod.main(args.args) or 0)
+        return int(args.fn(args) or 0)
+    except InputError as e:
+        print(f"shelftote: {e.line()}", file=sys.stderr)
+        return 2
+    except FileExistsError as e:
+        print(f"shelftote: {e}: already exists", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("shelftote: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,115 @@
+"""Image IO at the edge: color and depth PNGs and the depth encodings of the original systems.
+
+Depth in memory is always float32 meters with 0 = missing.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .errors import InputError
+
+
+def _read(path: Path, flags: int) -> np.ndarray:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    img = cv2.imread(str(path), flags)
+    if img is None:
+        raise InputError(path, "not a readable image")
+    return img
+
+
+def read_color(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """HxWx3 uint8 RGB. `shape` = (height, width) to check."""
+    img = _read(Path(path), cv2.IMREAD_COLOR)
+    img = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    _check_shape(path, img, shape)
+    return img
+
+
+def write_color(path: str | Path, rgb: np.ndarray) -> None:
+    """Write HxWx3 uint8 RGB as PNG (fixed compression for byte-identical output)."""
+    _write(path, cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2BGR))
+
+
+def read_uint16(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """A single-channel 16-bit PNG as HxW uint16; anything else is an InputError."""
+    img = _read(Path(path), cv2.IMREAD_UNCHANGED)
+    if img.ndim != 2 or img.dtype != np.uint16:
+        raise InputError(path, f"expected a single-channel 16-bit PNG, got {img.dtype} with shape {img.shape}")
+    _check_shape(path, img, shape)
+    return img
+
+
+def read_uint8(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """A single-channel 8-bit PNG (label images, masks) as HxW uint8."""
+    img = _read(Path(path), cv2.IMREAD_UNCHANGED)
+    if img.ndim != 2 or img.dtype != np.uint8:
+        raise InputError(path, f"expected a single-channel 8-bit PNG, got {img.dtype} with shape {img.shape}")
+    _check_shape(path, img, shape)
+    return img
+
+
+def write_png(path: str | Path, img: np.ndarray) -> None:
+    """Write a uint8 or uint16 single-channel image as PNG."""
+    if img.dtype not in (np.uint8, np.uint16):
+        raise TypeError(f"write_png takes uint8 or uint16, got {img.dtype}")
+    _write(path, np.ascontiguousarray(img))
+
+
+def _write(path: str | Path, img: np.ndarray) -> None:
+    path = Path(path)
+    ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    if not ok:
+        raise OSError(f"{path}: PNG encoding failed")
+    path.write_bytes(buf.tobytes())
+
+
+def _check_shape(path, img, shape) -> None:
+    if shape is not None and tuple(img.shape[:2]) != tuple(shape):
+        raise InputError(path, f"image is {img.shape[1]}x{img.shape[0]}, expected {shape[1]}x{shape[0]}")
+
+
+# --- depth encodings -------------------------------------------------------------------------------------------
+
+def decode_apc2016_depth(raw: np.ndarray) -> np.ndarray:
+    """APC 2016 depth PNG values -> float32 meters.
+
+    The original system stored deci-millimetres circularly shifted right by 3 bits:
+    depth_m = (((d << 13) | (d >> 3)) & 0xFFFF) / 10000.
+    """
+    return (unshift_apc2016_depth(raw).astype(np.float32) / 10000.0).astype(np.float32)
+
+
+def unshift_apc2016_depth(raw: np.ndarray) -> np.ndarray:
+    """APC 2016 shifted PNG values -> plain uint16 deci-millimetres."""
+    d = raw.astype(np.uint32)
+    return (((d << 13) | (d >> 3)) & 0xFFFF).astype(np.uint16)
+
+
+def encode_apc2016_depth(depth_m: np.ndarray) -> np.ndarray:
+    """Inverse of `decode_apc2016_depth` (meters -> shifted uint16), for exporting to the original layout."""
+    d = np.round(np.clip(depth_m, 0, 6.5535) * 10000.0).astype(np.uint32)
+    return (((d >> 13) | (d << 3)) & 0xFFFF).astype(np.uint16)
+
+
+def decode_deci_mm(raw: np.ndarray) -> np.ndarray:
+    """ARC 2017 depth PNG (plain uint16 deci-millimetres) -> float32 meters."""
+    return (raw.astype(np.float32) / 10000.0).astype(np.float32)
+
+
+def encode_deci_mm(depth_m: np.ndarray) -> np.ndarray:
+    """Meters -> uint16 deci-millimetres (ARC 2017 layout); values past 6.5535 m saturate."""
+    return np.round(np.clip(np.nan_to_num(depth_m), 0, 6.5535) * 10000.0).astype(np.uint16)
+
+
+def read_depth_apc2016(path: str | Path, shape=None) -> np.ndarray:
+    return decode_apc2016_depth(read_uint16(path, shape))
+
+
+def read_depth_deci_mm(path: str | Path, shape=None) -> np.ndarray:
+    return decode_deci_mm(read_uint16(path, shape))

@@ -1,0 +1,92 @@
+"""Watertight surface meshes from the pre-scanned colored point clouds, cached.
+
+Poisson reconstruction (open3d) balloons where a scan is partial (most APC scans miss their underside), so we
+close the scan volumetrically instead: occupancy on a voxel grid, morphological closing, interior fill,
+Gaussian smoothing, marching cubes (scikit-image) at a level that keeps thin parts, Taubin smoothing (trimesh)
+and quadric decimation (open3d). The result is watertight by construction; vertex colors come from the nearest
+scan point. Meshes are cached under `cache_dir()/meshes`, keyed by the scan's sha256 and the parameters.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from .atomic import atomic_file
+from .errors import InputError
+from .paths import cache_dir
+
+PARAMS = {"voxel_m": 0.002, "closing": 2, "sigma_vox": 1.0, "level": 0.35, "taubin": 10, "faces": 20000, "v": 1}
+
+
+def read_scan(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """(Nx3 float64 points in meters, Nx3 uint8 colors or None) from a PLY point cloud."""
+    import open3d as o3d
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    pc = o3d.io.read_point_cloud(str(path))
+    pts = np.asarray(pc.points, dtype=np.float64)
+    if len(pts) == 0:
+        raise InputError(path, "no points (not a PLY point cloud?)")
+    cols = (np.asarray(pc.colors) * 255).round().astype(np.uint8) if pc.has_colors() else None
+    return pts, cols
+
+
+def mesh_from_points(points: np.ndarray, colors: np.ndarray | None = None, params: dict = PARAMS) -> trimesh.Trimesh:
+    """A watertight mesh around Nx3 `points` (meters)."""
+    import open3d as o3d
+    from scipy import ndimage
+    from scipy.spatial import cKDTree
+    from skimage.measure import marching_cubes
+
+    vox, pad = params["voxel_m"], 3 + params["closing"]
+    lo = points.min(axis=0) - pad * vox
+    idx = np.floor((points - lo) / vox).astype(np.int64)
+    grid = np.zeros(idx.max(axis=0) + pad + 1, dtype=bool)
+    grid[tuple(idx.T)] = True
+    grid = ndimage.binary_closing(grid, iterations=params["closing"])
+    grid = ndimage.binary_fill_holes(grid)
+    vol = ndimage.gaussian_filter(grid.astype(np.float32), params["sigma_vox"])
+    verts, faces, _, _ = marching_cubes(vol, params["level"])
+    mesh = trimesh.Trimesh(verts * vox + lo, faces, process=True)
+    trimesh.smoothing.filter_taubin(mesh, iterations=params["taubin"])
+    if len(mesh.faces) > params["faces"]:
+        om = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(mesh.vertices),
+                                       o3d.utility.Vector3iVector(mesh.faces))
+        om = om.simplify_quadric_decimation(params["faces"])
+        candidate = trimesh.Trimesh(np.asarray(om.vertices), np.asarray(om.triangles), process=True)
+        if candidate.is_watertight:
+            mesh = candidate
+    if colors is not None:
+        _, nn = cKDTree(points).query(mesh.vertices)
+        rgba = np.concatenate([colors[nn], np.full((len(nn), 1), 255, np.uint8)], axis=1)
+        mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=rgba)
+    return mesh
+
+
+def _key(path: Path, params: dict) -> str:
+    h = hashlib.sha256(path.read_bytes())
+    h.update(json.dumps(params, sort_keys=True).encode())
+    return h.hexdigest()[:24]
+
+
+def scan_mesh(path: str | Path, params: dict = PARAMS, cache: Path | None = None) -> trimesh.Trimesh:
+    """The cached watertight mesh of the scan at `path` (meters)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    cache = (cache or cache_dir()) / "meshes"
+    out = cache / f"{path.stem}-{_key(path, params)}.ply"
+    if out.is_file():
+        return trimesh.load(out, process=False, force="mesh")
+    pts, cols = read_scan(path)
+    mesh = mesh_from_points(pts, cols, params)
+    with atomic_file(out, "wb") as f:
+        f.write(mesh.export(file_type="ply"))
+    return mesh

@@ -1,0 +1,89 @@
+"""Pictures of a frame: segmentation labels or instance masks, projected model outlines and axes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .geometry import project
+from .scene import Frame, Scene
+from .transforms import apply
+
+
+def palette(n: int) -> np.ndarray:
+    """n distinct RGB colors (golden-angle hues), deterministic."""
+    hues = (np.arange(n) * 137.508) % 360
+    hsv = np.stack([hues / 2, np.full(n, 200), np.full(n, 255)], axis=1).astype(np.uint8)[None]
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0]
+
+
+def silhouette(vertices_m: np.ndarray, faces: np.ndarray, obj_to_cam: np.ndarray, frame: Frame) -> np.ndarray:
+    """Boolean HxW silhouette of a posed mesh (faces filled), ignoring occlusion."""
+    intr = frame.intrinsics
+    uv, z = project(apply(obj_to_cam, vertices_m), intr)
+    mask = np.zeros((intr.height, intr.width), np.uint8)
+    front = (z[faces] > 1e-3).all(axis=1)
+    tris = np.round(uv[faces[front]] * 4).astype(np.int32)  # 2 fractional bits
+    if len(tris):
+        cv2.fillPoly(mask, list(tris), 1, lineType=cv2.LINE_8, shift=2)
+    return mask.astype(bool)
+
+
+def draw_frame(scene: Scene, frame: Frame, models: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
+               alpha: float = 0.45) -> np.ndarray:
+    """HxWx3 RGB picture: the color image, labels or visible masks tinted, model outlines, object axes, legend."""
+    img = frame.color.copy()
+    colors = palette(max(len(scene.objects), 1))
+    label = frame.label
+    tint = np.zeros_like(img)
+    covered = np.zeros(img.shape[:2], bool)
+    obj_color = {}
+    for k, inst in enumerate(scene.objects):
+        obj_color.setdefault(inst.obj_id, colors[k])
+    if label is not None:
+        for oid, c in obj_color.items():
+            m = label == oid
+            tint[m], covered = c, covered | m
+    for gt_index, inst in scene.posed_objects():
+        m = frame.mask(gt_index, visible=True)
+        if m is not None:
+            tint[m], covered = obj_color[inst.obj_id], covered | m
+    img[covered] = ((1 - alpha) * img[covered] + alpha * tint[covered]).astype(np.uint8)
+    w2c = frame.world_to_cam
+    for gt_index, inst in scene.posed_objects():
+        o2c = w2c @ inst.obj_to_world
+        c = tuple(int(x) for x in obj_color[inst.obj_id])
+        if models and inst.obj_id in models:
+            verts, faces = models[inst.obj_id]
+            sil = silhouette(verts, faces, o2c, frame).astype(np.uint8)
+            contours, _ = cv2.findContours(sil, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+            cv2.drawContours(img, contours, -1, c, 2, lineType=cv2.LINE_AA)
+        axes = np.array([[0, 0, 0], [0.05, 0, 0], [0, 0.05, 0], [0, 0, 0.05]])
+        uv, z = project(apply(o2c, axes), frame.intrinsics)
+        if (z > 0).all():
+            p = [tuple(int(round(x)) for x in q) for q in uv]
+            for end, col in zip(p[1:], [(255, 0, 0), (0, 255, 0), (0, 0, 255)]):
+                cv2.line(img, p[0], end, col, 2, lineType=cv2.LINE_AA)
+    y = 18
+    for oid, c in obj_color.items():
+        names = [o.name for o in scene.objects if o.obj_id == oid]
+        text = f"{oid:2d} {names[0]}" + (f" x{len(names)}" if len(names) > 1 else "")
+        cv2.putText(img, text, (9, y + 1), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(img, text, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.45, tuple(int(x) for x in c), 1, cv2.LINE_AA)
+        y += 18
+    return img
+
+
+def load_models(dataset, obj_ids) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """{obj_id: (vertices in meters, faces)} for the dataset's model files that exist."""
+    import trimesh
+
+    out = {}
+    for oid in set(obj_ids):
+        p = Path(dataset.model_path(oid))
+        if p.is_file():
+            m = trimesh.load(p, process=False, force="mesh")
+            out[oid] = (np.asarray(m.vertices) / 1000.0, np.asarray(m.faces))
+    return out

@@ -1,0 +1,113 @@
+import json
+
+import numpy as np
+import pytest
+
+from shelftote import bop
+from shelftote.atomic import atomic_dir
+from shelftote.catalog import Catalog, apc16_to_bop_symmetries
+from shelftote.convert import write_models
+from shelftote.errors import InputError
+from tests.helpers import tiny_scene
+
+
+def _write(tmp_path, scenes):
+    root = tmp_path / "ds"
+    with atomic_dir(root) as tmp:
+        for sc in scenes:
+            bop.write_scene(tmp / "test" / f"{sc.scene_id:06d}", sc)
+        write_models(tmp / "models", Catalog(), sorted({o.obj_id for sc in scenes for o in sc.objects}))
+        bop.write_dataset_info(tmp, "tiny", ["test"])
+    return root
+
+
+def test_round_trip(tmp_path):
+    scene = tiny_scene()
+    root = _write(tmp_path, [scene])
+    back = bop.Dataset(root).scene("test", 0)
+    assert (back.environment, back.bin_id, back.venue, back.name) == ("shelf", "B", "synthetic", scene.name)
+    assert [o.obj_id for o in back.objects] == [22, 8, 29]
+    assert back.objects[2].obj_to_world is None and back.objects[0].occlusion == pytest.approx(0.1)
+    for a, b in zip(back.frames, scene.frames):
+        assert np.allclose(a.cam_to_world, b.cam_to_world, atol=1e-9)
+        assert np.allclose(a.intrinsics.K, b.intrinsics.K)
+        assert np.array_equal(a.color, b.color)
+        assert np.array_equal(a.depth, b.depth)
+        assert np.array_equal(a.label, b.label)
+        for g in (0, 1):
+            assert np.array_equal(a.mask(g), b.mask(g)) and np.array_equal(a.mask(g, False), b.mask(g, False))
+    for o, p in zip(back.objects[:2], scene.objects[:2]):
+        assert np.allclose(o.obj_to_world, p.obj_to_world, atol=1e-9)
+
+
+def test_bop_fields_as_the_bop_toolkit_reads_them(tmp_path):
+    scene = tiny_scene()
+    d = _write(tmp_path, [scene]) / "test" / "000000"
+    cam = json.loads((d / "scene_camera.json").read_text())["1"]
+    gt = json.loads((d / "scene_gt.json").read_text())["1"]
+    info = json.loads((d / "scene_gt_info.json").read_text())["1"]
+    fr = scene.frames[1]
+    w2c = np.linalg.inv(fr.cam_to_world)
+    R_w2c, t_w2c = np.array(cam["cam_R_w2c"]).reshape(3, 3), np.array(cam["cam_t_w2c"])
+    assert np.allclose(R_w2c, w2c[:3, :3]) and np.allclose(t_w2c, w2c[:3, 3] * 1000)
+    assert cam["depth_scale"] == 0.1
+    o2c = w2c @ scene.objects[0].obj_to_world
+    assert gt[0]["obj_id"] == 22
+    assert np.allclose(np.array(gt[0]["cam_R_m2c"]).reshape(3, 3), o2c[:3, :3])  # row-major
+    assert np.allclose(gt[0]["cam_t_m2c"], o2c[:3, 3] * 1000)  # mm
+    # mask 0: full 10x20 = 200 px, visible 10x15 = 150 px, at x=5, y=5
+    assert info[0]["px_count_all"] == 200 and info[0]["px_count_visib"] == 150
+    assert info[0]["visib_fract"] == pytest.approx(0.75)
+    assert info[0]["bbox_obj"] == [5, 5, 20, 10] and info[0]["bbox_visib"] == [5, 5, 15, 10]
+    import cv2
+
+    depth_raw = cv2.imread(str(d / "depth" / "000001.png"), cv2.IMREAD_UNCHANGED)
+    assert depth_raw.dtype == np.uint16
+    # BOP: depth_mm = value * depth_scale
+    assert np.allclose(depth_raw * 0.1, fr.depth * 1000, atol=0.051)
+
+
+def test_models_info(tmp_path):
+    root = _write(tmp_path, [tiny_scene()])
+    mi = json.loads((root / "models" / "models_info.json").read_text())
+    box = mi["22"]  # kleenex_tissue_box, 0.24 x 0.12 x 0.09 m, 180-degree symmetric about each axis
+    assert box["size_x"] == pytest.approx(240, abs=0.5) and box["min_x"] == pytest.approx(-120, abs=0.5)
+    assert box["diameter"] == pytest.approx(np.sqrt(240 ** 2 + 120 ** 2 + 90 ** 2), abs=0.5)
+    assert len(box["symmetries_discrete"]) == 3 and "symmetries_continuous" not in box
+    ball = mi["29"]
+    assert len(ball["symmetries_continuous"]) == 3
+
+
+def test_symmetry_conversion_by_hand():
+    s = apc16_to_bop_symmetries((90, 0, 360))
+    R = [np.array(m).reshape(4, 4)[:3, :3] for m in s["symmetries_discrete"]]
+    assert len(R) == 3  # 90, 180, 270 about x
+    assert np.allclose(R[0], [[1, 0, 0], [0, 0, -1], [0, 1, 0]], atol=1e-12)
+    assert s["symmetries_continuous"] == [{"axis": [0.0, 0.0, 1.0], "offset": [0.0, 0.0, 0.0]}]
+    with pytest.raises(ValueError):
+        apc16_to_bop_symmetries((45, 0, 0))
+
+
+def test_not_a_dataset(tmp_path):
+    with pytest.raises(InputError, match="no dataset_info.json"):
+        bop.Dataset(tmp_path)
+    (tmp_path / "dataset_info.json").write_text("{bad")
+    with pytest.raises(InputError, match="invalid JSON"):
+        bop.Dataset(tmp_path)
+
+
+def test_atomic_dir_leaves_nothing_on_error(tmp_path):
+    with pytest.raises(RuntimeError):
+        with atomic_dir(tmp_path / "out") as tmp:
+            (tmp / "half.txt").write_text("x")
+            raise RuntimeError("boom")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_same_input_same_bytes(tmp_path):
+    a = _write(tmp_path / "a", [tiny_scene()])
+    b = _write(tmp_path / "b", [tiny_scene()])
+    files = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
+    for f in files:
+        assert (a / f).read_bytes() == (b / f).read_bytes(), f

@@ -1,0 +1,28 @@
+import subprocess
+import sys
+import time
+
+
+def test_help_is_fast_and_light():
+    code = ("import sys, time; t = time.time(); from shelftote.cli import build_parser; build_parser(); "
+            "heavy = [m for m in ('torch', 'sapien', 'open3d', 'mani_skill', 'cv2', 'trimesh') if m in sys.modules]; "
+            "print(heavy, time.time() - t)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    heavy, dt = p.stdout.rsplit(" ", 1)
+    assert heavy == "[]", heavy
+    assert float(dt) < 0.5
+    p = subprocess.run(["shelftote", "--help"], capture_output=True, text=True)
+    assert p.returncode == 0 and "convert" in p.stdout
+
+
+def test_doctor_lists_packages():
+    p = subprocess.run([sys.executable, "-m", "shelftote.cli", "doctor", "--no-vulkan"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "numpy" in p.stdout and "open3d" in p.stdout
+
+
+def test_generators_cli_lists():
+    p = subprocess.run(["generators", "list"], capture_output=True, text=True)
+    assert p.returncode == 0
+    p = subprocess.run(["generators", "run", "no-such-generator"], capture_output=True, text=True)
+    assert p.returncode == 2 and "unknown generator" in p.stderr and "Traceback" not in p.stderr

@@ -1,0 +1,106 @@
+import numpy as np
+import pytest
+
+from shelftote import arc2017
+from shelftote.camera import Intrinsics
+from shelftote.heightmap import HeightmapSpec, foreground_mask, heightmap, rotations
+from shelftote.meshing import read_scan, scan_mesh
+from shelftote.transforms import make
+
+
+def test_scan_mesh_is_watertight_and_close(models_dir):
+    from scipy.spatial import cKDTree
+
+    path = models_dir / "objects" / "rawlings_baseball.ply"
+    mesh = scan_mesh(path)
+    assert mesh.is_watertight
+    pts, _ = read_scan(path)
+    import trimesh
+
+    surface, _ = trimesh.sample.sample_surface(mesh, 20000, seed=0)
+    d, _ = cKDTree(surface).query(pts[::20])
+    assert np.median(d) < 0.003  # within 3 mm of the scan
+    again = scan_mesh(path)  # cached
+    assert np.allclose(again.vertices, mesh.vertices, atol=1e-6)
+
+
+def _flat_view(depth_value, bg_value, intr, size=(20, 20)):
+    h, w = size
+    cam_to_world = make(np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, 1.0])  # looking straight down from 1 m
+    return {"color": np.full((h, w, 3), 200, np.uint8), "depth_m": np.full((h, w), depth_value, np.float32),
+            "bg_color": np.full((h, w, 3), 200, np.uint8), "bg_depth_m": np.full((h, w), bg_value, np.float32),
+            "intrinsics": intr, "cam_to_world": cam_to_world}
+
+
+def test_heightmap_by_hand():
+    # camera 1 m above the origin looking down; floor (background) at 1 m depth, a 10x10 px block at 0.9 m
+    intr = Intrinsics(100.0, 100.0, 9.5, 9.5, 20, 20)
+    v = _flat_view(1.0, 1.0, intr)
+    v["depth_m"][5:15, 5:15] = 0.9
+    spec = HeightmapSpec(origin=(-0.05, -0.05, 0.0), nx=50, ny=50, pixel_m=0.002, pad_rows=0, pad_cols=0,
+                         min_component_px=1)
+    color, h = heightmap([v], spec)
+    assert h.shape == (50, 50)
+    assert h.max() == pytest.approx(0.1, abs=1e-6)
+    assert np.all(h[h > 0] == pytest.approx(0.1, abs=1e-6))
+    # block of 10 px at 0.9 m with f = 100 spans 0.09 m: about 0.09 / 0.002 = 45 grid px across (sparse)
+    ys, xs = np.nonzero(h > 0)
+    assert 40 <= xs.max() - xs.min() + 1 <= 46
+    # 30 cm cap
+    v["depth_m"][5:15, 5:15] = 0.5
+    _, h = heightmap([v], spec)
+    assert h.max() == pytest.approx(0.3)
+
+
+def test_foreground_by_color_or_depth():
+    c = np.zeros((1, 3, 3), np.uint8)
+    bg = c.copy()
+    c[0, 0, 1] = 77  # 0.302 > 0.3
+    c[0, 1, 2] = 76  # 0.298 < 0.3
+    d = np.array([[1.0, 1.0, 0.97]], np.float32)
+    bgd = np.ones((1, 3), np.float32)
+    assert foreground_mask(c, d, bg, bgd).tolist() == [[True, False, True]]
+
+
+def test_rotations():
+    img = np.zeros((5, 5), np.uint8)
+    img[2, 4] = 1
+    r = rotations(img, 4)
+    assert r.shape == (4, 5, 5)
+    assert r[1][0, 2] == 1  # 90 degrees counter-clockwise: right -> top
+    assert r[2][2, 0] == 1
+
+
+def test_real_capture_heightmap(tmp_path):
+    from tests.conftest import shared_path
+
+    d = shared_path("arc2017", "parallel-jaw-demo")
+    views, bin_pos = arc2017.read_capture(d)
+    color, h = heightmap(views, HeightmapSpec.arc2017(bin_pos))
+    assert h.shape == (224, 320) and color.shape == (224, 320, 3)
+    obj = h[h > 0]
+    # objects (flashlight, whisk, scissors) stand out: a few % of the bin, 2-10 cm above the bin origin
+    assert 0.01 < (h > 0).mean() < 0.10
+    assert 0.02 < np.median(obj) < 0.10 and obj.max() <= 0.3
+    # padding is empty as in the original (12 rows, 10 columns)
+    assert h[:12].max() == 0 and h[:, :10].max() == 0
+    import subprocess, sys
+
+    out = tmp_path / "hm"
+    p = subprocess.run([sys.executable, "-m", "shelftote.cli", "heightmap", str(d), str(out)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    import cv2
+
+    dep = cv2.imread(str(out / "heightmap.depth.png"), cv2.IMREAD_UNCHANGED)
+    assert dep.dtype == np.uint16 and dep.shape == (224, 320)
+    assert np.allclose(dep / 10000.0, h, atol=6e-5)
+
+
+def test_bad_capture(tmp_path):
+    from shelftote.errors import InputError
+
+    (tmp_path / "camera-0.pose.txt").write_text("1 0 0\n0 1 0\n")
+    with pytest.raises(InputError, match="expected 16 numbers"):
+        arc2017.read_pose(tmp_path / "camera-0.pose.txt")
+    with pytest.raises(InputError, match="no input-K.color.png"):
+        arc2017.read_capture(tmp_path)
