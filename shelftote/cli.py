@@ -137,16 +137,25 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-vulkan", action="store_true", help="skip the SAPIEN render probe")
     s.set_defaults(fn=_cmd_doctor)
 
-    for name, mod in _PLUGINS.items():
-        s = sub.add_parser(name, help=mod[1], add_help=False)
+    for ep in _plugins():
+        s = sub.add_parser(ep.name, help=PLUGIN_HELP.get(ep.name, f"(from {ep.value})"), add_help=False)
         s.add_argument("args", nargs=argparse.REMAINDER)
-        s.set_defaults(fn=None, plugin=name)
+        s.set_defaults(fn=None, plugin=ep)
     return p
 
 
-# Subcommands that live in other top-level packages (they import the core, never the reverse): name ->
-# (module path, help). Their parsers are built by the module itself.
-_PLUGINS: dict[str, tuple[str, str]] = {}
+# Subcommands that live in other top-level packages (eval, baselines, annotate...) register as entry points of
+# this group; the core never imports them by name. Their parsers are built by the plugin itself.
+PLUGIN_GROUP = "shelftote.commands"
+PLUGIN_HELP = {"score": "score prediction files (pose, suction, grasp, recognition)",
+               "eval": "run or score a method on a benchmark; tables, JSON, HTML report",
+               "methods": "list the registered methods"}
+
+
+def _plugins():
+    import importlib.metadata as md
+
+    return sorted(md.entry_points(group=PLUGIN_GROUP), key=lambda ep: ep.name)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -155,10 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.fn is None:
-            import importlib
-
-            mod = importlib.import_module(_PLUGINS[args.plugin][0])
-            return int(mod.main(args.args) or 0)
+            return int(args.plugin.load()(args.args) or 0)
         return int(args.fn(args) or 0)
     except InputError as e:
         print(f"shelftote: {e.line()}", file=sys.stderr)

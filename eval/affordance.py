@@ -1,0 +1,80 @@
+"""Affordance metrics of the ARC 2017 evaluator (arc-robot-vision `*/convnet/evaluate.m`). Pure functions.
+
+Labels: 0 negative, 128 positive, 255 unlabeled. Suction: the prediction is clipped to [0, 0.9999] and
+smoothed with a Gaussian of sigma 7 px (MATLAB `imgaussfilt`: 31-tap kernel, replicated borders). Per image,
+threshold Top-1 = max - 1e-4; Top 1 / 5 / 10 % = the 99th / 95th / 90th percentile (MATLAB `prctile`);
+TP = prediction > threshold and label 128, FP = prediction > threshold and label 0; TP and FP are pooled over
+all pixels of all images and precision = sum TP / (sum TP + sum FP). Grasps: the same per rotation of each
+heightmap without smoothing, rotations whose label has no pixel < 255 skipped.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+POSITIVE, NEGATIVE, UNLABELED = 128, 0, 255
+LEVELS = {"top1": None, "top1pct": 99.0, "top5pct": 95.0, "top10pct": 90.0}
+
+
+def smooth_suction(pred: np.ndarray, sigma: float = 7.0) -> np.ndarray:
+    """Clip to [0, 0.9999] and Gaussian-smooth as `imgaussfilt(x, 7)` (kernel radius ceil(2 sigma), replicate)."""
+    from scipy.ndimage import gaussian_filter
+
+    p = np.clip(np.asarray(pred, dtype=np.float64), 0.0, 0.9999)
+    return gaussian_filter(p, sigma=sigma, truncate=np.ceil(2 * sigma) / sigma, mode="nearest")
+
+
+def threshold(pred: np.ndarray, level: str) -> float:
+    """Per-image threshold: Top-1 = max - 1e-4, else the percentile of `LEVELS` (MATLAB prctile = 'hazen')."""
+    if level == "top1":
+        return float(np.max(pred)) - 1e-4
+    return float(np.percentile(pred, LEVELS[level], method="hazen"))
+
+
+def tp_fp(pred: np.ndarray, label: np.ndarray, thr: float) -> tuple[int, int]:
+    above = pred > thr
+    return int(np.count_nonzero(above & (label == POSITIVE))), int(np.count_nonzero(above & (label == NEGATIVE)))
+
+
+def has_labels(label: np.ndarray) -> bool:
+    return bool(np.any(label < UNLABELED))
+
+
+def precision(tp: int, fp: int) -> float:
+    return 100.0 * tp / (tp + fp) if tp + fp else float("nan")
+
+
+def pooled_precision(pairs, smooth: bool) -> dict:
+    """`pairs`: iterable of (prediction HxW, label HxW). Returns, per level, precision (percent) and the
+    pooled counts; images/rotations without labels are skipped."""
+    sums = {lv: [0, 0] for lv in LEVELS}
+    n = skipped = 0
+    for pred, label in pairs:
+        if not has_labels(label):
+            skipped += 1
+            continue
+        p = smooth_suction(pred) if smooth else np.asarray(pred, dtype=np.float64)
+        n += 1
+        for lv in LEVELS:
+            tp, fp = tp_fp(p, label, threshold(p, lv))
+            sums[lv][0] += tp
+            sums[lv][1] += fp
+    out = {lv: precision(*sums[lv]) for lv in LEVELS}
+    out["counts"] = {lv: {"tp": sums[lv][0], "fp": sums[lv][1]} for lv in LEVELS}
+    out["n_scored"], out["n_skipped"] = n, skipped
+    return out
+
+
+def proposal_correct(u: float, v: float, angle_deg: float, pos_labels: list[tuple[np.ndarray, float]],
+                     max_px: float = 4.0, max_angle_deg: float = 11.25) -> bool:
+    """The thesis's proposal-level grasp criterion: correct if within `max_px` pixels and `max_angle_deg`
+    (modulo 180, a parallel-jaw grasp's symmetry) of a positive label. `pos_labels`: [(HxW bool positive
+    mask of a rotation, its angle in degrees)]."""
+    for mask, ang in pos_labels:
+        d_ang = abs((angle_deg - ang + 90.0) % 180.0 - 90.0)
+        if d_ang > max_angle_deg + 1e-9:
+            continue
+        ys, xs = np.nonzero(mask)
+        if len(xs) and np.min((xs - u) ** 2 + (ys - v) ** 2) <= max_px ** 2:
+            return True
+    return False
