@@ -50,3 +50,134 @@ def score_main(argv: list[str]) -> int:
         out = score.score_recognition(a.episodes, a.pred, a.lenient)
     print(json.dumps(_clean(out)))
     return 0
+
+
+def eval_main(argv: list[str]) -> int:
+    import sys
+    import time
+    from pathlib import Path
+
+    import numpy as np
+
+    from shelftote.errors import InputError
+
+    from . import harness, methods, report
+
+    p = argparse.ArgumentParser(prog="shelftote eval", description="Run (--method) or score (--predictions) a "
+                                "method on a benchmark; prints the thesis-shaped table; --out gets results.json, "
+                                "the raw predictions and report.html.")
+    p.add_argument("--task", required=True, choices=methods.TASKS)
+    p.add_argument("--dataset", help="canonical dataset (segmentation, pose), ARC layout folder (suction, grasp) "
+                                     "or episodes folder (recognition); default: the embedded mini benchmark")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--method", help="registered name, module:attr or path/to/file.py")
+    g.add_argument("--predictions", help="a prediction file/folder in the documented format")
+    p.add_argument("--split", default="test")
+    p.add_argument("--out", help="output folder")
+    p.add_argument("--no-bop", action="store_true", help="pose: skip the BOP metrics")
+    a = p.parse_args(argv)
+    if a.dataset is None:
+        from shelftote.minibench import mini_benchmark
+
+        a.dataset = str(mini_benchmark(a.task))
+    out = Path(a.out) if a.out else None
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+    method = methods.load(a.method, a.task) if a.method else None
+    label = method.name if method else Path(a.predictions).name
+    t0 = time.perf_counter()
+    meta = {"task": a.task, "dataset": str(Path(a.dataset).resolve()), "split": a.split, "method": label,
+            "predictions": a.predictions}
+    if a.task in ("pose", "segmentation"):
+        from shelftote.bop import Dataset
+
+        ds = Dataset(a.dataset)
+        if a.split not in ds.splits():
+            raise InputError(a.dataset, f"no split {a.split!r} (have {', '.join(ds.splits()) or 'none'})")
+        meta["dataset_sha256"] = harness.dataset_hash(ds)
+        if a.task == "pose":
+            if method:
+                est = harness.run_pose_method(ds, a.split, method)
+            else:
+                est = harness.read_pose_predictions(a.predictions)
+            result = harness.evaluate_pose(ds, a.split, est, with_bop=not a.no_bop)
+            if out:
+                harness.write_pose_predictions(out / "predictions.csv", est)
+        else:
+            root = harness.run_segmentation_method(ds, a.split, method, out) if method else Path(a.predictions)
+            result = harness.evaluate_segmentation(ds, a.split, root)
+    elif a.task in ("suction", "grasp"):
+        result = _eval_affordance(a, method, out)
+    else:
+        result = _eval_recognition(a, method, out)
+    meta["wall_s"] = round(time.perf_counter() - t0, 3)
+    meta["versions"] = harness.versions()
+    report.print_table(result, label)
+    if out:
+        report.write_json(out / "results.json", {"result": result, "config": meta})
+        report.write_html(out / "report.html", result, label, {k: v for k, v in meta.items() if k != "versions"}
+                          | {"versions": ", ".join(f"{k} {v}" for k, v in meta["versions"].items())})
+        print(f"wrote {out / 'results.json'}, {out / 'report.html'}", file=sys.stderr)
+    return 0
+
+
+def _eval_affordance(a, method, out):
+    from pathlib import Path
+
+    import numpy as np
+
+    from . import affordance, score
+    from .affordance_data import grasp_samples, suction_samples
+
+    root = Path(a.dataset)
+    pred_dir = (out / "predictions") if out else None
+    if pred_dir:
+        pred_dir.mkdir(exist_ok=True)
+
+    def pairs():
+        samples = suction_samples(root) if a.task == "suction" else grasp_samples(root)
+        for name, sample, label_paths in samples:
+            if method:
+                pred = np.asarray(method.predict(sample), dtype=np.float64)
+                if pred_dir:
+                    np.save(pred_dir / f"{name}.npy", pred.astype(np.float32))
+            else:
+                pred = score._read_pred(Path(a.predictions) / f"{name}.npy", 2 if a.task == "suction" else 3,
+                                        None if a.task == "suction" else 16)
+            if a.task == "suction":
+                yield pred, score._read_label(label_paths, pred.shape)
+            else:
+                for r, lp in enumerate(label_paths):
+                    yield pred[r], score._read_label(lp, pred.shape[1:])
+
+    r = affordance.pooled_precision(pairs(), smooth=a.task == "suction")
+    r["task"] = a.task
+    return r
+
+
+def _eval_recognition(a, method, out):
+    from pathlib import Path
+
+    import numpy as np
+
+    from shelftote import images
+
+    from . import score
+
+    root = Path(a.dataset)
+    ep_path = root / "episodes.json"
+    if method:
+        eps = score.read_episodes(ep_path)
+        lines = ["episode_id,scores,novelty"]
+        for e in eps:
+            ep = {"query": images.read_color(root / e["query_image"]),
+                  "candidates": [images.read_color(root / c) for c in e["candidate_images"]]}
+            s, nov = method.predict(ep)
+            lines.append(f"{e['id']},{' '.join(repr(float(x)) for x in np.asarray(s))},{float(nov)!r}")
+        pred_path = (out / "predictions.csv") if out else root / ".predictions.partial.csv"
+        pred_path.write_text("\n".join(lines) + "\n")
+    else:
+        pred_path = Path(a.predictions)
+    r = score.score_recognition(ep_path, pred_path)
+    r["task"] = "recognition"
+    return r

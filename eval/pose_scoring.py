@@ -108,12 +108,47 @@ class BopErrors:
     groups: dict = field(default_factory=dict)  # key -> (est rows, gt rows)
 
 
+class _ModelCache:
+    """Per object: model points, their KD-tree and their images under every symmetry (S x N x 3), so that a
+    pair's ADD-S is one tree query and its MSSD / MSPD one broadcast, with the same values as the reference
+    functions in `pose.py` (compared in tests/test_eval_metrics.py)."""
+
+    def __init__(self, pts: np.ndarray, syms: list[dict]):
+        from scipy.spatial import cKDTree
+
+        self.pts = pts
+        self.tree = cKDTree(pts)
+        Rs = np.stack([s["R"] for s in syms])
+        ts = np.stack([np.asarray(s["t"]).reshape(3) for s in syms])
+        self.sym_pts = np.einsum("sij,nj->sni", Rs, pts) + ts[:, None, :]
+
+    def errors(self, Re, te_, Rg, tg, K=None):
+        e = self.pts @ Re.T + te_
+        g = self.pts @ Rg.T + tg
+        add = float(np.linalg.norm(e - g, axis=1).mean())
+        # ADD-S: nearest estimated point of each GT point = nearest model point of R_e^T (g - t_e)
+        adi = float(self.tree.query((g - te_) @ Re)[0].mean())
+        # MSSD in the GT's model frame: ||R_g^T (e - t_g) - S x||
+        e_in_gt = (e - tg) @ Rg
+        mssd_ = float(np.sqrt(((e_in_gt[None] - self.sym_pts) ** 2).sum(axis=2)).max(axis=1).min())
+        mspd_ = np.nan
+        if K is not None:
+            gs = self.sym_pts @ Rg.T + tg  # S x N x 3 in the camera
+            pe_ = e @ K.T
+            pe_ = pe_[:, :2] / pe_[:, 2:3]
+            pg = gs @ K.T
+            pg = pg[..., :2] / pg[..., 2:3]
+            mspd_ = float(np.sqrt(((pe_[None] - pg) ** 2).sum(axis=2)).max(axis=1).min())
+        return add, adi, mssd_, mspd_
+
+
 def bop_errors(gt: PoseRows, est: PoseRows, models: dict[int, np.ndarray], models_info: dict[int, dict],
                K: np.ndarray | None = None) -> BopErrors:
     """Errors of every estimate against every GT instance of the same object in the same image/scene.
     `models`: obj_id -> nx3 model points in mm. `K` enables MSPD for per-image poses."""
     idx = _gt_index(gt)
-    syms = {oid: pe.symmetry_transformations(models_info[oid]) for oid in set(est.obj_id.tolist()) if oid in models_info}
+    cache = {oid: _ModelCache(models[oid], pe.symmetry_transformations(models_info[oid]))
+             for oid in set(est.obj_id.tolist()) if oid in models_info and oid in models}
     cols = defaultdict(list)
     groups = defaultdict(lambda: ([], []))
     has_pose = est.has_pose()
@@ -122,21 +157,20 @@ def bop_errors(gt: PoseRows, est: PoseRows, models: dict[int, np.ndarray], model
         cands = idx.get(key)
         if not cands or not has_pose[i]:
             continue
-        oid = key[2]
-        pts = models[oid]
+        c = cache[key[2]]
         Re, te_ = est.R[i], est.t_m[i] * 1000.0
         groups[key][0].append(i)
         for g in cands:
             Rg, tg = gt.R[g], gt.t_m[g] * 1000.0
+            add_, adi_, mssd_, mspd_ = c.errors(Re, te_, Rg, tg, K if key[1] >= 0 else None)
             cols["est_row"].append(i)
             cols["gt_row"].append(g)
             cols["re_deg"].append(pe.re(Re, Rg))
             cols["te_mm"].append(pe.te(te_, tg))
-            cols["add_mm"].append(pe.add(Re, te_, Rg, tg, pts))
-            cols["adi_mm"].append(pe.adi(Re, te_, Rg, tg, pts))
-            cols["mssd_mm"].append(pe.mssd(Re, te_, Rg, tg, pts, syms[oid]))
-            use_k = K is not None and key[1] >= 0
-            cols["mspd_px"].append(pe.mspd(Re, te_, Rg, tg, K, pts, syms[oid]) if use_k else np.nan)
+            cols["add_mm"].append(add_)
+            cols["adi_mm"].append(adi_)
+            cols["mssd_mm"].append(mssd_)
+            cols["mspd_px"].append(mspd_)
     for key, g in idx.items():
         groups[key][1].extend(g)
     arr = {k: np.asarray(cols[k]) for k in ("est_row", "gt_row", "re_deg", "te_mm", "add_mm", "adi_mm",

@@ -19,6 +19,23 @@ def confusion(pred: np.ndarray, gt: np.ndarray) -> tuple[int, int, int]:
     return tp, int(np.count_nonzero(pred)) - tp, int(np.count_nonzero(gt)) - tp
 
 
+def confusion_per_object(pred: np.ndarray, label: np.ndarray, obj_ids) -> np.ndarray:
+    """k x 3 (tp, fp, fn) for a k x H x W boolean prediction stack against one HxW label image (object ids).
+
+    One histogram of the label image gives every object's labelled pixel count; per object, the labels under
+    its predicted pixels give tp (those equal to its id) and fp (the rest); fn = labelled - tp."""
+    obj_ids = np.asarray(obj_ids, dtype=np.int64)
+    lab = label.ravel()
+    hist = np.bincount(lab, minlength=int(max(obj_ids.max(initial=0), 0)) + 1)
+    flat = pred.reshape(len(obj_ids), -1)
+    out = np.empty((len(obj_ids), 3), np.int64)
+    for j, oid in enumerate(obj_ids):
+        under = lab[flat[j]]
+        tp = int(np.count_nonzero(under == oid))
+        out[j] = (tp, len(under) - tp, int(hist[oid]) - tp)
+    return out
+
+
 def apc16_frame_pr(tp, fp, fn, min_tp: int = MIN_TP_PX) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame precision and recall arrays from count arrays, NaN where tp < `min_tp`."""
     tp, fp, fn = (np.asarray(x, dtype=np.float64) for x in (tp, fp, fn))

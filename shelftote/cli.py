@@ -160,11 +160,11 @@ def _plugins():
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
-        if args.fn is None:
-            return int(args.plugin.load()(args.args) or 0)
+        plugin = {ep.name: ep for ep in _plugins()}.get(argv[0]) if argv else None
+        if plugin is not None:  # its own parser takes every argument after the name
+            return int(plugin.load()(argv[1:]) or 0)
+        args = build_parser().parse_args(argv)
         return int(args.fn(args) or 0)
     except InputError as e:
         print(f"shelftote: {e.line()}", file=sys.stderr)

@@ -164,3 +164,23 @@ def test_recognition_by_hand():
     t = recognition.choose_threshold(nov, known)
     assert recognition.kvn_accuracy(nov, known, t) == 75.0
     assert recognition.kvn_accuracy(nov, known, 0.35) == 50.0
+
+
+def test_fast_pair_errors_equal_reference_functions():
+    from eval.pose_scoring import _ModelCache
+
+    rng = np.random.default_rng(3)
+    pts = rng.normal(0, 40, (300, 3))
+    K = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])
+    for info in ({"diameter": 200.0, "symmetries_discrete": [np.diag([1, -1, -1, 1.0]).ravel().tolist()]},
+                 {"diameter": 200.0, "symmetries_continuous": [{"axis": [0, 0, 1], "offset": [0, 0, 0]}]}):
+        syms = pose.symmetry_transformations(info)
+        c = _ModelCache(pts, syms)
+        for _ in range(5):
+            Re, Rg = Rotation.random(2, random_state=rng.integers(1 << 30)).as_matrix()
+            te_, tg = rng.normal(0, 20, 3) + [0, 0, 800], rng.normal(0, 20, 3) + [0, 0, 800]
+            add_, adi_, mssd_, mspd_ = c.errors(Re, te_, Rg, tg, K)
+            assert add_ == pytest.approx(pose.add(Re, te_, Rg, tg, pts))
+            assert adi_ == pytest.approx(pose.adi(Re, te_, Rg, tg, pts))
+            assert mssd_ == pytest.approx(pose.mssd(Re, te_, Rg, tg, pts, syms))
+            assert mspd_ == pytest.approx(pose.mspd(Re, te_, Rg, tg, K, pts, syms))

@@ -1,0 +1,95 @@
+"""The method protocol and registry.
+
+A method is a class with a `task` attribute and a `predict` method; `name` is optional. One class per task:
+
+- `task = "pose"`: `predict(scene: shelftote.scene.Scene, models: dict[int, (vertices_m, faces)])` ->
+  list of `(obj_id, obj_to_world 4x4 in meters, score)`, one per object instance it finds (world frame).
+- `task = "segmentation"`: `predict(scene)` -> `(confidences, thresholds)`: confidences
+  `{im_id: {obj_id: HxW float in [0, 1]}}` for the scene's objects, thresholds `{obj_id: float}`
+  (a pixel belongs to the object where confidence > threshold, the APC 2016 protocol).
+- `task = "suction"`: `predict(sample)` -> HxW float in [0, 1]; `sample` has `color`, `depth_m`, `bg_color`,
+  `bg_depth_m`, `intrinsics`.
+- `task = "grasp"`: `predict(sample)` -> 16xHxW float in [0, 1] (rotation r = r * 22.5 degrees); `sample`
+  has `color` and `height_m` (a heightmap).
+- `task = "recognition"`: `predict(episode)` -> `(scores, novelty)`: one score per candidate (higher = more
+  similar) and a novelty score (higher = more likely an object not seen in training); `episode` has
+  `query` (HxWx3) and `candidates` (list of HxWx3 product images).
+
+Methods are found by `--method` as: a name registered in the entry-point group `shelftote.methods`
+(`shelftote methods` lists them), `module:attr`, or `path/to/file.py` (the file's `METHOD`, or its only class
+with a `task`). The class is instantiated without arguments.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata as md
+import importlib.util
+import inspect
+from pathlib import Path
+
+from shelftote.errors import InputError
+
+GROUP = "shelftote.methods"
+TASKS = ("segmentation", "pose", "suction", "grasp", "recognition")
+
+
+def registered() -> dict[str, md.EntryPoint]:
+    return {ep.name: ep for ep in md.entry_points(group=GROUP)}
+
+
+def _from_file(path: Path):
+    spec = importlib.util.spec_from_file_location(f"shelftote_method_{path.stem}", path)
+    if spec is None or spec.loader is None:
+        raise InputError(path, "cannot be imported as a Python module")
+    mod = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(mod)
+    except Exception as e:  # the user's file: report, don't crash
+        raise InputError(path, f"importing it failed: {type(e).__name__}: {e}") from None
+    if hasattr(mod, "METHOD"):
+        return mod.METHOD
+    classes = [c for _, c in inspect.getmembers(mod, inspect.isclass)
+               if c.__module__ == mod.__name__ and hasattr(c, "task") and hasattr(c, "predict")]
+    if len(classes) != 1:
+        raise InputError(path, f"expected METHOD or exactly one class with task and predict, found {len(classes)}")
+    return classes[0]
+
+
+def load(spec: str, task: str):
+    """Instantiate the method named by `spec` and check that it is for `task`."""
+    if spec.endswith(".py"):
+        obj = _from_file(Path(spec))
+    elif ":" in spec:
+        mod_name, attr = spec.split(":", 1)
+        try:
+            obj = getattr(importlib.import_module(mod_name), attr)
+        except (ImportError, AttributeError) as e:
+            raise InputError(None, f"--method {spec}: {e}") from None
+    else:
+        reg = registered()
+        if spec not in reg:
+            raise InputError(None, f"unknown method {spec!r}; registered: {', '.join(sorted(reg)) or 'none'} "
+                                   "(or give module:attr or path/to/file.py)")
+        obj = reg[spec].load()
+    method = obj() if inspect.isclass(obj) else obj
+    if getattr(method, "task", None) != task:
+        raise InputError(None, f"method {spec!r} is for task {getattr(method, 'task', None)!r}, not {task!r}")
+    if not hasattr(method, "name"):
+        method.name = spec
+    return method
+
+
+def methods_main(argv: list[str]) -> int:
+    reg = registered()
+    if not reg:
+        print("no methods registered")
+    for name in sorted(reg):
+        try:
+            cls = reg[name].load()
+            task = getattr(cls, "task", "?")
+            doc = (inspect.getdoc(cls) or "").splitlines()[0:1]
+        except Exception as e:  # a broken plugin should not hide the others
+            task, doc = "?", [f"(fails to load: {e})"]
+        print(f"{name:<22} {task:<13} {doc[0] if doc else ''}")
+    return 0
