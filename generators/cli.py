@@ -66,5 +66,16 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def entry() -> None:
+    """Console-script entry: like main(), but leaves with os._exit once output is flushed, because SAPIEN on
+    lavapipe can crash in interpreter teardown after a successful run."""
+    import os
+
+    rc = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(rc)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

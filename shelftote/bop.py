@@ -11,6 +11,7 @@ Layout (a BOP tool reads it unchanged)::
                                  rgb/000000.png depth/000000.png (uint16, mm = value * depth_scale)
                                  mask/ mask_visib/ <im_id:06d>_<gt_index:06d>.png
                                  label/000000.png    uint8 object ids, 0 background, 255 unlabeled
+                                 depth_clean/000000.png  noise-free depth of generated scenes (same unit)
                                  scene_info.json     what BOP has no field for (see `write_scene`)
 """
 
@@ -62,36 +63,61 @@ def write_dataset_info(root: Path, name: str, splits: list[str], extra: dict | N
 
 def bbox(mask: np.ndarray) -> list[int]:
     """BOP bounding box [x, y, w, h] of a boolean mask; [-1, -1, -1, -1] when empty."""
-    ys, xs = np.nonzero(mask)
-    if len(xs) == 0:
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if len(cols) == 0:
         return [-1, -1, -1, -1]
-    return [int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1)]
+    return [int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1)]
 
 
-def write_scene(scene_dir: Path, scene: Scene) -> None:
-    """Write one scene. Images are taken from the frames' sources; absent layers are skipped."""
-    scene_dir = Path(scene_dir)
+def write_scene(scene_dir: Path, scene: Scene, threads: int = 2) -> None:
+    """Write one scene. Images are taken from the frames' sources; absent layers are skipped. PNG encoding
+    runs in `threads` threads (OpenCV releases the GIL); the files do not depend on their number."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    pool = ThreadPoolExecutor(max(1, threads))
+    pending = []
+
+    def put(fn, path, img):
+        pending.append(pool.submit(fn, path, img))
+
+    try:
+        _write_scene(Path(scene_dir), scene, put)
+        for f in pending:
+            f.result()
+    finally:
+        pool.shutdown(wait=True)
+
+
+def _write_scene(scene_dir: Path, scene: Scene, put) -> None:
     for sub in ("rgb", "depth"):
         (scene_dir / sub).mkdir(parents=True, exist_ok=True)
     posed = scene.posed_objects()
-    cams, gts, gt_infos = {}, {}, {}
+    cams, gts, gt_infos, true_poses = {}, {}, {}, {}
     has_masks = False
     for fr in scene.frames:
         key = str(fr.im_id)
-        w2c = inv(fr.cam_to_world)
+        w2c_rec = inv(fr.cam_to_world)
         cams[key] = {"cam_K": _flat(fr.intrinsics.K), "depth_scale": DEPTH_SCALE_MM,
-                     "cam_R_w2c": _flat(w2c[:3, :3]), "cam_t_w2c": _flat(w2c[:3, 3] * 1000.0)}
+                     "cam_R_w2c": _flat(w2c_rec[:3, :3]), "cam_t_w2c": _flat(w2c_rec[:3, 3] * 1000.0)}
+        if fr.cam_to_world_true is not None:
+            true_poses[key] = np.asarray(fr.cam_to_world_true).tolist()
+        w2c = inv(fr.true_cam_to_world)  # per-image ground truth is relative to where the image was taken
         color = fr.color
         if color is not None:
-            images.write_color(scene_dir / "rgb" / f"{fr.im_id:06d}.png", color)
+            put(images.write_color, scene_dir / "rgb" / f"{fr.im_id:06d}.png", color)
         depth = fr.depth
         if depth is not None:
             d = np.round(np.nan_to_num(depth).astype(np.float64) * 1000.0 / DEPTH_SCALE_MM)
-            images.write_png(scene_dir / "depth" / f"{fr.im_id:06d}.png", np.clip(d, 0, 65535).astype(np.uint16))
+            put(images.write_png, scene_dir / "depth" / f"{fr.im_id:06d}.png", np.clip(d, 0, 65535).astype(np.uint16))
+        clean = fr.depth_clean
+        if clean is not None:
+            (scene_dir / "depth_clean").mkdir(exist_ok=True)
+            d = np.round(np.nan_to_num(clean).astype(np.float64) * 1000.0 / DEPTH_SCALE_MM)
+            put(images.write_png, scene_dir / "depth_clean" / f"{fr.im_id:06d}.png", np.clip(d, 0, 65535).astype(np.uint16))
         label = fr.label
         if label is not None:
             (scene_dir / "label").mkdir(exist_ok=True)
-            images.write_png(scene_dir / "label" / f"{fr.im_id:06d}.png", label.astype(np.uint8))
+            put(images.write_png, scene_dir / "label" / f"{fr.im_id:06d}.png", label.astype(np.uint8))
         gts[key] = []
         infos = []
         for gt_index, inst in posed:
@@ -103,8 +129,8 @@ def write_scene(scene_dir: Path, scene: Scene) -> None:
                 full, visib = fr.mask(gt_index, visible=False), fr.mask(gt_index, visible=True)
                 for sub, m in (("mask", full), ("mask_visib", visib)):
                     (scene_dir / sub).mkdir(exist_ok=True)
-                    images.write_png(scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png",
-                                     m.astype(np.uint8) * 255)
+                    put(images.write_png, scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png",
+                        m.astype(np.uint8) * 255)
                 n_all, n_vis = int(full.sum()), int(visib.sum())
                 n_valid = int((visib & (depth > 0)).sum()) if depth is not None else 0
                 infos.append({"bbox_obj": bbox(full), "bbox_visib": bbox(visib), "px_count_all": n_all,
@@ -125,6 +151,8 @@ def write_scene(scene_dir: Path, scene: Scene) -> None:
         "width": scene.frames[0].intrinsics.width if scene.frames else None,
         "height": scene.frames[0].intrinsics.height if scene.frames else None,
     }
+    if true_poses:
+        info["cam_to_world_true"] = true_poses
     info.update(scene.extra)
     _dump(scene_dir / "scene_info.json", info)
 
@@ -231,6 +259,9 @@ def read_scene(scene_dir: str | Path, split: str = "test") -> Scene:
             depth_source=_lazy(_read_depth, d / "depth" / f"{im_id:06d}.png", shape, scale),
             label_source=_lazy(images.read_uint8, d / "label" / f"{im_id:06d}.png", shape),
             mask_sources={},
+            cam_to_world_true=(np.asarray(info["cam_to_world_true"][key], dtype=np.float64)
+                               if key in info.get("cam_to_world_true", {}) else None),
+            depth_clean_source=_lazy(_read_depth, d / "depth_clean" / f"{im_id:06d}.png", shape, scale),
         ))
     objects = []
     for o in info["objects"]:
@@ -244,7 +275,8 @@ def read_scene(scene_dir: str | Path, split: str = "test") -> Scene:
                 vis = d / "mask_visib" / f"{fr.im_id:06d}_{g:06d}.png"
                 if vis.is_file():
                     fr.mask_sources[g] = (_lazy(images.read_uint8, full, shape), _lazy(images.read_uint8, vis, shape))
-    known = {"scene_id", "name", "environment", "bin_id", "venue", "clutter", "objects", "width", "height"}
+    known = {"scene_id", "name", "environment", "bin_id", "venue", "clutter", "objects", "width", "height",
+             "cam_to_world_true"}
     extra = {k: v for k, v in info.items() if k not in known}
     return Scene(scene_id=int(info["scene_id"]), environment=info["environment"], bin_id=info["bin_id"],
                  venue=info["venue"], objects=objects, frames=frames, name=info.get("name", ""), split=split,

@@ -37,6 +37,10 @@ class Frame:
     depth_source: Source = None
     label_source: Source = None
     mask_sources: dict[int, tuple[Source, Source]] = field(default_factory=dict)  # gt_index -> (full, visible)
+    # generated data: the true camera pose where `cam_to_world` is the recorded (perturbed) one, and the
+    # noise-free depth where `depth` went through the sensor model
+    cam_to_world_true: np.ndarray | None = None
+    depth_clean_source: Source = None
 
     @property
     def color(self) -> np.ndarray | None:
@@ -45,6 +49,15 @@ class Frame:
     @property
     def depth(self) -> np.ndarray | None:
         return _load(self.depth_source)
+
+    @property
+    def depth_clean(self) -> np.ndarray | None:
+        return _load(self.depth_clean_source)
+
+    @property
+    def true_cam_to_world(self) -> np.ndarray:
+        """The pose the image was taken from (the recorded one where no separate truth is known)."""
+        return self.cam_to_world if self.cam_to_world_true is None else self.cam_to_world_true
 
     @property
     def label(self) -> np.ndarray | None:

@@ -1,0 +1,68 @@
+"""Shelf bins A-L and the tote as static box geometry (bin frame: x into the bin from its front opening,
+y across, z up from the floor; tote frame: centred on its floor).
+
+Inner dimensions (depth, width, height) in meters, measured as the 1st-99th percentile extents of the real bin
+scans of the apc-vision-toolbox (models/bins/binX.ply, tote.ply)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+BIN_SIZE_M = {
+    "A": (0.396, 0.299, 0.266), "B": (0.441, 0.330, 0.268), "C": (0.320, 0.299, 0.275),
+    "D": (0.363, 0.302, 0.245), "E": (0.407, 0.336, 0.228), "F": (0.380, 0.300, 0.242),
+    "G": (0.425, 0.310, 0.251), "H": (0.384, 0.338, 0.228), "I": (0.373, 0.307, 0.234),
+    "J": (0.377, 0.309, 0.265), "K": (0.389, 0.346, 0.260), "L": (0.376, 0.313, 0.271),
+}
+TOTE_SIZE_M = (0.408, 0.657, 0.222)  # x, y, wall height
+WALL_M = 0.01
+SLAB_M = 0.06  # floor and walls extend this far outwards: thin static boxes let dropped objects tunnel through
+
+
+@dataclass(frozen=True)
+class Box:
+    """A static box: centre (bin frame), half extents, colour (RGBA), name."""
+
+    center: tuple[float, float, float]
+    half: tuple[float, float, float]
+    color: tuple[float, float, float, float]
+    name: str
+
+
+def shelf_bin_boxes(bin_id: str) -> list[Box]:
+    d, w, h = BIN_SIZE_M[bin_id]
+    t = WALL_M
+    card = (0.75, 0.6, 0.45, 1.0)  # cardboard-coloured divider walls
+    metal = (0.55, 0.57, 0.6, 1.0)  # the shelf's metal floor
+    s = SLAB_M
+    return [
+        Box((d / 2, 0, -s / 2), (d / 2 + t, w / 2 + t, s / 2), metal, "floor"),
+        Box((d + s / 2, 0, h / 2), (s / 2, w / 2 + s, h / 2 + t), card, "back"),
+        Box((d / 2, -w / 2 - s / 2, h / 2), (d / 2 + t, s / 2, h / 2 + t), card, "left"),
+        Box((d / 2, w / 2 + s / 2, h / 2), (d / 2 + t, s / 2, h / 2 + t), card, "right"),
+        Box((d / 2, 0, h + s / 2), (d / 2 + t, w / 2 + s, s / 2), card, "top"),
+        Box((-t / 2, 0, -0.02), (t / 2, w / 2 + t, 0.02), metal, "lip"),
+    ]
+
+
+def tote_boxes() -> list[Box]:
+    x, y, h = TOTE_SIZE_M
+    t = WALL_M
+    red = (0.75, 0.22, 0.16, 1.0)  # the APC tote is red plastic
+    s = SLAB_M
+    return [
+        Box((0, 0, -s / 2), (x / 2 + t, y / 2 + t, s / 2), red, "floor"),
+        Box((-x / 2 - t / 2, 0, h / 2), (t / 2, y / 2 + t, h / 2), red, "wall-x0"),
+        Box((x / 2 + t / 2, 0, h / 2), (t / 2, y / 2 + t, h / 2), red, "wall-x1"),
+        Box((0, -y / 2 - t / 2, h / 2), (x / 2, t / 2, h / 2), red, "wall-y0"),
+        Box((0, y / 2 + t / 2, h / 2), (x / 2, t / 2, h / 2), red, "wall-y1"),
+    ]
+
+
+def interior(environment: str, bin_id: str) -> tuple[tuple[float, float], tuple[float, float], float]:
+    """((x0, x1), (y0, y1), height) of the free interior, in the bin/tote frame."""
+    if environment == "tote":
+        x, y, h = TOTE_SIZE_M
+        return (-x / 2, x / 2), (-y / 2, y / 2), h
+    d, w, h = BIN_SIZE_M[bin_id]
+    return (0.0, d), (-w / 2, w / 2), h

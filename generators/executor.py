@@ -1,0 +1,192 @@
+"""Run scene jobs locally (K processes) or on a Ray cluster; resumable, deterministic, sharded by scene index.
+
+Every job is a pure function of (generator config, scene index). A finished scene is written to a temporary
+folder, renamed to `<split>/<index:06d>`, and only then recorded in `manifest/<index:06d>.json` (its files'
+sizes and sha256). A re-run skips scenes whose manifest exists and whose files have the listed sizes, removes
+temporary folders left by a killed run, and redoes anything else. Several machines can share one output store:
+each scene and its manifest entry are separate files named by index."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+from shelftote.atomic import atomic_file
+from shelftote.errors import InputError
+
+RUN_FILE = "generator_run.json"
+
+
+def file_hashes(folder: Path) -> dict[str, dict]:
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        if p.is_file():
+            out[p.relative_to(folder).as_posix()] = {"size": p.stat().st_size,
+                                                      "sha256": hashlib.sha256(p.read_bytes()).hexdigest()}
+    return out
+
+
+def scene_done(out: Path, split: str, index: int) -> bool:
+    m = out / "manifest" / f"{index:06d}.json"
+    d = out / split / f"{index:06d}"
+    if not (m.is_file() and d.is_dir()):
+        return False
+    try:
+        files = json.loads(m.read_text())["files"]
+    except (json.JSONDecodeError, KeyError):
+        return False
+    return all((d / rel).is_file() and (d / rel).stat().st_size == f["size"] for rel, f in files.items())
+
+
+def write_scene_atomically(out: Path, split: str, index: int, write: Callable[[Path], None]) -> None:
+    """`write(tmp_dir)` fills a temporary folder; it becomes `<split>/<index>` and then gets its manifest."""
+    final = out / split / f"{index:06d}"
+    tmp = out / f".tmp-{index:06d}-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        write(tmp)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if final.exists():
+        shutil.rmtree(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    os.replace(tmp, final)
+    with atomic_file(out / "manifest" / f"{index:06d}.json") as f:
+        json.dump({"index": index, "split": split, "files": file_hashes(final)}, f, indent=0, sort_keys=True)
+
+
+def prepare(out: Path, run_info: dict, overwrite: bool) -> None:
+    """Create `out`, or check that an existing run there had the same config (resume), or clear it."""
+    out.mkdir(parents=True, exist_ok=True)
+    rf = out / RUN_FILE
+    if rf.is_file() and not overwrite:
+        old = json.loads(rf.read_text())
+        if old != run_info:
+            diff = sorted(k for k in set(old) | set(run_info) if old.get(k) != run_info.get(k))
+            raise InputError(rf, f"{out} holds a run with another config (differs in {', '.join(diff)}); "
+                                 "use another --out or --overwrite")
+    elif overwrite:
+        for p in out.iterdir():
+            shutil.rmtree(p) if p.is_dir() else p.unlink()
+    for stale in out.glob(".tmp-*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    with atomic_file(rf) as f:
+        json.dump(run_info, f, indent=1, sort_keys=True)
+
+
+def _progress(total: int, done0: int, frames_per_scene: float):
+    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                               TimeRemainingColumn)
+
+    return Progress(TextColumn("[bold]generate"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
+                    TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), disable=not sys.stderr.isatty())
+
+
+def run(job: Callable[[int], None], todo: list[int], workers: int = 1, backend: str = "local",
+        ray_address: str | None = None, initializer: Callable[[], None] | None = None,
+        frames_per_scene: float = 16.5) -> float:
+    """Run `job(index)` for every index in `todo`; returns wall seconds. `job` and `initializer` must be
+    picklable (module-level functions or functools.partial of them)."""
+    t0 = time.perf_counter()
+    if not todo:
+        return 0.0
+    prog = _progress(len(todo), 0, frames_per_scene)
+    with prog:
+        task = prog.add_task("scenes", total=len(todo), rate="")
+
+        def tick(n_done: int) -> None:
+            dt = time.perf_counter() - t0
+            prog.update(task, completed=n_done,
+                        rate=f"{n_done / dt:.2f} scenes/s, {n_done * frames_per_scene / dt:.1f} frames/s" if dt > 0 else "")
+            if not sys.stderr.isatty() and (n_done == len(todo) or n_done % max(1, len(todo) // 10) == 0):
+                print(f"generate: {n_done}/{len(todo)} scenes, {n_done / dt:.2f} scenes/s", file=sys.stderr)
+
+        if backend == "ray":
+            _run_ray(job, todo, workers, ray_address, initializer, tick)
+        elif workers <= 1:
+            if initializer:
+                initializer()
+            for k, i in enumerate(todo, start=1):
+                job(i)
+                tick(k)
+        else:
+            import multiprocessing as mp
+
+            ctx = mp.get_context("spawn")  # SAPIEN and Vulkan do not survive fork
+            with ctx.Pool(workers, initializer=initializer) as pool:
+                for k, _ in enumerate(pool.imap_unordered(job, todo), start=1):
+                    tick(k)
+    return time.perf_counter() - t0
+
+
+def run_pipelined(produce: Callable[[int], object], consume: Callable[[int, object], None], todo: list[int],
+                  initializer: Callable[[], None] | None = None) -> float:
+    """`consume(i, produce(i))` for each index, the consume of one index overlapping the produce of the next
+    (one background thread, at most one result waiting: memory stays at two scenes)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    t0 = time.perf_counter()
+    if not todo:
+        return 0.0
+    if initializer:
+        initializer()
+    with _progress(len(todo), 0, 16.5) as prog, ThreadPoolExecutor(1) as writer:
+        task = prog.add_task("scenes", total=len(todo), rate="")
+        pending = None
+        for k, i in enumerate(todo, start=1):
+            item = produce(i)
+            if pending is not None:
+                pending.result()
+                _report(prog, task, k - 1, len(todo), t0)
+            pending = writer.submit(consume, i, item)
+        pending.result()
+        _report(prog, task, len(todo), len(todo), t0)
+    return time.perf_counter() - t0
+
+
+def _report(prog, task, n_done, total, t0) -> None:
+    dt = time.perf_counter() - t0
+    prog.update(task, completed=n_done, rate=f"{n_done / dt:.2f} scenes/s" if dt > 0 else "")
+    if not sys.stderr.isatty() and (n_done == total or n_done % max(1, total // 10) == 0):
+        print(f"generate: {n_done}/{total} scenes, {n_done / dt:.2f} scenes/s", file=sys.stderr)
+
+
+def _run_ray(job, todo, workers, address, initializer, tick) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise InputError(None, "the ray backend needs ray (pip install 'shelftote[dist]')") from None
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
+        started = True
+
+    @ray.remote(num_cpus=1)
+    def remote_job(i):
+        if initializer:
+            initializer()
+        job(i)
+        return i
+
+    try:
+        pending = [remote_job.remote(i) for i in todo]
+        n = 0
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            ray.get(ready)
+            n += len(ready)
+            tick(n)
+    finally:
+        if started:
+            ray.shutdown()

@@ -1,0 +1,218 @@
+"""The `shelftote` generator: Shelf&Tote scenes (shelf bins A-L and the tote) in the canonical format, and the
+embedded mini benchmark."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from shelftote import bop
+from shelftote.catalog import Catalog
+from shelftote.errors import InputError
+
+from . import executor
+from .sensor import SensorConfig
+
+VERSION = 1
+LEVELS = ("1-3", "4-5", "6+")
+
+
+@dataclass(frozen=True)
+class GenConfig:
+    scenes: int = 10
+    seed: int = 0
+    split: str = "test"
+    shelf_fraction: float = 0.5
+    clutter: tuple[str, ...] = LEVELS  # cycled by scene index
+    duplicate_p: float = 0.25
+    lean_p: float = 0.5
+    use_scans: bool = False
+    models_dir: str | None = None
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    plan: tuple[tuple[str, str], ...] = ()  # explicit (environment, clutter) per index, overrides the above
+
+    def scene_kind(self, index: int) -> tuple[str, str]:
+        if self.plan:
+            return tuple(self.plan[index % len(self.plan)])
+        rng = np.random.default_rng(np.random.SeedSequence([self.seed, index, 3]))
+        env = "shelf" if rng.random() < self.shelf_fraction else "tote"
+        return env, self.clutter[index % len(self.clutter)]
+
+    def to_json(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["clutter"], d["plan"] = list(self.clutter), [list(p) for p in self.plan]
+        return d
+
+
+def config_from(path: str | None, overrides: dict) -> GenConfig:
+    raw = {}
+    if path:
+        import yaml
+
+        p = Path(path)
+        if not p.is_file():
+            raise InputError(p, "file not found")
+        try:
+            raw = yaml.safe_load(p.read_text()) or {}
+        except yaml.YAMLError as e:
+            raise InputError(p, f"invalid YAML ({e})") from None
+        if not isinstance(raw, dict):
+            raise InputError(p, "expected a mapping of config keys")
+    raw.update({k: v for k, v in overrides.items() if v is not None})
+    known = {f.name for f in dataclasses.fields(GenConfig)}
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise InputError(path, f"unknown config key {unknown[0]!r} (known: {', '.join(sorted(known))})")
+    sensor = raw.pop("sensor", {}) or {}
+    sknown = {f.name for f in dataclasses.fields(SensorConfig)}
+    if not isinstance(sensor, dict) or set(sensor) - sknown:
+        raise InputError(path, f"sensor: unknown keys {sorted(set(sensor) - sknown)} (known: {', '.join(sorted(sknown))})")
+    for lv in raw.get("clutter", LEVELS):
+        if lv not in LEVELS:
+            raise InputError(path, f"clutter level {lv!r} is not one of {', '.join(LEVELS)}")
+    if "plan" in raw:
+        raw["plan"] = tuple(tuple(p) for p in raw["plan"])
+    if "clutter" in raw:
+        raw["clutter"] = tuple(raw["clutter"])
+    cfg = GenConfig(**raw, sensor=SensorConfig(**sensor))
+    if cfg.scenes < 0 or not 0 <= cfg.shelf_fraction <= 1:
+        raise InputError(path, "scenes must be >= 0 and shelf_fraction in [0, 1]")
+    return cfg
+
+
+def _catalog(cfg: GenConfig) -> Catalog:
+    return Catalog(cfg.models_dir if cfg.use_scans else None)
+
+
+def render_one(cfg: GenConfig, index: int):
+    """Scene `index` of this config, in memory (a pure function of both)."""
+    from .shelf_scene import load_assets, render_scene, sample_layout
+
+    catalog = _catalog(cfg)
+    env, clutter = cfg.scene_kind(index)
+    layout = sample_layout(index, cfg.seed, env, clutter, catalog, cfg.duplicate_p, cfg.lean_p)
+    assets = load_assets([p.obj_id for p in layout.placements], catalog, cfg.use_scans)
+    scene = render_scene(layout, index, cfg.seed, catalog, assets, cfg.sensor, split=cfg.split)
+    scene.extra["clutter_level"] = clutter
+    return scene
+
+
+def write_one(cfg: GenConfig, out: Path, index: int, scene) -> None:
+    executor.write_scene_atomically(out, cfg.split, index, lambda tmp: bop.write_scene(tmp, scene))
+
+
+def generate_one(cfg: GenConfig, out: Path, index: int) -> None:
+    """The job: scene `index` of this config, rendered and written atomically into `out`."""
+    write_one(cfg, out, index, render_one(cfg, index))
+
+
+def _init_worker() -> None:
+    from .warm import keep_warm
+
+    keep_warm()
+
+
+def generate(cfg: GenConfig, out: str | Path, workers: int = 1, backend: str = "local",
+             ray_address: str | None = None, overwrite: bool = False) -> dict:
+    """Generate (or resume) `cfg.scenes` scenes into `out`. Returns counts and timing."""
+    out = Path(out)
+    from shelftote.convert import write_models
+
+    run_info = {"generator": "shelftote", "version": VERSION, "config": cfg.to_json()}
+    executor.prepare(out, run_info, overwrite)
+    catalog = _catalog(cfg)
+    if not (out / "models" / "models_info.json").is_file():
+        write_models(out / "models", catalog, list(range(1, len(catalog) + 1)))
+    bop.write_dataset_info(out, f"shelftote-synthetic-seed{cfg.seed}", [cfg.split],
+                           {"source": {"generator": "shelftote", "version": VERSION}, "objects": catalog.names()})
+    todo = [i for i in range(cfg.scenes) if not executor.scene_done(out, cfg.split, i)]
+    if workers <= 1 and backend == "local":
+        # in one process, scene k is written by a background thread while scene k+1 renders
+        wall = executor.run_pipelined(functools.partial(render_one, cfg), functools.partial(write_one, cfg, out),
+                                      todo, initializer=_init_worker)
+    else:
+        wall = executor.run(functools.partial(generate_one, cfg, out), todo, workers, backend, ray_address,
+                            initializer=_init_worker)
+    return {"scenes": cfg.scenes, "generated": len(todo), "skipped": cfg.scenes - len(todo), "wall_s": wall,
+            "out": str(out)}
+
+
+MINIBENCH = GenConfig(scenes=6, seed=2016, split="test",
+                      plan=(("shelf", "1-3"), ("shelf", "4-5"), ("shelf", "6+"),
+                            ("tote", "1-3"), ("tote", "4-5"), ("tote", "6+")))
+
+
+class ShelfToteGenerator:
+    """Shelf&Tote scenes: shelf bins and the tote, 15 / 18 RGB-D views, poses, masks, occlusion."""
+
+    summary = "Shelf&Tote multi-view RGB-D scenes with 6D poses, masks and occlusion (canonical format)"
+    needs_render = True
+
+    @staticmethod
+    def describe() -> str:
+        fields = "\n".join(f"  {f.name}: {f.default if f.default is not dataclasses.MISSING else '(see sensor)'}"
+                           for f in dataclasses.fields(GenConfig) if f.name != "sensor")
+        sensor = "\n".join(f"    {f.name}: {f.default}" for f in dataclasses.fields(SensorConfig))
+        return (f"shelftote: {ShelfToteGenerator.summary}.\n\nConfig keys (YAML, --config) and defaults:\n{fields}\n"
+                f"  sensor:\n{sensor}\n\nOutput: a canonical dataset (BOP scenewise + scene_info.json), one folder per "
+                "scene index, manifest/ with file hashes; re-running the same command resumes.")
+
+    @staticmethod
+    def main(argv: list[str]) -> int:
+        p = argparse.ArgumentParser(prog="generators run shelftote")
+        p.add_argument("--scenes", type=int)
+        p.add_argument("--seed", type=int)
+        p.add_argument("--out", required=True)
+        p.add_argument("--workers", type=int, default=1)
+        p.add_argument("--backend", choices=["local", "ray"], default="local")
+        p.add_argument("--ray-address")
+        p.add_argument("--config", help="YAML file with config keys (see `generators describe shelftote`)")
+        p.add_argument("--split")
+        p.add_argument("--overwrite", action="store_true", help="discard what --out holds")
+        a = p.parse_args(argv)
+        cfg = config_from(a.config, {"scenes": a.scenes, "seed": a.seed, "split": a.split})
+        r = generate(cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite)
+        print(json.dumps(r))
+        return 0
+
+    @staticmethod
+    def make_minibench(dest: Path) -> None:
+        """Generate the mini benchmark into `dest` in a child process (SAPIEN stays out of the caller)."""
+        import subprocess
+        import sys
+
+        from shelftote.doctor import VULKAN_HELP, vulkan_status
+
+        ok, detail = vulkan_status()
+        if not ok:
+            raise InputError(None, f"the mini benchmark is rendered with SAPIEN, which found no Vulkan device "
+                                   f"({detail}); {VULKAN_HELP}; or pass --dataset")
+        print(f"generating the embedded mini benchmark into {dest} (first use, about a minute)", file=sys.stderr)
+        p = subprocess.run([sys.executable, "-m", "generators.shelftote_gen", "--minibench", str(dest)])
+        if p.returncode != 0:
+            raise InputError(dest, f"mini benchmark generation failed (exit {p.returncode})")
+
+
+def _minibench_main(dest: str) -> int:
+    import os
+    import sys
+
+    r = generate(MINIBENCH, dest, workers=1)
+    print(f"mini benchmark: {r['scenes']} scenes in {r['wall_s']:.0f} s -> {dest}", file=sys.stderr)
+    sys.stderr.flush()
+    os._exit(0)
+
+
+if __name__ == "__main__":
+    import sys
+
+    if len(sys.argv) == 3 and sys.argv[1] == "--minibench":
+        _minibench_main(sys.argv[2])
+    print("usage: python -m generators.shelftote_gen --minibench DEST", file=sys.stderr)
+    sys.exit(2)
