@@ -93,6 +93,37 @@ def _cmd_doctor(a) -> int:
     return 0 if ok else 1
 
 
+def _cmd_download(a) -> int:
+    from . import download as dl
+
+    dest = Path(a.dest) if a.dest else dl.default_dest()
+    if a.list or not a.name:
+        for r in dl.listing(dest):
+            size = "generated" if r["generated"] else ("?" if r["size"] is None else f"{r['size'] / 1e6:.1f} MB")
+            state = "" if r["present"] is None else ("present" if r["present"] else "absent")
+            print(f"{r['name']:<24} {size:>10}  {state:<8} {r['license']:<36} {r['title']}")
+        return 0
+    try:
+        root = dl.download(a.name, dl.Options(dest=dest, mirror=a.mirror, timeout_s=a.timeout, retries=a.retries))
+    except dl.DownloadError as e:
+        print(f"shelftote: {e}", file=sys.stderr)
+        return 1
+    print(root)
+    return 0
+
+
+def _cmd_verify(a) -> int:
+    from . import download as dl
+
+    dest = Path(a.dest) if a.dest else dl.default_dest()
+    problems = dl.verify(a.name, dest)
+    for p in problems:
+        print(p, file=sys.stderr)
+    if not problems:
+        print(f"{a.name}: all files verified")
+    return 1 if problems else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -132,6 +163,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--frame", type=int)
     s.add_argument("--out")
     s.set_defaults(fn=_cmd_show)
+
+    s = sub.add_parser("download", help="fetch, verify and convert a registered dataset")
+    s.add_argument("name", nargs="?")
+    s.add_argument("--list", action="store_true", help="names, sizes, licenses and what is present")
+    s.add_argument("--dest", help="data folder (default $SHELFTOTE_DATA or ~/.local/share/shelftote)")
+    s.add_argument("--mirror", help="fetch BASE/NAME/<file> instead (file:// or http(s)://); or SHELFTOTE_MIRROR")
+    s.add_argument("--timeout", type=float, default=30.0, help="seconds without data before a retry")
+    s.add_argument("--retries", type=int, default=4)
+    s.set_defaults(fn=_cmd_download)
+
+    s = sub.add_parser("verify", help="re-check a downloaded dataset")
+    s.add_argument("name")
+    s.add_argument("--dest")
+    s.set_defaults(fn=_cmd_verify)
 
     s = sub.add_parser("doctor", help="check the installation and the Vulkan device")
     s.add_argument("--no-vulkan", action="store_true", help="skip the SAPIEN render probe")
