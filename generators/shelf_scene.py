@@ -224,10 +224,21 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
             dropped.append(oid)
             scene.remove_entity(e)
     intr = REALSENSE
-    cam = scene.add_camera("cam", intr.width, intr.height, 1.0, 0.02, 5.0)
-    cam.set_focal_lengths(intr.fx, intr.fy)
-    cam.set_principal_point(intr.cx + 0.5, intr.cy + 0.5)  # SAPIEN's pixel centres sit at +0.5
+    # two cameras, so that view k+1 renders (take_picture only submits) while view k is labelled
+    cams = []
+    for c in range(2):
+        cam = scene.add_camera(f"cam{c}", intr.width, intr.height, 1.0, 0.02, 5.0)
+        cam.set_focal_lengths(intr.fx, intr.fy)
+        cam.set_principal_point(intr.cx + 0.5, intr.cy + 0.5)  # SAPIEN's pixel centres sit at +0.5
+        cams.append(cam)
     views = tote_views() if layout.environment == "tote" else shelf_views()
+
+    def submit(k: int) -> None:
+        cams[k % 2].set_entity_pose(_pose(views[k] @ _CV_TO_ENTITY))
+        scene.update_render()
+        cams[k % 2].take_picture()
+
+    submit(0)
     rng = np.random.default_rng(np.random.SeedSequence([seed, layout.index, 11]))
     recorded = recorded_poses(views, rng, sensor)
     lut = np.full(max([e.per_scene_id for e, _, _ in kept], default=0) + 2, -1, np.int64)
@@ -238,13 +249,13 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     full_px = np.zeros((len(views), len(kept)))
     vis_px = np.zeros((len(views), len(kept)))
     for k, (T_true, T_rec) in enumerate(zip(views, recorded)):
-        cam.set_entity_pose(_pose(T_true @ _CV_TO_ENTITY))
-        scene.update_render()
-        cam.take_picture()
+        cam = cams[k % 2]
         rgba = cam.get_picture("Color")
         pos = cam.get_picture("Position")
         seg = cam.get_picture("Segmentation")[..., 1]
         normal_gl = cam.get_picture("Normal")[..., :3]
+        if k + 1 < len(views):
+            submit(k + 1)
         color = (np.clip(rgba[..., :3], 0, 1) * 255 + 0.5).astype(np.uint8)
         depth_clean = np.where(pos[..., 3] < 1, -pos[..., 2], 0.0).astype(np.float32)
         normals = normal_gl * np.array([1, -1, -1], np.float32)  # OpenGL camera axes -> OpenCV
