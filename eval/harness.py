@@ -69,6 +69,19 @@ def pose_ground_truth(ds: Dataset, split: str) -> tuple[PoseRows, dict]:
     return gt, attrs
 
 
+def without_ground_truth(scene, keep_labels: bool = False):
+    """A copy of `scene` with what a method must not see removed: object poses and occlusion, true camera
+    poses, clean depth, instance masks, and (unless `keep_labels`, for segmentation-oracle ablations) the
+    label images. Object ids and names stay: the APC task gives the list of objects in each bin."""
+    import dataclasses
+
+    frames = [dataclasses.replace(fr, mask_sources={}, cam_to_world_true=None, depth_clean_source=None,
+                                  label_source=fr.label_source if keep_labels else None) for fr in scene.frames]
+    objects = [dataclasses.replace(o, obj_to_world=None, occlusion=None) for o in scene.objects]
+    extra = {k: v for k, v in scene.extra.items() if k in ("source", "bin_to_world", "clutter_level")}
+    return dataclasses.replace(scene, objects=objects, frames=frames, extra=extra)
+
+
 def run_pose_method(ds: Dataset, split: str, method) -> PoseRows:
     """Call `method.predict` on every scene; timing per scene goes into the `time` column."""
     from shelftote.show import load_models
@@ -76,8 +89,9 @@ def run_pose_method(ds: Dataset, split: str, method) -> PoseRows:
     rows = []
     scene_ids = ds.scene_ids(split)
     models = load_models(ds, list(ds.models_info))
+    oracle = bool(getattr(method, "oracle_segmentation", False))
     for sid in track(scene_ids, total=len(scene_ids), description=f"{method.name} pose", unit="scenes"):
-        sc = ds.scene(split, sid)
+        sc = without_ground_truth(ds.scene(split, sid), keep_labels=oracle)
         t0 = time.perf_counter()
         ests = method.predict(sc, models)
         dt = time.perf_counter() - t0

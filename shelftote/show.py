@@ -66,13 +66,17 @@ def draw_frame(scene: Scene, frame: Frame, models: dict[int, tuple[np.ndarray, n
             p = [tuple(int(round(x)) for x in q) for q in uv]
             for end, col in zip(p[1:], [(255, 0, 0), (0, 255, 0), (0, 0, 255)]):
                 cv2.line(img, p[0], end, col, 2, lineType=cv2.LINE_AA)
-    y = 18
+    lines = []
     for oid, c in obj_color.items():
         names = [o.name for o in scene.objects if o.obj_id == oid]
-        text = f"{oid:2d} {names[0]}" + (f" x{len(names)}" if len(names) > 1 else "")
-        cv2.putText(img, text, (9, y + 1), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(img, text, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.45, tuple(int(x) for x in c), 1, cv2.LINE_AA)
-        y += 18
+        lines.append((f"{oid:2d} {names[0]}" + (f" x{len(names)}" if len(names) > 1 else ""), c))
+    if lines:
+        width = max(cv2.getTextSize(t, cv2.FONT_HERSHEY_SIMPLEX, 0.45, 1)[0][0] for t, _ in lines)
+        x1, y1 = min(img.shape[1], 16 + width), min(img.shape[0], 10 + 18 * len(lines))
+        img[4:y1, 4:x1] = (img[4:y1, 4:x1] * 0.35).astype(np.uint8)  # a dark panel under the legend
+        for k, (text, c) in enumerate(lines):
+            cv2.putText(img, text, (10, 20 + 18 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                        tuple(min(255, 60 + int(x)) for x in c), 1, cv2.LINE_AA)
     return img
 
 

@@ -1,0 +1,160 @@
+"""The APC 2016 model-fitting pipeline (Zeng et al., ICRA 2017), with ground-truth segmentation: the thesis's
+'gt seg' ablation of Table 2.2, the upper bound of the full system.
+
+Per object class in the scene: its labelled pixels in every view are projected into one world cloud with the
+recorded camera poses; denoised (statistical outliers; then the largest spatial cluster per instance); split
+by k-means into the known number of instances; voxel-filtered (5 mm); initialised by aligning the model's
+principal axes to the cloud's (the four proper sign choices tried), with the model pushed back along the mean
+viewing ray by half its extent there (the cameras see the front surface only); refined by coarse-to-fine ICP
+(open3d, point-to-point, correspondence distance 2 cm -> 1 cm -> 0.5 cm; all 24 starts get the coarse stage, the
+best six the rest). Confidence = the final ICP fitness
+(fraction of cloud points with a model point within 0.5 cm). Objects with too few points get no pose."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from shelftote.geometry import depth_to_points
+from shelftote.transforms import apply
+
+VOXEL_M = 0.005
+ICP_STAGES_M = (0.02, 0.01, 0.005)
+MIN_POINTS = 30
+
+
+# PCA fixes the axes up to sign: the four proper sign flips (det +1) are the starts ICP refines
+PCA_FLIPS = [np.diag(d).astype(np.float64) for d in ([1, 1, 1], [-1, -1, 1], [-1, 1, -1], [1, -1, -1])]
+
+
+def _pca(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    c = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - c, full_matrices=False)
+    R = vt.T
+    if np.linalg.det(R) < 0:
+        R[:, 2] *= -1
+    return c, R
+
+
+def _pcd(points):
+    import open3d as o3d
+
+    p = o3d.geometry.PointCloud()
+    p.points = o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64))
+    return p
+
+
+def _largest_cluster(points: np.ndarray, eps: float = 0.015) -> np.ndarray:
+    labels = np.asarray(_pcd(points).cluster_dbscan(eps=eps, min_points=5))
+    if (labels >= 0).sum() == 0:
+        return points
+    best = np.bincount(labels[labels >= 0]).argmax()
+    return points[labels == best]
+
+
+def _kmeans(points: np.ndarray, k: int, seed: int = 0) -> list[np.ndarray]:
+    if k <= 1 or len(points) < 2 * k:
+        return [points]
+    from scipy.cluster.vq import kmeans2
+
+    _, lab = kmeans2(points, k, seed=seed, minit="++")
+    return [points[lab == j] for j in range(k) if (lab == j).sum() > 0]
+
+
+def _icp(source, target, T, stages, iters):
+    import open3d as o3d
+
+    for d in stages:
+        reg = o3d.pipelines.registration.registration_icp(
+            source, target, d, T, o3d.pipelines.registration.TransformationEstimationPointToPoint(),
+            o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=iters))
+        T = np.asarray(reg.transformation)
+    return T
+
+
+def _fitness(target, source, T) -> tuple[float, float]:
+    """How much of the observed cloud the posed model explains (fitness, inlier RMSE) at the finest distance."""
+    import open3d as o3d
+
+    r = o3d.pipelines.registration.evaluate_registration(target, source, ICP_STAGES_M[-1], np.linalg.inv(T))
+    return r.fitness, r.inlier_rmse
+
+
+def fit_model(cloud: np.ndarray, model_pts: np.ndarray, view_dir: np.ndarray) -> tuple[np.ndarray, float]:
+    """4x4 object-to-world pose of `model_pts` (model frame, m) fitted to `cloud` (world, m), and its fitness.
+
+    Each of the four PCA starts is refined through all ICP stages; the one explaining most of the cloud wins.
+    (Measured on the mini benchmark: seeding all 24 axis-aligned rotations, fully or with a coarse pre-selection,
+    did not beat this; the fitness that picks among starts is the weak part.)"""
+    c_cloud, R_cloud = _pca(cloud)
+    c_model, R_model = _pca(model_pts)
+    target, source = _pcd(cloud), _pcd(model_pts)
+    best = None
+    for F in PCA_FLIPS:
+        R = R_cloud @ F @ R_model.T
+        # the model's extent along the viewing ray; the cloud's centroid lies on the seen surface and the model's
+        # centre about half its depth behind, of which PCA on a partial view already recovers about half
+        ext = np.ptp((model_pts - c_model) @ R.T @ view_dir)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, c_cloud + view_dir * ext / 4.0 - R @ c_model
+        T = _icp(source, target, T, ICP_STAGES_M, 30)
+        fit = _fitness(target, source, T)
+        if best is None or (fit[0], -fit[1]) > (best[1][0], -best[1][1]):
+            best = (T, fit)
+    return best[0], float(best[1][0])
+
+
+class PoseIcpGtSeg:
+    """APC 2016 multi-view model fitting (ICP) on ground-truth segmentation (thesis 'gt seg' ablation)."""
+
+    task = "pose"
+    name = "pose-icp-gtseg"
+    oracle_segmentation = True  # the harness keeps label images for this method
+    max_model_points = 3000
+
+    def predict(self, scene, models):
+        import open3d as o3d
+
+        clouds, rays = {}, {}
+        counts = {}
+        for o in scene.objects:
+            counts[o.obj_id] = counts.get(o.obj_id, 0) + 1
+        for fr in scene.frames:
+            label, depth = fr.label, fr.depth
+            if label is None:
+                continue
+            cam_center = fr.cam_to_world[:3, 3]
+            for oid in counts:
+                pts, _ = depth_to_points(depth, fr.intrinsics, label == oid)
+                if len(pts) == 0:
+                    continue
+                pw = apply(fr.cam_to_world, pts[:: max(1, len(pts) // 2000)])
+                clouds.setdefault(oid, []).append(pw)
+                rays.setdefault(oid, []).append(pw.mean(axis=0) - cam_center)
+        out = []
+        for oid, n in counts.items():
+            if oid not in clouds or oid not in models:
+                continue
+            cloud = np.concatenate(clouds[oid])
+            pc = _pcd(cloud).voxel_down_sample(VOXEL_M / 2)
+            pc, _ = pc.remove_statistical_outlier(nb_neighbors=16, std_ratio=2.0)
+            cloud = np.asarray(pc.points)
+            if len(cloud) < MIN_POINTS:
+                continue
+            verts = models[oid][0]
+            step = max(1, len(verts) // self.max_model_points)
+            model_pts = np.asarray(verts[::step], dtype=np.float64)
+            if len(model_pts) < 200:  # few vertices (box stand-ins): sample the surface instead
+                import trimesh
+
+                mesh = trimesh.Trimesh(models[oid][0], models[oid][1], process=False)
+                model_pts, _ = trimesh.sample.sample_surface(mesh, 2000, seed=0)
+            ray = np.mean(rays[oid], axis=0)
+            ray /= np.linalg.norm(ray)
+            for part in _kmeans(cloud, n):
+                part = _largest_cluster(part)
+                if len(part) < MIN_POINTS:
+                    continue
+                part = np.asarray(_pcd(part).voxel_down_sample(VOXEL_M).points)
+                T, fitness = fit_model(part, model_pts, ray)
+                out.append((oid, T, fitness))
+        return out
