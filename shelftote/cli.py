@@ -194,7 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
 PLUGIN_GROUP = "shelftote.commands"
 PLUGIN_HELP = {"score": "score prediction files (pose, suction, grasp, recognition)",
                "eval": "run or score a method on a benchmark; tables, JSON, HTML report",
-               "methods": "list the registered methods"}
+               "methods": "list the registered methods",
+               "annotate": "local web tools: 6D pose annotator and affordance painter"}
 
 
 def _plugins():

@@ -13,8 +13,9 @@ from shelftote.convert import convert_apc2016, write_models
 from tests.helpers import tiny_scene
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "shelftote.cli", *map(str, args)], capture_output=True, text=True)
+def _cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "shelftote.cli", *map(str, args)], capture_output=True, text=True,
+                          env=env)
 
 
 def test_segmentation_reproduces_the_original_evaluator(sample_scene, tmp_path):
@@ -55,17 +56,21 @@ def _tiny_dataset(tmp_path):
 
 
 METHOD_FILE = '''
+import os
 import numpy as np
+from shelftote.bop import Dataset
 
 class Shifted:
-    """Test method: the ground-truth pose of each posed object, shifted along x by 3 cm for object 22 and
-    by 8 cm for object 8 (so translation is right for one, wrong for the other)."""
+    """Test method: the ground-truth pose of each posed object (read from the dataset on disk: the harness
+    hides it from methods), shifted along x by 3 cm for object 22 and by 8 cm for object 8."""
     task = "pose"
     name = "shifted-gt"
 
     def predict(self, scene, models):
+        assert all(o.obj_to_world is None for o in scene.objects), "the harness must hide ground truth"
+        truth = Dataset(os.environ["SHIFTED_GT_DATASET"]).scene(scene.split, scene.scene_id)
         out = []
-        for o in scene.objects:
+        for o in truth.objects:
             if o.obj_to_world is None:
                 continue
             T = o.obj_to_world.copy()
@@ -77,8 +82,11 @@ class Shifted:
 
 def test_pose_eval_with_a_method_file(tmp_path):
     ds = _tiny_dataset(tmp_path)
+    import os
+
     (tmp_path / "m.py").write_text(METHOD_FILE)
-    p = _cli("eval", "--task", "pose", "--dataset", ds, "--method", tmp_path / "m.py", "--out", tmp_path / "o")
+    env = dict(os.environ, SHIFTED_GT_DATASET=str(ds))
+    p = _cli("eval", "--task", "pose", "--dataset", ds, "--method", tmp_path / "m.py", "--out", tmp_path / "o", env=env)
     assert p.returncode == 0, p.stderr
     assert "shifted-gt (rot.)" in p.stdout and "thesis: Full (rot.)" in p.stdout
     r = json.loads((tmp_path / "o" / "results.json").read_text())["result"]

@@ -1,0 +1,172 @@
+"""The local web server of `shelftote annotate`: static front-end (three.js from npm, served from
+annotate/web/node_modules), dataset files read-only, a JSON API over `store.py`. Loopback by default; a bad
+request gets a 4xx with a JSON message; nothing outside the dataset folder is read or written."""
+
+from __future__ import annotations
+
+import json
+import mimetypes
+import re
+import threading
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from urllib.parse import parse_qs, unquote, urlparse
+
+from .store import AffordanceStore, BadRequest, SceneStore
+
+WEB = Path(__file__).with_name("web")
+THREE = WEB / "node_modules" / "three"
+STATIC = {"/": "index.html", "/index.html": "index.html", "/app.js": "app.js", "/style.css": "style.css"}
+SERVED_FILES = re.compile(r"^[\w./-]+\.(png|json|txt)$")
+MAX_BODY = 10 * 1024 * 1024
+
+
+def front_end_problem() -> str | None:
+    if not (THREE / "build" / "three.module.js").is_file():
+        return (f"the front-end libraries are not installed; run `npm ci --prefix {WEB}` "
+                "(three.js from the npm registry)")
+    return None
+
+
+class App:
+    def __init__(self, root: Path):
+        self.root = Path(root).resolve()
+        self.scenes = SceneStore(self.root) if (self.root / "dataset_info.json").is_file() else None
+        has_arc = (self.root / "color-input").is_dir() or (self.root / "heightmap-color").is_dir()
+        self.affordance = AffordanceStore(self.root) if has_arc else None
+        if self.scenes is None and self.affordance is None:
+            from shelftote.errors import InputError
+
+            raise InputError(self.root, "neither a canonical dataset (dataset_info.json) nor an ARC affordance "
+                                        "folder (color-input/ or heightmap-color/)")
+
+    def file_path(self, rel: str) -> Path:
+        rel = unquote(rel)
+        if not SERVED_FILES.match(rel) or ".." in Path(rel).parts:
+            raise BadRequest(f"not a servable file: {rel!r}", 404)
+        p = (self.root / rel).resolve()
+        if not p.is_relative_to(self.root) or not p.is_file():
+            raise BadRequest(f"no such file: {rel!r}", 404)
+        return p
+
+
+def make_handler(app: App):
+    class Handler(BaseHTTPRequestHandler):
+        server_version = "shelftote-annotate"
+
+        def log_message(self, fmt, *args):  # quiet; errors go to the client as JSON
+            pass
+
+        def _send(self, status: int, body: bytes, ctype: str) -> None:
+            self.send_response(status)
+            self.send_header("Content-Type", ctype)
+            self.send_header("Content-Length", str(len(body)))
+            self.send_header("Cache-Control", "no-store")
+            self.end_headers()
+            self.wfile.write(body)
+
+        def _json(self, obj, status: int = 200) -> None:
+            self._send(status, json.dumps(obj).encode(), "application/json")
+
+        def _error(self, status: int, message: str) -> None:
+            self._json({"error": message}, status)
+
+        def _file(self, path: Path) -> None:
+            ctype = mimetypes.guess_type(path.name)[0] or "application/octet-stream"
+            if path.suffix == ".js":
+                ctype = "text/javascript"
+            self._send(200, path.read_bytes(), ctype)
+
+        def do_GET(self):
+            try:
+                self._get()
+            except BadRequest as e:
+                self._error(e.status, str(e))
+            except (BrokenPipeError, ConnectionResetError):
+                pass
+
+        def do_POST(self):
+            try:
+                n = int(self.headers.get("Content-Length", "0"))
+                if n > MAX_BODY:
+                    raise BadRequest("request body too large", 413)
+                try:
+                    body = json.loads(self.rfile.read(n) or b"{}")
+                except json.JSONDecodeError as e:
+                    raise BadRequest(f"body is not JSON ({e.msg})") from None
+                if not isinstance(body, dict):
+                    raise BadRequest("body must be a JSON object")
+                self._post(body)
+            except BadRequest as e:
+                self._error(e.status, str(e))
+            except (BrokenPipeError, ConnectionResetError):
+                pass
+
+        def _get(self):
+            url = urlparse(self.path)
+            path, q = url.path, parse_qs(url.query)
+            if path in STATIC:
+                return self._file(WEB / STATIC[path])
+            if path.startswith("/vendor/three/"):
+                rel = path[len("/vendor/three/"):]
+                p = (THREE / rel).resolve()
+                if not (rel.startswith(("build/", "examples/jsm/")) and p.is_relative_to(THREE.resolve()) and p.is_file()):
+                    raise BadRequest(f"no such library file: {rel!r}", 404)
+                return self._file(p)
+            if path.startswith("/files/"):
+                return self._file(app.file_path(path[len("/files/"):]))
+            if path == "/api/info":
+                return self._json({"scenes": app.scenes is not None, "affordance": app.affordance is not None,
+                                   "root": str(app.root)})
+            m = re.fullmatch(r"/api/scene/(\w+)/(\d+)(/cloud)?", path)
+            if path == "/api/scenes":
+                return self._json(self._scenes().scenes())
+            if m:
+                split, sid = m.group(1), int(m.group(2))
+                if m.group(3):
+                    stride = int(q.get("stride", ["4"])[0]) if q.get("stride", ["4"])[0].isdigit() else 4
+                    return self._send(200, self._scenes().cloud(split, sid, stride), "application/octet-stream")
+                return self._json(self._scenes().scene(split, sid))
+            m = re.fullmatch(r"/api/model/(\d+)", path)
+            if m:
+                return self._json(self._scenes().model(int(m.group(1))))
+            if path == "/api/affordance":
+                return self._json(self._aff().items())
+            raise BadRequest(f"no such endpoint: GET {path}", 404)
+
+        def _post(self, body: dict):
+            path = urlparse(self.path).path
+            m = re.fullmatch(r"/api/scene/(\w+)/(\d+)/(pose|undo)", path)
+            if m:
+                split, sid, action = m.group(1), int(m.group(2)), m.group(3)
+                if action == "undo":
+                    return self._json(self._scenes().undo(split, sid))
+                if not isinstance(body.get("index"), int):
+                    raise BadRequest("pose needs an integer 'index'")
+                return self._json(self._scenes().set_pose(split, sid, body["index"], body.get("obj_to_world")))
+            m = re.fullmatch(r"/api/affordance/(suction|grasp)/([\w.-]+)", path)
+            if m:
+                return self._json(self._aff().save(m.group(1), m.group(2), body.get("strokes")))
+            raise BadRequest(f"no such endpoint: POST {path}", 404)
+
+        def _scenes(self) -> SceneStore:
+            if app.scenes is None:
+                raise BadRequest("this folder is not a canonical dataset", 404)
+            return app.scenes
+
+        def _aff(self) -> AffordanceStore:
+            if app.affordance is None:
+                raise BadRequest("this folder has no ARC affordance images", 404)
+            return app.affordance
+
+    return Handler
+
+
+def serve(root: Path, host: str = "127.0.0.1", port: int = 8765) -> ThreadingHTTPServer:
+    """A started server (in a daemon thread); `.server_address` tells the port when `port` = 0."""
+    app = App(root)
+    httpd = ThreadingHTTPServer((host, port), make_handler(app))
+    httpd.daemon_threads = True
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    return httpd

@@ -1,0 +1,251 @@
+"""What the annotation tools read and write in a dataset (pure file logic; the server is a thin layer over it).
+
+Pose edits update `scene_info.json` (the object's world pose) and `scene_gt.json` (its per-image pose), each
+replaced atomically, under a per-scene lock so that two tabs saving at once serialise; every edit is appended to
+`annotations/history.jsonl` beside them (the previous pose included), which `undo` pops. Affordance labels are
+written in the ARC layout: `label/NAME.png` (suction) and `label/NAME-RR.png` for the 16 rotations (grasps),
+0 negative, 128 positive, 255 unlabeled. Nothing is written outside the dataset folder."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from shelftote import images
+from shelftote.atomic import atomic_file
+from shelftote.bop import Dataset
+from shelftote.transforms import inv, rigid_problem
+
+POSITIVE, NEGATIVE, UNLABELED = 128, 0, 255
+N_ROT = 16
+
+_locks: dict[str, threading.Lock] = {}
+_locks_guard = threading.Lock()
+
+
+class BadRequest(Exception):
+    """The client asked for something invalid; becomes a 4xx with this message."""
+
+    def __init__(self, message: str, status: int = 400):
+        super().__init__(message)
+        self.status = status
+
+
+def _lock(key: str) -> threading.Lock:
+    with _locks_guard:
+        return _locks.setdefault(key, threading.Lock())
+
+
+def _json_write(path: Path, obj) -> None:
+    with atomic_file(path) as f:
+        json.dump(obj, f, indent=1)
+        f.write("\n")
+
+
+class SceneStore:
+    """Pose annotation of one canonical dataset."""
+
+    def __init__(self, root: Path):
+        self.ds = Dataset(root)
+        self.root = self.ds.root.resolve()
+
+    def scene_dir(self, split: str, scene_id: int) -> Path:
+        if split not in self.ds.splits() or scene_id not in self.ds.scene_ids(split):
+            raise BadRequest(f"no scene {scene_id} in split {split!r}", 404)
+        return self.ds.scene_dir(split, scene_id)
+
+    def scenes(self) -> list[dict]:
+        out = []
+        for split in self.ds.splits():
+            for sid in self.ds.scene_ids(split):
+                info = json.loads((self.ds.scene_dir(split, sid) / "scene_info.json").read_text())
+                out.append({"split": split, "scene_id": sid, "name": info.get("name", ""),
+                            "environment": info["environment"], "n_objects": len(info["objects"])})
+        return out
+
+    def scene(self, split: str, scene_id: int) -> dict:
+        d = self.scene_dir(split, scene_id)
+        info = json.loads((d / "scene_info.json").read_text())
+        sc = self.ds.scene(split, scene_id)
+        frames = [{"im_id": fr.im_id, "K": fr.intrinsics.K.tolist(), "width": fr.intrinsics.width,
+                   "height": fr.intrinsics.height, "cam_to_world": fr.cam_to_world.tolist(),
+                   "rgb": f"/files/{split}/{scene_id:06d}/rgb/{fr.im_id:06d}.png"} for fr in sc.frames]
+        return {"split": split, "scene_id": scene_id, "name": info.get("name", ""), "objects": info["objects"],
+                "frames": frames, "history": len(self._history(d))}
+
+    def cloud(self, split: str, scene_id: int, stride: int = 4, max_points: int = 200_000) -> bytes:
+        """The fused world cloud as little-endian float32 x, y, z, r, g, b (colors in [0, 1])."""
+        from shelftote.geometry import fuse_views
+
+        self.scene_dir(split, scene_id)
+        sc = self.ds.scene(split, scene_id)
+        pts, cols = fuse_views(sc.frames, stride=max(1, int(stride)))
+        if len(pts) > max_points:
+            pts, cols = pts[:: len(pts) // max_points + 1], cols[:: len(pts) // max_points + 1]
+        return np.concatenate([pts, cols / 255.0], axis=1).astype("<f4").tobytes()
+
+    def model(self, obj_id: int) -> dict:
+        import trimesh
+
+        p = self.ds.model_path(int(obj_id))
+        if not p.is_file():
+            raise BadRequest(f"no model for object {obj_id}", 404)
+        m = trimesh.load(p, process=False, force="mesh")
+        return {"obj_id": int(obj_id), "vertices": (np.asarray(m.vertices) / 1000.0).round(6).ravel().tolist(),
+                "faces": np.asarray(m.faces).ravel().tolist()}
+
+    def _history(self, d: Path) -> list[dict]:
+        h = d / "annotations" / "history.jsonl"
+        return [json.loads(l) for l in h.read_text().splitlines() if l.strip()] if h.is_file() else []
+
+    def set_pose(self, split: str, scene_id: int, index: int, obj_to_world) -> dict:
+        T = np.asarray(obj_to_world, dtype=np.float64)
+        if T.shape != (4, 4):
+            raise BadRequest(f"obj_to_world must be 4x4, got shape {T.shape}")
+        problem = rigid_problem(T, tol=1e-4)
+        if problem:
+            raise BadRequest(f"obj_to_world is not a rigid transform: {problem}")
+        d = self.scene_dir(split, scene_id)
+        with _lock(str(d)):
+            info = json.loads((d / "scene_info.json").read_text())
+            if not 0 <= index < len(info["objects"]):
+                raise BadRequest(f"object index {index} out of range (scene has {len(info['objects'])})")
+            before = info["objects"][index].get("obj_to_world")
+            self._apply(d, info, index, T.tolist())
+            self._append_history(d, {"time": time.time(), "index": index, "before": before, "after": T.tolist()})
+        return {"ok": True, "history": len(self._history(d))}
+
+    def undo(self, split: str, scene_id: int) -> dict:
+        d = self.scene_dir(split, scene_id)
+        with _lock(str(d)):
+            hist = self._history(d)
+            if not hist:
+                raise BadRequest("nothing to undo", 409)
+            last = hist.pop()
+            info = json.loads((d / "scene_info.json").read_text())
+            self._apply(d, info, last["index"], last["before"])
+            with atomic_file(d / "annotations" / "history.jsonl") as f:
+                f.write("".join(json.dumps(h) + "\n" for h in hist))
+        return {"ok": True, "history": len(hist)}
+
+    def _append_history(self, d: Path, entry: dict) -> None:
+        hist = self._history(d) + [entry]
+        (d / "annotations").mkdir(exist_ok=True)
+        with atomic_file(d / "annotations" / "history.jsonl") as f:
+            f.write("".join(json.dumps(h) + "\n" for h in hist))
+
+    def _apply(self, d: Path, info: dict, index: int, T) -> None:
+        """Write the object's pose into scene_info.json and rebuild scene_gt.json from the posed objects."""
+        info["objects"][index]["obj_to_world"] = T
+        posed = [o for o in info["objects"] if o.get("obj_to_world") is not None]
+        for g, o in enumerate(info["objects"]):
+            o["gt_index"] = posed.index(o) if o.get("obj_to_world") is not None else None
+        cams = json.loads((d / "scene_camera.json").read_text())
+        true = info.get("cam_to_world_true", {})
+        gts = {}
+        for key, c in cams.items():
+            if key in true:
+                w2c = inv(np.asarray(true[key]))
+            else:
+                w2c = np.eye(4)
+                w2c[:3, :3] = np.asarray(c["cam_R_w2c"]).reshape(3, 3)
+                w2c[:3, 3] = np.asarray(c["cam_t_w2c"]) / 1000.0
+            gts[key] = []
+            for o in posed:
+                o2c = w2c @ np.asarray(o["obj_to_world"])
+                gts[key].append({"obj_id": o["obj_id"], "cam_R_m2c": o2c[:3, :3].ravel().tolist(),
+                                 "cam_t_m2c": (o2c[:3, 3] * 1000.0).tolist()})
+        _json_write(d / "scene_gt.json", gts)
+        _json_write(d / "scene_info.json", info)
+
+
+class AffordanceStore:
+    """Suction and grasp labels in an ARC 2017 layout folder."""
+
+    def __init__(self, root: Path):
+        self.root = Path(root).resolve()
+
+    def items(self) -> list[dict]:
+        out = []
+        for p in sorted((self.root / "color-input").glob("*.png")):
+            out.append({"kind": "suction", "name": p.stem, "image": f"/files/color-input/{p.name}"})
+        for p in sorted((self.root / "heightmap-color").glob("*.png")):
+            out.append({"kind": "grasp", "name": p.stem, "image": f"/files/heightmap-color/{p.name}"})
+        return out
+
+    def _image_shape(self, kind: str, name: str) -> tuple[int, int]:
+        if "/" in name or "\\" in name or name.startswith("."):
+            raise BadRequest(f"bad image name {name!r}")
+        sub = "color-input" if kind == "suction" else "heightmap-color"
+        p = self.root / sub / f"{name}.png"
+        if not p.is_file():
+            raise BadRequest(f"no {kind} image {name!r}", 404)
+        return images.read_color(p).shape[:2]
+
+    def save(self, kind: str, name: str, strokes: list[dict]) -> dict:
+        if kind not in ("suction", "grasp"):
+            raise BadRequest(f"kind must be suction or grasp, got {kind!r}")
+        if not isinstance(strokes, list):
+            raise BadRequest("strokes must be a list")
+        H, W = self._image_shape(kind, name)
+        (self.root / "label").mkdir(exist_ok=True)
+        with _lock(str(self.root / "label" / name)):
+            if kind == "suction":
+                p = self.root / "label" / f"{name}.png"
+                lab = images.read_uint8(p, (H, W)) if p.is_file() else np.full((H, W), UNLABELED, np.uint8)
+                for s in strokes:
+                    x, y, r, value = _stroke(s, ("x", "y", "radius"))
+                    cv2.circle(lab, (int(round(x)), int(round(y))), max(1, int(round(r))), int(value), -1)
+                _write_png_atomic(p, lab)
+                return {"ok": True, "labelled_px": int((lab < UNLABELED).sum())}
+            labs = []
+            for r in range(N_ROT):
+                p = self.root / "label" / f"{name}-{r:02d}.png"
+                labs.append(images.read_uint8(p, (H, W)) if p.is_file() else np.full((H, W), UNLABELED, np.uint8))
+            for s in strokes:
+                x, y, angle, value = _stroke(s, ("x", "y", "angle_deg"))
+                length = float(s.get("length", 20))
+                width = float(s.get("width", 6))
+                r = int(round((angle % 180.0) / (360.0 / N_ROT))) % N_ROT
+                # in rotation r's frame (the heightmap turned by r * 22.5 degrees about its centre, as
+                # shelftote.heightmap.rotations does) the grasp is horizontal
+                M = cv2.getRotationMatrix2D(((W - 1) / 2, (H - 1) / 2), r * 360.0 / N_ROT, 1.0)
+                cx, cy = M @ np.array([x, y, 1.0])
+                x0, x1 = int(round(cx - length / 2)), int(round(cx + length / 2))
+                y0, y1 = int(round(cy - width / 2)), int(round(cy + width / 2))
+                cv2.rectangle(labs[r], (x0, y0), (x1, y1), int(value), -1)
+                # a parallel-jaw grasp is symmetric under a half turn: the same label in the opposite rotation
+                M2 = cv2.getRotationMatrix2D(((W - 1) / 2, (H - 1) / 2), (r + N_ROT // 2) * 360.0 / N_ROT, 1.0)
+                cx2, cy2 = M2 @ np.array([x, y, 1.0])
+                cv2.rectangle(labs[(r + N_ROT // 2) % N_ROT],
+                              (int(round(cx2 - length / 2)), int(round(cy2 - width / 2))),
+                              (int(round(cx2 + length / 2)), int(round(cy2 + width / 2))), int(value), -1)
+            for r, lab in enumerate(labs):
+                _write_png_atomic(self.root / "label" / f"{name}-{r:02d}.png", lab)
+            return {"ok": True, "labelled_px": int(sum((l < UNLABELED).sum() for l in labs))}
+
+
+def _stroke(s: dict, keys) -> tuple:
+    if not isinstance(s, dict):
+        raise BadRequest("each stroke must be an object")
+    try:
+        vals = [float(s[k]) for k in keys]
+    except (KeyError, TypeError, ValueError):
+        raise BadRequest(f"a stroke needs numeric {', '.join(keys)}") from None
+    if not all(np.isfinite(vals)):
+        raise BadRequest("stroke values must be finite")
+    label = s.get("label")
+    if label not in ("positive", "negative", "erase"):
+        raise BadRequest(f"stroke label must be positive, negative or erase, got {label!r}")
+    return (*vals, {"positive": POSITIVE, "negative": NEGATIVE, "erase": UNLABELED}[label])
+
+
+def _write_png_atomic(path: Path, img: np.ndarray) -> None:
+    ok, buf = cv2.imencode(".png", img, images.PNG_PARAMS)
+    with atomic_file(path, "wb") as f:
+        f.write(buf.tobytes())

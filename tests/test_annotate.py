@@ -1,0 +1,226 @@
+"""annotate/: the API (bad requests, concurrent saves, writes confined to the dataset) and both tools end to end
+in headless Chromium (Debian's chromium + chromium-driver, driven by Selenium)."""
+
+import json
+import shutil
+import socket
+import threading
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from annotate.server import front_end_problem, serve
+from shelftote import bop, images
+from shelftote.atomic import atomic_dir
+from shelftote.catalog import Catalog
+from shelftote.convert import write_models
+from tests.helpers import tiny_scene
+
+pytestmark = pytest.mark.skipif(front_end_problem() is not None, reason=str(front_end_problem()))
+
+
+def _dataset(tmp_path):
+    root = tmp_path / "ds"
+    with atomic_dir(root) as tmp:
+        sc = tiny_scene(0, w=160, h=120)
+        bop.write_scene(tmp / "test" / "000000", sc)
+        write_models(tmp / "models", Catalog(), [8, 22, 29])
+        bop.write_dataset_info(tmp, "tiny", ["test"])
+    return root
+
+
+def _arc_folder(tmp_path):
+    root = tmp_path / "arc"
+    for sub in ("color-input", "heightmap-color"):
+        (root / sub).mkdir(parents=True)
+    rng = np.random.default_rng(0)
+    images.write_color(root / "color-input" / "s0.png", rng.integers(0, 255, (240, 320, 3), dtype=np.uint8))
+    images.write_color(root / "heightmap-color" / "h0.png", rng.integers(0, 255, (224, 320, 3), dtype=np.uint8))
+    return root
+
+
+@pytest.fixture
+def server(tmp_path):
+    started = []
+
+    def start(root):
+        httpd = serve(root, "127.0.0.1", 0)
+        started.append(httpd)
+        return f"http://127.0.0.1:{httpd.server_address[1]}"
+
+    yield start
+    for h in started:
+        h.shutdown()
+        h.server_close()
+
+
+def _req(url, body=None, raw=None):
+    data = raw if raw is not None else (None if body is None else json.dumps(body).encode())
+    req = urllib.request.Request(url, data=data, method="POST" if data is not None else "GET",
+                                 headers={"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(req, timeout=10) as r:
+            return r.status, r.read()
+    except urllib.error.HTTPError as e:
+        return e.code, e.read()
+
+
+def test_bad_requests_get_4xx(tmp_path, server):
+    base = server(_dataset(tmp_path))
+    cases = [
+        (f"{base}/api/scene/test/7", None, 404, "no scene 7"),
+        (f"{base}/api/scene/test/0/pose", {"index": 0, "obj_to_world": [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}, 400, "not a rigid"),
+        (f"{base}/api/scene/test/0/pose", {"index": 9, "obj_to_world": np.eye(4).tolist()}, 400, "out of range"),
+        (f"{base}/api/scene/test/0/pose", {"obj_to_world": np.eye(4).tolist()}, 400, "integer 'index'"),
+        (f"{base}/api/scene/test/0/undo", {}, 409, "nothing to undo"),
+        (f"{base}/api/affordance", None, 404, "no ARC affordance"),
+        (f"{base}/files/dataset_info.json/../../../etc/passwd", None, 404, "not a servable file"),
+        (f"{base}/nope", None, 404, "no such endpoint"),
+    ]
+    for url, body, status, msg in cases:
+        code, out = _req(url, body)
+        assert code == status and msg in json.loads(out)["error"], (url, code, out)
+    code, out = _req(f"{base}/api/scene/test/0/pose", raw=b"{not json")
+    assert code == 400 and "not JSON" in json.loads(out)["error"]
+    # a raw request with .. in the path reaches the file check, not the disk
+    s = socket.create_connection(("127.0.0.1", int(base.rsplit(":", 1)[1])))
+    s.sendall(b"GET /files/../../etc/passwd HTTP/1.0\r\n\r\n")
+    resp = s.recv(4096).decode()
+    s.close()
+    assert resp.startswith("HTTP/1.0 404") and "root:" not in resp
+
+
+def test_two_clients_saving_at_once_never_corrupt(tmp_path, server):
+    root = _dataset(tmp_path)
+    base = server(root)
+    errors = []
+
+    def client(k):
+        for i in range(15):
+            T = np.eye(4)
+            T[:3, 3] = [0.001 * i, 0.01 * k, 0.5]
+            code, out = _req(f"{base}/api/scene/test/0/pose", {"index": k, "obj_to_world": T.tolist()})
+            if code != 200:
+                errors.append(out)
+
+    threads = [threading.Thread(target=client, args=(k,)) for k in (0, 1)]
+    [t.start() for t in threads]
+    [t.join() for t in threads]
+    assert not errors
+    d = root / "test" / "000000"
+    info = json.loads((d / "scene_info.json").read_text())
+    gt = json.loads((d / "scene_gt.json").read_text())
+    hist = (d / "annotations" / "history.jsonl").read_text().splitlines()
+    assert len(hist) == 30 and all(json.loads(h) for h in hist)
+    assert np.allclose(np.array(info["objects"][0]["obj_to_world"])[:3, 3], [0.014, 0.0, 0.5])
+    assert np.allclose(np.array(info["objects"][1]["obj_to_world"])[:3, 3], [0.014, 0.01, 0.5])
+    assert len(gt["0"]) == 2
+    assert not list(d.rglob("*.partial"))
+    # the dataset still reads, with the new poses
+    sc = bop.Dataset(root).scene("test", 0)
+    assert np.allclose(sc.objects[1].obj_to_world[:3, 3], [0.014, 0.01, 0.5])
+
+
+@pytest.fixture
+def browser():
+    if not Path("/usr/bin/chromium").exists() or not Path("/usr/bin/chromedriver").exists():
+        pytest.skip("Debian packages chromium and chromium-driver are not installed")
+    webdriver = pytest.importorskip("selenium.webdriver")
+    from selenium.webdriver.chrome.service import Service
+
+    o = webdriver.ChromeOptions()
+    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+              "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
+              "--disable-quic", "--window-size=1100,1000"):
+        o.add_argument(a)
+    o.binary_location = "/usr/bin/chromium"
+    d = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=o)
+    yield d
+    d.quit()
+
+
+def _ready(d, url):
+    d.get(url)
+    for _ in range(200):
+        if d.execute_script("return document.body.dataset.ready"):
+            break
+        time.sleep(0.05)
+    assert d.execute_script("return document.body.dataset.ready") == "1", d.get_log("browser")
+
+
+def _wait_text(el, text, timeout=10):
+    t = time.time()
+    while text not in el.text and time.time() - t < timeout:
+        time.sleep(0.05)
+    assert text in el.text, el.text
+
+
+def test_pose_annotator_moves_and_saves(tmp_path, server, browser):
+    from scipy.spatial.transform import Rotation
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+
+    root = _dataset(tmp_path)
+    before = np.array(json.loads((root / "test" / "000000" / "scene_info.json").read_text())["objects"][1]["obj_to_world"])
+    _ready(browser, server(root))
+    browser.find_element(By.CSS_SELECTOR, "#object-list input[value='1']").click()
+    body = browser.find_element(By.TAG_NAME, "body")
+    browser.execute_script("document.activeElement.blur()")
+    body.send_keys(Keys.ARROW_RIGHT * 4 + Keys.PAGE_UP * 2 + "qqqqq")  # +2 cm x, +1 cm z, +10 degrees about z
+    browser.find_element(By.ID, "save").click()
+    _wait_text(browser.find_element(By.ID, "status"), "saved")
+    info = json.loads((root / "test" / "000000" / "scene_info.json").read_text())
+    after = np.array(info["objects"][1]["obj_to_world"])
+    assert np.allclose(after[:3, 3] - before[:3, 3], [0.02, 0.0, 0.01], atol=1e-6)
+    dR = Rotation.from_matrix(after[:3, :3] @ before[:3, :3].T)
+    assert np.allclose(dR.as_rotvec(), [0, 0, np.deg2rad(10)], atol=1e-5)
+    # per-image ground truth follows the world pose
+    gt = json.loads((root / "test" / "000000" / "scene_gt.json").read_text())["0"][1]
+    w2c = np.linalg.inv(bop.Dataset(root).scene("test", 0).frames[0].cam_to_world)
+    assert np.allclose(np.array(gt["cam_t_m2c"]), (w2c @ after)[:3, 3] * 1000, atol=1e-3)
+    browser.find_element(By.ID, "undo").click()
+    _wait_text(browser.find_element(By.ID, "status"), "undone")
+    restored = np.array(json.loads((root / "test" / "000000" / "scene_info.json").read_text())["objects"][1]["obj_to_world"])
+    assert np.allclose(restored, before)
+
+
+def test_affordance_painter_writes_arc_labels(tmp_path, server, browser):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    root = _arc_folder(tmp_path)
+    _ready(browser, server(root))
+    canvas = browser.find_element(By.ID, "paint-canvas")
+    body = browser.find_element(By.TAG_NAME, "body")
+
+    def click_at(x, y):  # canvas pixel coordinates; the canvas is shown at its natural size
+        w, h = canvas.size["width"], canvas.size["height"]
+        ActionChains(browser).move_to_element_with_offset(canvas, x - w / 2, y - h / 2).click().perform()
+
+    body.send_keys("1")
+    click_at(100, 80)
+    body.send_keys("2")
+    click_at(250, 180)
+    browser.find_element(By.ID, "paint-save").click()
+    _wait_text(browser.find_element(By.ID, "paint-status"), "saved 2 strokes")
+    lab = images.read_uint8(root / "label" / "s0.png")
+    assert lab.shape == (240, 320)
+    assert lab[80, 100] == 128 and lab[180, 250] == 0 and lab[10, 300] == 255
+    assert set(np.unique(lab)) == {0, 128, 255}
+    # grasp: turn the brush to 90 degrees (4 x 22.5), paint a positive grasp
+    from selenium.webdriver.support.ui import Select
+
+    Select(browser.find_element(By.ID, "item-select")).select_by_index(1)
+    time.sleep(0.3)
+    body.send_keys("1....")
+    click_at(160, 112)
+    browser.find_element(By.ID, "paint-save").click()
+    _wait_text(browser.find_element(By.ID, "paint-status"), "saved 1 strokes")
+    labs = [images.read_uint8(root / "label" / f"h0-{r:02d}.png") for r in range(16)]
+    assert [int((l == 128).sum() > 0) for l in labs] == [1 if r in (4, 12) else 0 for r in range(16)]
+    # the image centre is the rotation centre: the grasp's centre stays there in rotation 4's frame
+    assert labs[4][112, 160] == 128
