@@ -4,21 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-
-
-def _clean(o):
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    return o
 
 
 def score_main(argv: list[str]) -> int:
     from . import score
+    from .report import json_safe
 
     p = argparse.ArgumentParser(prog="shelftote score", description="Score prediction files; prints one JSON "
                                 "object (NaN as null).")
@@ -48,7 +38,7 @@ def score_main(argv: list[str]) -> int:
         out = score.score_grasp(a.labels, a.pred)
     else:
         out = score.score_recognition(a.episodes, a.pred, a.lenient)
-    print(json.dumps(_clean(out)))
+    print(json.dumps(json_safe(out)))
     return 0
 
 

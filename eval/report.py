@@ -70,19 +70,20 @@ def print_table(result: dict, label: str, file=None) -> None:
     Console(file=file, width=max(100, 14 + 10 * len(cols))).print(tab)
 
 
-def _clean(o):
+def json_safe(o):
+    """NaN and infinities as null (JSON has no NaN), dict keys as strings, tuples as lists."""
     if isinstance(o, float) and not math.isfinite(o):
         return None
     if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items()}
+        return {str(k): json_safe(v) for k, v in o.items()}
     if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
+        return [json_safe(v) for v in o]
     return o
 
 
 def write_json(path: Path, payload: dict) -> None:
     with atomic_file(path) as f:
-        json.dump(_clean(payload), f, indent=1, sort_keys=True)
+        json.dump(json_safe(payload), f, indent=1, sort_keys=True)
         f.write("\n")
 
 

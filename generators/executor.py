@@ -82,7 +82,7 @@ def prepare(out: Path, run_info: dict, overwrite: bool) -> None:
         json.dump(run_info, f, indent=1, sort_keys=True)
 
 
-def _progress(total: int, done0: int, frames_per_scene: float):
+def _progress():
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
                                TimeRemainingColumn)
 
@@ -98,7 +98,7 @@ def run(job: Callable[[int], None], todo: list[int], workers: int = 1, backend: 
     t0 = time.perf_counter()
     if not todo:
         return 0.0
-    prog = _progress(len(todo), 0, frames_per_scene)
+    prog = _progress()
     with prog:
         task = prog.add_task("scenes", total=len(todo), rate="")
 
@@ -138,7 +138,7 @@ def run_pipelined(produce: Callable[[int], object], consume: Callable[[int, obje
         return 0.0
     if initializer:
         initializer()
-    with _progress(len(todo), 0, 16.5) as prog, ThreadPoolExecutor(1) as writer:
+    with _progress() as prog, ThreadPoolExecutor(1) as writer:
         task = prog.add_task("scenes", total=len(todo), rate="")
         pending = None
         for k, i in enumerate(todo, start=1):

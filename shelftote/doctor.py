@@ -20,7 +20,6 @@ VULKAN_HELP = ("install Mesa's lavapipe Vulkan driver (Mesa >= 24.3): on Debian 
 
 _PROBE = r"""
 import sapien
-r = sapien.render.SapienRenderer() if hasattr(sapien.render, 'SapienRenderer') else None
 dev = sapien.render.get_device_summary() if hasattr(sapien.render, 'get_device_summary') else ''
 scene = sapien.Scene()
 cam = scene.add_camera('probe', 32, 24, 1.0, 0.01, 10.0)

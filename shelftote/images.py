@@ -36,22 +36,23 @@ def write_color(path: str | Path, rgb: np.ndarray) -> None:
     _write(path, cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2BGR))
 
 
-def read_uint16(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """A single-channel 16-bit PNG as HxW uint16; anything else is an InputError."""
+def _read_single_channel(path: str | Path, dtype, shape) -> np.ndarray:
     img = _read(Path(path), cv2.IMREAD_UNCHANGED)
-    if img.ndim != 2 or img.dtype != np.uint16:
-        raise InputError(path, f"expected a single-channel 16-bit PNG, got {img.dtype} with shape {img.shape}")
+    if img.ndim != 2 or img.dtype != dtype:
+        bits = np.dtype(dtype).itemsize * 8
+        raise InputError(path, f"expected a single-channel {bits}-bit PNG, got {img.dtype} with shape {img.shape}")
     _check_shape(path, img, shape)
     return img
+
+
+def read_uint16(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """A single-channel 16-bit PNG (depth, confidences) as HxW uint16; anything else is an InputError."""
+    return _read_single_channel(path, np.uint16, shape)
 
 
 def read_uint8(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndarray:
     """A single-channel 8-bit PNG (label images, masks) as HxW uint8."""
-    img = _read(Path(path), cv2.IMREAD_UNCHANGED)
-    if img.ndim != 2 or img.dtype != np.uint8:
-        raise InputError(path, f"expected a single-channel 8-bit PNG, got {img.dtype} with shape {img.shape}")
-    _check_shape(path, img, shape)
-    return img
+    return _read_single_channel(path, np.uint8, shape)
 
 
 def write_png(path: str | Path, img: np.ndarray) -> None:
