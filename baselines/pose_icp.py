@@ -103,58 +103,103 @@ def fit_model(cloud: np.ndarray, model_pts: np.ndarray, view_dir: np.ndarray) ->
     return best[0], float(best[1][0])
 
 
-class PoseIcpGtSeg:
-    """APC 2016 multi-view model fitting (ICP) on ground-truth segmentation (thesis 'gt seg' ablation)."""
+class PoseIcp:
+    """APC 2016 multi-view model fitting (ICP) on FCN segmentation: the full vision system (Table 2.2, "Full")."""
 
     task = "pose"
-    name = "pose-icp-gtseg"
-    oracle_segmentation = True  # the harness keeps label images for this method
+    name = "pose-icp"
     max_model_points = 3000
 
-    def predict(self, scene, models):
-        import open3d as o3d
+    def masks(self, scene, obj_ids: list[int]):
+        """{im_id: {obj_id: (HxW bool mask, HxW confidence or None)}} for the scene's objects."""
+        from .fcn_seg import FcnSeg
 
-        clouds, rays = {}, {}
+        seg = getattr(self, "_seg", None) or FcnSeg()
+        self._seg = seg
+        conf, thr = seg.predict(scene)
+        return {im: {oid: (c > thr[oid], c) for oid, c in per.items()} for im, per in conf.items()}
+
+    def predict(self, scene, models):
+        import time
+
+        t0 = time.perf_counter()
         counts = {}
         for o in scene.objects:
             counts[o.obj_id] = counts.get(o.obj_id, 0) + 1
+        masks = self.masks(scene, sorted(counts))
+        t_seg = time.perf_counter()
+        t_denoise = 0.0
+        clouds, rays, confs = {}, {}, {}
         for fr in scene.frames:
-            label, depth = fr.label, fr.depth
-            if label is None:
-                continue
+            per = masks.get(fr.im_id, {})
+            depth = fr.depth
             cam_center = fr.cam_to_world[:3, 3]
             for oid in counts:
-                pts, _ = depth_to_points(depth, fr.intrinsics, label == oid)
+                if oid not in per:
+                    continue
+                m, c = per[oid]
+                pts, uv = depth_to_points(depth, fr.intrinsics, m)
                 if len(pts) == 0:
                     continue
-                pw = apply(fr.cam_to_world, pts[:: max(1, len(pts) // 2000)])
+                step = max(1, len(pts) // 2000)
+                pw = apply(fr.cam_to_world, pts[::step])
                 clouds.setdefault(oid, []).append(pw)
                 rays.setdefault(oid, []).append(pw.mean(axis=0) - cam_center)
+                if c is not None:
+                    confs.setdefault(oid, []).append(c[uv[::step, 1], uv[::step, 0]])
         out = []
         for oid, n in counts.items():
             if oid not in clouds or oid not in models:
                 continue
+            td = time.perf_counter()
             cloud = np.concatenate(clouds[oid])
             pc = _pcd(cloud).voxel_down_sample(VOXEL_M / 2)
             pc, _ = pc.remove_statistical_outlier(nb_neighbors=16, std_ratio=2.0)
             cloud = np.asarray(pc.points)
+            t_denoise += time.perf_counter() - td
             if len(cloud) < MIN_POINTS:
                 continue
-            verts = models[oid][0]
-            step = max(1, len(verts) // self.max_model_points)
-            model_pts = np.asarray(verts[::step], dtype=np.float64)
-            if len(model_pts) < 200:  # few vertices (box stand-ins): sample the surface instead
-                import trimesh
-
-                mesh = trimesh.Trimesh(models[oid][0], models[oid][1], process=False)
-                model_pts, _ = trimesh.sample.sample_surface(mesh, 2000, seed=0)
+            model_pts = self._model_points(models[oid])
             ray = np.mean(rays[oid], axis=0)
             ray /= np.linalg.norm(ray)
+            seg_conf = float(np.mean(np.concatenate(confs[oid]))) if oid in confs else None
             for part in _kmeans(cloud, n):
+                td = time.perf_counter()
                 part = _largest_cluster(part)
+                t_denoise += time.perf_counter() - td
                 if len(part) < MIN_POINTS:
                     continue
                 part = np.asarray(_pcd(part).voxel_down_sample(VOXEL_M).points)
                 T, fitness = fit_model(part, model_pts, ray)
-                out.append((oid, T, fitness))
+                # the thesis's confidence is the mean segmentation confidence of the object's points
+                out.append((oid, T, seg_conf if seg_conf is not None else fitness))
+        total = time.perf_counter() - t0
+        # seconds per stage of the last scene (the issue's benchmark split); projection counts as denoising
+        self.last_timing = {"segmentation": t_seg - t0, "denoise": t_denoise,
+                            "fit": total - (t_seg - t0) - t_denoise, "total": total}
+        return out
+
+    def _model_points(self, model) -> np.ndarray:
+        verts, faces = model
+        step = max(1, len(verts) // self.max_model_points)
+        pts = np.asarray(verts[::step], dtype=np.float64)
+        if len(pts) < 200:  # few vertices (box stand-ins): sample the surface instead
+            import trimesh
+
+            pts, _ = trimesh.sample.sample_surface(trimesh.Trimesh(verts, faces, process=False), 2000, seed=0)
+        return pts
+
+
+class PoseIcpGtSeg(PoseIcp):
+    """APC 2016 multi-view model fitting (ICP) on ground-truth segmentation (thesis 'gt seg' ablation)."""
+
+    name = "pose-icp-gtseg"
+    oracle_segmentation = True  # the harness keeps label images for this method
+
+    def masks(self, scene, obj_ids):
+        out = {}
+        for fr in scene.frames:
+            label = fr.label
+            if label is not None:
+                out[fr.im_id] = {oid: (label == oid, None) for oid in obj_ids}
         return out

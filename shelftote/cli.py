@@ -195,7 +195,8 @@ PLUGIN_GROUP = "shelftote.commands"
 PLUGIN_HELP = {"score": "score prediction files (pose, suction, grasp, recognition)",
                "eval": "run or score a method on a benchmark; tables, JSON, HTML report",
                "methods": "list the registered methods",
-               "annotate": "local web tools: 6D pose annotator and affordance painter"}
+               "annotate": "local web tools: 6D pose annotator and affordance painter",
+               "train": "train a baseline (fcn-seg)"}
 
 
 def _plugins():

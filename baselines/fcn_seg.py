@@ -1,0 +1,288 @@
+"""`fcn-seg`: fully convolutional segmentation networks for the 39 APC objects + background (40 classes), in the
+three variants of Table 2.1: color, color+depth (a second tower for depth, fused before decoding), depth only.
+
+Trained from scratch on generated data: no pretrained weights can be downloaded here (the thesis fine-tuned
+ImageNet VGG FCNs), so expect lower F-scores than its table for the same data. The network is small enough to
+train on 2 CPU cores: inputs are downsampled 4x (160x120), four stride-2 stages (32-64-128-128 channels), a
+decoder with skip connections and bilinear upsampling; predictions are upsampled back to full resolution.
+
+Thresholds (the APC 2016 protocol compares a per-object confidence to a per-object threshold): per scene and
+object, the mean of the object's probability over all views plus three standard deviations (the APC 2016
+pipeline's rule), clipped to [0.05, 0.95]."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from shelftote.errors import InputError
+from shelftote.paths import cache_dir
+
+N_CLASSES = 40
+SCALE = 4  # input downsampling
+VARIANTS = ("color", "color+depth", "depth")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    variant: str = "color"
+    epochs: int = 8
+    batch: int = 8
+    lr: float = 2e-3
+    fraction: float = 1.0  # of the training frames (the 1 % / 10 % / 100 % ablation)
+    seed: int = 0
+    width: int = 32
+
+
+def _net(variant: str, width: int):
+    import torch
+    from torch import nn
+
+    def block(i, o, stride):
+        return nn.Sequential(nn.Conv2d(i, o, 3, stride, 1, bias=False), nn.BatchNorm2d(o), nn.ReLU(inplace=True),
+                             nn.Conv2d(o, o, 3, 1, 1, bias=False), nn.BatchNorm2d(o), nn.ReLU(inplace=True))
+
+    class Tower(nn.Module):
+        def __init__(self, cin):
+            super().__init__()
+            w = width
+            self.s1, self.s2, self.s3, self.s4 = block(cin, w, 2), block(w, 2 * w, 2), block(2 * w, 4 * w, 2), block(4 * w, 4 * w, 2)
+
+        def forward(self, x):
+            f1 = self.s1(x)
+            f2 = self.s2(f1)
+            f3 = self.s3(f2)
+            return f1, f2, f3, self.s4(f3)
+
+    class FCN(nn.Module):
+        def __init__(self):
+            super().__init__()
+            w = width
+            self.variant = variant
+            self.color = Tower(3) if variant in ("color", "color+depth") else None
+            self.depth = Tower(3) if variant in ("depth", "color+depth") else None  # depth cloned into 3 channels
+            k = 2 if variant == "color+depth" else 1
+            self.fuse = nn.Conv2d(4 * w * k, 4 * w, 1)
+            self.up3 = block(4 * w + 4 * w * k, 2 * w, 1)
+            self.up2 = block(2 * w + 2 * w * k, w, 1)
+            self.up1 = block(w + w * k, w, 1)
+            self.head = nn.Conv2d(w, N_CLASSES, 1)
+
+        def forward(self, rgb, depth):
+            feats = []
+            if self.color is not None:
+                feats.append(self.color(rgb))
+            if self.depth is not None:
+                feats.append(self.depth(depth.expand(-1, 3, -1, -1)))
+            f1, f2, f3, f4 = (torch.cat(level, 1) for level in zip(*feats))
+            up = nn.functional.interpolate
+            x = self.fuse(f4)
+            x = self.up3(torch.cat([up(x, size=f3.shape[-2:], mode="bilinear", align_corners=False), f3], 1))
+            x = self.up2(torch.cat([up(x, size=f2.shape[-2:], mode="bilinear", align_corners=False), f2], 1))
+            x = self.up1(torch.cat([up(x, size=f1.shape[-2:], mode="bilinear", align_corners=False), f1], 1))
+            return up(self.head(x), size=rgb.shape[-2:], mode="bilinear", align_corners=False)
+
+    return FCN()
+
+
+def prepare(color: np.ndarray, depth_m: np.ndarray):
+    """(3xhxw float color in [-1, 1], 1xhxw depth normalised by 1.5 m) at 1/SCALE resolution, as tensors."""
+    import cv2
+    import torch
+
+    h, w = color.shape[0] // SCALE, color.shape[1] // SCALE
+    c = cv2.resize(color, (w, h), interpolation=cv2.INTER_AREA).astype(np.float32) / 127.5 - 1.0
+    d = cv2.resize(depth_m, (w, h), interpolation=cv2.INTER_NEAREST).astype(np.float32) / 1.5
+    return torch.from_numpy(c.transpose(2, 0, 1).copy()), torch.from_numpy(d[None].copy())
+
+
+def _frames(data: Path, split: str | None):
+    from shelftote.bop import Dataset
+
+    ds = Dataset(data)
+    splits = [split] if split else ds.splits()
+    out = []
+    for s in splits:
+        for sid in ds.scene_ids(s):
+            for fr in ds.scene(s, sid).frames:
+                if fr.label_source is not None:
+                    out.append(fr)
+    if not out:
+        raise InputError(data, "no frames with label images to train on")
+    return ds, out
+
+
+def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None = None, log=print) -> dict:
+    """Train on the labelled frames of `data`; writes `out/model.pt` and `out/manifest.json` (data hash, config,
+    seed, wall time, loss per epoch). Deterministic for a given seed and data on one machine."""
+    import cv2
+    import torch
+
+    if cfg.variant not in VARIANTS:
+        raise InputError(None, f"variant must be one of {', '.join(VARIANTS)}, got {cfg.variant!r}")
+    if not 0 < cfg.fraction <= 1:
+        raise InputError(None, f"fraction must be in (0, 1], got {cfg.fraction}")
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    ds, frames = _frames(Path(data), split)
+    keep = max(1, int(round(cfg.fraction * len(frames))))
+    frames = [frames[i] for i in sorted(rng.choice(len(frames), keep, replace=False))]
+    t0 = time.perf_counter()
+    xs_c, xs_d, ys = [], [], []
+    for fr in frames:
+        c, d = prepare(fr.color, fr.depth)
+        lab = fr.label
+        y = cv2.resize(lab, (lab.shape[1] // SCALE, lab.shape[0] // SCALE), interpolation=cv2.INTER_NEAREST).astype(np.int64)
+        y[y >= N_CLASSES] = -100  # 255 = unlabeled: ignored by the loss
+        xs_c.append(c), xs_d.append(d), ys.append(torch.from_numpy(y))
+    X_c, X_d, Y = torch.stack(xs_c), torch.stack(xs_d), torch.stack(ys)
+    # class weights against the dominant background: inverse square root of the pixel frequency
+    counts = torch.bincount(Y[Y >= 0].flatten(), minlength=N_CLASSES).float()
+    weights = (counts.sum() / counts.clamp(min=1)).sqrt()
+    weights = weights / weights.mean()
+    net = _net(cfg.variant, cfg.width)
+    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-4)
+    steps = cfg.epochs * ((len(Y) + cfg.batch - 1) // cfg.batch)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=max(steps, 1))
+    loss_fn = torch.nn.CrossEntropyLoss(weight=weights, ignore_index=-100)
+    history = []
+    g = torch.Generator().manual_seed(cfg.seed)
+    for epoch in range(cfg.epochs):
+        net.train()
+        perm = torch.randperm(len(Y), generator=g)
+        total, n = 0.0, 0
+        for i in range(0, len(Y), cfg.batch):
+            idx = perm[i:i + cfg.batch]
+            c, d, y = X_c[idx], X_d[idx], Y[idx]
+            if torch.rand(1, generator=g).item() < 0.5:  # horizontal flip augmentation
+                c, d, y = c.flip(-1), d.flip(-1), y.flip(-1)
+            opt.zero_grad()
+            loss = loss_fn(net(c, d), y)
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += loss.item() * len(idx)
+            n += len(idx)
+        history.append(total / n)
+        log(f"epoch {epoch + 1}/{cfg.epochs}: loss {history[-1]:.4f} ({time.perf_counter() - t0:.0f} s)")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    from shelftote.atomic import atomic_file
+
+    with atomic_file(out / "model.pt", "wb") as f:
+        torch.save({"config": asdict(cfg), "state": net.state_dict()}, f)
+    manifest = {"method": "fcn-seg", "config": asdict(cfg), "data": str(Path(data).resolve()),
+                "data_sha256": _data_hash(ds), "frames": len(frames), "wall_s": round(time.perf_counter() - t0, 1),
+                "loss": history, "torch": torch.__version__, "threads": torch.get_num_threads()}
+    with atomic_file(out / "manifest.json") as f:
+        json.dump(manifest, f, indent=1)
+    return manifest
+
+
+def _data_hash(ds) -> str:
+    from eval.harness import dataset_hash
+
+    return dataset_hash(ds)
+
+
+def default_checkpoint(variant: str) -> Path:
+    import os
+
+    env = os.environ.get("SHELFTOTE_MODELS")
+    root = Path(env) if env else cache_dir() / "models"
+    return root / f"fcn-seg-{variant.replace('+', '-')}" / "model.pt"
+
+
+class FcnSeg:
+    """FCN segmentation (Table 2.1), color variant; checkpoint from `shelftote train fcn-seg`."""
+
+    task = "segmentation"
+    variant = "color"
+
+    def __init__(self, checkpoint: str | Path | None = None):
+        self.name = f"fcn-seg-{self.variant}"
+        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(self.variant)
+        self._net = None
+
+    def _load(self):
+        import torch
+
+        if self._net is None:
+            if not self.checkpoint.is_file():
+                raise InputError(self.checkpoint, f"no trained model; train one with `shelftote train fcn-seg --data "
+                                                  f"DIR --variant {self.variant} --out {self.checkpoint.parent}`")
+            ck = torch.load(self.checkpoint, map_location="cpu", weights_only=True)
+            net = _net(ck["config"]["variant"], ck["config"]["width"])
+            net.load_state_dict(ck["state"])
+            self._net = net.eval()
+        return self._net
+
+    def probabilities(self, frame, obj_ids: list[int]) -> np.ndarray:
+        """(1 + k) x H x W softmax over background and the scene's objects (the APC task lists them)."""
+        import torch
+
+        net = self._load()
+        c, d = prepare(frame.color, frame.depth)
+        with torch.no_grad():
+            logits = net(c[None], d[None])[0]
+        sel = torch.tensor([0] + list(obj_ids))
+        p = torch.softmax(logits[sel], 0)
+        p = torch.nn.functional.interpolate(p[None], size=frame.color.shape[:2], mode="bilinear", align_corners=False)[0]
+        return p.numpy()
+
+    def predict(self, scene):
+        ids = sorted({o.obj_id for o in scene.objects})
+        conf = {}
+        stats = {oid: [] for oid in ids}
+        for fr in scene.frames:
+            p = self.probabilities(fr, ids)
+            conf[fr.im_id] = {oid: p[1 + j] for j, oid in enumerate(ids)}
+            for j, oid in enumerate(ids):
+                stats[oid].append(p[1 + j][::4, ::4].ravel())
+        thresholds = {}
+        for oid, v in stats.items():
+            v = np.concatenate(v)
+            thresholds[oid] = float(np.clip(v.mean() + 3 * v.std(), 0.05, 0.95))
+        return conf, thresholds
+
+
+class FcnSegColorDepth(FcnSeg):
+    """FCN segmentation (Table 2.1), color+depth variant (two towers)."""
+
+    variant = "color+depth"
+
+
+class FcnSegDepth(FcnSeg):
+    """FCN segmentation (Table 2.1), depth-only variant."""
+
+    variant = "depth"
+
+
+def train_main(argv: list[str]) -> int:
+    """`shelftote train fcn-seg --data DIR [--variant V] [--epochs N] [--fraction F] [--out DIR]`."""
+    import argparse
+    import sys
+
+    p = argparse.ArgumentParser(prog="shelftote train")
+    sub = p.add_subparsers(dest="what", required=True)
+    s = sub.add_parser("fcn-seg", help="FCN segmentation (Table 2.1)")
+    s.add_argument("--data", required=True, help="a canonical dataset with label images (e.g. generated)")
+    s.add_argument("--split", help="train on this split only")
+    s.add_argument("--variant", choices=VARIANTS, default="color")
+    s.add_argument("--epochs", type=int, default=TrainConfig.epochs)
+    s.add_argument("--batch", type=int, default=TrainConfig.batch)
+    s.add_argument("--lr", type=float, default=TrainConfig.lr)
+    s.add_argument("--fraction", type=float, default=1.0, help="use this fraction of the frames (1 %% / 10 %% ablation)")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", help="checkpoint folder (default: where the registered method looks)")
+    a = p.parse_args(argv)
+    cfg = TrainConfig(a.variant, a.epochs, a.batch, a.lr, a.fraction, a.seed)
+    out = Path(a.out) if a.out else default_checkpoint(a.variant).parent
+    m = train(a.data, out, cfg, a.split, log=lambda s: print(s, file=sys.stderr))
+    print(json.dumps({"out": str(out), "frames": m["frames"], "wall_s": m["wall_s"], "final_loss": m["loss"][-1]}))
+    return 0

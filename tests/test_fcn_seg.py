@@ -1,0 +1,68 @@
+"""fcn-seg at toy size: training writes a checkpoint and manifest, the loss falls, eval runs the method."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from shelftote import bop
+from shelftote.atomic import atomic_dir
+from shelftote.catalog import Catalog
+from shelftote.convert import write_models
+from tests.helpers import tiny_scene
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    root = tmp_path_factory.mktemp("fcn") / "ds"
+    with atomic_dir(root) as tmp:
+        for sid in range(2):
+            sc = tiny_scene(sid, n_frames=3, w=128, h=96, seed=sid)
+            for fr in sc.frames:  # make the objects visible in color so that there is something to learn
+                fr.color_source[fr.label_source == 22] = (200, 30, 30)
+                fr.color_source[fr.label_source == 8] = (30, 30, 200)
+            bop.write_scene(tmp / "test" / f"{sid:06d}", sc)
+        write_models(tmp / "models", Catalog(), [8, 22, 29])
+        bop.write_dataset_info(tmp, "tiny", ["test"])
+    return root
+
+
+def _cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "shelftote.cli", *map(str, args)], capture_output=True, text=True, env=env)
+
+
+def test_train_and_eval(tiny, tmp_path):
+    models = tmp_path / "models"
+    p = _cli("train", "fcn-seg", "--data", tiny, "--variant", "color", "--epochs", "6", "--batch", "2",
+             "--out", models / "fcn-seg-color")
+    assert p.returncode == 0, p.stderr
+    m = json.loads((models / "fcn-seg-color" / "manifest.json").read_text())
+    assert m["frames"] == 6 and m["config"]["variant"] == "color" and len(m["loss"]) == 6
+    assert m["loss"][-1] < m["loss"][0] and all(np.isfinite(m["loss"]))
+    assert len(m["data_sha256"]) == 64 and m["wall_s"] > 0
+    env = dict(os.environ, SHELFTOTE_MODELS=str(models))
+    p = _cli("eval", "--task", "segmentation", "--dataset", tiny, "--method", "fcn-seg-color", "--out", tmp_path / "o", env=env)
+    assert p.returncode == 0, p.stderr
+    assert "fcn-seg-color (F)" in p.stdout and "thesis: color" in p.stdout
+    r = json.loads((tmp_path / "o" / "results.json").read_text())["result"]
+    assert r["pixel"]["iou"] is not None and 0 <= r["pixel"]["iou"] <= 100
+    thr = json.loads((tmp_path / "o" / "predictions" / "thresholds.json").read_text())
+    assert all(0.05 <= t <= 0.95 for d in thr.values() for t in d.values())
+
+
+@pytest.mark.parametrize("variant", ["color+depth", "depth"])
+def test_other_variants_train(tiny, tmp_path, variant):
+    p = _cli("train", "fcn-seg", "--data", tiny, "--variant", variant, "--epochs", "1", "--batch", "3", "--out", tmp_path / "m")
+    assert p.returncode == 0, p.stderr
+    assert json.loads((tmp_path / "m" / "manifest.json").read_text())["config"]["variant"] == variant
+
+
+def test_missing_checkpoint_says_how_to_train(tiny, tmp_path):
+    env = dict(os.environ, SHELFTOTE_MODELS=str(tmp_path / "none"))
+    p = _cli("eval", "--task", "segmentation", "--dataset", tiny, "--method", "fcn-seg-depth", env=env)
+    assert p.returncode == 2 and "shelftote train fcn-seg" in p.stderr and len(p.stderr.strip().splitlines()) == 1
