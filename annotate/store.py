@@ -211,9 +211,9 @@ class AffordanceStore:
                 x, y, angle, value = _stroke(s, ("x", "y", "angle_deg"))
                 length = float(s.get("length", 20))
                 width = float(s.get("width", 6))
-                r = int(round((angle % 180.0) / (360.0 / N_ROT))) % N_ROT
-                # in rotation r's frame (the heightmap turned by r * 22.5 degrees about its centre, as
-                # shelftote.heightmap.rotations does) the grasp is horizontal
+                # a closing direction at visual angle a (counter-clockwise) is horizontal in the heightmap turned
+                # counter-clockwise by -a (shelftote.heightmap.rotations' frames): rotation round(-a / 22.5)
+                r = int(round(((-angle) % 180.0) / (360.0 / N_ROT))) % N_ROT
                 M = cv2.getRotationMatrix2D(((W - 1) / 2, (H - 1) / 2), r * 360.0 / N_ROT, 1.0)
                 cx, cy = M @ np.array([x, y, 1.0])
                 x0, x1 = int(round(cx - length / 2)), int(round(cx + length / 2))

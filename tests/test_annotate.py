@@ -224,3 +224,13 @@ def test_affordance_painter_writes_arc_labels(tmp_path, server, browser):
     assert [int((l == 128).sum() > 0) for l in labs] == [1 if r in (4, 12) else 0 for r in range(16)]
     # the image centre is the rotation centre: the grasp's centre stays there in rotation 4's frame
     assert labs[4][112, 160] == 128
+    # back two steps to 45 degrees: horizontal after turning the image by -45, i.e. rotation 6 (and 14)
+    body.send_keys(",,")
+    click_at(160, 112)
+    browser.find_element(By.ID, "paint-save").click()
+    _wait_text(browser.find_element(By.ID, "paint-status"), "saved 1 strokes")
+    labs = [images.read_uint8(root / "label" / f"h0-{r:02d}.png") for r in range(16)]
+    assert [int((l == 128).sum() > 0) for l in labs] == [1 if r in (4, 6, 12, 14) else 0 for r in range(16)]
+    # in rotation 6's frame the stroke is a horizontal band: wider than tall
+    ys, xs = np.nonzero(labs[6] == 128)
+    assert np.ptp(xs) > 2 * np.ptp(ys)

@@ -25,3 +25,36 @@ def test_fit_model_recovers_a_pose_from_the_visible_half(name):
     from eval.pose import apc16_rotation_error_deg
 
     assert apc16_rotation_error_deg(T[:3, :3], R, obj.symmetry)[0] < 15
+
+
+def test_suction_baseline_prefers_flat_tops():
+    from baselines.affordance_heuristics import suction_affordance
+    from shelftote.camera import Intrinsics
+
+    intr = Intrinsics(500.0, 500.0, 79.5, 59.5, 160, 120)
+    bg_depth = np.full((120, 160), 1.0, np.float32)
+    depth = bg_depth.copy()
+    depth[30:90, 40:120] = 0.9  # a box top 10 cm above the floor
+    color = np.full((120, 160, 3), 100, np.uint8)
+    aff = suction_affordance(color, depth, color, bg_depth, intr, knn=20, window=9)
+    assert aff[60, 80] > 0.9  # the middle of the flat top
+    assert aff[30, 80] < aff[60, 80] - 0.3  # its edge, where normals turn
+    assert aff[5, 5] == 0  # background: no affordance
+
+
+def test_grasp_baseline_finds_a_grasp_across_a_bar():
+    from baselines.affordance_heuristics import grasp_maps, hill_grasps, rotation_of
+
+    h = np.zeros((120, 200), np.float32)
+    h[50:70, 20:180] = 0.05  # a 4 cm wide, 5 cm high bar along x
+    grasps = hill_grasps(h)
+    assert grasps, "no grasp found across the bar"
+    assert all(50 <= y < 70 for _, y, _, _ in grasps)
+    # the jaws close across the bar: vertical grasps (visual angle +-90 degrees) are found, and none is more than
+    # 45 degrees off (oblique grasps also straddle a 4 cm bar and the heuristic keeps them, as the original does)
+    assert any(abs(abs(a) - 90) < 1e-6 for _, _, a, _ in grasps)
+    assert all(abs(abs(a) - 90) <= 45 for _, _, a, _ in grasps)
+    assert rotation_of(90.0) == 4 and rotation_of(45.0) == 6 and rotation_of(0.0) == 0
+    maps = grasp_maps(h, grasps)
+    assert maps.shape == (16, 120, 200)
+    assert maps[4].max() > 0 and maps[12].max() > 0 and maps[0].max() == 0
