@@ -5,7 +5,7 @@ Per object class in the scene: its labelled pixels in every view are projected i
 recorded camera poses; denoised (statistical outliers; then the largest spatial cluster per instance); split
 by k-means into the known number of instances; voxel-filtered (5 mm); initialised by aligning the model's
 principal axes to the cloud's (the four proper sign choices tried), with the model pushed back along the mean
-viewing ray by half its extent there (the cameras see the front surface only); refined by coarse-to-fine ICP
+viewing ray by half the depth the cloud does not cover (the cameras see the near surface only); refined by coarse-to-fine ICP
 (open3d, point-to-point, correspondence distance 2 cm -> 1 cm -> 0.5 cm; all 24 starts get the coarse stage, the
 best six the rest). Confidence = the final ICP fitness
 (fraction of cloud points with a model point within 0.5 cm). Objects with too few points get no pose."""
@@ -91,11 +91,12 @@ def fit_model(cloud: np.ndarray, model_pts: np.ndarray, view_dir: np.ndarray) ->
     best = None
     for F in PCA_FLIPS:
         R = R_cloud @ F @ R_model.T
-        # the model's extent along the viewing ray; the cloud's centroid lies on the seen surface and the model's
-        # centre about half its depth behind, of which PCA on a partial view already recovers about half
-        ext = np.ptp((model_pts - c_model) @ R.T @ view_dir)
+        # the cameras see the near side only: push the model back along the viewing ray by half of the depth the
+        # cloud does not cover (none when the visible surface already spans the object, e.g. a long item lying
+        # along the ray seen from above)
+        unseen = np.ptp((model_pts - c_model) @ R.T @ view_dir) - np.ptp((cloud - c_cloud) @ view_dir)
         T = np.eye(4)
-        T[:3, :3], T[:3, 3] = R, c_cloud + view_dir * ext / 4.0 - R @ c_model
+        T[:3, :3], T[:3, 3] = R, c_cloud + view_dir * max(unseen, 0.0) / 2.0 - R @ c_model
         T = _icp(source, target, T, ICP_STAGES_M, 30)
         fit = _fitness(target, source, T)
         if best is None or (fit[0], -fit[1]) > (best[1][0], -best[1][1]):

@@ -71,6 +71,8 @@ def _cmd_show(a) -> int:
     if split is None or a.scene not in ds.scene_ids(split):
         raise InputError(a.dataset, f"no scene {a.scene} in split {split!r} (have {ds.scene_ids(split) if split else []})")
     scene = ds.scene(split, a.scene)
+    if a.predictions:
+        _use_predicted_poses(scene, a.predictions, a.min_score)
     frames = {f.im_id: f for f in scene.frames}
     im = a.frame if a.frame is not None else sorted(frames)[len(frames) // 2]
     if im not in frames:
@@ -81,6 +83,24 @@ def _cmd_show(a) -> int:
     images.write_color(out, img)
     print(out)
     return 0
+
+
+def _use_predicted_poses(scene, path, min_score: float) -> None:
+    """Replace the scene's object poses by the world-frame estimates of a pose CSV."""
+    import numpy as np
+
+    from .predictions import read_pose_csv
+    from .scene import ObjectInstance
+    from .transforms import make
+
+    rows, _ = read_pose_csv(path)
+    sel = (rows.scene_id == scene.scene_id) & (rows.im_id == -1) & rows.has_pose() & (rows.score > min_score)
+    names = {o.obj_id: o.name for o in scene.objects}
+    order = sorted(np.flatnonzero(sel), key=lambda i: -rows.score[i])
+    scene.objects = [ObjectInstance(int(rows.obj_id[i]), names.get(int(rows.obj_id[i]), str(rows.obj_id[i])),
+                                    make(rows.R[i], rows.t_m[i])) for i in order]
+    for fr in scene.frames:  # draw the estimates, not the ground truth's labels and masks
+        fr.label_source, fr.mask_sources = None, {}
 
 
 def _cmd_doctor(a) -> int:
@@ -162,6 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--split")
     s.add_argument("--frame", type=int)
     s.add_argument("--out")
+    s.add_argument("--predictions", help="draw the world-frame poses of this pose CSV instead of the ground truth")
+    s.add_argument("--min-score", type=float, default=0.0, help="with --predictions: skip estimates scoring lower")
     s.set_defaults(fn=_cmd_show)
 
     s = sub.add_parser("download", help="fetch, verify and convert a registered dataset")

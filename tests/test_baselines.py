@@ -58,3 +58,38 @@ def test_grasp_baseline_finds_a_grasp_across_a_bar():
     maps = grasp_maps(h, grasps)
     assert maps.shape == (16, 120, 200)
     assert maps[4].max() > 0 and maps[12].max() > 0 and maps[0].max() == 0
+
+
+def test_pose_icp_gtseg_on_the_real_sample_scene(sample_scene, models_dir, tmp_path):
+    """On the real scene (warehouse/competition/shelf/scene-0006) the fitted scan of creativity_chenille_stems
+    lands within 3 cm and 15 degrees of the original system's own estimate in predictions.mat; the pose CSV
+    written by eval draws with `shelftote show --predictions`."""
+    import subprocess
+    import sys
+
+    from eval.pose import apc16_rotation_error_deg
+    from shelftote.apc2016 import read_predictions_mat
+    from shelftote.convert import convert_apc2016
+    from shelftote.predictions import read_pose_csv
+    from tests.conftest import shared_path
+
+    ds = tmp_path / "ds"
+    convert_apc2016(sample_scene, ds, models_dir=models_dir, venue="competition")
+    out = tmp_path / "o"
+    # the sample has no ground-truth poses, so eval has nothing to score: run the method through the harness
+    from eval.harness import run_pose_method, write_pose_predictions
+    from eval.methods import load
+    from shelftote.bop import Dataset
+
+    rows = run_pose_method(Dataset(ds), "test", load("pose-icp-gtseg", "pose"))
+    out.mkdir()
+    write_pose_predictions(out / "predictions.csv", rows)
+    rows, _ = read_pose_csv(out / "predictions.csv")
+    i = int(np.flatnonzero(rows.obj_id == 8)[0])
+    orig = [e for e in read_predictions_mat(shared_path("apc2016", "evaluation", "predictions.mat"), Catalog())
+            if e["scene"] == "warehouse/competition/shelf/scene-0006" and e["obj_id"] == 8][0]["obj_to_world"]
+    assert np.linalg.norm(rows.t_m[i] - orig[:3, 3]) < 0.03
+    assert apc16_rotation_error_deg(rows.R[i], orig[:3, :3], Catalog().by_id(8).symmetry)[0] < 15
+    p = subprocess.run([sys.executable, "-m", "shelftote.cli", "show", str(ds), "0", "--frame", "7", "--predictions",
+                        str(out / "predictions.csv"), "--out", str(tmp_path / "fit.png")], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
