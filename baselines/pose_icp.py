@@ -79,7 +79,8 @@ def _fitness(target, source, T) -> tuple[float, float]:
     return r.fitness, r.inlier_rmse
 
 
-def fit_model(cloud: np.ndarray, model_pts: np.ndarray, view_dir: np.ndarray) -> tuple[np.ndarray, float]:
+def fit_model(cloud: np.ndarray, model_pts: np.ndarray, view_dir: np.ndarray,
+              stages: tuple[float, ...] = ICP_STAGES_M) -> tuple[np.ndarray, float]:
     """4x4 object-to-world pose of `model_pts` (model frame, m) fitted to `cloud` (world, m), and its fitness.
 
     Each of the four PCA starts is refined through all ICP stages; the one explaining most of the cloud wins.
@@ -97,11 +98,16 @@ def fit_model(cloud: np.ndarray, model_pts: np.ndarray, view_dir: np.ndarray) ->
         unseen = np.ptp((model_pts - c_model) @ R.T @ view_dir) - np.ptp((cloud - c_cloud) @ view_dir)
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = R, c_cloud + view_dir * max(unseen, 0.0) / 2.0 - R @ c_model
-        T = _icp(source, target, T, ICP_STAGES_M, 30)
+        T = _icp(source, target, T, stages, 30)
         fit = _fitness(target, source, T)
         if best is None or (fit[0], -fit[1]) > (best[1][0], -best[1][1]):
             best = (T, fit)
     return best[0], float(best[1][0])
+
+
+# the thesis's view subsets (Table 2.2): 5 shelf / 10 tote views, and 1 shelf / 2 tote views
+VIEW_SUBSETS = {"5v-10v": {"shelf": (0, 4, 7, 10, 14), "tote": (0, 2, 4, 6, 8, 9, 11, 13, 15, 17)},
+                "1v-2v": {"shelf": (7,), "tote": (7, 13)}}
 
 
 class PoseIcp:
@@ -110,6 +116,11 @@ class PoseIcp:
     task = "pose"
     name = "pose-icp"
     max_model_points = 3000
+    # ablation switches (Table 2.2), set by the registered variants below
+    views: str | None = None  # None = all views, or a key of VIEW_SUBSETS
+    denoise = True  # statistical outlier removal and the largest spatial cluster
+    icp_plus = True  # coarse-to-fine ICP; False: one stage at 1 cm
+    min_confidence = 0.0  # conf-10 / conf-70 keep estimates scoring above 0.1 / 0.7
 
     def masks(self, scene, obj_ids: list[int]):
         """{im_id: {obj_id: (HxW bool mask, HxW confidence or None)}} for the scene's objects."""
@@ -123,7 +134,12 @@ class PoseIcp:
     def predict(self, scene, models):
         import time
 
+        import dataclasses
+
         t0 = time.perf_counter()
+        if self.views:
+            keep = VIEW_SUBSETS[self.views][scene.environment]
+            scene = dataclasses.replace(scene, frames=[fr for fr in scene.frames if fr.im_id in keep])
         counts = {}
         for o in scene.objects:
             counts[o.obj_id] = counts.get(o.obj_id, 0) + 1
@@ -155,7 +171,8 @@ class PoseIcp:
             td = time.perf_counter()
             cloud = np.concatenate(clouds[oid])
             pc = _pcd(cloud).voxel_down_sample(VOXEL_M / 2)
-            pc, _ = pc.remove_statistical_outlier(nb_neighbors=16, std_ratio=2.0)
+            if self.denoise:
+                pc, _ = pc.remove_statistical_outlier(nb_neighbors=16, std_ratio=2.0)
             cloud = np.asarray(pc.points)
             t_denoise += time.perf_counter() - td
             if len(cloud) < MIN_POINTS:
@@ -166,14 +183,16 @@ class PoseIcp:
             seg_conf = float(np.mean(np.concatenate(confs[oid]))) if oid in confs else None
             for part in _kmeans(cloud, n):
                 td = time.perf_counter()
-                part = _largest_cluster(part)
+                if self.denoise:
+                    part = _largest_cluster(part)
                 t_denoise += time.perf_counter() - td
                 if len(part) < MIN_POINTS:
                     continue
                 part = np.asarray(_pcd(part).voxel_down_sample(VOXEL_M).points)
-                T, fitness = fit_model(part, model_pts, ray)
+                T, fitness = fit_model(part, model_pts, ray, ICP_STAGES_M if self.icp_plus else (0.01,))
                 # the thesis's confidence is the mean segmentation confidence of the object's points
                 out.append((oid, T, seg_conf if seg_conf is not None else fitness))
+        out = [e for e in out if e[2] > self.min_confidence]
         total = time.perf_counter() - t0
         # seconds per stage of the last scene (the issue's benchmark split); projection counts as denoising
         self.last_timing = {"segmentation": t_seg - t0, "denoise": t_denoise,
@@ -204,3 +223,19 @@ class PoseIcpGtSeg(PoseIcp):
             if label is not None:
                 out[fr.im_id] = {oid: (label == oid, None) for oid in obj_ids}
         return out
+
+
+def _variant(base, name: str, doc: str, **switches):
+    return type(name.replace("-", "_"), (base,), {"name": name, "__doc__": doc, **switches})
+
+
+PoseIcp5v10v = _variant(PoseIcp, "pose-icp-5v10v", "pose-icp on 5 shelf / 10 tote views (Table 2.2 '5v-10v').", views="5v-10v")
+PoseIcp1v2v = _variant(PoseIcp, "pose-icp-1v2v", "pose-icp on 1 shelf / 2 tote views (Table 2.2 '1v-2v').", views="1v-2v")
+PoseIcpNoDenoise = _variant(PoseIcp, "pose-icp-nodenoise", "pose-icp without denoising (Table 2.2 'no denoise').",
+                            denoise=False)
+PoseIcpNoIcpPlus = _variant(PoseIcp, "pose-icp-noicpplus", "pose-icp with one plain ICP stage (Table 2.2 'no ICP+').",
+                            icp_plus=False)
+PoseIcpConf10 = _variant(PoseIcp, "pose-icp-conf10", "pose-icp keeping estimates with confidence > 10 % ('conf-10').",
+                         min_confidence=0.1)
+PoseIcpConf70 = _variant(PoseIcp, "pose-icp-conf70", "pose-icp keeping estimates with confidence > 70 % ('conf-70').",
+                         min_confidence=0.7)

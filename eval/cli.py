@@ -44,14 +44,9 @@ def score_main(argv: list[str]) -> int:
 
 def eval_main(argv: list[str]) -> int:
     import sys
-    import time
     from pathlib import Path
 
-    import numpy as np
-
-    from shelftote.errors import InputError
-
-    from . import harness, methods, report
+    from . import methods, report
 
     p = argparse.ArgumentParser(prog="shelftote eval", description="Run (--method) or score (--predictions) a "
                                 "method on a benchmark; prints the thesis-shaped table; --out gets results.json, "
@@ -60,20 +55,42 @@ def eval_main(argv: list[str]) -> int:
     p.add_argument("--dataset", help="canonical dataset (segmentation, pose), ARC layout folder (suction, grasp) "
                                      "or episodes folder (recognition); default: the embedded mini benchmark")
     g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--method", help="registered name, module:attr or path/to/file.py")
+    g.add_argument("--method", help="registered name, module:attr or path/to/file.py; several, comma separated, "
+                                    "share one table (e.g. a method and its ablations)")
     g.add_argument("--predictions", help="a prediction file/folder in the documented format")
     p.add_argument("--split", default="test")
-    p.add_argument("--out", help="output folder")
+    p.add_argument("--out", help="output folder (one subfolder per method when there are several)")
     p.add_argument("--no-bop", action="store_true", help="pose: skip the BOP metrics")
     a = p.parse_args(argv)
     if a.dataset is None:
         from shelftote.minibench import mini_benchmark
 
         a.dataset = str(mini_benchmark(a.task))
-    out = Path(a.out) if a.out else None
+    specs = [m for m in a.method.split(",") if m] if a.method else [None]
+    loaded = [methods.load(m, a.task) for m in specs] if a.method else [None]  # check them all before running any
+    results = []
+    for spec, method in zip(specs, loaded):
+        out = Path(a.out) if a.out else None
+        if out and len(specs) > 1:
+            out = out / method.name
+        label, result = _evaluate_one(a, method, out)
+        results.append((label, result))
+    report.print_tables(results)
+    if a.out:
+        print(f"wrote {a.out}", file=sys.stderr)
+    return 0
+
+
+def _evaluate_one(a, method, out):
+    import time
+    from pathlib import Path
+
+    from shelftote.errors import InputError
+
+    from . import harness, report
+
     if out:
         out.mkdir(parents=True, exist_ok=True)
-    method = methods.load(a.method, a.task) if a.method else None
     label = method.name if method else Path(a.predictions).name
     t0 = time.perf_counter()
     meta = {"task": a.task, "dataset": str(Path(a.dataset).resolve()), "split": a.split, "method": label,
@@ -86,10 +103,7 @@ def eval_main(argv: list[str]) -> int:
             raise InputError(a.dataset, f"no split {a.split!r} (have {', '.join(ds.splits()) or 'none'})")
         meta["dataset_sha256"] = harness.dataset_hash(ds)
         if a.task == "pose":
-            if method:
-                est = harness.run_pose_method(ds, a.split, method)
-            else:
-                est = harness.read_pose_predictions(a.predictions)
+            est = harness.run_pose_method(ds, a.split, method) if method else harness.read_pose_predictions(a.predictions)
             result = harness.evaluate_pose(ds, a.split, est, with_bop=not a.no_bop)
             if out:
                 harness.write_pose_predictions(out / "predictions.csv", est)
@@ -102,13 +116,11 @@ def eval_main(argv: list[str]) -> int:
         result = _eval_recognition(a, method, out)
     meta["wall_s"] = round(time.perf_counter() - t0, 3)
     meta["versions"] = harness.versions()
-    report.print_table(result, label)
     if out:
         report.write_json(out / "results.json", {"result": result, "config": meta})
         report.write_html(out / "report.html", result, label, {k: v for k, v in meta.items() if k != "versions"}
                           | {"versions": ", ".join(f"{k} {v}" for k, v in meta["versions"].items())})
-        print(f"wrote {out / 'results.json'}, {out / 'report.html'}", file=sys.stderr)
-    return 0
+    return label, result
 
 
 def _eval_affordance(a, method, out):

@@ -56,10 +56,20 @@ TITLES = {"segmentation": "Table 2.1-shaped: segmentation, mean % F-score (APC 2
 
 
 def print_table(result: dict, label: str, file=None) -> None:
+    print_tables([(label, result)], file)
+
+
+def print_tables(results: list[tuple[str, dict]], file=None) -> None:
+    """One table for one or several methods of the same task: every method's rows, then the thesis's."""
     from rich.console import Console
     from rich.table import Table
 
-    cols, rows = table_rows(result, label)
+    cols, rows = [], []
+    for k, (label, result) in enumerate(results):
+        cols, r = table_rows(result, label)
+        rows += [row for row in r if not row[0].startswith("thesis")]
+    rows += [row for row in table_rows(results[-1][1], results[-1][0])[1] if row[0].startswith("thesis")]
+    result = results[0][1]
     tab = Table(title=TITLES[result["task"]], title_justify="left")
     tab.add_column("", no_wrap=True)
     for c in cols:

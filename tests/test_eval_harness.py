@@ -186,3 +186,18 @@ def test_suction_and_grasp_eval_on_arc_layout(tmp_path):
     assert sorted(p.name for p in (tmp_path / "o" / "predictions").iterdir()) == ["s0.npy", "s1.npy"]
     p = _cli("eval", "--task", "suction", "--dataset", root, "--predictions", tmp_path / "o" / "predictions")
     assert p.returncode == 0 and "thesis: ConvNet" in p.stdout
+
+
+def test_several_methods_share_one_table(tmp_path):
+    import os
+
+    ds = _tiny_dataset(tmp_path)
+    (tmp_path / "m.py").write_text(METHOD_FILE)
+    env = dict(os.environ, SHIFTED_GT_DATASET=str(ds))
+    p = _cli("eval", "--task", "pose", "--dataset", ds, "--method", f"{tmp_path / 'm.py'},pose-icp-gtseg", "--no-bop",
+             "--out", tmp_path / "o", env=env)
+    assert p.returncode == 0, p.stderr
+    assert "shifted-gt (rot.)" in p.stdout and "pose-icp-gtseg (rot.)" in p.stdout
+    assert p.stdout.count("thesis: Full (rot.)") == 1
+    assert (tmp_path / "o" / "shifted-gt" / "results.json").is_file()
+    assert (tmp_path / "o" / "pose-icp-gtseg" / "predictions.csv").is_file()
