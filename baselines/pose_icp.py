@@ -1,14 +1,20 @@
-"""The APC 2016 model-fitting pipeline (Zeng et al., ICRA 2017), with ground-truth segmentation: the thesis's
-'gt seg' ablation of Table 2.2, the upper bound of the full system.
+"""The APC 2016 model-fitting pipeline (Zeng et al., ICRA 2017): `pose-icp` on the FCN's segmentation (the full
+vision system of Table 2.2), `pose-icp-gtseg` on ground-truth segmentation (its 'gt seg' upper bound), and the
+table's ablations as registered variants.
 
-Per object class in the scene: its labelled pixels in every view are projected into one world cloud with the
-recorded camera poses; denoised (statistical outliers; then the largest spatial cluster per instance); split
-by k-means into the known number of instances; voxel-filtered (5 mm); initialised by aligning the model's
-principal axes to the cloud's (the four proper sign choices tried), with the model pushed back along the mean
-viewing ray by half the depth the cloud does not cover (the cameras see the near surface only); refined by coarse-to-fine ICP
-(open3d, point-to-point, correspondence distance 2 cm -> 1 cm -> 0.5 cm; all 24 starts get the coarse stage, the
-best six the rest). Confidence = the final ICP fitness
-(fraction of cloud points with a model point within 0.5 cm). Objects with too few points get no pose."""
+Per object class in the scene: its segmented pixels in every view are projected into one world cloud with the
+recorded camera poses; denoised (statistical outliers; then the largest spatial cluster per instance); split by
+k-means into the known number of instances; voxel-filtered (5 mm); initialised by aligning the model's principal
+axes to the cloud's (the four proper sign choices tried), with the model pushed back along the mean viewing ray by
+half the depth the cloud does not cover (the cameras see the near surface only); refined by coarse-to-fine ICP
+(open3d, point-to-point, correspondence distance 2 cm -> 1 cm -> 0.5 cm). The start explaining most of the cloud
+(ICP fitness at 0.5 cm) wins. Confidence: the mean segmentation confidence of the object's points (the thesis's),
+or the ICP fitness where the segmentation gives none (ground truth). Objects with too few points get no pose.
+
+The thesis's trimmed ICP (keeping the closest 90 %, then 45 %, of the pairs) was tried and measured worse here
+(gt seg on the mini benchmark: 40.7 / 85.2 % against 44.0 / 96.0 %; on the real sample scene it flipped the
+chenille-stems scan), so the distance schedule stays. Not implemented: cropping to the bin and dropping points near
+the pre-scanned background, and voxel carving for objects without depth."""
 
 from __future__ import annotations
 
