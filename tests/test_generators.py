@@ -201,3 +201,23 @@ def test_show_draws_a_generated_scene(two_scenes, tmp_path):
     from shelftote import images
 
     assert images.read_color(tmp_path / "s.png").shape == (480, 640, 3)
+
+
+@needs_vulkan
+def test_real_scans_as_objects(tmp_path):
+    from tests.conftest import shared_path
+
+    models = shared_path("apc2016", "models")
+    (tmp_path / "c.yaml").write_text(f"use_scans: true\nmodels_dir: {models}\nplan: [[tote, '6+']]\n")
+    p = _gen(tmp_path / "o", "--scenes", 1, "--seed", 3, "--config", tmp_path / "c.yaml")
+    assert p.returncode == 0, p.stderr
+    ds = Dataset(tmp_path / "o")
+    info = ds.models_info
+    assert sum(v["source"] == "scan" for v in info.values()) == 24
+    sc = ds.scene("test", 0)
+    scanned = [o for o in sc.objects if info[o.obj_id]["source"] == "scan"]
+    assert scanned, "the scene should hold some of the 24 scanned products"
+    fr = sc.frames[4]
+    for g, inst in sc.posed_objects():
+        if info[inst.obj_id]["source"] == "scan":
+            assert fr.mask(g, visible=False).sum() > 0 or any(f.mask(g).sum() > 0 for f in sc.frames)
