@@ -13,8 +13,9 @@ or the ICP fitness where the segmentation gives none (ground truth). Objects wit
 
 The thesis's trimmed ICP (keeping the closest 90 %, then 45 %, of the pairs) was tried and measured worse here
 (gt seg on the mini benchmark: 40.7 / 85.2 % against 44.0 / 96.0 %; on the real sample scene it flipped the
-chenille-stems scan), so the distance schedule stays. Not implemented: cropping to the bin and dropping points near
-the pre-scanned background, and voxel carving for objects without depth."""
+chenille-stems scan), so the distance schedule stays. Objects without depth (transparent, black, mesh) get a pose
+from voxel carving: the visual hull of their masks over all views, its centre and principal axes. Not implemented:
+cropping to the bin and dropping points near the pre-scanned background."""
 
 from __future__ import annotations
 
@@ -116,6 +117,43 @@ VIEW_SUBSETS = {"5v-10v": {"shelf": (0, 4, 7, 10, 14), "tote": (0, 2, 4, 6, 8, 9
                 "1v-2v": {"shelf": (7,), "tote": (7, 13)}}
 
 
+def carve(views, lo: np.ndarray, hi: np.ndarray, voxel_m: float = VOXEL_M, min_mask_px: int = 50) -> np.ndarray:
+    """Visual hull by voxel carving: centres (Nx3, world) of the voxels of the box [lo, hi] that project inside the
+    object's mask in every view whose mask is not empty. `views`: [(frame, HxW bool mask)]."""
+    from scipy.ndimage import binary_dilation
+
+    axes = [np.arange(lo[k] + voxel_m / 2, hi[k], voxel_m) for k in range(3)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    keep = np.ones(len(grid), bool)
+    used = 0
+    for fr, m in views:
+        if m.sum() < min_mask_px:
+            continue
+        used += 1
+        m = binary_dilation(m, iterations=2)  # tolerate the masks' and the poses' small errors
+        w2c = np.linalg.inv(fr.cam_to_world)
+        pc = grid @ w2c[:3, :3].T + w2c[:3, 3]
+        z = pc[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.round(fr.intrinsics.fx * pc[:, 0] / z + fr.intrinsics.cx).astype(np.int64)
+            v = np.round(fr.intrinsics.fy * pc[:, 1] / z + fr.intrinsics.cy).astype(np.int64)
+        inside = (z > 0) & (u >= 0) & (u < m.shape[1]) & (v >= 0) & (v < m.shape[0])
+        hit = np.zeros(len(grid), bool)
+        hit[inside] = m[v[inside], u[inside]]
+        keep &= hit | ~inside  # a voxel outside this view's image says nothing about it
+    return grid[keep] if used else np.zeros((0, 3))
+
+
+def pose_from_hull(hull: np.ndarray, model_pts: np.ndarray) -> np.ndarray:
+    """The model placed at the hull's centre with its principal axes along the hull's (no depth to refine it)."""
+    c_h, R_h = _pca(hull)
+    c_m, R_m = _pca(model_pts)
+    R = R_h @ R_m.T
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, c_h - R @ c_m
+    return T
+
+
 class PoseIcp:
     """APC 2016 multi-view model fitting (ICP) on FCN segmentation: the full vision system (Table 2.2, "Full")."""
 
@@ -172,7 +210,12 @@ class PoseIcp:
                     confs.setdefault(oid, []).append(c[uv[::step, 1], uv[::step, 0]])
         out = []
         for oid, n in counts.items():
-            if oid not in clouds or oid not in models:
+            if oid not in models:
+                continue
+            n_pts = sum(len(c) for c in clouds.get(oid, []))
+            if n_pts < MIN_POINTS:
+                # no depth on this object (transparent, black, mesh): carve its visual hull from the masks
+                out += self._carved(scene, masks, oid, n, models[oid])
                 continue
             td = time.perf_counter()
             cloud = np.concatenate(clouds[oid])
@@ -204,6 +247,23 @@ class PoseIcp:
         self.last_timing = {"segmentation": t_seg - t0, "denoise": t_denoise,
                             "fit": total - (t_seg - t0) - t_denoise, "total": total}
         return out
+
+    def _carved(self, scene, masks, oid: int, n: int, model) -> list:
+        views = [(fr, masks[fr.im_id][oid][0]) for fr in scene.frames if oid in masks.get(fr.im_id, {})]
+        confs = [masks[fr.im_id][oid][1][m] for fr, m in views if masks[fr.im_id][oid][1] is not None and m.any()]
+        # the carving volume: the box the scene's depth spans (the bin's inside, seen from the cameras)
+        pts = [apply(fr.cam_to_world, depth_to_points(fr.depth[::8, ::8], fr.intrinsics.scaled(1 / 8))[0])
+               for fr in scene.frames]
+        pts = np.concatenate(pts) if pts else np.zeros((0, 3))
+        if len(pts) < 10:
+            return []
+        lo, hi = np.percentile(pts, 1, axis=0), np.percentile(pts, 99, axis=0)
+        hull = carve(views, lo, hi)
+        if len(hull) < MIN_POINTS:
+            return []
+        conf = float(np.mean(np.concatenate(confs))) if confs else 0.5
+        model_pts = self._model_points(model)
+        return [(oid, pose_from_hull(part, model_pts), conf) for part in _kmeans(hull, n) if len(part) >= MIN_POINTS]
 
     def _model_points(self, model) -> np.ndarray:
         verts, faces = model

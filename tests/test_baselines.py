@@ -93,3 +93,28 @@ def test_pose_icp_gtseg_on_the_real_sample_scene(sample_scene, models_dir, tmp_p
     p = subprocess.run([sys.executable, "-m", "shelftote.cli", "show", str(ds), "0", "--frame", "7", "--predictions",
                         str(out / "predictions.csv"), "--out", str(tmp_path / "fit.png")], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
+
+
+def test_voxel_carving_finds_an_object_without_depth():
+    from baselines.pose_icp import carve, pose_from_hull
+    from generators.cameras import look_at
+    from shelftote.camera import Intrinsics
+    from shelftote.scene import Frame
+    from shelftote.show import silhouette
+    from shelftote.transforms import make
+
+    obj = Catalog().by_name("dasani_water_bottle")
+    mesh = object_mesh(obj)
+    T_true = make(Rotation.from_euler("x", 90, degrees=True).as_matrix(), [0.2, 0.02, 0.05])
+    intr = Intrinsics(300.0, 300.0, 159.5, 119.5, 320, 240)
+    views = []
+    for eye in ([-0.3, -0.2, 0.3], [-0.3, 0.2, 0.3], [0.2, 0.0, 0.6], [-0.35, 0.0, 0.1]):
+        cam = look_at(eye, T_true[:3, 3])
+        fr = Frame(0, intr, cam)
+        views.append((fr, silhouette(mesh.vertices, mesh.faces, np.linalg.inv(cam) @ T_true, fr)))
+    hull = carve(views, np.array([0.0, -0.2, -0.05]), np.array([0.4, 0.2, 0.2]))
+    assert len(hull) > 100
+    T = pose_from_hull(hull, trimesh.sample.sample_surface(mesh, 2000, seed=0)[0])
+    assert np.linalg.norm(T[:3, 3] - T_true[:3, 3]) < 0.015
+    # the bottle's long axis (model z) is recovered up to sign
+    assert abs(T[:3, :3][:, 2] @ T_true[:3, :3][:, 2]) > 0.95
