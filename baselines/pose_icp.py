@@ -165,6 +165,8 @@ class PoseIcp:
     denoise = True  # statistical outlier removal and the largest spatial cluster
     icp_plus = True  # coarse-to-fine ICP; False: one stage at 1 cm
     min_confidence = 0.0  # conf-10 / conf-70 keep estimates scoring above 0.1 / 0.7
+    refine_cameras = False  # bundle-adjust the recorded camera poses first (baselines/camera_refine.py)
+    refine_tote = False  # measured harmful on the tote (see camera_refine.py)
 
     def masks(self, scene, obj_ids: list[int]):
         """{im_id: {obj_id: (HxW bool mask, HxW confidence or None)}} for the scene's objects."""
@@ -184,6 +186,12 @@ class PoseIcp:
         if self.views:
             keep = VIEW_SUBSETS[self.views][scene.environment]
             scene = dataclasses.replace(scene, frames=[fr for fr in scene.frames if fr.im_id in keep])
+        if self.refine_cameras and (scene.environment == "shelf" or self.refine_tote):
+            from .camera_refine import refine_poses
+
+            refined, self.last_refinement = refine_poses(scene.frames, scene.environment)
+            scene = dataclasses.replace(scene, frames=[dataclasses.replace(fr, cam_to_world=T)
+                                                       for fr, T in zip(scene.frames, refined)])
         counts = {}
         for o in scene.objects:
             counts[o.obj_id] = counts.get(o.obj_id, 0) + 1
@@ -305,3 +313,9 @@ PoseIcpConf10 = _variant(PoseIcp, "pose-icp-conf10", "pose-icp keeping estimates
                          min_confidence=0.1)
 PoseIcpConf70 = _variant(PoseIcp, "pose-icp-conf70", "pose-icp keeping estimates with confidence > 70 % ('conf-70').",
                          min_confidence=0.7)
+PoseIcpRefined = _variant(PoseIcp, "pose-icp-refined",
+                          "pose-icp with camera poses bundle-adjusted (pycolmap) first; experimental, measured harmful.",
+                          refine_cameras=True)
+PoseIcpGtSegRefined = _variant(PoseIcpGtSeg, "pose-icp-gtseg-refined",
+                               "pose-icp-gtseg with camera poses bundle-adjusted (pycolmap) first; experimental, measured harmful.",
+                               refine_cameras=True)

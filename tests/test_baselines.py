@@ -118,3 +118,24 @@ def test_voxel_carving_finds_an_object_without_depth():
     assert np.linalg.norm(T[:3, 3] - T_true[:3, 3]) < 0.015
     # the bottle's long axis (model z) is recovered up to sign
     assert abs(T[:3, :3][:, 2] @ T_true[:3, :3][:, 2]) > 0.95
+
+
+def test_camera_refinement_on_the_real_scene(sample_scene):
+    """Bundle adjustment on the real sample scene from its recorded (kinematic) poses: the pivot view (7) does not
+    move, the others by at most a few centimetres, the reprojection error falls, and the poses approach the
+    original system's calibration."""
+    from baselines.camera_refine import refine_poses
+    from shelftote import apc2016
+
+    sc = apc2016.read_scene(sample_scene, 0, Catalog(), venue="competition", calibration=False)
+    refined, rep = refine_poses(sc.frames, "shelf")
+    assert rep["tracks"] > 50 and rep["error_after_px"] < rep["error_before_px"]
+    assert np.allclose(refined[7], sc.frames[7].cam_to_world)
+    moves = [np.linalg.norm(T[:3, 3] - fr.cam_to_world[:3, 3]) for T, fr in zip(refined, sc.frames)]
+    assert max(moves) < 0.08
+    # the original system's own calibration (cam.poses.B.txt) is the best reference there is for this scene:
+    # the refined poses lie closer to it than the recorded ones (measured 9.5 -> 8.8 mm on average)
+    cal = apc2016.read_scene(sample_scene, 0, Catalog(), venue="competition")
+    d_rec = np.mean([np.linalg.norm(a.cam_to_world[:3, 3] - b.cam_to_world[:3, 3]) for a, b in zip(sc.frames, cal.frames)])
+    d_ref = np.mean([np.linalg.norm(T[:3, 3] - b.cam_to_world[:3, 3]) for T, b in zip(refined, cal.frames)])
+    assert d_ref < d_rec
