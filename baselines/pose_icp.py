@@ -3,7 +3,8 @@ vision system of Table 2.2), `pose-icp-gtseg` on ground-truth segmentation (its 
 table's ablations as registered variants.
 
 Per object class in the scene: its segmented pixels in every view are projected into one world cloud with the
-recorded camera poses; denoised (statistical outliers; then the largest spatial cluster per instance); split by
+recorded camera poses; denoised (points outside the bin's workspace box, where the scene records one; statistical
+outliers; then the largest spatial cluster per instance); split by
 k-means into the known number of instances; voxel-filtered (5 mm); initialised by aligning the model's principal
 axes to the cloud's (the four proper sign choices tried), with the model pushed back along the mean viewing ray by
 half the depth the cloud does not cover (the cameras see the near surface only); refined by coarse-to-fine ICP
@@ -15,7 +16,7 @@ The thesis's trimmed ICP (keeping the closest 90 %, then 45 %, of the pairs) was
 (gt seg on the mini benchmark: 40.7 / 85.2 % against 44.0 / 96.0 %; on the real sample scene it flipped the
 chenille-stems scan), so the distance schedule stays. Objects without depth (transparent, black, mesh) get a pose
 from voxel carving: the visual hull of their masks over all views, its centre and principal axes. Not implemented:
-cropping to the bin and dropping points near the pre-scanned background."""
+dropping points near the pre-scanned background (the bin scans), and a workspace box for imported real scenes."""
 
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ from shelftote.transforms import apply
 VOXEL_M = 0.005
 ICP_STAGES_M = (0.02, 0.01, 0.005)
 MIN_POINTS = 30
+WORKSPACE_MARGIN_M = 0.01
 
 
 # PCA fixes the axes up to sign: the four proper sign flips (det +1) are the starts ICP refines
@@ -227,6 +229,12 @@ class PoseIcp:
                 continue
             td = time.perf_counter()
             cloud = np.concatenate(clouds[oid])
+            if self.denoise and "workspace" in scene.extra:  # drop points outside the bin / tote
+                lo = np.asarray(scene.extra["workspace"]["min"]) - WORKSPACE_MARGIN_M
+                hi = np.asarray(scene.extra["workspace"]["max"]) + WORKSPACE_MARGIN_M
+                cloud = cloud[np.all((cloud >= lo) & (cloud <= hi), axis=1)]
+            if len(cloud) < MIN_POINTS:
+                continue
             pc = _pcd(cloud).voxel_down_sample(VOXEL_M / 2)
             if self.denoise:
                 pc, _ = pc.remove_statistical_outlier(nb_neighbors=16, std_ratio=2.0)

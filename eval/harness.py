@@ -78,7 +78,7 @@ def without_ground_truth(scene, keep_labels: bool = False):
     frames = [dataclasses.replace(fr, mask_sources={}, cam_to_world_true=None, depth_clean_source=None,
                                   label_source=fr.label_source if keep_labels else None) for fr in scene.frames]
     objects = [dataclasses.replace(o, obj_to_world=None, occlusion=None) for o in scene.objects]
-    extra = {k: v for k, v in scene.extra.items() if k in ("source", "bin_to_world", "clutter_level")}
+    extra = {k: v for k, v in scene.extra.items() if k in ("source", "bin_to_world", "clutter_level", "workspace")}
     return dataclasses.replace(scene, objects=objects, frames=frames, extra=extra)
 
 

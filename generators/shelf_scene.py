@@ -282,8 +282,11 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
         objects.append(ObjectInstance(oid, catalog.by_id(oid).name, T_obj, occ))
         n_vis = int((vis_px[:, i] > 0).sum())
         visibility.append({"visible_views": n_vis, "fully_occluded": n_vis == 0})
+    (x0, x1), (y0, y1), h = bins.interior(layout.environment, layout.bin_id)
     extra = {"source": {"generator": "shelftote", "seed": seed, "index": layout.index},
-             "bin_to_world": np.eye(4).tolist(), "object_visibility": visibility,
+             "bin_to_world": np.eye(4).tolist(),
+             # the free inside of the bin or tote, world frame: what a robot knows from its calibration
+             "workspace": {"min": [x0, y0, 0.0], "max": [x1, y1, h]}, "object_visibility": visibility,
              "leaning": [pl.leaning for pl, (e, _) in zip(layout.placements, actors) if any(e is k[0] for k in kept)],
              "dropped_out_of_bin": dropped, "camera_poses": "recorded (perturbed)" if sensor.pose_error else "true"}
     return Scene(scene_id, layout.environment, layout.bin_id if layout.environment == "shelf" else "tote", venue,

@@ -19,7 +19,7 @@ from shelftote.errors import InputError
 from . import executor
 from .sensor import SensorConfig
 
-VERSION = 1
+VERSION = 2  # 2: scene_info.json records the workspace box
 LEVELS = ("1-3", "4-5", "6+")
 
 

@@ -201,3 +201,19 @@ def test_several_methods_share_one_table(tmp_path):
     assert p.stdout.count("thesis: Full (rot.)") == 1
     assert (tmp_path / "o" / "shifted-gt" / "results.json").is_file()
     assert (tmp_path / "o" / "pose-icp-gtseg" / "predictions.csv").is_file()
+
+
+def test_methods_see_no_ground_truth():
+    from eval.harness import without_ground_truth
+
+    sc = tiny_scene()
+    sc.extra.update(workspace={"min": [0, 0, 0], "max": [1, 1, 1]}, object_visibility=[1, 2, 3])
+    for fr in sc.frames:
+        fr.cam_to_world_true = fr.cam_to_world.copy()
+    v = without_ground_truth(sc)
+    assert all(o.obj_to_world is None and o.occlusion is None for o in v.objects)
+    assert [o.obj_id for o in v.objects] == [o.obj_id for o in sc.objects]  # the task lists the objects
+    assert all(fr.label is None and not fr.mask_sources and fr.cam_to_world_true is None for fr in v.frames)
+    assert v.extra == {"workspace": {"min": [0, 0, 0], "max": [1, 1, 1]}}
+    assert all(fr.label is not None for fr in without_ground_truth(sc, keep_labels=True).frames)
+    assert sc.objects[0].obj_to_world is not None  # the original is untouched

@@ -126,6 +126,10 @@ def test_generated_scene_reads_back_and_is_consistent(two_scenes):
         fr = sc.frames[len(sc.frames) // 2]
         assert fr.color.shape == (480, 640, 3) and fr.depth.dtype == np.float32
         assert fr.cam_to_world_true is not None and not np.allclose(fr.cam_to_world, fr.cam_to_world_true)
+        ws = sc.extra["workspace"]
+        for _, inst in sc.posed_objects():  # the objects rest inside the recorded workspace box
+            assert np.all(inst.obj_to_world[:3, 3] >= np.array(ws["min"]) - 0.01)
+            assert np.all(inst.obj_to_world[:3, 3] <= np.array(ws["max"]) + 0.01)
         for g, inst in sc.posed_objects():
             vis, full = fr.mask(g), fr.mask(g, visible=False)
             assert not (vis & ~full).any()
