@@ -225,3 +225,25 @@ def test_real_scans_as_objects(tmp_path):
     for g, inst in sc.posed_objects():
         if info[inst.obj_id]["source"] == "scan":
             assert fr.mask(g, visible=False).sum() > 0 or any(f.mask(g).sum() > 0 for f in sc.frames)
+
+
+@needs_vulkan
+def test_selfsup_labels_reach_f_08_on_easy_scenes(tmp_path):
+    """Self-supervised labels (2D + 3D background subtraction) against the true masks, scored by the APC protocol
+    through `shelftote eval`: F >= 0.8 on single boxes and bags, one shelf and one tote scene."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "ss"
+    p = subprocess.run(["generators", "run", "selfsup", "--scenes", "2", "--seed", "1", "--split", "test",
+                        "--out", str(out)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    p = subprocess.run([sys.executable, "-m", "shelftote.cli", "eval", "--task", "segmentation", "--dataset", str(out),
+                        "--predictions", str(out / "predictions" / "selfsup"), "--out", str(tmp_path / "ev")],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    r = json.loads((tmp_path / "ev" / "results.json").read_text())["result"]
+    assert r["table"]["all"]["f_score"] >= 80.0
+    assert r["table"]["shelf"]["n_objects"] == 1 and r["table"]["tote"]["n_objects"] == 1
+    ds = Dataset(out)
+    assert [o.obj_id for o in ds.scene("test", 0).objects] == [1] and [o.obj_id for o in ds.scene("test", 1).objects] == [1]
