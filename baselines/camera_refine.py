@@ -125,14 +125,7 @@ def refine_poses(frames, environment: str, min_track_views: int = 2,
     pivot_k = next((k for k, fr in enumerate(frames) if fr.im_id == pivot), 0)
     anchored = []  # point ids fixed at the pivot view's depth: they carry the pivot's frame and the scale
     for tr in tracks:
-        pts = []
-        for v, kp in tr:
-            fr = frames[v]
-            u, w = feats[v][0][kp]
-            z = fr.depth[int(round(w)), int(round(u))] if 0 <= round(w) < intr.height and 0 <= round(u) < intr.width else 0
-            if z > 0:
-                p = np.array([(u - intr.cx) * z / intr.fx, (w - intr.cy) * z / intr.fy, z])
-                pts.append(fr.cam_to_world[:3, :3] @ p + fr.cam_to_world[:3, 3])
+        pts = [X for X in (_backproject(frames[v], feats[v][0][kp]) for v, kp in tr) if X is not None]
         if len(pts) < 1 or len(tr) < min_track_views:
             continue
         X = np.median(pts, axis=0)

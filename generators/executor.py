@@ -103,11 +103,7 @@ def run(job: Callable[[int], None], todo: list[int], workers: int = 1, backend: 
         task = prog.add_task("scenes", total=len(todo), rate="")
 
         def tick(n_done: int) -> None:
-            dt = time.perf_counter() - t0
-            prog.update(task, completed=n_done,
-                        rate=f"{n_done / dt:.2f} scenes/s, {n_done * frames_per_scene / dt:.1f} frames/s" if dt > 0 else "")
-            if not sys.stderr.isatty() and (n_done == len(todo) or n_done % max(1, len(todo) // 10) == 0):
-                print(f"generate: {n_done}/{len(todo)} scenes, {n_done / dt:.2f} scenes/s", file=sys.stderr)
+            _report(prog, task, n_done, len(todo), t0, frames_per_scene)
 
         if backend == "ray":
             _run_ray(job, todo, workers, ray_address, initializer, tick)
@@ -152,9 +148,12 @@ def run_pipelined(produce: Callable[[int], object], consume: Callable[[int, obje
     return time.perf_counter() - t0
 
 
-def _report(prog, task, n_done, total, t0) -> None:
+def _report(prog, task, n_done, total, t0, frames_per_scene: float | None = None) -> None:
     dt = time.perf_counter() - t0
-    prog.update(task, completed=n_done, rate=f"{n_done / dt:.2f} scenes/s" if dt > 0 else "")
+    rate = f"{n_done / dt:.2f} scenes/s" if dt > 0 else ""
+    if dt > 0 and frames_per_scene:
+        rate += f", {n_done * frames_per_scene / dt:.1f} frames/s"
+    prog.update(task, completed=n_done, rate=rate)
     if not sys.stderr.isatty() and (n_done == total or n_done % max(1, total // 10) == 0):
         print(f"generate: {n_done}/{total} scenes, {n_done / dt:.2f} scenes/s", file=sys.stderr)
 
