@@ -12,7 +12,6 @@ pipeline's rule), clipped to [0.05, 0.95]."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from dataclasses import asdict, dataclass
@@ -123,6 +122,8 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None
     import cv2
     import torch
 
+    from eval.harness import dataset_hash
+
     if cfg.variant not in VARIANTS:
         raise InputError(None, f"variant must be one of {', '.join(VARIANTS)}, got {cfg.variant!r}")
     if not 0 < cfg.fraction <= 1:
@@ -177,17 +178,11 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None
     with atomic_file(out / "model.pt", "wb") as f:
         torch.save({"config": asdict(cfg), "state": net.state_dict()}, f)
     manifest = {"method": "fcn-seg", "config": asdict(cfg), "data": str(Path(data).resolve()),
-                "data_sha256": _data_hash(ds), "frames": len(frames), "wall_s": round(time.perf_counter() - t0, 1),
+                "data_sha256": dataset_hash(ds), "frames": len(frames), "wall_s": round(time.perf_counter() - t0, 1),
                 "loss": history, "torch": torch.__version__, "threads": torch.get_num_threads()}
     with atomic_file(out / "manifest.json") as f:
         json.dump(manifest, f, indent=1)
     return manifest
-
-
-def _data_hash(ds) -> str:
-    from eval.harness import dataset_hash
-
-    return dataset_hash(ds)
 
 
 def default_checkpoint(variant: str) -> Path:

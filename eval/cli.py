@@ -86,6 +86,7 @@ def _evaluate_one(a, method, out):
     from pathlib import Path
 
     from shelftote.errors import InputError
+    from shelftote.predictions import read_pose_csv, write_pose_csv
 
     from . import harness, report
 
@@ -103,10 +104,10 @@ def _evaluate_one(a, method, out):
             raise InputError(a.dataset, f"no split {a.split!r} (have {', '.join(ds.splits()) or 'none'})")
         meta["dataset_sha256"] = harness.dataset_hash(ds)
         if a.task == "pose":
-            est = harness.run_pose_method(ds, a.split, method) if method else harness.read_pose_predictions(a.predictions)
+            est = harness.run_pose_method(ds, a.split, method) if method else read_pose_csv(a.predictions)[0]
             result = harness.evaluate_pose(ds, a.split, est, with_bop=not a.no_bop)
             if out:
-                harness.write_pose_predictions(out / "predictions.csv", est)
+                write_pose_csv(out / "predictions.csv", est)
         else:
             root = harness.run_segmentation_method(ds, a.split, method, out) if method else Path(a.predictions)
             result = harness.evaluate_segmentation(ds, a.split, root)

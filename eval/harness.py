@@ -5,7 +5,6 @@ accumulate / summarize."""
 from __future__ import annotations
 
 import hashlib
-import json
 import time
 from pathlib import Path
 
@@ -15,7 +14,7 @@ from shelftote import images
 from shelftote.bop import Dataset
 from shelftote.catalog import Catalog
 from shelftote.errors import InputError
-from shelftote.predictions import (PoseRows, confidence_path, read_pose_csv, read_thresholds, write_pose_csv,
+from shelftote.predictions import (PoseRows, confidence_path, read_thresholds,
                                    write_thresholds)
 from shelftote.progress import track
 
@@ -236,15 +235,6 @@ def evaluate_segmentation(ds: Dataset, split: str, pred_root: Path) -> dict:
             "pixel": segmentation.pixel_prf(*(int(x) for x in pooled)), "n_pairs": len(items)}
 
 
-def read_pose_predictions(path) -> PoseRows:
-    rows, _ = read_pose_csv(path)
-    return rows
-
-
-def write_pose_predictions(path: Path, rows: PoseRows) -> None:
-    write_pose_csv(path, rows)
-
-
 def versions() -> dict:
     import importlib.metadata as md
     import platform
@@ -256,7 +246,3 @@ def versions() -> dict:
         except md.PackageNotFoundError:
             pass
     return out
-
-
-def config_json(**kw) -> dict:
-    return json.loads(json.dumps(kw, default=str))

@@ -37,9 +37,6 @@ class ObjectAsset:
     half_size: tuple[float, float, float]
     source: str  # "procedural" or "scan"
 
-    @property
-    def mesh(self) -> trimesh.Trimesh:
-        return trimesh.Trimesh(self.vertices, self.faces, process=False)
 
 
 def _box_uv(mesh: trimesh.Trimesh) -> np.ndarray:

@@ -65,10 +65,6 @@ def _grid_index(pts: np.ndarray, spec: HeightmapSpec) -> tuple[np.ndarray, np.nd
     return row - 1, col - 1, inside
 
 
-def _max_into(target: np.ndarray, flat: np.ndarray, values: np.ndarray) -> None:
-    np.maximum.at(target, flat, values)
-
-
 def _remove_small(mask: np.ndarray, min_px: int) -> np.ndarray:
     from scipy import ndimage
 
@@ -115,7 +111,7 @@ def heightmap(views, spec: HeightmapSpec, fill_missing: bool = False) -> tuple[n
         h = pts[:, 2] - z0
         ok &= h > 0
         view_h = np.zeros(ny * nx, np.float32)
-        _max_into(view_h, r[ok] * nx + c[ok], h[ok].astype(np.float32))
+        np.maximum.at(view_h, r[ok] * nx + c[ok], h[ok].astype(np.float32))
         view_h[~_remove_small((view_h > 0).reshape(ny, nx), spec.min_component_px).ravel()] = 0
         np.maximum(fused, view_h, out=fused)
         # where this view's depth is missing, seen through the background depth

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import sys
 from typing import Iterable, Iterator, TypeVar
 
@@ -26,14 +25,3 @@ def track(items: Iterable[T], total: int | None = None, description: str = "", u
             t = prog.tasks[0]
             speed = t.finished_speed or t.speed
             prog.update(task, advance=1, rate=f"{speed:.1f} {unit}/s" if speed else "")
-
-
-@contextlib.contextmanager
-def status(message: str):
-    if sys.stderr.isatty():
-        from rich.console import Console
-
-        with Console(stderr=True).status(message):
-            yield
-    else:
-        yield

@@ -2,7 +2,6 @@
 in headless Chromium (Debian's chromium + chromium-driver, driven by Selenium)."""
 
 import json
-import shutil
 import socket
 import threading
 import time

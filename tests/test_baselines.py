@@ -77,13 +77,15 @@ def test_pose_icp_gtseg_on_the_real_sample_scene(sample_scene, models_dir, tmp_p
     convert_apc2016(sample_scene, ds, models_dir=models_dir, venue="competition")
     out = tmp_path / "o"
     # the sample has no ground-truth poses, so eval has nothing to score: run the method through the harness
-    from eval.harness import run_pose_method, write_pose_predictions
+    from eval.harness import run_pose_method
     from eval.methods import load
     from shelftote.bop import Dataset
 
     rows = run_pose_method(Dataset(ds), "test", load("pose-icp-gtseg", "pose"))
     out.mkdir()
-    write_pose_predictions(out / "predictions.csv", rows)
+    from shelftote.predictions import write_pose_csv
+
+    write_pose_csv(out / "predictions.csv", rows)
     rows, _ = read_pose_csv(out / "predictions.csv")
     i = int(np.flatnonzero(rows.obj_id == 8)[0])
     orig = [e for e in read_predictions_mat(shared_path("apc2016", "evaluation", "predictions.mat"), Catalog())

@@ -1,6 +1,5 @@
 import subprocess
 import sys
-import time
 
 
 def test_help_is_fast_and_light():

@@ -12,7 +12,6 @@ import tarfile
 import threading
 import time
 import zipfile
-from pathlib import Path
 
 import pytest
 
@@ -305,6 +304,11 @@ def test_registry_records_match_shared_data():
     root = shared_path("apc2016", "sample")
     files = {f.name: f for f in reg["apc2016-sample"].files}
     assert "scene-0000/frame-000000.color.png" in files and "calibration/shelf/cam.poses.A.txt" in files
+    on_disk = sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file())
+    assert sorted(files) == on_disk
+    for name, f in files.items():  # the recorded sizes and hashes are those of the real files
+        data = (root / name).read_bytes()
+        assert (len(data), hashlib.sha256(data).hexdigest()) == (f.size, f.sha256), name
     assert all(f.urls[0].startswith("https://raw.githubusercontent.com/andyzeng/apc-vision-toolbox/") for f in files.values())
     models = {f.name: f for f in reg["apc2016-models"].files}
     assert len([n for n in models if n.startswith("objects/")]) == 39

@@ -7,7 +7,6 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.spatial.transform import Rotation
 
-from shelftote.atomic import atomic_dir
 from shelftote.catalog import Catalog
 from shelftote.convert import write_models
 from shelftote.errors import InputError
