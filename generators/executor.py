@@ -63,6 +63,38 @@ def write_scene_atomically(out: Path, split: str, index: int, write: Callable[[P
         json.dump({"index": index, "split": split, "files": file_hashes(final)}, f, indent=0, sort_keys=True)
 
 
+def files_done(out: Path, index: int) -> bool:
+    """For flat layouts (one file per index in several folders, as the ARC sets): the manifest of `index`
+    exists and every file it lists has its size."""
+    m = out / "manifest" / f"{index:06d}.json"
+    if not m.is_file():
+        return False
+    try:
+        files = json.loads(m.read_text())["files"]
+    except (json.JSONDecodeError, KeyError):
+        return False
+    return all((out / rel).is_file() and (out / rel).stat().st_size == f["size"] for rel, f in files.items())
+
+
+def write_files_atomically(out: Path, index: int, files: dict[str, Callable[[Path], None]]) -> None:
+    """`files`: relative path -> writer(temp path). Each file is written to a temporary name and renamed, in
+    the given order (put what readers list by, the labels, last); the manifest of `index` comes after all."""
+    hashes = {}
+    for rel, write in files.items():
+        final = out / rel
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = final.with_name(f".tmp-{os.getpid()}-{final.name}")
+        try:
+            write(tmp)
+            os.replace(tmp, final)
+        finally:
+            tmp.unlink(missing_ok=True)
+        data = final.read_bytes()
+        hashes[rel] = {"size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    with atomic_file(out / "manifest" / f"{index:06d}.json") as f:
+        json.dump({"index": index, "files": hashes}, f, indent=0, sort_keys=True)
+
+
 def prepare(out: Path, run_info: dict, overwrite: bool) -> None:
     """Create `out`, or check that an existing run there had the same config (resume), or clear it."""
     out.mkdir(parents=True, exist_ok=True)
@@ -78,6 +110,8 @@ def prepare(out: Path, run_info: dict, overwrite: bool) -> None:
             shutil.rmtree(p) if p.is_dir() else p.unlink()
     for stale in out.glob(".tmp-*"):
         shutil.rmtree(stale, ignore_errors=True)
+    for stale in out.glob("*/*/.tmp-*"):  # flat layouts' half-written files
+        stale.unlink(missing_ok=True)
     with atomic_file(rf) as f:
         json.dump(run_info, f, indent=1, sort_keys=True)
 
