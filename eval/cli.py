@@ -170,11 +170,19 @@ def _eval_recognition(a, method, out):
     root = Path(a.dataset)
     ep_path = root / "episodes.json"
     if method:
-        eps = score.read_episodes(ep_path)
+        eps = [e for e in score.read_episodes(ep_path) if e["split"] in ("val", "test")]  # train is for training
         lines = ["episode_id,scores,novelty"]
+        cache = {}
+
+        def read(rel):
+            if rel not in cache:
+                cache[rel] = images.read_color(root / rel)
+            return cache[rel]
+
         for e in eps:
-            ep = {"query": images.read_color(root / e["query_image"]),
-                  "candidates": [images.read_color(root / c) for c in e["candidate_images"]]}
+            # each candidate: one product image, or a list of them (several views)
+            ep = {"query": read(e["query_image"]),
+                  "candidates": [[read(c)] if isinstance(c, str) else [read(x) for x in c] for c in e["candidate_images"]]}
             s, nov = method.predict(ep)
             lines.append(f"{e['id']},{' '.join(repr(float(x)) for x in np.asarray(s))},{float(nov)!r}")
         pred_path = (out / "predictions.csv") if out else root / ".predictions.partial.csv"
