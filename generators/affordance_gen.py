@@ -250,7 +250,6 @@ def make_scene(cfg: AffordanceConfig, index: int) -> dict:
     g_trials = []
     for (row, col), r in zip(cand, rots):
         xy = hm_pixel_to_world(row, col)
-        surface = float(hm_height[row, col])
         tip_z = fingertip_height(hm_height, row, col, int(r), cfg.gripper)
         res = grasp_physics(world, xy, rotation_angle_world(int(r)), tip_z, cfg.gripper)
         g_trials.append({"pixel": [int(col), int(row)], "rotation": int(r), "center": xy.round(5).tolist(),
@@ -321,20 +320,7 @@ def generate(cfg: AffordanceConfig, out, workers: int = 1, backend: str = "local
 
 
 def config_from(path: str | None, overrides: dict) -> AffordanceConfig:
-    raw = {}
-    if path:
-        import yaml
-
-        p = Path(path)
-        if not p.is_file():
-            raise InputError(p, "file not found")
-        try:
-            raw = yaml.safe_load(p.read_text()) or {}
-        except yaml.YAMLError as e:
-            raise InputError(p, f"invalid YAML ({e})") from None
-        if not isinstance(raw, dict):
-            raise InputError(p, "expected a mapping of config keys")
-    raw.update({k: v for k, v in overrides.items() if v is not None})
+    raw = executor.read_config(path, overrides)
     sub = {"suction": SuctionConfig, "gripper": GripperConfig, "sensor": SensorConfig}
     known = {f.name for f in dataclasses.fields(AffordanceConfig)}
     for k in sorted(raw):

@@ -33,15 +33,9 @@ def file_hashes(folder: Path) -> dict[str, dict]:
 
 
 def scene_done(out: Path, split: str, index: int) -> bool:
-    m = out / "manifest" / f"{index:06d}.json"
     d = out / split / f"{index:06d}"
-    if not (m.is_file() and d.is_dir()):
-        return False
-    try:
-        files = json.loads(m.read_text())["files"]
-    except (json.JSONDecodeError, KeyError):
-        return False
-    return all((d / rel).is_file() and (d / rel).stat().st_size == f["size"] for rel, f in files.items())
+    files = _manifest_files(out, index)
+    return files is not None and d.is_dir() and all((d / rel).is_file() and (d / rel).stat().st_size == f["size"] for rel, f in files.items())
 
 
 def write_scene_atomically(out: Path, split: str, index: int, write: Callable[[Path], None]) -> None:
@@ -63,17 +57,40 @@ def write_scene_atomically(out: Path, split: str, index: int, write: Callable[[P
         json.dump({"index": index, "split": split, "files": file_hashes(final)}, f, indent=0, sort_keys=True)
 
 
+def read_config(path: str | None, overrides: dict) -> dict:
+    """The mapping in the YAML file `path` (none: empty), updated with the `overrides` that are not None."""
+    raw = {}
+    if path:
+        import yaml
+
+        p = Path(path)
+        if not p.is_file():
+            raise InputError(p, "file not found")
+        try:
+            raw = yaml.safe_load(p.read_text()) or {}
+        except yaml.YAMLError as e:
+            raise InputError(p, f"invalid YAML ({e})") from None
+        if not isinstance(raw, dict):
+            raise InputError(p, "expected a mapping of config keys")
+    raw.update({k: v for k, v in overrides.items() if v is not None})
+    return raw
+
+
+def _manifest_files(out: Path, index: int) -> dict | None:
+    m = out / "manifest" / f"{index:06d}.json"
+    if not m.is_file():
+        return None
+    try:
+        return json.loads(m.read_text())["files"]
+    except (json.JSONDecodeError, KeyError):
+        return None
+
+
 def files_done(out: Path, index: int) -> bool:
     """For flat layouts (one file per index in several folders, as the ARC sets): the manifest of `index`
     exists and every file it lists has its size."""
-    m = out / "manifest" / f"{index:06d}.json"
-    if not m.is_file():
-        return False
-    try:
-        files = json.loads(m.read_text())["files"]
-    except (json.JSONDecodeError, KeyError):
-        return False
-    return all((out / rel).is_file() and (out / rel).stat().st_size == f["size"] for rel, f in files.items())
+    files = _manifest_files(out, index)
+    return files is not None and all((out / rel).is_file() and (out / rel).stat().st_size == f["size"] for rel, f in files.items())
 
 
 def write_files_atomically(out: Path, index: int, files: dict[str, Callable[[Path], None]]) -> None:

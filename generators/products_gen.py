@@ -315,7 +315,7 @@ class ProductsGenerator:
             if len(n) != 3 or min(n) < 0:
                 raise ValueError
         except ValueError:
-            raise InputError(None, f"--episodes must be three counts TRAIN,VAL,TEST and --objects integers") from None
+            raise InputError(None, "--episodes must be three counts TRAIN,VAL,TEST and --objects integers") from None
         if a.views < 1 or a.observed < 5:
             raise InputError(None, "--views must be >= 1 and --observed >= 5 (train, val and test need images)")
         bad = [o for o in objects if not 1 <= o <= 39]

@@ -51,20 +51,7 @@ class GenConfig:
 
 
 def config_from(path: str | None, overrides: dict) -> GenConfig:
-    raw = {}
-    if path:
-        import yaml
-
-        p = Path(path)
-        if not p.is_file():
-            raise InputError(p, "file not found")
-        try:
-            raw = yaml.safe_load(p.read_text()) or {}
-        except yaml.YAMLError as e:
-            raise InputError(p, f"invalid YAML ({e})") from None
-        if not isinstance(raw, dict):
-            raise InputError(p, "expected a mapping of config keys")
-    raw.update({k: v for k, v in overrides.items() if v is not None})
+    raw = executor.read_config(path, overrides)
     known = {f.name for f in dataclasses.fields(GenConfig)}
     unknown = sorted(set(raw) - known)
     if unknown:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from generators import affordance_gen as G
-from generators.affordance_trials import GripperConfig, SuctionConfig, seal_check
+from generators.affordance_trials import SuctionConfig, seal_check
 
 # physics runs in a child process: SAPIEN may crash in interpreter teardown, and the test process stays clean
 _TRIALS = textwrap.dedent("""
