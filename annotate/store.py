@@ -19,6 +19,7 @@ import numpy as np
 from shelftote import images
 from shelftote.atomic import atomic_file
 from shelftote.bop import Dataset
+from shelftote.heightmap import rotate_point, rotation_of
 from shelftote.transforms import inv, rigid_problem
 
 POSITIVE, NEGATIVE, UNLABELED = 128, 0, 255
@@ -213,18 +214,12 @@ class AffordanceStore:
                 width = float(s.get("width", 6))
                 # a closing direction at visual angle a (counter-clockwise) is horizontal in the heightmap turned
                 # counter-clockwise by -a (shelftote.heightmap.rotations' frames): rotation round(-a / 22.5)
-                r = int(round(((-angle) % 180.0) / (360.0 / N_ROT))) % N_ROT
-                M = cv2.getRotationMatrix2D(((W - 1) / 2, (H - 1) / 2), r * 360.0 / N_ROT, 1.0)
-                cx, cy = M @ np.array([x, y, 1.0])
-                x0, x1 = int(round(cx - length / 2)), int(round(cx + length / 2))
-                y0, y1 = int(round(cy - width / 2)), int(round(cy + width / 2))
-                cv2.rectangle(labs[r], (x0, y0), (x1, y1), int(value), -1)
                 # a parallel-jaw grasp is symmetric under a half turn: the same label in the opposite rotation
-                M2 = cv2.getRotationMatrix2D(((W - 1) / 2, (H - 1) / 2), (r + N_ROT // 2) * 360.0 / N_ROT, 1.0)
-                cx2, cy2 = M2 @ np.array([x, y, 1.0])
-                cv2.rectangle(labs[(r + N_ROT // 2) % N_ROT],
-                              (int(round(cx2 - length / 2)), int(round(cy2 - width / 2))),
-                              (int(round(cx2 + length / 2)), int(round(cy2 + width / 2))), int(value), -1)
+                r = rotation_of(angle, N_ROT)
+                for rr in (r, r + N_ROT // 2):
+                    cx, cy = rotate_point(x, y, rr, (H, W), N_ROT)
+                    cv2.rectangle(labs[rr], (int(round(cx - length / 2)), int(round(cy - width / 2))),
+                                  (int(round(cx + length / 2)), int(round(cy + width / 2))), int(value), -1)
             for r, lab in enumerate(labs):
                 _write_png_atomic(self.root / "label" / f"{name}-{r:02d}.png", lab)
             return {"ok": True, "labelled_px": int(sum((l < UNLABELED).sum() for l in labs))}

@@ -21,14 +21,9 @@ from __future__ import annotations
 import numpy as np
 
 from shelftote.geometry import depth_to_points
-from shelftote.heightmap import foreground_mask
+from shelftote.heightmap import foreground_mask, rotate_point, rotation_of
 
 N_ROT = 16
-
-
-def rotation_of(angle_deg: float) -> int:
-    """The rotation index (0-7; r + 8 is equivalent) for a closing direction at visual angle `angle_deg`."""
-    return int(round(((-angle_deg) % 180.0) / (360.0 / N_ROT))) % (N_ROT // 2)
 
 
 def suction_affordance(color, depth_m, bg_color, bg_depth_m, intrinsics, knn: int = 50, window: int = 25) -> np.ndarray:
@@ -103,10 +98,9 @@ def grasp_maps(height_m: np.ndarray, grasps, radius: int = 4) -> np.ndarray:
     H, W = height_m.shape
     maps = np.zeros((N_ROT, H, W), np.float32)
     for x, y, angle, conf in grasps:
-        r = rotation_of(angle)
+        r = rotation_of(angle, N_ROT)
         for rr in (r, r + N_ROT // 2):
-            M = cv2.getRotationMatrix2D(((W - 1) / 2, (H - 1) / 2), rr * 360.0 / N_ROT, 1.0)
-            u, v = M @ np.array([x, y, 1.0])
+            u, v = rotate_point(x, y, rr, (H, W), N_ROT)
             disk = np.zeros((H, W), np.uint8)
             cv2.circle(disk, (int(round(u)), int(round(v))), radius, 1, -1)
             np.maximum(maps[rr], disk * np.float32(conf), out=maps[rr])

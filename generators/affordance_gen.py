@@ -35,7 +35,7 @@ from scipy import ndimage
 from shelftote import images
 from shelftote.catalog import Catalog
 from shelftote.errors import InputError
-from shelftote.heightmap import HeightmapSpec, heightmap
+from shelftote.heightmap import HeightmapSpec, heightmap, rotate_point, rotation_of
 
 from . import executor
 from .affordance_trials import (GripperConfig, SuctionConfig, World, grasp_physics, seal_check, suction_physics,
@@ -74,22 +74,15 @@ def camera_poses(index: int, seed: int) -> list[np.ndarray]:
 
 def _capture(sapien_scene, views) -> list[dict]:
     """Color, clean depth, actor segmentation and camera-frame normals (OpenCV axes) per view."""
-    from .shelf_scene import _CV_TO_ENTITY, _pose
+    from .shelf_scene import _CV_TO_ENTITY, _pose, add_camera, convert_pictures, fetch_pictures
 
-    intr = REALSENSE
-    cam = sapien_scene.add_camera("arc", intr.width, intr.height, 1.0, 0.02, 5.0)
-    cam.set_focal_lengths(intr.fx, intr.fy)
-    cam.set_principal_point(intr.cx + 0.5, intr.cy + 0.5)
+    cam = add_camera(sapien_scene, "arc", REALSENSE)
     out = []
     for T in views:
         cam.set_entity_pose(_pose(T @ _CV_TO_ENTITY))
         sapien_scene.update_render()
         cam.take_picture()
-        rgba, pos = cam.get_picture("Color"), cam.get_picture("Position")
-        out.append({"color": (np.clip(rgba[..., :3], 0, 1) * 255 + 0.5).astype(np.uint8),
-                    "depth": np.where(pos[..., 3] < 1, -pos[..., 2], 0.0).astype(np.float32),
-                    "seg": cam.get_picture("Segmentation")[..., 1].astype(np.int64),
-                    "normals": cam.get_picture("Normal")[..., :3] * np.array([1, -1, -1], np.float32)})
+        out.append(convert_pictures(fetch_pictures(cam)))
     sapien_scene.remove_entity(cam.entity)
     return out
 
@@ -114,13 +107,6 @@ def rotation_angle_world(r: int) -> float:
     return float(np.arctan2(d[1], d[0]))
 
 
-def rotate_pixel(x: float, y: float, r: int, shape) -> tuple[float, float]:
-    H, W = shape
-    M = cv2.getRotationMatrix2D(((W - 1) / 2, (H - 1) / 2), r * 360.0 / N_ROT, 1.0)
-    u, v = M @ np.array([x, y, 1.0])
-    return float(u), float(v)
-
-
 def narrow_rotation(mask: np.ndarray) -> int:
     """The rotation (0-7) whose closing direction is the minor principal axis of a heightmap blob."""
     rr, cc = np.nonzero(mask)
@@ -129,8 +115,7 @@ def narrow_rotation(mask: np.ndarray) -> int:
     cov = np.cov(np.stack([cc, rr]).astype(np.float64))
     w, v = np.linalg.eigh(cov)
     dc, dr = v[:, 0]  # (col, row) of the smallest eigenvalue's axis
-    a = np.degrees(np.arctan2(-dr, dc))  # visual angle (image y points down)
-    return int(round(((-a) % 180.0) / (360.0 / N_ROT))) % (N_ROT // 2)
+    return rotation_of(np.degrees(np.arctan2(-dr, dc)), N_ROT)  # visual angle: image y points down
 
 
 def pad_footprint_height(height: np.ndarray, row: int, col: int, r: int, cfg: GripperConfig,
@@ -171,7 +156,7 @@ def _world_points(cap: dict, cam_to_world: np.ndarray):
 
 def make_scene(cfg: AffordanceConfig, index: int) -> dict:
     """Everything for scene `index`: images, heightmap, trials and labels (a pure function of cfg and index)."""
-    from .shelf_scene import Layout, build_and_settle, load_assets, sample_layout
+    from .shelf_scene import Layout, build_and_settle, instance_map, load_assets, sample_layout
     from .warm import keep_warm
 
     keep_warm()
@@ -191,9 +176,8 @@ def make_scene(cfg: AffordanceConfig, index: int) -> dict:
     bg_depth = [apply_depth_model(b["depth"], REALSENSE, None, rng, cfg.sensor, b["normals"]) for b in bg]
 
     # --- suction, camera 0 -----------------------------------------------------------------------------------
-    seg_to_obj = {e.per_scene_id: i for i, (e, _) in enumerate(actors)}
     cap, T0 = caps[0], views[0]
-    owner = np.vectorize(lambda s: seg_to_obj.get(int(s), -1), otypes=[np.int64])(cap["seg"])
+    owner = instance_map(cap["seg"], [e.per_scene_id for e, _ in actors])
     owner[cap["depth"] == 0] = -1
     pts_w, uv = _world_points(cap, T0)
     owner_pts = owner[uv[:, 1], uv[:, 0]]
@@ -251,11 +235,12 @@ def make_scene(cfg: AffordanceConfig, index: int) -> dict:
     for (row, col), r in zip(cand, rots):
         xy = hm_pixel_to_world(row, col)
         tip_z = fingertip_height(hm_height, row, col, int(r), cfg.gripper)
-        res = grasp_physics(world, xy, rotation_angle_world(int(r)), tip_z, cfg.gripper)
+        angle = rotation_angle_world(int(r))
+        res = grasp_physics(world, xy, angle, tip_z, cfg.gripper)
         g_trials.append({"pixel": [int(col), int(row)], "rotation": int(r), "center": xy.round(5).tolist(),
-                         "angle_rad": round(rotation_angle_world(int(r)), 6), "tip_z": round(tip_z, 5), **res})
+                         "angle_rad": round(angle, 6), "tip_z": round(tip_z, 5), **res})
         for rr in (int(r) % 8, int(r) % 8 + 8):
-            u, v = rotate_pixel(col, row, rr, (H, W))
+            u, v = rotate_point(col, row, rr, (H, W), N_ROT)
             _paint(g_label[rr], u, v, 2, 128 if res["success"] else 0)
     return {"color": cap["color"], "depth": sensor_depth[0], "bg_color": bg[0]["color"], "bg_depth": bg_depth[0],
             "suction_label": s_label, "suction_trials": s_trials, "hm_color": hm_color, "hm_height": hm_height,
@@ -286,8 +271,7 @@ def write_scene(cfg: AffordanceConfig, out: Path, index: int, r: dict) -> None:
         f"parallel-jaw/trials/{name}.json": js({**meta, "trials": r["grasp_trials"]}),
     }
     for k in range(N_ROT):
-        files[f"parallel-jaw/label/{name}-{k:02d}.png"] = functools.partial(
-            lambda p, img: images.write_png(p, img), img=r["grasp_label"][k])
+        files[f"parallel-jaw/label/{name}-{k:02d}.png"] = functools.partial(images.write_png, img=r["grasp_label"][k])
     files[f"suction/label/{name}.png"] = lambda p: images.write_png(p, r["suction_label"])
     executor.write_files_atomically(out, index, files)
 
@@ -356,14 +340,10 @@ class AffordanceGenerator:
         p = argparse.ArgumentParser(prog="generators run affordance")
         p.add_argument("--scenes", type=int)
         p.add_argument("--seed", type=int)
-        p.add_argument("--out", required=True)
+        executor.add_run_options(p)
         p.add_argument("--suction-trials", type=int)
         p.add_argument("--grasp-trials", type=int)
-        p.add_argument("--workers", type=int, default=1)
-        p.add_argument("--backend", choices=["local", "ray"], default="local")
-        p.add_argument("--ray-address")
         p.add_argument("--config")
-        p.add_argument("--overwrite", action="store_true")
         a = p.parse_args(argv)
         cfg = config_from(a.config, {"scenes": a.scenes, "seed": a.seed, "suction_trials": a.suction_trials,
                                      "grasp_trials": a.grasp_trials})

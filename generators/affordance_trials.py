@@ -119,6 +119,11 @@ def frame_from_normal(point: np.ndarray, normal: np.ndarray) -> np.ndarray:
     return T
 
 
+GRIPPER_URDF = "assets/robots/panda/panda_v2_gripper.urdf"  # inside the mani_skill wheel
+TIP_M = 0.1129  # panda_hand -> the finger pads' lowest point (panda_hand_tcp, 0.1034, is the pads' centre)
+_PARK = np.array([0.0, 0.0, 5.0])
+
+
 class World:
     """A settled SAPIEN scene and its dynamic objects; `reset` puts everything back before each trial."""
 
@@ -131,6 +136,7 @@ class World:
         self.bodies = [e.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent) for e in self.entities]
         self.settled = [e.get_pose() for e in self.entities]
         self._tools = []
+        self._gripper = None
 
     def reset(self) -> None:
         for e in self._tools:
@@ -143,6 +149,27 @@ class World:
 
     def pose(self, i: int) -> np.ndarray:
         return self.entities[i].get_pose().to_transformation_matrix().astype(np.float64)
+
+    def gripper(self):
+        """The floating gripper, loaded into this world on first use: (articulation, its 8 active joints: x, y, z,
+        rx, ry, rz of the floating root, then the two fingers)."""
+        if self._gripper is None:
+            import os
+
+            import mani_skill
+
+            loader = self.scene.create_urdf_loader()
+            loader.fix_root_link = True
+            robot = loader.load(os.path.join(os.path.dirname(mani_skill.__file__), GRIPPER_URDF))
+            self._gripper = (robot, robot.get_active_joints())
+        return self._gripper
+
+    def park_gripper(self) -> None:
+        """Out of the way, far above the scene."""
+        import sapien
+
+        if self._gripper is not None:
+            self._gripper[0].set_root_pose(sapien.Pose(_PARK))
 
     def anchor(self, pose: np.ndarray):
         """A kinematic body without collision at `pose` (the suction cup); removed by the next reset."""
@@ -170,16 +197,15 @@ def suction_physics(world: World, target: int, contact: np.ndarray, normal: np.n
     world.reset()
     T_c = frame_from_normal(contact, normal)
     cup_body = world.anchor(T_c)
-    T_o = world.pose(target)
+    local = np.linalg.inv(world.pose(target)) @ T_c  # the contact in the object's frame
     drive = sapien.physx.PhysxDriveComponent(world.bodies[target])
     drive.parent = cup_body
     drive.pose_in_parent = sapien.Pose()
-    drive.pose_in_child = sapien.Pose(np.linalg.inv(T_o) @ T_c)
+    drive.pose_in_child = sapien.Pose(local)
     for axis in "xyz":
         getattr(drive, f"set_drive_property_{axis}")(3000.0, 60.0, cfg.force_n * DT)
     drive.set_drive_property_slerp(1000.0, 20.0, cfg.torque_nm * DT)
     world.entities[target].add_component(drive)  # a drive lives on its child body's entity
-    local = np.linalg.inv(T_o) @ T_c
     lift_steps, shake_steps = int(0.4 / DT), int(0.6 / DT)
     slip = tilt = 0.0
     result = {"success": True, "reason": "held"}
@@ -203,39 +229,13 @@ def suction_physics(world: World, target: int, contact: np.ndarray, normal: np.n
     return result
 
 
-GRIPPER_URDF = "assets/robots/panda/panda_v2_gripper.urdf"  # inside the mani_skill wheel
-TIP_M = 0.1129  # panda_hand -> the finger pads' lowest point (panda_hand_tcp, 0.1034, is the pads' centre)
-_PARK = np.array([0.0, 0.0, 5.0])
-
-
-def _gripper(world: World):
-    """The floating gripper, loaded into the world once: (articulation, its 8 active joints)."""
-    if getattr(world, "_gripper", None) is None:
-        import os
-
-        import mani_skill
-
-        loader = world.scene.create_urdf_loader()
-        loader.fix_root_link = True
-        robot = loader.load(os.path.join(os.path.dirname(mani_skill.__file__), GRIPPER_URDF))
-        joints = robot.get_active_joints()  # x, y, z, rx, ry, rz of the floating root, then the two fingers
-        world._gripper = (robot, joints)
-    return world._gripper
-
-
-def park_gripper(world: World) -> None:
-    if getattr(world, "_gripper", None) is not None:
-        robot, joints = world._gripper
-        robot.set_root_pose(__import__("sapien").Pose(_PARK))
-
-
 def grasp_physics(world: World, center: np.ndarray, angle_rad: float, tip_z: float, cfg: GripperConfig) -> dict:
     """A top-down parallel-jaw grasp: fingertips at height `tip_z` (world), centred on `center` (x, y), closing
     along the horizontal direction at `angle_rad` from the world x axis."""
     import sapien
 
     world.reset()
-    robot, joints = _gripper(world)
+    robot, joints = world.gripper()
     for j in joints[:6]:
         j.set_drive_properties(1e4, 1e3, 200.0)
     for j in joints[6:]:
@@ -264,7 +264,7 @@ def grasp_physics(world: World, center: np.ndarray, angle_rad: float, tip_z: flo
         world.scene.step()
     gap = float(robot.get_qpos()[6:].sum())
     rose = [i for i in range(len(world.entities)) if world.pose(i)[2, 3] - z0[i] > 0.6 * cfg.lift_m]
-    park_gripper(world)
+    world.park_gripper()
     ok = gap > 0.002 and bool(rose)
     return {"success": ok, "reason": "lifted" if ok else ("closed on nothing" if gap <= 0.002 else "slipped"),
             "gap_m": round(gap, 5), "lifted": [world.obj_ids[i] for i in rose]}

@@ -34,8 +34,7 @@ def file_hashes(folder: Path) -> dict[str, dict]:
 
 def scene_done(out: Path, split: str, index: int) -> bool:
     d = out / split / f"{index:06d}"
-    files = _manifest_files(out, index)
-    return files is not None and d.is_dir() and all((d / rel).is_file() and (d / rel).stat().st_size == f["size"] for rel, f in files.items())
+    return d.is_dir() and _listed_files_present(d, _manifest_files(out, index))
 
 
 def write_scene_atomically(out: Path, split: str, index: int, write: Callable[[Path], None]) -> None:
@@ -86,11 +85,16 @@ def _manifest_files(out: Path, index: int) -> dict | None:
         return None
 
 
+def _listed_files_present(root: Path, files: dict | None) -> bool:
+    """A manifest's files (relative to `root`) all exist with their sizes."""
+    return files is not None and all((root / rel).is_file() and (root / rel).stat().st_size == f["size"]
+                                     for rel, f in files.items())
+
+
 def files_done(out: Path, index: int) -> bool:
     """For flat layouts (one file per index in several folders, as the ARC sets): the manifest of `index`
     exists and every file it lists has its size."""
-    files = _manifest_files(out, index)
-    return files is not None and all((out / rel).is_file() and (out / rel).stat().st_size == f["size"] for rel, f in files.items())
+    return _listed_files_present(out, _manifest_files(out, index))
 
 
 def write_files_atomically(out: Path, index: int, files: dict[str, Callable[[Path], None]]) -> None:
@@ -110,6 +114,15 @@ def write_files_atomically(out: Path, index: int, files: dict[str, Callable[[Pat
         hashes[rel] = {"size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
     with atomic_file(out / "manifest" / f"{index:06d}.json") as f:
         json.dump({"index": index, "files": hashes}, f, indent=0, sort_keys=True)
+
+
+def add_run_options(p) -> None:
+    """The options every generator's `run` takes: where to write, and how to spread the jobs."""
+    p.add_argument("--out", required=True)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--backend", choices=["local", "ray"], default="local")
+    p.add_argument("--ray-address")
+    p.add_argument("--overwrite", action="store_true", help="discard what --out holds")
 
 
 def prepare(out: Path, run_info: dict, overwrite: bool) -> None:

@@ -58,20 +58,15 @@ def _intr(size: int, fov_deg: float) -> Intrinsics:
     return Intrinsics(f, f, (size - 1) / 2, (size - 1) / 2, size, size)
 
 
-def _render(scene, cam_to_world: np.ndarray, intr: Intrinsics, seg: bool = False):
-    from .shelf_scene import _CV_TO_ENTITY, _pose
+def _render(scene, cam, cam_to_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(color, actor segmentation) of `cam` (shelf_scene.add_camera) at `cam_to_world`."""
+    from .shelf_scene import _CV_TO_ENTITY, _pose, convert_pictures, fetch_pictures
 
-    cam = scene.add_camera("products", intr.width, intr.height, 2 * np.arctan(intr.height / 2 / intr.fy), 0.01, 5.0)
-    cam.set_focal_lengths(intr.fx, intr.fy)
-    cam.set_principal_point(intr.cx + 0.5, intr.cy + 0.5)
     cam.set_entity_pose(_pose(cam_to_world @ _CV_TO_ENTITY))
     scene.update_render()
     cam.take_picture()
-    rgba = cam.get_picture("Color")
-    color = (np.clip(rgba[..., :3], 0, 1) * 255 + 0.5).astype(np.uint8)
-    ids = cam.get_picture("Segmentation")[..., 1] if seg else None
-    scene.remove_entity(cam.entity)
-    return color, ids
+    pic = convert_pictures(fetch_pictures(cam))
+    return pic["color"], pic["seg"]
 
 
 def _scene(ambient: float, lights: list[tuple[list[float], float]]):
@@ -110,18 +105,19 @@ CANONICAL = [(0, 0), (180, 0), (90, 0), (-90, 0), (0, 80), (35, 30)]  # (azimuth
 def product_views(asset, n: int) -> list[np.ndarray]:
     """White background, even light: n canonical views (the first six; more at a golden-angle spiral)."""
     from .cameras import look_at
+    from .shelf_scene import add_camera
 
     s = _scene(0.55, [([0.3, 0.4, -1.0], 0.6), ([-0.5, -0.3, -0.6], 0.35), ([0.0, 0.8, 0.2], 0.25)])
     obj = _add_object(s, asset, np.eye(4))
     radius = float(np.linalg.norm(np.ptp(asset.vertices, axis=0))) / 2
-    intr = _intr(SIZE, 30.0)
+    cam = add_camera(s, "products", _intr(SIZE, 30.0), near=0.01)
     dist = 1.15 * radius / np.tan(np.deg2rad(15.0))
     out = []
     for k in range(n):
         az, el = CANONICAL[k] if k < len(CANONICAL) else ((k * 137.5) % 360, 20 + 40 * ((k * 0.618) % 1))
         a, e = np.deg2rad(az), np.deg2rad(el)
         eye = dist * np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
-        color, seg = _render(s, look_at(eye, [0, 0, 0], up=(0, 0, 1) if el < 75 else (1, 0, 0)), intr, seg=True)
+        color, seg = _render(s, cam, look_at(eye, [0, 0, 0], up=(0, 0, 1) if el < 75 else (1, 0, 0)))
         color[seg != obj.per_scene_id] = 255  # a white page: the backdrop renders grey
         out.append(color)
     return out
@@ -145,6 +141,7 @@ def held_view(asset, rng: np.random.Generator) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
     from .cameras import look_at
+    from .shelf_scene import add_camera
 
     d = rng.normal(size=3)
     d[2] = -abs(d[2]) - 0.3
@@ -162,14 +159,15 @@ def held_view(asset, rng: np.random.Generator) -> np.ndarray:
     radius = float(np.linalg.norm(np.ptp(asset.vertices, axis=0))) / 2
     dist = radius / np.tan(np.deg2rad(17.5)) * rng.uniform(1.05, 1.4)
     eye = np.array([rng.normal(0, 0.03), rng.normal(0, 0.03), 0.5 - dist])
-    color, _ = _render(s, look_at(eye, [rng.normal(0, 0.01), rng.normal(0, 0.01), 0.5], up=(1, 0, 0)), _intr(SIZE, 35.0))
+    cam = add_camera(s, "products", _intr(SIZE, 35.0), near=0.01)
+    color, _ = _render(s, cam, look_at(eye, [rng.normal(0, 0.01), rng.normal(0, 0.01), 0.5], up=(1, 0, 0)))
     return color
 
 
 def bin_crop(obj_id: int, index: int, seed: int, catalog: Catalog, rng: np.random.Generator) -> np.ndarray:
     """The object among up to four others in a tote, seen from above, cropped around its visible mask."""
     from .cameras import REALSENSE, look_at
-    from .shelf_scene import Layout, Placement, build_and_settle, load_assets, sample_layout
+    from .shelf_scene import Layout, Placement, add_camera, build_and_settle, load_assets, sample_layout
 
     base = sample_layout(index, seed, "tote", "4-5", catalog, duplicate_p=0.0, lean_p=0.0)
     others = [p for p in base.placements if p.obj_id != obj_id][:4]
@@ -181,7 +179,7 @@ def bin_crop(obj_id: int, index: int, seed: int, catalog: Catalog, rng: np.rando
     target = [e for e, oid in actors if oid == obj_id][0]
     T = target.get_pose().to_transformation_matrix()
     eye = T[:3, 3] + np.array([rng.normal(0, 0.05), rng.normal(0, 0.05), 0.55])
-    color, seg = _render(scene, look_at(eye, T[:3, 3], up=(1, 0, 0)), REALSENSE, seg=True)
+    color, seg = _render(scene, add_camera(scene, "products", REALSENSE, near=0.01), look_at(eye, T[:3, 3], up=(1, 0, 0)))
     m = seg == target.per_scene_id
     if m.sum() < 50:  # hidden: the middle of the image
         r0, r1, c0, c1 = 140, 340, 220, 420
@@ -296,7 +294,7 @@ class ProductsGenerator:
     @staticmethod
     def main(argv: list[str]) -> int:
         p = argparse.ArgumentParser(prog="generators run products")
-        p.add_argument("--out", required=True)
+        executor.add_run_options(p)
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--views", type=int, default=ProductsConfig.views)
         p.add_argument("--observed", type=int, default=ProductsConfig.observed)
@@ -304,10 +302,6 @@ class ProductsGenerator:
         p.add_argument("--no-edits", action="store_true")
         p.add_argument("--episodes", default="400,100,200", help="episodes per split: train,val,test")
         p.add_argument("--objects", help="only these object ids (the episodes are written once all exist)")
-        p.add_argument("--workers", type=int, default=1)
-        p.add_argument("--backend", choices=["local", "ray"], default="local")
-        p.add_argument("--ray-address")
-        p.add_argument("--overwrite", action="store_true")
         a = p.parse_args(argv)
         try:
             n = [int(x) for x in a.episodes.split(",")]

@@ -188,12 +188,8 @@ class SelfSupGenerator:
         p = argparse.ArgumentParser(prog="generators run selfsup")
         p.add_argument("--scenes", type=int, default=10)
         p.add_argument("--seed", type=int, default=0)
-        p.add_argument("--out", required=True)
-        p.add_argument("--workers", type=int, default=1)
-        p.add_argument("--backend", choices=["local", "ray"], default="local")
-        p.add_argument("--ray-address")
+        executor.add_run_options(p)
         p.add_argument("--split", default="train")
-        p.add_argument("--overwrite", action="store_true")
         p.add_argument("--objects", help="comma-separated object ids to take turns (default: all 39)")
         a = p.parse_args(argv)
         try:

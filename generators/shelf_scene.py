@@ -208,6 +208,35 @@ def _inside(T: np.ndarray, environment: str, bin_id: str) -> bool:
     return x0 - 0.01 <= x <= x1 + 0.01 and y0 - 0.01 <= y <= y1 + 0.01 and -0.01 <= z <= h
 
 
+def add_camera(scene, name: str, intr, near: float = 0.02, far: float = 5.0):
+    """A SAPIEN camera with these pinhole intrinsics (OpenCV convention)."""
+    cam = scene.add_camera(name, intr.width, intr.height, 1.0, near, far)
+    cam.set_focal_lengths(intr.fx, intr.fy)
+    cam.set_principal_point(intr.cx + 0.5, intr.cy + 0.5)  # SAPIEN's pixel centres sit at +0.5
+    return cam
+
+
+def fetch_pictures(cam) -> dict:
+    """The renderer's pictures of the camera's last take_picture (waits for them)."""
+    return {k: cam.get_picture(k) for k in ("Color", "Position", "Segmentation", "Normal")}
+
+
+def convert_pictures(raw: dict) -> dict:
+    """color (uint8 RGB), depth (clean, float32 m, 0 = nothing), seg (actor per_scene_id per pixel) and
+    normals (camera frame, OpenCV axes)."""
+    return {"color": (np.clip(raw["Color"][..., :3], 0, 1) * 255 + 0.5).astype(np.uint8),
+            "depth": np.where(raw["Position"][..., 3] < 1, -raw["Position"][..., 2], 0.0).astype(np.float32),
+            "seg": raw["Segmentation"][..., 1],
+            "normals": raw["Normal"][..., :3] * np.array([1, -1, -1], np.float32)}  # OpenGL camera axes -> OpenCV
+
+
+def instance_map(seg: np.ndarray, per_scene_ids: list[int]) -> np.ndarray:
+    """Per pixel, the index into `per_scene_ids` of the actor seen there, -1 for anything else."""
+    lut = np.full(max(per_scene_ids, default=0) + 2, -1, np.int64)
+    lut[np.asarray(per_scene_ids, dtype=np.int64)] = np.arange(len(per_scene_ids))
+    return lut[np.minimum(seg, len(lut) - 1)]
+
+
 def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, assets: dict[int, ObjectAsset],
                  sensor: SensorConfig, venue: str = "synthetic", split: str = "test") -> Scene:
     """Everything for one scene: physics, rendering, labels, sensor model."""
@@ -227,10 +256,7 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     # two cameras, so that view k+1 renders (take_picture only submits) while view k is labelled
     cams = []
     for c in range(2):
-        cam = scene.add_camera(f"cam{c}", intr.width, intr.height, 1.0, 0.02, 5.0)
-        cam.set_focal_lengths(intr.fx, intr.fy)
-        cam.set_principal_point(intr.cx + 0.5, intr.cy + 0.5)  # SAPIEN's pixel centres sit at +0.5
-        cams.append(cam)
+        cams.append(add_camera(scene, f"cam{c}", intr))
     views = tote_views() if layout.environment == "tote" else shelf_views()
 
     def submit(k: int) -> None:
@@ -241,27 +267,21 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     submit(0)
     rng = np.random.default_rng(np.random.SeedSequence([seed, layout.index, 11]))
     recorded = recorded_poses(views, rng, sensor)
-    lut = np.full(max([e.per_scene_id for e, _, _ in kept], default=0) + 2, -1, np.int64)
-    for i, (e, _, _) in enumerate(kept):
-        lut[e.per_scene_id] = i
+    kept_ids = [e.per_scene_id for e, _, _ in kept]
     no_depth = np.array([catalog.by_id(oid).is_("no_depth") for _, oid, _ in kept], bool)
     frames = []
     full_px = np.zeros((len(views), len(kept)))
     vis_px = np.zeros((len(views), len(kept)))
     for k, (T_true, T_rec) in enumerate(zip(views, recorded)):
         cam = cams[k % 2]
-        rgba = cam.get_picture("Color")
-        pos = cam.get_picture("Position")
-        seg = cam.get_picture("Segmentation")[..., 1]
-        normal_gl = cam.get_picture("Normal")[..., :3]
+        raw = fetch_pictures(cam)
         if k + 1 < len(views):
-            submit(k + 1)
-        color = (np.clip(rgba[..., :3], 0, 1) * 255 + 0.5).astype(np.uint8)
-        depth_clean = np.where(pos[..., 3] < 1, -pos[..., 2], 0.0).astype(np.float32)
-        normals = normal_gl * np.array([1, -1, -1], np.float32)  # OpenGL camera axes -> OpenCV
-        inst = lut[np.minimum(seg, len(lut) - 1)]
+            submit(k + 1)  # converting view k overlaps rendering view k + 1
+        pic = convert_pictures(raw)
+        color, depth_clean, normals = pic["color"], pic["depth"], pic["normals"]
+        inst = instance_map(pic["seg"], kept_ids)
         w2c = inv(T_true)
-        masks, label = {}, np.zeros(seg.shape, np.uint8)
+        masks, label = {}, np.zeros(inst.shape, np.uint8)
         for i, (_, oid, T_obj) in enumerate(kept):
             vis = inst == i
             a = assets[oid]

@@ -132,6 +132,22 @@ def heightmap(views, spec: HeightmapSpec, fill_missing: bool = False) -> tuple[n
     return (np.pad(color, ((pr, pr), (pc, pc), (0, 0))), np.pad(height, ((pr, pr), (pc, pc))).astype(np.float32))
 
 
+def rotation_of(angle_deg: float, k: int = 16) -> int:
+    """The rotation index (0 to k/2 - 1; r + k/2 is equivalent, a parallel-jaw grasp being symmetric under a
+    half turn) in whose map (`rotations`) a closing direction at visual angle `angle_deg` (counter-clockwise from
+    the image's x axis) is horizontal: round(((-a) mod 180) / (360 / k))."""
+    return int(round(((-angle_deg) % 180.0) / (360.0 / k))) % (k // 2)
+
+
+def rotate_point(x: float, y: float, r: int, shape: tuple[int, int], k: int = 16) -> tuple[float, float]:
+    """Where pixel (x, y) of a map of `shape` (rows, cols) lands in rotation r's map (`rotations`)."""
+    import cv2
+
+    H, W = shape[:2]
+    u, v = cv2.getRotationMatrix2D(((W - 1) / 2, (H - 1) / 2), r * 360.0 / k, 1.0) @ np.array([x, y, 1.0])
+    return float(u), float(v)
+
+
 def rotations(img: np.ndarray, k: int = 16) -> np.ndarray:
     """`img` rotated by 360/k degree steps about its centre (counter-clockwise in the image), k x H x W[xC],
     same size; nearest-neighbour for integer images (labels), bilinear for float images."""

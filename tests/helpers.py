@@ -1,6 +1,10 @@
-"""Small scenes built in code, for tests that need a dataset with known poses and masks."""
+"""Small scenes built in code, for tests that need a dataset with known poses and masks; the Vulkan check of
+the rendering tests."""
+
+import functools
 
 import numpy as np
+import pytest
 
 from shelftote.camera import Intrinsics
 from shelftote.scene import Frame, ObjectInstance, Scene
@@ -35,3 +39,17 @@ def tiny_scene(scene_id=0, n_frames=2, w=64, h=48, seed=0, environment="shelf", 
                             {0: (full0, vis0), 1: (full1, full1.copy())}))
     return Scene(scene_id, environment, "B" if environment == "shelf" else "tote", venue, objs, frames,
                  name=f"synthetic/scene-{scene_id:04d}")
+
+
+@functools.cache
+def vulkan() -> tuple[bool, str]:
+    """(usable, why not) for SAPIEN rendering, probed once per test session."""
+    from shelftote.doctor import vulkan_status
+
+    return vulkan_status()
+
+
+def skip_without_vulkan() -> None:
+    ok, why = vulkan()
+    if not ok:
+        pytest.skip(f"no usable Vulkan device for SAPIEN: {why}")

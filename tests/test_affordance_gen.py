@@ -12,6 +12,7 @@ import pytest
 
 from generators import affordance_gen as G
 from generators.affordance_trials import SuctionConfig, seal_check
+from tests.helpers import skip_without_vulkan
 
 # physics runs in a child process: SAPIEN may crash in interpreter teardown, and the test process stays clean
 _TRIALS = textwrap.dedent("""
@@ -131,11 +132,7 @@ def test_bad_config(tmp_path):
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
-    from shelftote.doctor import vulkan_status
-
-    ok, why = vulkan_status()
-    if not ok:
-        pytest.skip(f"no usable Vulkan device for SAPIEN: {why}")
+    skip_without_vulkan()
     out = tmp_path_factory.mktemp("aff") / "set"
     p = subprocess.run(["generators", "run", "affordance", "--scenes", "5", "--seed", "3", "--suction-trials", "30",
                         "--grasp-trials", "24", "--out", str(out)], capture_output=True, text=True, timeout=600)
@@ -146,6 +143,7 @@ def generated(tmp_path_factory):
 def test_generated_labels_follow_the_trials(generated):
     from shelftote import images
     from shelftote.catalog import Catalog
+    from shelftote.heightmap import rotate_point
 
     cat = Catalog()
     names = [f"{i:06d}" for i in range(5)]
@@ -173,7 +171,7 @@ def test_generated_labels_follow_the_trials(generated):
             assert not t["success"] or t["lifted"]
             # labelled in its rotation's frame and in the half turn's
             for rr in (t["rotation"] % 8, t["rotation"] % 8 + 8):
-                u, v = (int(round(x)) for x in G.rotate_pixel(t["pixel"][0], t["pixel"][1], rr, labs[rr].shape))
+                u, v = (int(round(x)) for x in rotate_point(t["pixel"][0], t["pixel"][1], rr, labs[rr].shape))
                 if 0 <= v < labs[rr].shape[0] and 0 <= u < labs[rr].shape[1]:  # corners turn out of the map
                     assert labs[rr][v, u] in (0, 128)
         h = images.read_depth_deci_mm(generated / "parallel-jaw" / "heightmap-depth" / f"{name}.png")

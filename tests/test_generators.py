@@ -14,15 +14,10 @@ import pytest
 
 from shelftote.bop import Dataset
 from shelftote.catalog import Catalog
+from tests.helpers import skip_without_vulkan, vulkan
 
 
-def _vulkan_ok():
-    from shelftote.doctor import vulkan_status
-
-    return vulkan_status()
-
-
-VULKAN = _vulkan_ok()
+VULKAN = vulkan()
 needs_vulkan = pytest.mark.skipif(not VULKAN[0], reason=f"no usable Vulkan device for SAPIEN: {VULKAN[1]}")
 
 
@@ -104,8 +99,7 @@ def test_no_vulkan_stops_at_once(tmp_path):
 
 @pytest.fixture(scope="module")
 def two_scenes(tmp_path_factory):
-    if not VULKAN[0]:
-        pytest.skip(f"no usable Vulkan device for SAPIEN: {VULKAN[1]}")
+    skip_without_vulkan()
     out = tmp_path_factory.mktemp("gen") / "ds"
     p = _gen(out, "--scenes", 2, "--seed", 5)
     assert p.returncode == 0, p.stderr

@@ -11,6 +11,7 @@ import pytest
 
 from generators import products_gen as P
 from shelftote.catalog import Catalog
+from tests.helpers import skip_without_vulkan
 
 # a colour-histogram matcher, as a user's method file: enough to beat chance by far on distinct products
 HIST_METHOD = textwrap.dedent('''
@@ -57,11 +58,7 @@ def test_episodes_are_1_vs_20_with_disjoint_splits():
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
-    from shelftote.doctor import vulkan_status
-
-    ok, why = vulkan_status()
-    if not ok:
-        pytest.skip(f"no usable Vulkan device for SAPIEN: {why}")
+    skip_without_vulkan()
     out = tmp_path_factory.mktemp("prod") / "set"
     p = subprocess.run(["generators", "run", "products", "--out", str(out), "--views", "2", "--observed", "5",
                         "--episodes", "20,40,80", "--workers", "2"], capture_output=True, text=True, timeout=900)
