@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -14,24 +14,7 @@ from shelftote.catalog import Catalog
 from tests.helpers import skip_without_vulkan
 
 # a colour-histogram matcher, as a user's method file: enough to beat chance by far on distinct products
-HIST_METHOD = textwrap.dedent('''
-    import cv2
-    import numpy as np
-
-    def hist(img):
-        hsv = cv2.cvtColor(img, cv2.COLOR_RGB2HSV)
-        fg = (hsv[..., 1] > 40) | (hsv[..., 2] < 200)  # skip the white page
-        h = cv2.calcHist([hsv], [0, 1], fg.astype(np.uint8), [18, 4], [0, 180, 0, 256]).ravel()
-        return h / max(h.sum(), 1)
-
-    class Hist:
-        task = "recognition"
-
-        def predict(self, episode):
-            q = hist(episode["query"])
-            scores = np.array([max(np.minimum(q, hist(v)).sum() for v in views) for views in episode["candidates"]])
-            return scores, -scores.max()
-''')
+HIST_METHOD = Path(__file__).resolve().parents[1] / "benchmarks" / "recognition_histogram.py"
 
 
 def test_episodes_are_1_vs_20_with_disjoint_splits():
@@ -80,9 +63,7 @@ def test_generated_images(generated):
 
 
 def test_eval_reads_the_episodes(generated, tmp_path):
-    method = tmp_path / "hist_method.py"
-    method.write_text(HIST_METHOD)
-    p = subprocess.run([sys.executable, "-m", "shelftote.cli", "eval", "--task", "recognition", "--method", str(method),
+    p = subprocess.run([sys.executable, "-m", "shelftote.cli", "eval", "--task", "recognition", "--method", str(HIST_METHOD),
                         "--dataset", str(generated), "--out", str(tmp_path / "r")], capture_output=True, text=True,
                        timeout=600)
     assert p.returncode == 0, p.stderr[-1500:]

@@ -1,0 +1,31 @@
+"""What `generators run affordance` yields: seconds per scene and the share of successful trials, by outcome.
+
+Generates N scenes (default 6, seed 0, default config) into a temporary folder with one worker and counts the
+trials in trials/*.json. Run: python benchmarks/affordance_labels.py [N]"""
+
+import collections
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+
+def main(n: int = 6) -> None:
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "aff"
+        p = subprocess.run(["generators", "run", "affordance", "--scenes", str(n), "--seed", "0", "--out", str(out)],
+                           capture_output=True, text=True, check=True)
+        gen = json.loads(p.stdout.strip().splitlines()[-1])
+        res = {"scenes": n, "s_per_scene": round(gen["wall_s"] / n, 2)}
+        for sub, key in (("suction", "seal"), ("parallel-jaw", "reason")):
+            trials = [t for f in sorted((out / sub / "trials").glob("*.json")) for t in json.loads(f.read_text())["trials"]]
+            res[f"{sub}_trials"] = len(trials)
+            res[f"{sub}_success_pct"] = round(100 * sum(t["success"] for t in trials) / len(trials), 1)
+            res[f"{sub}_outcomes"] = dict(collections.Counter(
+                (t.get("reason") if key == "seal" and t["seal"] == "sealed" else t[key]) for t in trials))
+    print(json.dumps(res))
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 6)
