@@ -20,7 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from shelftote.errors import InputError
-from shelftote.paths import cache_dir
+
+from . import training
+from .training import fit_pixelwise, load_checkpoint, save_checkpoint
 
 N_CLASSES = 40
 SCALE = 4  # input downsampling
@@ -38,7 +40,9 @@ class TrainConfig:
     width: int = 32
 
 
-def _net(variant: str, width: int):
+def _net(variant: str, width: int, n_classes: int = N_CLASSES):
+    """Two towers (color; depth cloned into three channels), four stride-2 stages each, fused by convolutions,
+    decoded with bilinear upsampling and skip connections to logits at the input's resolution."""
     import torch
     from torch import nn
 
@@ -70,7 +74,7 @@ def _net(variant: str, width: int):
             self.up3 = block(4 * w + 4 * w * k, 2 * w, 1)
             self.up2 = block(2 * w + 2 * w * k, w, 1)
             self.up1 = block(w + w * k, w, 1)
-            self.head = nn.Conv2d(w, N_CLASSES, 1)
+            self.head = nn.Conv2d(w, n_classes, 1)
 
         def forward(self, rgb, depth):
             feats = []
@@ -89,14 +93,14 @@ def _net(variant: str, width: int):
     return FCN()
 
 
-def prepare(color: np.ndarray, depth_m: np.ndarray):
-    """(3xhxw float color in [-1, 1], 1xhxw depth normalised by 1.5 m) at 1/SCALE resolution, as tensors."""
+def prepare(color: np.ndarray, depth_m: np.ndarray, scale: int = SCALE, depth_unit_m: float = 1.5):
+    """(3xhxw float color in [-1, 1], 1xhxw depth / depth_unit_m) at 1/scale resolution, as tensors."""
     import cv2
     import torch
 
-    h, w = color.shape[0] // SCALE, color.shape[1] // SCALE
+    h, w = color.shape[0] // scale, color.shape[1] // scale
     c = cv2.resize(color, (w, h), interpolation=cv2.INTER_AREA).astype(np.float32) / 127.5 - 1.0
-    d = cv2.resize(depth_m, (w, h), interpolation=cv2.INTER_NEAREST).astype(np.float32) / 1.5
+    d = cv2.resize(depth_m, (w, h), interpolation=cv2.INTER_NEAREST).astype(np.float32) / depth_unit_m
     return torch.from_numpy(c.transpose(2, 0, 1).copy()), torch.from_numpy(d[None].copy())
 
 
@@ -142,55 +146,16 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None
         y[y >= N_CLASSES] = -100  # 255 = unlabeled: ignored by the loss
         xs_c.append(c), xs_d.append(d), ys.append(torch.from_numpy(y))
     X_c, X_d, Y = torch.stack(xs_c), torch.stack(xs_d), torch.stack(ys)
-    # class weights against the dominant background: inverse square root of the pixel frequency
-    counts = torch.bincount(Y[Y >= 0].flatten(), minlength=N_CLASSES).float()
-    weights = (counts.sum() / counts.clamp(min=1)).sqrt()
-    weights = weights / weights.mean()
     net = _net(cfg.variant, cfg.width)
-    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-4)
-    steps = cfg.epochs * ((len(Y) + cfg.batch - 1) // cfg.batch)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=max(steps, 1))
-    loss_fn = torch.nn.CrossEntropyLoss(weight=weights, ignore_index=-100)
-    history = []
-    g = torch.Generator().manual_seed(cfg.seed)
-    for epoch in range(cfg.epochs):
-        net.train()
-        perm = torch.randperm(len(Y), generator=g)
-        total, n = 0.0, 0
-        for i in range(0, len(Y), cfg.batch):
-            idx = perm[i:i + cfg.batch]
-            c, d, y = X_c[idx], X_d[idx], Y[idx]
-            if torch.rand(1, generator=g).item() < 0.5:  # horizontal flip augmentation
-                c, d, y = c.flip(-1), d.flip(-1), y.flip(-1)
-            opt.zero_grad()
-            loss = loss_fn(net(c, d), y)
-            loss.backward()
-            opt.step()
-            sched.step()
-            total += loss.item() * len(idx)
-            n += len(idx)
-        history.append(total / n)
-        log(f"epoch {epoch + 1}/{cfg.epochs}: loss {history[-1]:.4f} ({time.perf_counter() - t0:.0f} s)")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    from shelftote.atomic import atomic_file
-
-    with atomic_file(out / "model.pt", "wb") as f:
-        torch.save({"config": asdict(cfg), "state": net.state_dict()}, f)
-    manifest = {"method": "fcn-seg", "config": asdict(cfg), "data": str(Path(data).resolve()),
-                "data_sha256": dataset_hash(ds), "frames": len(frames), "wall_s": round(time.perf_counter() - t0, 1),
-                "loss": history, "torch": torch.__version__, "threads": torch.get_num_threads()}
-    with atomic_file(out / "manifest.json") as f:
-        json.dump(manifest, f, indent=1)
-    return manifest
+    history = fit_pixelwise(net, X_c, X_d, Y, epochs=cfg.epochs, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
+                            n_classes=N_CLASSES, log=log)
+    return save_checkpoint(out, "fcn-seg", asdict(cfg), net.state_dict(),
+                           {"data": str(Path(data).resolve()), "data_sha256": dataset_hash(ds), "frames": len(frames),
+                            "wall_s": round(time.perf_counter() - t0, 1), "loss": history})
 
 
 def default_checkpoint(variant: str) -> Path:
-    import os
-
-    env = os.environ.get("SHELFTOTE_MODELS")
-    root = Path(env) if env else cache_dir() / "models"
-    return root / f"fcn-seg-{variant.replace('+', '-')}" / "model.pt"
+    return training.default_checkpoint(f"fcn-seg-{variant.replace('+', '-')}")
 
 
 class FcnSeg:
@@ -208,10 +173,7 @@ class FcnSeg:
         import torch
 
         if self._net is None:
-            if not self.checkpoint.is_file():
-                raise InputError(self.checkpoint, f"no trained model; train one with `shelftote train fcn-seg --data "
-                                                  f"DIR --variant {self.variant} --out {self.checkpoint.parent}`")
-            ck = torch.load(self.checkpoint, map_location="cpu", weights_only=True)
+            ck = load_checkpoint(self.checkpoint, f"fcn-seg --data DIR --variant {self.variant}")
             net = _net(ck["config"]["variant"], ck["config"]["width"])
             net.load_state_dict(ck["state"])
             self._net = net.eval()
@@ -256,28 +218,3 @@ class FcnSegDepth(FcnSeg):
     """FCN segmentation (Table 2.1), depth-only variant."""
 
     variant = "depth"
-
-
-def train_main(argv: list[str]) -> int:
-    """`shelftote train fcn-seg --data DIR [--variant V] [--epochs N] [--fraction F] [--out DIR]`."""
-    import argparse
-    import sys
-
-    p = argparse.ArgumentParser(prog="shelftote train")
-    sub = p.add_subparsers(dest="what", required=True)
-    s = sub.add_parser("fcn-seg", help="FCN segmentation (Table 2.1)")
-    s.add_argument("--data", required=True, help="a canonical dataset with label images (e.g. generated)")
-    s.add_argument("--split", help="train on this split only")
-    s.add_argument("--variant", choices=VARIANTS, default="color")
-    s.add_argument("--epochs", type=int, default=TrainConfig.epochs)
-    s.add_argument("--batch", type=int, default=TrainConfig.batch)
-    s.add_argument("--lr", type=float, default=TrainConfig.lr)
-    s.add_argument("--fraction", type=float, default=1.0, help="use this fraction of the frames (1 %% / 10 %% ablation)")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--out", help="checkpoint folder (default: where the registered method looks)")
-    a = p.parse_args(argv)
-    cfg = TrainConfig(a.variant, a.epochs, a.batch, a.lr, a.fraction, a.seed)
-    out = Path(a.out) if a.out else default_checkpoint(a.variant).parent
-    m = train(a.data, out, cfg, a.split, log=lambda s: print(s, file=sys.stderr))
-    print(json.dumps({"out": str(out), "frames": m["frames"], "wall_s": m["wall_s"], "final_loss": m["loss"][-1]}))
-    return 0

@@ -138,7 +138,7 @@ def _eval_affordance(a, method, out):
         pred_dir.mkdir(exist_ok=True)
 
     def pairs():
-        samples = suction_samples(root) if a.task == "suction" else grasp_samples(root)
+        samples = (suction_samples if a.task == "suction" else grasp_samples)(root, a.split)
         for name, sample, label_paths in samples:
             if method:
                 pred = np.asarray(method.predict(sample), dtype=np.float64)
@@ -181,7 +181,7 @@ def _eval_recognition(a, method, out):
 
         for e in eps:
             # each candidate: one product image, or a list of them (several views)
-            ep = {"query": read(e["query_image"]),
+            ep = {"query": read(e["query_image"]), "candidate_ids": list(e["candidates"]),
                   "candidates": [[read(c)] if isinstance(c, str) else [read(x) for x in c] for c in e["candidate_images"]]}
             s, nov = method.predict(ep)
             lines.append(f"{e['id']},{' '.join(repr(float(x)) for x in np.asarray(s))},{float(nov)!r}")

@@ -13,7 +13,8 @@ A method is a class with a `task` attribute and a `predict` method; `name` is op
   has `color` and `height_m` (a heightmap).
 - `task = "recognition"`: `predict(episode)` -> `(scores, novelty)`: one score per candidate (higher = more
   similar) and a novelty score (higher = more likely an object not seen in training); `episode` has
-  `query` (HxWx3) and `candidates` (per candidate, a list of its HxWx3 product images: several views).
+  `query` (HxWx3), `candidates` (per candidate, a list of its HxWx3 product images: several views) and
+  `candidate_ids` (the candidates' object ids, as a picking system knows which products it was trained on).
   Only val and test episodes are run; train episodes are for `shelftote train recognition`.
 
 Methods are found by `--method` as: a name registered in the entry-point group `shelftote.methods`

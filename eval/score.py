@@ -87,13 +87,7 @@ def _gt_instance(gt: PoseRows, g: int) -> int:
 def _read_label(path: Path, shape) -> np.ndarray:
     from shelftote import images
 
-    lab = images.read_uint8(path)
-    if shape is not None and lab.shape != tuple(shape):
-        raise InputError(path, f"label is {lab.shape[1]}x{lab.shape[0]}, prediction is {shape[1]}x{shape[0]}")
-    bad = ~np.isin(lab, (0, 128, 255))
-    if bad.any():
-        raise InputError(path, f"label value {int(lab[bad][0])} is not 0, 128 or 255")
-    return lab
+    return images.read_affordance_label(path, shape)
 
 
 def _read_pred(path: Path, ndim: int, n_rot: int | None = None) -> np.ndarray:

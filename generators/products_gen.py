@@ -11,7 +11,8 @@ Per catalogue object (a job each):
   above, cropped around its visible mask), `observed` per object.
 
 Then `objects.json` (the known / novel split: `novel` objects, chosen by seed, never appear in training
-episodes) and `episodes.json`, the layout `shelftote eval --task recognition` reads:
+episodes; `observed`: the observed images of each split; `product_images`: each object's product images, edits
+included; `names`) and `episodes.json`, the layout `shelftote eval --task recognition` reads:
 `{"episodes": [{"id", "split" (train|val|test), "query_image", "query_object", "query_known",
 "candidates" (obj ids), "candidate_images" (one list of product-image paths per candidate), "answer_index"}]}`,
 paths relative to the dataset folder. Each episode is 1-vs-20: the query's object among 10 known and 10 novel
@@ -252,7 +253,14 @@ def make_episodes(cfg: ProductsConfig, catalog: Catalog) -> dict:
                         "query_object": oid, "query_known": is_known, "candidates": cands,
                         "candidate_images": [[f"products/{_slug(catalog, c)}/{v}" for v in views] for c in cands],
                         "answer_index": cands.index(oid)})
-    return {"objects": {"known": known, "novel": novel}, "episodes": eps}
+    all_ids = sorted(known + novel)
+    observed = {split: [f"observed/{_slug(catalog, o)}/{k:03d}.png" for o in all_ids for k in range(cfg.observed)
+                        if observed_split(k, cfg.observed) == split] for split in ("train", "val", "test")}
+    suffixes = ["", "-edit"] if cfg.edits else [""]
+    product_images = {o: [f"products/{_slug(catalog, o)}/view-{k:02d}{x}.png" for k in range(cfg.views) for x in suffixes]
+                      for o in all_ids}
+    return {"objects": {"known": known, "novel": novel, "observed": observed, "product_images": product_images},
+            "episodes": eps}
 
 
 def generate(cfg: ProductsConfig, out, workers: int = 1, backend: str = "local", ray_address=None,

@@ -119,3 +119,14 @@ def read_depth_apc2016(path: str | Path, shape=None) -> np.ndarray:
 
 def read_depth_deci_mm(path: str | Path, shape=None) -> np.ndarray:
     return decode_deci_mm(read_uint16(path, shape))
+
+
+def read_affordance_label(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """An ARC 2017 affordance label PNG: uint8, 0 negative / 128 positive / 255 unlabeled (anything else: error)."""
+    lab = read_uint8(path)
+    if shape is not None and lab.shape != tuple(shape):
+        raise InputError(path, f"label is {lab.shape[1]}x{lab.shape[0]}, expected {shape[1]}x{shape[0]}")
+    bad = ~np.isin(lab, (0, 128, 255))
+    if bad.any():
+        raise InputError(path, f"label value {int(lab[bad][0])} is not 0, 128 or 255")
+    return lab

@@ -1,0 +1,222 @@
+"""Affordance FCNs of the ARC 2017 system (Table 3.1 "ConvNet"), trained from scratch on ARC-layout labels
+(`generators run affordance`, or the real ARC 2017 sets).
+
+- `suction-fcn`: an RGB-D image in, a per-pixel suction affordance out. Two towers, color and depth cloned into
+  three channels, merged by convolutions and decoded with bilinear upsampling (the network of `fcn-seg`,
+  `baselines.fcn_seg._net`, with two classes: negative, positive). Inputs are downsampled 4x (160x120); the
+  output is upsampled bilinearly back to 640x480.
+- `grasp-fcn`: the heightmap (color, and height cloned into three channels) rotated into 16 angles
+  (shelftote.heightmap.rotations), each rotation through one shared network that predicts horizontal grasps
+  only, the thesis's final design. `grasp-fcn-per-angle` is the ablation the thesis found sample-inefficient:
+  one network per angle, each trained only on its angle's labels.
+
+Training (`shelftote train suction-fcn|grasp-fcn`): cross entropy on labelled pixels only (label 255 ignored),
+classes weighted by the inverse square root of their frequency. Labels are pooled to the network's resolution:
+a low-resolution pixel is positive if any full-resolution pixel under it is, else negative if any is, else
+ignored. The thesis fine-tuned ImageNet ResNet-101 towers; no pretrained weights can be downloaded here, so
+these networks are small and trained from scratch, sized for 2 CPU cores."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from shelftote import images
+from shelftote.errors import InputError
+from shelftote.heightmap import rotations
+
+from .fcn_seg import _net, prepare
+from .training import default_checkpoint, fit_pixelwise, load_checkpoint, save_checkpoint
+
+N_ROT = 16
+HEIGHT_UNIT_M = 0.3  # heightmaps are capped at 30 cm
+POSITIVE, NEGATIVE = 128, 0
+
+
+@dataclass(frozen=True)
+class AffordanceTrainConfig:
+    kind: str = "suction"  # suction | grasp
+    epochs: int = 20
+    batch: int = 8
+    lr: float = 2e-3
+    seed: int = 0
+    width: int = 32
+    scale: int = 4  # input downsampling: 4 for 640x480 images, 2 for 224x320 heightmaps
+    per_angle: bool = False  # grasp only: one network per rotation (the ablation)
+
+
+def pool_labels(label: np.ndarray, scale: int) -> np.ndarray:
+    """Full-resolution 0 / 128 / 255 labels -> int64 at 1/scale: 1 where any pixel under it is positive, else 0
+    where any is negative, else -100 (ignored)."""
+    H, W = label.shape
+    h, w = H // scale, W // scale
+    blocks = label[: h * scale, : w * scale].reshape(h, scale, w, scale)
+    pos = (blocks == POSITIVE).any(axis=(1, 3))
+    neg = (blocks == NEGATIVE).any(axis=(1, 3))
+    out = np.full((h, w), -100, np.int64)
+    out[neg] = 0
+    out[pos] = 1
+    return out
+
+
+def heightmap_inputs(color: np.ndarray, height_m: np.ndarray, scale: int):
+    """16 rotations of the heightmap as network inputs: (16x3xhxw color, 16x1xhxw height / 0.3 m)."""
+    import torch
+
+    rc, rh = rotations(color), rotations(height_m.astype(np.float32))
+    cs, hs = zip(*(prepare(rc[r], rh[r], scale, HEIGHT_UNIT_M) for r in range(N_ROT)))
+    return torch.stack(cs), torch.stack(hs)
+
+
+def _suction_items(root: Path, cfg: AffordanceTrainConfig):
+    import torch
+
+    from eval.affordance_data import suction_samples
+
+    xs_c, xs_d, ys, names = [], [], [], []
+    for name, sample, label_path in suction_samples(root, "train"):
+        c, d = prepare(sample["color"], sample["depth_m"], cfg.scale)
+        xs_c.append(c), xs_d.append(d), names.append(name)
+        ys.append(torch.from_numpy(pool_labels(images.read_affordance_label(label_path, sample["color"].shape[:2]), cfg.scale)))
+    return names, torch.stack(xs_c), torch.stack(xs_d), torch.stack(ys), None
+
+
+def _grasp_items(root: Path, cfg: AffordanceTrainConfig):
+    """One item per (heightmap, rotation with labels); also returns each item's rotation."""
+    import torch
+
+    from eval.affordance_data import grasp_samples
+
+    xs_c, xs_d, ys, rots, names = [], [], [], [], []
+    for name, sample, label_paths in grasp_samples(root, "train"):
+        C, D = heightmap_inputs(sample["color"], sample["height_m"], cfg.scale)
+        names.append(name)
+        for r, lp in enumerate(label_paths):
+            y = pool_labels(images.read_affordance_label(lp, sample["height_m"].shape), cfg.scale)
+            if (y >= 0).any():
+                xs_c.append(C[r]), xs_d.append(D[r]), ys.append(torch.from_numpy(y)), rots.append(r)
+    if not ys:
+        raise InputError(root, "no labelled grasp rotations in the train split")
+    return names, torch.stack(xs_c), torch.stack(xs_d), torch.stack(ys), np.array(rots)
+
+
+def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=print) -> dict:
+    """Train on the train split of an ARC-layout folder (suction/ or parallel-jaw/); writes model.pt and
+    manifest.json to `out`. Deterministic for a seed and data on one machine."""
+    import hashlib
+
+    import torch
+
+    if cfg.kind not in ("suction", "grasp"):
+        raise InputError(None, f"kind must be suction or grasp, got {cfg.kind!r}")
+    root = Path(data)
+    t0 = time.perf_counter()
+    torch.manual_seed(cfg.seed)
+    names, X_c, X_d, Y, rots = (_suction_items if cfg.kind == "suction" else _grasp_items)(root, cfg)
+    log(f"{len(names)} {'images' if cfg.kind == 'suction' else 'heightmaps'}, {len(Y)} training items, "
+        f"{int((Y == 1).sum())} positive and {int((Y == 0).sum())} negative labelled pixels")
+    if not (Y == 1).any() or not (Y == 0).any():
+        raise InputError(root, "the train split needs both positive (128) and negative (0) labels")
+    common = dict(epochs=cfg.epochs, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed, n_classes=2, log=log)
+    if cfg.per_angle:
+        states, history = [], []
+        for r in range(N_ROT):
+            net = _net("color+depth", cfg.width, 2)
+            sel = np.nonzero(rots == r)[0]
+            if len(sel) == 0 or not (Y[sel] == 1).any():
+                log(f"rotation {r}: no positive labels; its network stays untrained")
+                states.append(net.state_dict())
+                history.append([])
+                continue
+            idx = torch.from_numpy(sel)
+            history.append(fit_pixelwise(net, X_c[idx], X_d[idx], Y[idx], **common, label=f"rotation {r}: "))
+            states.append(net.state_dict())
+        state = {f"{r}.{k}": v for r, s in enumerate(states) for k, v in s.items()}
+    else:
+        net = _net("color+depth", cfg.width, 2)
+        history = fit_pixelwise(net, X_c, X_d, Y, **common, vflip=True)
+        state = net.state_dict()
+    digest = hashlib.sha256("\n".join(names).encode())  # every file of the training images, in a fixed order
+    for sub in sorted(p for p in root.iterdir() if p.is_dir()):
+        for n in names:
+            for p in sorted(sub.glob(f"{n}*")):
+                digest.update(p.read_bytes())
+    method = {"suction": "suction-fcn", "grasp": "grasp-fcn-per-angle" if cfg.per_angle else "grasp-fcn"}[cfg.kind]
+    return save_checkpoint(out, method, asdict(cfg), state,
+                           {"data": str(root.resolve()), "data_sha256": digest.hexdigest(), "images": len(names),
+                            "items": len(Y), "wall_s": round(time.perf_counter() - t0, 1), "loss": history})
+
+
+def _load_nets(checkpoint: Path, hint: str) -> tuple[dict, list]:
+    ck = load_checkpoint(checkpoint, hint)
+    cfg = ck["config"]
+    if cfg.get("per_angle"):
+        nets = []
+        for r in range(N_ROT):
+            net = _net("color+depth", cfg["width"], 2)
+            net.load_state_dict({k.split(".", 1)[1]: v for k, v in ck["state"].items() if k.split(".", 1)[0] == str(r)})
+            nets.append(net.eval())
+    else:
+        net = _net("color+depth", cfg["width"], 2)
+        net.load_state_dict(ck["state"])
+        nets = [net.eval()]
+    return cfg, nets
+
+
+class SuctionFcn:
+    """Suction FCN (Table 3.1 'ConvNet'): color and depth towers, bilinear upsampling."""
+
+    task = "suction"
+    name = "suction-fcn"
+
+    def __init__(self, checkpoint: str | Path | None = None):
+        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(self.name)
+        self._nets = None
+
+    def predict(self, sample) -> np.ndarray:
+        import torch
+
+        if self._nets is None:
+            self._cfg, self._nets = _load_nets(self.checkpoint, f"suction-fcn --data DIR/suction")
+        c, d = prepare(sample["color"], sample["depth_m"], self._cfg["scale"])
+        with torch.no_grad():
+            logits = self._nets[0](c[None], d[None])
+            p = torch.softmax(logits, 1)[:, 1:2]
+            p = torch.nn.functional.interpolate(p, size=sample["color"].shape[:2], mode="bilinear", align_corners=False)
+        return p[0, 0].numpy()
+
+
+class GraspFcn:
+    """Grasp FCN (Table 3.1 'ConvNet'): 16 rotated heightmaps through one shared network, horizontal grasps."""
+
+    task = "grasp"
+    name = "grasp-fcn"
+
+    def __init__(self, checkpoint: str | Path | None = None):
+        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(self.name)
+        self._nets = None
+
+    def predict(self, sample) -> np.ndarray:
+        import torch
+
+        if self._nets is None:
+            self._cfg, self._nets = _load_nets(self.checkpoint, f"{self.name.replace('-per-angle', '')} --data "
+                                               f"DIR/parallel-jaw{' --per-angle' if 'per-angle' in self.name else ''}")
+        C, D = heightmap_inputs(sample["color"], sample["height_m"], self._cfg["scale"])
+        with torch.no_grad():
+            if len(self._nets) == 1:
+                logits = self._nets[0](C, D)
+            else:
+                logits = torch.cat([net(C[r:r + 1], D[r:r + 1]) for r, net in enumerate(self._nets)])
+            p = torch.softmax(logits, 1)[:, 1:2]
+            p = torch.nn.functional.interpolate(p, size=sample["height_m"].shape, mode="bilinear", align_corners=False)
+        return p[:, 0].numpy()
+
+
+class GraspFcnPerAngle(GraspFcn):
+    """Grasp FCN ablation: one network per rotation, each trained on its angle's labels only."""
+
+    name = "grasp-fcn-per-angle"

@@ -1,0 +1,458 @@
+"""Recognition of novel objects (ARC 2017, Table 3.3): match an observed image of a grasped object to product
+images, in 1-vs-20 episodes (10 known + 10 novel candidates).
+
+Every network here is trained from scratch on the known objects of a products set (`generators run products`):
+no ImageNet weights can be downloaded here, where the thesis started its streams from ImageNet ResNet-50 features,
+so in particular the "nearest neighbor" row (ImageNet features in the thesis) is a network trained on our known
+objects. Images are resized to 64x64; each stream is a 4-stage CNN with global pooling and a 128-d L2-normalised
+embedding; similarity is the cosine.
+
+Variants (registered methods):
+- `recog-nn`: a classifier of the known objects (their observed and product images); nearest neighbour on its
+  penultimate features.
+- `recog-siamese`: one stream, shared by observed and product images, trained so that an observed image is
+  nearest to its object's product image (softmax over the known objects of cosine x 10, one random product view
+  per object per step).
+- `recog-two-stream`: the same with separate observed and product streams (no weight sharing).
+- `recog-two-stream-ge`: + guided embedding: the product stream is frozen to a feature extractor trained to
+  classify product images (augmented), and only the observed stream learns to map into that space.
+- `recog-n-net`: + multi-anchor switch (MP): an object's similarity is that of its nearest product image (max
+  over its views), in training and at test.
+- `recog-k-net`: N-net + auxiliary classification (AC) of the observed image into the known objects, trained
+  jointly; its novelty score is 1 - the classifier's top probability.
+- `recog-two-stage`: K-net decides known vs novel with a threshold chosen on the validation episodes (stored in
+  the checkpoint); a known query is answered by K-net's classifier among the known candidates, a novel one by
+  N-net among the novel candidates.
+
+The other variants' novelty score is 1 - their best candidate similarity. Scores per candidate: the
+max over its views (MP variants, and NN) or the similarity to the mean of its views' embeddings (the rest).
+`shelftote train recognition --data DIR` trains them all into one checkpoint."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from shelftote import images
+from shelftote.errors import InputError
+
+from .training import default_checkpoint, load_checkpoint, save_checkpoint
+
+CHECKPOINT_NAME = "recognition"
+VARIANTS = ("nn", "siamese", "two-stream", "two-stream-ge", "n-net", "k-net")
+SIZE = 64
+SCALE = 10.0  # cosine -> logit
+
+
+@dataclass(frozen=True)
+class RecognitionTrainConfig:
+    epochs: int = 30
+    batch: int = 32
+    lr: float = 2e-3
+    width: int = 32
+    dim: int = 128
+    seed: int = 0
+    variants: tuple = VARIANTS
+
+
+def add_train_args(p) -> None:
+    d = RecognitionTrainConfig
+    p.add_argument("--epochs", type=int, default=d.epochs)
+    p.add_argument("--batch", type=int, default=d.batch)
+    p.add_argument("--lr", type=float, default=d.lr)
+    p.add_argument("--width", type=int, default=d.width)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--variants", default=",".join(VARIANTS),
+                   help="comma separated subset of " + ", ".join(VARIANTS) + " (two-stage needs k-net and n-net)")
+
+
+def _encoder(width: int, dim: int, n_classes: int = 0):
+    import torch
+    from torch import nn
+
+    def stage(i, o):
+        return nn.Sequential(nn.Conv2d(i, o, 3, 2, 1, bias=False), nn.BatchNorm2d(o), nn.ReLU(inplace=True),
+                             nn.Conv2d(o, o, 3, 1, 1, bias=False), nn.BatchNorm2d(o), nn.ReLU(inplace=True))
+
+    class Encoder(nn.Module):
+        def __init__(self):
+            super().__init__()
+            w = width
+            self.body = nn.Sequential(stage(3, w), stage(w, 2 * w), stage(2 * w, 4 * w), stage(4 * w, 8 * w),
+                                      nn.AdaptiveAvgPool2d(1), nn.Flatten())
+            self.embed = nn.Linear(8 * w, dim)
+            self.classify = nn.Linear(8 * w, n_classes) if n_classes else None
+
+        def forward(self, x):
+            f = self.body(x)
+            return nn.functional.normalize(self.embed(f), dim=1), (self.classify(f) if self.classify is not None else None)
+
+    return Encoder()
+
+
+def to_tensor(imgs: list[np.ndarray]):
+    """HxWx3 uint8 images -> N x 3 x 64 x 64 float in [-1, 1]."""
+    import cv2
+    import torch
+
+    arr = np.stack([cv2.resize(im, (SIZE, SIZE), interpolation=cv2.INTER_AREA) for im in imgs]).astype(np.float32)
+    return torch.from_numpy(arr.transpose(0, 3, 1, 2).copy()) / 127.5 - 1.0
+
+
+def augment(x, g):
+    """Random crop (70-100 % of the side, resized back), horizontal flip and brightness / contrast jitter."""
+    import torch
+    import torch.nn.functional as F
+
+    n = len(x)
+    s = 0.7 + 0.3 * torch.rand(n, generator=g)
+    cx, cy = (torch.rand(n, generator=g) * 2 - 1) * (1 - s), (torch.rand(n, generator=g) * 2 - 1) * (1 - s)
+    flip = torch.where(torch.rand(n, generator=g) < 0.5, -1.0, 1.0)
+    theta = torch.zeros(n, 2, 3)
+    theta[:, 0, 0], theta[:, 1, 1], theta[:, 0, 2], theta[:, 1, 2] = s * flip, s, cx, cy
+    grid = F.affine_grid(theta, list(x.shape), align_corners=False)
+    x = F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
+    gain = 0.75 + 0.5 * torch.rand(n, 1, 1, 1, generator=g)
+    bias = (torch.rand(n, 1, 1, 1, generator=g) - 0.5) * 0.4
+    return (x * gain + bias).clamp(-1, 1)
+
+
+@dataclass
+class TrainingSet:
+    known: list[int]
+    obs: object  # N x 3 x 64 x 64 observed train images of known objects
+    obs_cls: object  # their class index (into known)
+    prod: object  # M x 3 x 64 x 64 product images of known objects
+    prod_cls: object
+    files: list[str]
+
+
+def read_training_set(root: Path) -> TrainingSet:
+    import torch
+
+    root = Path(root)
+    obj_path = root / "objects.json"
+    if not obj_path.is_file():
+        raise InputError(obj_path, "missing: not a complete products set (generators run products writes it last)")
+    o = json.loads(obj_path.read_text())
+    for key in ("known", "observed", "product_images"):
+        if key not in o:
+            raise InputError(obj_path, f"no {key!r} (written by generators run products >= this version)")
+    known = [int(k) for k in o["known"]]
+    cls_of = {k: i for i, k in enumerate(known)}
+
+    def obj_of(rel: str) -> int:
+        return int(Path(rel).parent.name.split("-", 1)[0])
+
+    obs_files = [f for f in o["observed"]["train"] if obj_of(f) in cls_of]
+    prod_files = [f for k in known for f in o["product_images"][str(k)]]
+    if not obs_files:
+        raise InputError(obj_path, "no observed train images of known objects")
+    read = lambda fs: to_tensor([images.read_color(root / f) for f in fs])  # noqa: E731
+    return TrainingSet(known, read(obs_files), torch.tensor([cls_of[obj_of(f)] for f in obs_files]),
+                       read(prod_files), torch.tensor([cls_of[obj_of(f)] for f in prod_files]), obs_files + prod_files)
+
+
+def _product_bank(prod, prod_cls, n_cls: int, g):
+    """One random product view per class: indices into prod."""
+    import torch
+
+    idx = []
+    for c in range(n_cls):
+        where = torch.nonzero(prod_cls == c).flatten()
+        idx.append(where[torch.randint(len(where), (1,), generator=g)])
+    return torch.cat(idx)
+
+
+def _class_max(sim, prod_cls, n_cls: int):
+    """B x M similarities to product images -> B x n_cls: the max over each class's images (multi-anchor)."""
+    import torch
+
+    out = torch.full((sim.shape[0], n_cls), -2.0)
+    return out.scatter_reduce(1, prod_cls.expand(sim.shape[0], -1), sim, reduce="amax", include_self=True)
+
+
+def _train_variant(variant: str, ts: TrainingSet, cfg: RecognitionTrainConfig, ge_state, log) -> dict:
+    import torch
+    import torch.nn.functional as F
+
+    torch.manual_seed(cfg.seed)
+    g = torch.Generator().manual_seed(cfg.seed)
+    n_cls = len(ts.known)
+    B = cfg.batch
+    t0 = time.perf_counter()
+    if variant in ("nn", "ge"):
+        # a classifier: of observed + product images (nn), of product images only (ge: the guided embedding)
+        net = _encoder(cfg.width, cfg.dim, n_cls)
+        X = torch.cat([ts.obs, ts.prod]) if variant == "nn" else ts.prod
+        Y = torch.cat([ts.obs_cls, ts.prod_cls]) if variant == "nn" else ts.prod_cls
+        epochs = cfg.epochs if variant == "nn" else 3 * cfg.epochs  # product images are few: more passes
+        params, nets = list(net.parameters()), {"obs": net}
+    else:
+        obs_net = _encoder(cfg.width, cfg.dim, n_cls if variant == "k-net" else 0)
+        nets = {"obs": obs_net}
+        if variant == "two-stream":
+            nets["prod"] = _encoder(cfg.width, cfg.dim)
+        params = [p for n in nets.values() for p in n.parameters()]
+        X, Y, epochs = ts.obs, ts.obs_cls, cfg.epochs
+        if variant in ("two-stream-ge", "n-net", "k-net"):
+            ge = _encoder(cfg.width, cfg.dim, n_cls)
+            ge.load_state_dict(ge_state)
+            with torch.no_grad():
+                bank = ge.eval()(ts.prod)[0]  # frozen product embeddings
+    steps_per_epoch = (len(X) + B - 1) // B
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=5e-4)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=epochs * steps_per_epoch)
+    history = []
+    for epoch in range(epochs):
+        for n in nets.values():
+            n.train()
+        perm = torch.randperm(len(X), generator=g)
+        total = 0.0
+        for i in range(0, len(X), B):
+            idx = perm[i:i + B]
+            x, y = augment(X[idx], g), Y[idx]
+            emb, logits = nets["obs"](x)
+            if variant in ("nn", "ge"):
+                loss = F.cross_entropy(logits, y)
+            elif variant in ("siamese", "two-stream"):
+                pick = _product_bank(ts.prod, ts.prod_cls, n_cls, g)
+                p_emb = nets.get("prod", nets["obs"])(augment(ts.prod[pick], g))[0]
+                loss = F.cross_entropy(SCALE * emb @ p_emb.T, y)
+            elif variant == "two-stream-ge":
+                pick = _product_bank(ts.prod, ts.prod_cls, n_cls, g)
+                loss = F.cross_entropy(SCALE * emb @ bank[pick].T, y)
+            else:  # n-net, k-net: multi-anchor (nearest product image of each object)
+                loss = F.cross_entropy(SCALE * _class_max(emb @ bank.T, ts.prod_cls, n_cls), y)
+                if variant == "k-net":
+                    loss = loss + F.cross_entropy(logits, y)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += loss.item() * len(idx)
+        history.append(total / len(X))
+        if epoch == epochs - 1 or (epoch + 1) % 10 == 0:
+            log(f"{variant}: epoch {epoch + 1}/{epochs}: loss {history[-1]:.4f} ({time.perf_counter() - t0:.0f} s)")
+    state = {k: n.state_dict() for k, n in nets.items()}
+    return {"state": state, "loss": history, "wall_s": round(time.perf_counter() - t0, 1)}
+
+
+def train(data: str | Path, out: str | Path, cfg: RecognitionTrainConfig, log=print) -> dict:
+    """Train the variants in `cfg.variants` on the known objects of a products set; choose the two-stage
+    threshold on its validation episodes (when k-net and n-net are both trained)."""
+    import torch
+
+    bad = [v for v in cfg.variants if v not in VARIANTS]
+    if bad or not cfg.variants:
+        raise InputError(None, f"unknown recognition variant {bad[0] if bad else ''!r}; choose from {', '.join(VARIANTS)}")
+    t0 = time.perf_counter()
+    root = Path(data)
+    ts = read_training_set(root)
+    log(f"{len(ts.known)} known objects: {len(ts.obs)} observed and {len(ts.prod)} product training images")
+    nets, losses, walls = {}, {}, {}
+    ge_state = None
+    if any(v in cfg.variants for v in ("two-stream-ge", "n-net", "k-net")):
+        r = _train_variant("ge", ts, cfg, None, log)
+        ge_state = r["state"]["obs"]
+        nets["ge"], losses["ge"], walls["ge"] = r["state"], r["loss"], r["wall_s"]
+    for v in cfg.variants:
+        r = _train_variant(v, ts, cfg, ge_state, log)
+        nets[v], losses[v], walls[v] = r["state"], r["loss"], r["wall_s"]
+    state = {f"{v}/{stream}/{k}": t for v, streams in nets.items() for stream, sd in streams.items() for k, t in sd.items()}
+    config = {**asdict(cfg), "variants": list(cfg.variants), "known": ts.known}
+    threshold = None
+    if "k-net" in cfg.variants and "n-net" in cfg.variants:
+        model = Recognizer.from_state(config, state)
+        threshold = model.choose_two_stage_threshold(root)
+        log(f"two-stage known/novel threshold on validation: {threshold:.4f}")
+    config["val_threshold"] = threshold
+    digest = hashlib.sha256()
+    for f in ts.files:
+        digest.update(f.encode() + (root / f).read_bytes())
+    return save_checkpoint(out, "recognition", config, state,
+                           {"data": str(root.resolve()), "data_sha256": digest.hexdigest(), "images": len(ts.files),
+                            "val_threshold": threshold, "wall_s": round(time.perf_counter() - t0, 1),
+                            "wall_s_per_variant": walls, "loss": losses})
+
+
+def train_from_args(data, out, a, log=print) -> dict:
+    cfg = RecognitionTrainConfig(a.epochs, a.batch, a.lr, a.width, RecognitionTrainConfig.dim, a.seed,
+                                 tuple(v for v in a.variants.split(",") if v))
+    return train(data, out, cfg, log)
+
+
+class Recognizer:
+    """The trained streams of one checkpoint, with an embedding cache keyed by image content (product images
+    recur across episodes)."""
+
+    def __init__(self, config: dict, nets: dict):
+        self.config, self.nets = config, nets
+        self.known = [int(k) for k in config["known"]]
+        self._cache: dict = {}
+
+    @classmethod
+    def from_state(cls, config: dict, state: dict) -> "Recognizer":
+        n_cls = len(config["known"])
+        nets: dict = {}
+        for key in sorted({k.rsplit("/", 1)[0] for k in state}):
+            v, stream = key.split("/")
+            classes = n_cls if (v in ("nn", "ge", "k-net") and stream == "obs") else 0
+            net = _encoder(config["width"], config["dim"], classes)
+            net.load_state_dict({k.split("/", 2)[2]: t for k, t in state.items() if k.startswith(key + "/")})
+            nets[key] = net.eval()
+        return cls(config, nets)
+
+    @classmethod
+    def load(cls, checkpoint: Path) -> "Recognizer":
+        ck = load_checkpoint(checkpoint, "recognition --data DIR")
+        return cls.from_state(ck["config"], ck["state"])
+
+    def _stream(self, variant: str, stream: str) -> str:
+        """Which network embeds `stream` ('obs' or 'prod') images for `variant`."""
+        if stream == "prod":
+            if variant in ("two-stream-ge", "n-net", "k-net"):
+                return "ge/obs"
+            if variant == "two-stream":
+                return "two-stream/prod"
+        return f"{variant}/obs"
+
+    def embed(self, key: str, imgs: list[np.ndarray]):
+        """(N x dim embeddings, N x classes logits or None) for images, cached by content."""
+        import torch
+
+        hashes = [hashlib.sha1(im.tobytes()).hexdigest() + key for im in imgs]
+        todo = [i for i, h in enumerate(hashes) if h not in self._cache]
+        if todo:
+            with torch.no_grad():
+                e, lg = self.nets[key](to_tensor([imgs[i] for i in todo]))
+            for j, i in enumerate(todo):
+                self._cache[hashes[i]] = (e[j].numpy(), None if lg is None else lg[j].numpy())
+        emb = np.stack([self._cache[h][0] for h in hashes])
+        lg = [self._cache[h][1] for h in hashes]
+        return emb, (None if lg[0] is None else np.stack(lg))
+
+    def scores(self, variant: str, episode) -> tuple[np.ndarray, float, np.ndarray | None]:
+        """(per-candidate similarity, novelty, class logits of the query or None)."""
+        q, q_logits = self.embed(self._stream(variant, "obs"), [episode["query"]])
+        prod_key = self._stream(variant, "prod")
+        multi_anchor = variant in ("nn", "n-net", "k-net")
+        s = []
+        for views in episode["candidates"]:
+            e, _ = self.embed(prod_key, list(views))
+            if multi_anchor:
+                s.append(float((e @ q[0]).max()))
+            else:
+                m = e.mean(axis=0)
+                s.append(float(m @ q[0] / max(np.linalg.norm(m), 1e-9)))
+        s = np.array(s)
+        if variant == "k-net":
+            p = _softmax(q_logits[0])
+            return s, float(1.0 - p.max()), q_logits[0]
+        return s, float(1.0 - s.max()), q_logits[0] if q_logits is not None else None
+
+    def two_stage(self, episode, threshold: float) -> tuple[np.ndarray, float]:
+        _, novelty, logits = self.scores("k-net", episode)
+        ids = [int(c) for c in episode["candidate_ids"]]
+        known = np.array([c in self.known for c in ids])
+        if novelty <= threshold:  # known: K-net's classifier among the known candidates
+            p = _softmax(logits)
+            s = np.array([p[self.known.index(c)] if k else -1.0 for c, k in zip(ids, known)])
+        else:  # novel: N-net among the novel candidates
+            n_s, _, _ = self.scores("n-net", episode)
+            s = np.where(known, -2.0, n_s)
+        return s, novelty
+
+    def choose_two_stage_threshold(self, root: Path) -> float:
+        from eval.recognition import choose_threshold
+
+        eps = json.loads((Path(root) / "episodes.json").read_text())["episodes"]
+        val = [e for e in eps if e["split"] == "val"]
+        if not val:
+            raise InputError(Path(root) / "episodes.json", "no validation episodes to choose the threshold on")
+        nov = [self.scores("k-net", {"query": images.read_color(Path(root) / e["query_image"]),
+                                     "candidates": []})[1] for e in val]
+        return choose_threshold(np.array(nov), np.array([e["query_known"] for e in val]))
+
+
+def _softmax(z: np.ndarray) -> np.ndarray:
+    e = np.exp(z - z.max())
+    return e / e.sum()
+
+
+_LOADED: dict = {}
+
+
+class _RecognitionMethod:
+    task = "recognition"
+    variant = ""
+
+    def __init__(self, checkpoint: str | Path | None = None):
+        self.name = f"recog-{self.variant}"
+        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(CHECKPOINT_NAME)
+
+    def _model(self) -> Recognizer:
+        key = str(self.checkpoint.resolve())
+        if key not in _LOADED:  # one load (and one embedding cache) shared by the variants of a run
+            _LOADED[key] = Recognizer.load(self.checkpoint)
+        model = _LOADED[key]
+        need = ("k-net", "n-net") if self.variant == "two-stage" else (self.variant,)
+        missing = [v for v in need if v not in model.config["variants"]]
+        if missing:
+            raise InputError(self.checkpoint, f"has no {missing[0]!r} network; train it with `shelftote train "
+                                              f"recognition --data DIR --variants {','.join(need)}`")
+        return model
+
+    def predict(self, episode):
+        model = self._model()
+        if self.variant == "two-stage":
+            return model.two_stage(episode, model.config["val_threshold"])
+        s, novelty, _ = model.scores(self.variant, episode)
+        return s, novelty
+
+
+class RecogNN(_RecognitionMethod):
+    """Recognition (Table 3.3 'nearest neighbor'): features of a classifier of the known objects."""
+
+    variant = "nn"
+
+
+class RecogSiamese(_RecognitionMethod):
+    """Recognition (Table 3.3 'Siamese'): one shared stream for observed and product images."""
+
+    variant = "siamese"
+
+
+class RecogTwoStream(_RecognitionMethod):
+    """Recognition (Table 3.3 'two-stream'): separate observed and product streams."""
+
+    variant = "two-stream"
+
+
+class RecogTwoStreamGE(_RecognitionMethod):
+    """Recognition (Table 3.3 'two-stream + GE'): product stream frozen to a product-image feature extractor."""
+
+    variant = "two-stream-ge"
+
+
+class RecogNNet(_RecognitionMethod):
+    """Recognition (Table 3.3 'two-stream + GE + MP (N-net)'): nearest product image as anchor."""
+
+    variant = "n-net"
+
+
+class RecogKNet(_RecognitionMethod):
+    """Recognition (Table 3.3 'N-net + AC (K-net)'): N-net with an auxiliary known-object classifier."""
+
+    variant = "k-net"
+
+
+class RecogTwoStage(_RecognitionMethod):
+    """Recognition (Table 3.3 'two-stage K-net + N-net'): K-net known/novel gate (threshold chosen on val)."""
+
+    variant = "two-stage"

@@ -1,0 +1,75 @@
+"""`shelftote train fcn-seg|suction-fcn|grasp-fcn|recognition ...` (registered through the entry-point group
+`shelftote.commands`). Each writes model.pt and manifest.json to --out, by default where the registered method
+looks ($SHELFTOTE_MODELS, else ~/.cache/shelftote/models/NAME/); prints one JSON line when done."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _log(s: str) -> None:
+    print(s, file=sys.stderr, flush=True)
+
+
+def main(argv: list[str]) -> int:
+    from . import affordance_fcn, fcn_seg, recognition_nets
+    from .training import default_checkpoint
+
+    p = argparse.ArgumentParser(prog="shelftote train", description="Train a baseline from scratch on CPU.")
+    sub = p.add_subparsers(dest="what", required=True)
+
+    s = sub.add_parser("fcn-seg", help="FCN segmentation (Table 2.1)")
+    s.add_argument("--data", required=True, help="a canonical dataset with label images (e.g. generated)")
+    s.add_argument("--split", help="train on this split only")
+    s.add_argument("--variant", choices=fcn_seg.VARIANTS, default="color")
+    s.add_argument("--epochs", type=int, default=fcn_seg.TrainConfig.epochs)
+    s.add_argument("--batch", type=int, default=fcn_seg.TrainConfig.batch)
+    s.add_argument("--lr", type=float, default=fcn_seg.TrainConfig.lr)
+    s.add_argument("--fraction", type=float, default=1.0, help="use this fraction of the frames (1 %% / 10 %% ablation)")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", help="checkpoint folder (default: where the registered method looks)")
+
+    for kind, data_help in (("suction", "an ARC-layout suction folder (e.g. generators run affordance's suction/)"),
+                            ("grasp", "an ARC-layout parallel-jaw folder (e.g. generators run affordance's "
+                                      "parallel-jaw/)")):
+        d = affordance_fcn.AffordanceTrainConfig
+        s = sub.add_parser(f"{kind}-fcn", help=f"{kind} affordance FCN (Table 3.1 'ConvNet'); trains on the train split")
+        s.add_argument("--data", required=True, help=data_help)
+        s.add_argument("--epochs", type=int, default=d.epochs)
+        s.add_argument("--batch", type=int, default=d.batch)
+        s.add_argument("--lr", type=float, default=d.lr)
+        s.add_argument("--width", type=int, default=32 if kind == "suction" else 16, help="channels of the first stage")
+        s.add_argument("--seed", type=int, default=0)
+        if kind == "grasp":
+            s.add_argument("--per-angle", action="store_true", help="the ablation: one network per rotation")
+        s.add_argument("--out", help="checkpoint folder (default: where the registered method looks)")
+
+    s = sub.add_parser("recognition", help="recognition networks (Table 3.3): all variants and the two-stage threshold")
+    s.add_argument("--data", required=True, help="a products folder (generators run products) with episodes.json")
+    recognition_nets.add_train_args(s)
+    s.add_argument("--out", help="checkpoint folder (default: where the registered methods look)")
+
+    a = p.parse_args(argv)
+    if a.what == "fcn-seg":
+        cfg = fcn_seg.TrainConfig(a.variant, a.epochs, a.batch, a.lr, a.fraction, a.seed)
+        out = Path(a.out) if a.out else fcn_seg.default_checkpoint(a.variant).parent
+        m = fcn_seg.train(a.data, out, cfg, a.split, log=_log)
+        summary = {"frames": m["frames"], "final_loss": m["loss"][-1]}
+    elif a.what in ("suction-fcn", "grasp-fcn"):
+        kind = a.what.split("-")[0]
+        per_angle = getattr(a, "per_angle", False)
+        cfg = affordance_fcn.AffordanceTrainConfig(kind, a.epochs, a.batch, a.lr, a.seed, a.width,
+                                                   4 if kind == "suction" else 2, per_angle)
+        name = "grasp-fcn-per-angle" if per_angle else a.what
+        out = Path(a.out) if a.out else default_checkpoint(name).parent
+        m = affordance_fcn.train(a.data, out, cfg, log=_log)
+        summary = {"images": m["images"], "items": m["items"]}
+    else:
+        out = Path(a.out) if a.out else default_checkpoint(recognition_nets.CHECKPOINT_NAME).parent
+        m = recognition_nets.train_from_args(a.data, out, a, log=_log)
+        summary = {k: m[k] for k in ("images", "val_threshold")}
+    print(json.dumps({"out": str(out), "wall_s": m["wall_s"], **summary}))
+    return 0
