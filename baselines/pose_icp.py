@@ -3,7 +3,7 @@ vision system of Table 2.2), `pose-icp-gtseg` on ground-truth segmentation (its 
 table's ablations as registered variants.
 
 Per object class in the scene: its segmented pixels in every view are projected into one world cloud with the
-recorded camera poses; denoised (points outside the bin's workspace box, where the scene records one; statistical
+recorded camera poses; denoised (points outside the bin's workspace box and near the pre-scanned bin, where the scene records them; statistical
 outliers; then the largest spatial cluster per instance); split by
 k-means into the known number of instances; voxel-filtered (5 mm); initialised by aligning the model's principal
 axes to the cloud's (the four proper sign choices tried), with the model pushed back along the mean viewing ray by
@@ -15,8 +15,13 @@ or the ICP fitness where the segmentation gives none (ground truth). Objects wit
 The thesis's trimmed ICP (keeping the closest 90 %, then 45 %, of the pairs) was tried and measured worse here
 (gt seg on the mini benchmark: 40.7 / 85.2 % against 44.0 / 96.0 %; on the real sample scene it flipped the
 chenille-stems scan), so the distance schedule stays. Objects without depth (transparent, black, mesh) get a pose
-from voxel carving: the visual hull of their masks over all views, its centre and principal axes. Not implemented:
-dropping points near the pre-scanned background (the bin scans), and a workspace box for imported real scenes."""
+from voxel carving: the visual hull of their masks over all views, its centre and principal axes.
+
+Background: where the scene names a pre-scanned background (real APC 2016 scenes converted with the bin scans,
+`shelftote convert apc2016 --models DIR`; the harness puts its world points in `extra["background_points"]`),
+denoising also drops points within 5 mm of it (on the real sample scene, 1 cm flipped the chenille stems). No
+workspace box is derived from the scan (its extent cut objects crossing the bin's open front). Generated scenes
+record their workspace box but no background scan."""
 
 from __future__ import annotations
 
@@ -29,6 +34,15 @@ VOXEL_M = 0.005
 ICP_STAGES_M = (0.02, 0.01, 0.005)
 MIN_POINTS = 30
 WORKSPACE_MARGIN_M = 0.01
+BACKGROUND_M = 0.005  # points closer than this to the pre-scanned bin / tote are background
+
+
+def _far_from(points: np.ndarray, background: np.ndarray, dist_m: float) -> np.ndarray:
+    """Boolean mask of `points` farther than `dist_m` from every background point."""
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(background).query(points, k=1, distance_upper_bound=dist_m)
+    return ~np.isfinite(d)
 
 
 # PCA fixes the axes up to sign: the four proper sign flips (det +1) are the starts ICP refines
@@ -233,6 +247,8 @@ class PoseIcp:
                 lo = np.asarray(scene.extra["workspace"]["min"]) - WORKSPACE_MARGIN_M
                 hi = np.asarray(scene.extra["workspace"]["max"]) + WORKSPACE_MARGIN_M
                 cloud = cloud[np.all((cloud >= lo) & (cloud <= hi), axis=1)]
+            if self.denoise and len(cloud) and "background_points" in scene.extra:  # near the pre-scanned bin
+                cloud = cloud[_far_from(cloud, scene.extra["background_points"], BACKGROUND_M)]
             if len(cloud) < MIN_POINTS:
                 continue
             pc = _pcd(cloud).voxel_down_sample(VOXEL_M / 2)

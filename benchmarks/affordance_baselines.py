@@ -19,11 +19,7 @@ import numpy as np
 from baselines.affordance_heuristics import grasp_maps, hill_grasps, suction_affordance
 from shelftote import arc2017, images
 from shelftote.heightmap import HeightmapSpec, heightmap
-
-
-def overlay(rgb: np.ndarray, heat: np.ndarray, alpha: float = 0.5) -> np.ndarray:
-    h = cv2.applyColorMap((np.clip(heat, 0, 1) * 255).astype(np.uint8), cv2.COLORMAP_JET)[..., ::-1]
-    return (rgb * (1 - alpha) + h * alpha).astype(np.uint8)
+from shelftote.show import heat_overlay as overlay
 
 
 def main() -> None:

@@ -77,8 +77,30 @@ def without_ground_truth(scene, keep_labels: bool = False):
     frames = [dataclasses.replace(fr, mask_sources={}, cam_to_world_true=None, depth_clean_source=None,
                                   label_source=fr.label_source if keep_labels else None) for fr in scene.frames]
     objects = [dataclasses.replace(o, obj_to_world=None, occlusion=None) for o in scene.objects]
-    extra = {k: v for k, v in scene.extra.items() if k in ("source", "bin_to_world", "clutter_level", "workspace")}
+    extra = {k: v for k, v in scene.extra.items()
+             if k in ("source", "bin_to_world", "clutter_level", "workspace", "background_model")}
     return dataclasses.replace(scene, objects=objects, frames=frames, extra=extra)
+
+
+def attach_background(scene, root, cache: dict | None = None) -> None:
+    """Where the scene names a pre-scanned background (`background_model`, a bin or tote scan in the dataset's
+    models/bins/, in the bin's frame), put its points in the world frame into `scene.extra["background_points"]`
+    (N x 3 meters) for the method."""
+    import trimesh
+
+    from shelftote.errors import InputError
+    from shelftote.transforms import apply
+
+    rel = scene.extra.get("background_model")
+    if not rel:
+        return
+    path = Path(root) / rel
+    cache = {} if cache is None else cache
+    if path not in cache:
+        if not path.is_file():
+            raise InputError(path, "file not found (scene_info.json names it as the background scan)")
+        cache[path] = np.asarray(trimesh.load(path, process=False).vertices, dtype=np.float64)
+    scene.extra["background_points"] = apply(np.asarray(scene.extra.get("bin_to_world", np.eye(4))), cache[path])
 
 
 def run_pose_method(ds: Dataset, split: str, method) -> PoseRows:
@@ -89,8 +111,10 @@ def run_pose_method(ds: Dataset, split: str, method) -> PoseRows:
     scene_ids = ds.scene_ids(split)
     models = load_models(ds, list(ds.models_info))
     oracle = bool(getattr(method, "oracle_segmentation", False))
+    scans: dict = {}
     for sid in track(scene_ids, total=len(scene_ids), description=f"{method.name} pose", unit="scenes"):
         sc = without_ground_truth(ds.scene(split, sid), keep_labels=oracle)
+        attach_background(sc, ds.root, scans)
         t0 = time.perf_counter()
         ests = method.predict(sc, models)
         dt = time.perf_counter() - t0

@@ -188,6 +188,12 @@ def read_scene(scene_dir: str | Path, scene_id: int, catalog: Catalog, *, venue:
              "bin_to_world": ci.bin_to_world.tolist(), "depth_K": ci.depth_K.tolist(),
              "depth_to_color": ci.depth_to_color.tolist(), "camera_poses": "recorded",
              "cam_to_world_recorded": [T.tolist() for T in ci.cam_to_world]}
+    bin_scan = catalog.bin_model_path(ci.bin_id if ci.environment == "shelf" else "tote")
+    if bin_scan is not None and bin_scan.is_file():
+        # the pre-scanned background (bin or tote, in the bin's frame): pose estimation may drop points near it;
+        # the converter copies it to models/bins/. No workspace box is derived from it: the scan's extent, tried,
+        # cut objects that cross the open front of the bin (on the sample scene, chenille stems 1.2 -> 5.7 cm off)
+        extra["background_model"] = f"models/bins/{bin_scan.name}"
     if calib_file:
         pivot, cam_to_pivot = parse_calibration(calib_file)
         pivot = PIVOT[ci.environment] if pivot is None else pivot

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +50,11 @@ def convert_apc2016(src: str | Path, dest: str | Path, *, models_dir: str | Path
             scene = apc2016.read_scene(sdir, sid, catalog, venue=venue, name=rel.as_posix(), split=split,
                                        calibration=calibration)
             bop.write_scene(tmp / split / f"{sid:06d}", scene)
+            if "background_model" in scene.extra:  # the bin / tote scan, copied once
+                scan = tmp / scene.extra["background_model"]
+                if not scan.is_file():
+                    scan.parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copyfile(Path(models_dir) / "bins" / scan.name, scan)
             splits.add(split)
             obj_ids.update(o.obj_id for o in scene.objects)
             n_frames += len(scene.frames)

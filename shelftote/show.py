@@ -91,3 +91,11 @@ def load_models(dataset, obj_ids) -> dict[int, tuple[np.ndarray, np.ndarray]]:
             m = trimesh.load(p, process=False, force="mesh")
             out[oid] = (np.asarray(m.vertices) / 1000.0, np.asarray(m.faces))
     return out
+
+
+def heat_overlay(rgb: np.ndarray, heat: np.ndarray, alpha: float = 0.5) -> np.ndarray:
+    """An affordance heat map (values in [0, 1], jet colours) blended over an RGB image."""
+    import cv2
+
+    h = cv2.applyColorMap((np.clip(heat, 0, 1) * 255).astype(np.uint8), cv2.COLORMAP_JET)[..., ::-1]
+    return (rgb * (1 - alpha) + h * alpha).astype(np.uint8)

@@ -75,6 +75,11 @@ def test_pose_icp_gtseg_on_the_real_sample_scene(sample_scene, models_dir, tmp_p
 
     ds = tmp_path / "ds"
     convert_apc2016(sample_scene, ds, models_dir=models_dir, venue="competition")
+    # the pre-scanned bin travels with the dataset, and the harness hands its world points to the method
+    import json as _json
+
+    info = _json.loads((ds / "test" / "000000" / "scene_info.json").read_text())
+    assert info["background_model"] == "models/bins/binB.ply" and (ds / "models" / "bins" / "binB.ply").is_file()
     out = tmp_path / "o"
     # the sample has no ground-truth poses, so eval has nothing to score: run the method through the harness
     from eval.harness import run_pose_method
@@ -141,3 +146,27 @@ def test_camera_refinement_on_the_real_scene(sample_scene):
     d_rec = np.mean([np.linalg.norm(a.cam_to_world[:3, 3] - b.cam_to_world[:3, 3]) for a, b in zip(sc.frames, cal.frames)])
     d_ref = np.mean([np.linalg.norm(T[:3, 3] - b.cam_to_world[:3, 3]) for T, b in zip(refined, cal.frames)])
     assert d_ref < d_rec
+
+
+def test_background_scan_removal_keeps_only_points_away_from_it():
+    from baselines.pose_icp import _far_from
+
+    wall = np.stack(np.meshgrid(np.linspace(0, 0.3, 61), np.linspace(0, 0.3, 61), [0.0]), -1).reshape(-1, 3)
+    pts = np.array([[0.1, 0.1, 0.003], [0.1, 0.1, 0.02], [0.5, 0.5, 0.0]])
+    assert _far_from(pts, wall, 0.005).tolist() == [False, True, True]
+
+
+def test_harness_attaches_background_points_in_the_world_frame(tmp_path):
+    import trimesh
+
+    from eval.harness import attach_background
+    from shelftote.scene import Scene
+    from shelftote.transforms import make
+
+    (tmp_path / "models" / "bins").mkdir(parents=True)
+    trimesh.PointCloud(np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])).export(tmp_path / "models" / "bins" / "binA.ply")
+    T = make(np.eye(3), [1.0, 2.0, 3.0])
+    sc = Scene(scene_id=0, environment="shelf", bin_id="A", venue="office", objects=[], frames=[], name="x",
+               split="test", extra={"background_model": "models/bins/binA.ply", "bin_to_world": T.tolist()})
+    attach_background(sc, tmp_path)
+    assert np.allclose(sc.extra["background_points"], [[1.0, 2.0, 3.0], [1.1, 2.0, 3.0]])

@@ -1,0 +1,97 @@
+"""Benchmark (issue 7): the affordance FCNs against the ARC 2017 heuristics, in one process on the same images:
+inference seconds per 640x480 suction image and per 16-rotation heightmap, and Table 3.1 precision on the test
+split of an affordance set; then heat-map overlays of every method on the real ARC 2017 demo data.
+
+    generators run affordance --scenes 150 --seed 7 --suction-trials 100 --grasp-trials 100 --out aff
+    shelftote train suction-fcn --data aff/suction --epochs 30
+    shelftote train grasp-fcn --data aff/parallel-jaw --epochs 15
+    shelftote train grasp-fcn --per-angle --data aff/parallel-jaw --epochs 15
+    python benchmarks/affordance_fcn.py --data aff [--out affordance-fcn-demo]
+
+Targets: <= 0.15 s per suction image and <= 1.0 s per 16-rotation heightmap on 2 cores (thesis: 0.06 s and
+0.05 s x 16 on a Titan X)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from eval import affordance, methods
+from eval.affordance_data import grasp_samples, suction_samples
+from shelftote import arc2017, images
+from shelftote.heightmap import HeightmapSpec, heightmap
+from shelftote.show import heat_overlay
+
+
+def run(task: str, names: list[str], root: Path) -> dict:
+    """Per method: mean inference seconds per sample and the pooled precision of the ARC evaluator."""
+    out = {}
+    ms = [methods.load(n, task) for n in names]
+    samples = list((suction_samples if task == "suction" else grasp_samples)(root, "test"))
+    for name, m in zip(names, ms):
+        m.predict(samples[0][1])  # load weights, warm up
+        pairs, times = [], []
+        for _, sample, label_paths in samples:
+            t = time.perf_counter()
+            pred = np.asarray(m.predict(sample), dtype=np.float64)
+            times.append(time.perf_counter() - t)
+            if task == "suction":
+                pairs.append((pred, images.read_affordance_label(label_paths, pred.shape)))
+            else:
+                pairs += [(pred[r], images.read_affordance_label(lp, pred.shape[1:])) for r, lp in enumerate(label_paths)]
+        r = affordance.pooled_precision(pairs, smooth=task == "suction")
+        out[name] = {"s_per_sample": round(float(np.mean(times)), 4), "samples": len(samples),
+                     **{k: round(r[k], 1) for k in affordance.LEVELS}}
+    return out
+
+
+def demos(shared: Path, out: Path) -> list[str]:
+    """Heat maps of each method on the real ARC 2017 suction image and a heightmap of the real parallel-jaw capture."""
+    out.mkdir(parents=True, exist_ok=True)
+    d = shared / "arc2017" / "suction-demo"
+    color = images.read_color(d / "test-image.color.png")
+    sample = {"color": color, "depth_m": images.read_depth_deci_mm(d / "test-image.depth.png"),
+              "bg_color": images.read_color(d / "test-background.color.png"),
+              "bg_depth_m": images.read_depth_deci_mm(d / "test-background.depth.png"),
+              "intrinsics": arc2017.read_intrinsics(d / "test-camera-intrinsics.txt")}
+    written = []
+    for name in ("suction-fcn", "suction-baseline"):
+        a = affordance.smooth_suction(methods.load(name, "suction").predict(sample))
+        images.write_color(out / f"{name}.png", heat_overlay(color, a / max(a.max(), 1e-9)))
+        written.append(f"{name}.png")
+    views, bin_pos = arc2017.read_capture(shared / "arc2017" / "parallel-jaw-demo")
+    hm_color, hm = heightmap(views, HeightmapSpec.arc2017(bin_pos))
+    for name in ("grasp-fcn", "grasp-fcn-per-angle", "grasp-baseline"):
+        maps = methods.load(name, "grasp").predict({"color": hm_color, "height_m": hm})
+        # each rotation's map back into the heightmap's frame, best rotation per pixel
+        from shelftote.heightmap import rotations
+
+        back = np.stack([rotations(maps[r].astype(np.float32), 16)[(16 - r) % 16] for r in range(16)])
+        best = back.max(axis=0)
+        vis = heat_overlay(hm_color, best / max(best.max(), 1e-9))
+        import cv2
+
+        images.write_color(out / f"{name}.png", cv2.resize(vis, None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST))
+        written.append(f"{name}.png")
+    return written
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", required=True, help="a `generators run affordance` output (suction/, parallel-jaw/)")
+    ap.add_argument("--shared", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"))
+    ap.add_argument("--out", default="affordance-fcn-demo")
+    a = ap.parse_args()
+    data = Path(a.data)
+    result = {"suction": run("suction", ["suction-fcn", "suction-baseline"], data / "suction"),
+              "grasp": run("grasp", ["grasp-fcn", "grasp-fcn-per-angle", "grasp-baseline"], data / "parallel-jaw")}
+    result["overlays"] = demos(Path(a.shared), Path(a.out))
+    print(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()

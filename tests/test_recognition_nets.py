@@ -1,0 +1,130 @@
+"""Recognition networks (issue 7) on a synthetic products set in the generator's layout (toy sizes): training,
+the checkpoint, the validation threshold, eval through the CLI, and one-line errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from baselines import recognition_nets as rn  # noqa: E402
+from generators.products_gen import ProductsConfig, make_episodes  # noqa: E402
+from shelftote import images  # noqa: E402
+from shelftote.catalog import Catalog  # noqa: E402
+
+
+def _pattern(oid: int) -> tuple[np.ndarray, int]:
+    rng = np.random.default_rng(oid)
+    return rng.integers(30, 255, (2, 3)).astype(np.uint8), int(rng.integers(0, 2))
+
+
+def _draw(oid: int, bg: int, rng, jitter: bool) -> np.ndarray:
+    """Object `oid`: a two-colour tile (split vertically or horizontally) on a uniform background."""
+    cols, vertical = _pattern(oid)
+    img = np.full((160, 160, 3), bg, np.uint8)
+    s = int(rng.integers(70, 110)) if jitter else 100
+    x0, y0 = (int(rng.integers(10, 160 - s - 10)) for _ in range(2)) if jitter else (30, 30)
+    tile = np.empty((s, s, 3), np.uint8)
+    if vertical:
+        tile[:, : s // 2], tile[:, s // 2:] = cols[0], cols[1]
+    else:
+        tile[: s // 2], tile[s // 2:] = cols[0], cols[1]
+    img[y0:y0 + s, x0:x0 + s] = tile
+    if jitter:
+        img = np.clip(img.astype(int) + rng.integers(-12, 13, img.shape), 0, 255).astype(np.uint8)
+    return img
+
+
+@pytest.fixture(scope="module")
+def products(tmp_path_factory):
+    root = tmp_path_factory.mktemp("products")
+    cfg = ProductsConfig(seed=3, views=2, observed=10, edits=False,
+                         episodes_per_split={"train": 20, "val": 60, "test": 80})
+    catalog = Catalog()
+    ep = make_episodes(cfg, catalog)
+    rng = np.random.default_rng(0)
+    for f in [f for fs in ep["objects"]["product_images"].values() for f in fs] + \
+            [f for fs in ep["objects"]["observed"].values() for f in fs]:
+        (root / f).parent.mkdir(parents=True, exist_ok=True)
+    for oid, files in ep["objects"]["product_images"].items():
+        for f in files:
+            images.write_color(root / f, _draw(int(oid), 255, rng, jitter=False))
+    for split, files in ep["objects"]["observed"].items():
+        for f in files:
+            oid = int(f.split("/")[1].split("-")[0])
+            images.write_color(root / f, _draw(oid, int(rng.integers(0, 60)), rng, jitter=True))
+    (root / "objects.json").write_text(json.dumps(ep["objects"]))
+    (root / "episodes.json").write_text(json.dumps({"episodes": ep["episodes"]}))
+    return root, ep
+
+
+def _shelftote(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "shelftote.cli", *args], capture_output=True, text=True, env=env)
+
+
+@pytest.fixture(scope="module")
+def trained(products, tmp_path_factory):
+    root, _ = products
+    models = tmp_path_factory.mktemp("models")
+    env = {**os.environ, "SHELFTOTE_MODELS": str(models)}
+    r = _shelftote("train", "recognition", "--data", str(root), "--epochs", "6", "--width", "8",
+                   "--variants", "siamese,n-net,k-net", env=env)
+    assert r.returncode == 0, r.stderr
+    return models, env, json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_training_set_is_known_objects_only(products):
+    root, ep = products
+    ts = rn.read_training_set(root)
+    known = set(ep["objects"]["known"])
+    assert ts.known == ep["objects"]["known"]
+    objs = {int(f.split("/")[1].split("-")[0]) for f in ts.files}
+    assert objs == known  # novel objects never seen in training
+    assert len(ts.obs) == len(known) * 6 and len(ts.prod) == len(known) * 2
+    assert not any(f in ts.files for f in ep["objects"]["observed"]["val"] + ep["objects"]["observed"]["test"])
+
+
+def test_checkpoint_manifest_and_threshold(trained):
+    models, _, summary = trained
+    m = json.loads((models / "recognition" / "manifest.json").read_text())
+    assert m["config"]["variants"] == ["siamese", "n-net", "k-net"]
+    assert set(m["loss"]) == {"ge", "siamese", "n-net", "k-net"}
+    assert m["val_threshold"] is not None and summary["val_threshold"] == m["val_threshold"]
+    assert 0.0 <= m["val_threshold"] <= 1.0  # k-net novelty is 1 - a probability
+
+
+def test_eval_recognition_runs_the_variants_above_chance(trained, products, tmp_path):
+    root, _ = products
+    models, env, _ = trained
+    r = _shelftote("eval", "--task", "recognition", "--dataset", str(root), "--method",
+                   "recog-siamese,recog-n-net,recog-two-stage", "--out", str(tmp_path / "ev"), env=env)
+    assert r.returncode == 0, r.stderr
+    assert "Table 3.3-shaped" in r.stdout and "thesis: two-stage K-net + N-net" in r.stdout
+    res = {m: json.loads((tmp_path / "ev" / m / "results.json").read_text())["result"]
+           for m in ("recog-siamese", "recog-n-net", "recog-two-stage")}
+    for m, v in res.items():
+        assert v["n_known"] + v["n_novel"] == 80, m  # the test episodes
+        assert v["mixed"] > 15.0, (m, v["mixed"])  # chance is 5 % (1 of 20)
+    assert res["recog-siamese"]["mixed"] > 40.0
+    assert res["recog-n-net"]["novel"] > 20.0  # matching generalises to objects never trained on
+
+
+def test_variant_missing_from_checkpoint_is_one_line(trained, products):
+    root, _ = products
+    _, env, _ = trained
+    r = _shelftote("eval", "--task", "recognition", "--dataset", str(root), "--method", "recog-two-stream", env=env)
+    assert r.returncode == 2 and "--variants two-stream" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_unknown_variant_and_incomplete_set_are_one_line(tmp_path, products):
+    root, _ = products
+    r = _shelftote("train", "recognition", "--data", str(root), "--variants", "resnet", "--out", str(tmp_path / "x"))
+    assert r.returncode == 2 and "resnet" in r.stderr and "Traceback" not in r.stderr
+    r = _shelftote("train", "recognition", "--data", str(tmp_path), "--out", str(tmp_path / "x"))
+    assert r.returncode == 2 and "objects.json" in r.stderr and "Traceback" not in r.stderr
