@@ -1,0 +1,68 @@
+"""Benchmark (issue 7): the recognition networks on a products set, Table 3.3-shaped, with the time per episode.
+
+    generators run products --out prod --seed 7 --observed 40 --workers 2
+    shelftote train recognition --data prod --epochs 30
+    python benchmarks/recognition_nets.py --data prod
+
+Prints one JSON object: per method, known / novel / mixed top-1 and K vs N (threshold chosen on validation, and
+the optimistic one tuned on test), and seconds per episode (a 1-vs-20 episode, 6 product views per candidate;
+product-image embeddings are cached across episodes, as a picking system would compute them once)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from eval import methods, score
+from eval.recognition import accuracies, choose_threshold, kvn_accuracy, top1_correct
+from shelftote import images
+
+VARIANTS = ["recog-nn", "recog-siamese", "recog-two-stream", "recog-two-stream-ge", "recog-n-net", "recog-k-net",
+            "recog-two-stage"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", required=True)
+    a = ap.parse_args()
+    root = Path(a.data)
+    eps = score.read_episodes(root / "episodes.json")
+    cache: dict = {}
+
+    def read(rel):
+        if rel not in cache:
+            cache[rel] = images.read_color(root / rel)
+        return cache[rel]
+
+    out = {}
+    for name in VARIANTS:
+        m = methods.load(name, "recognition")
+        res = {}
+        t_all, n_all = 0.0, 0
+        for split in ("val", "test"):
+            S, N, A, K = [], [], [], []
+            for e in (e for e in eps if e["split"] == split):
+                ep = {"query": read(e["query_image"]), "candidate_ids": list(e["candidates"]),
+                      "candidates": [[read(x) for x in c] for c in e["candidate_images"]]}
+                t = time.perf_counter()
+                s, nov = m.predict(ep)
+                t_all += time.perf_counter() - t
+                n_all += 1
+                S.append(np.asarray(s)), N.append(nov), A.append(e["answer_index"]), K.append(e["query_known"])
+            res[split] = (np.array(S), np.array(N), np.array(A), np.array(K, bool))
+        S, N, A, K = res["test"]
+        acc = accuracies(top1_correct(S, A), K)
+        thr = choose_threshold(res["val"][1], res["val"][3])
+        out[name] = {"known": round(acc["known"], 1), "novel": round(acc["novel"], 1), "mixed": round(acc["mixed"], 1),
+                     "kvn": round(kvn_accuracy(N, K, thr), 1),
+                     "kvn_optimistic": round(kvn_accuracy(N, K, choose_threshold(N, K)), 1),
+                     "s_per_episode": round(t_all / max(n_all, 1), 4), "test_episodes": len(A)}
+    print(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
