@@ -77,9 +77,9 @@ def apply_depth_model(depth_m: np.ndarray, intr: Intrinsics, no_depth_mask: np.n
         if normals is None:
             pts = ray / ray[..., 2:3] * depth_m[..., None]
             normals = surface_normals(pts.astype(np.float64)).astype(np.float32)
-        cos = np.abs(np.einsum("hwc,hwc->hw", normals, ray))
-        has_n = np.abs(normals).sum(axis=2) > 0
-        drop = has_n & (cos < np.float32(np.cos(np.deg2rad(cfg.grazing_deg))))
+        cos = np.abs(normals[..., 0] * ray[..., 0] + normals[..., 1] * ray[..., 1] + normals[..., 2] * ray[..., 2])
+        # where a normal is undefined (all zeros), cos is 0: only pixels with depth count (the rest stay 0)
+        drop = valid & (cos < np.float32(np.cos(np.deg2rad(cfg.grazing_deg))))
         gy, gx = np.gradient(depth_m)
         u = rng.random(d.shape, dtype=np.float32)
         drop |= ((np.abs(gx) + np.abs(gy)) > cfg.edge_m) & (u < 0.5)

@@ -224,7 +224,10 @@ def fetch_pictures(cam) -> dict:
 def convert_pictures(raw: dict) -> dict:
     """color (uint8 RGB), depth (clean, float32 m, 0 = nothing), seg (actor per_scene_id per pixel) and
     normals (camera frame, OpenCV axes)."""
-    return {"color": (np.clip(raw["Color"][..., :3], 0, 1) * 255 + 0.5).astype(np.uint8),
+    import cv2
+
+    # x 255, rounded and saturated to uint8 in one pass (renderer colors are never negative)
+    return {"color": cv2.cvtColor(cv2.convertScaleAbs(raw["Color"], alpha=255.0), cv2.COLOR_RGBA2RGB),
             "depth": np.where(raw["Position"][..., 3] < 1, -raw["Position"][..., 2], 0.0).astype(np.float32),
             "seg": raw["Segmentation"][..., 1],
             "normals": raw["Normal"][..., :3] * np.array([1, -1, -1], np.float32)}  # OpenGL camera axes -> OpenCV
@@ -287,7 +290,7 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
             a = assets[oid]
             full = silhouette(a.vertices, a.faces, w2c @ T_obj, Frame(k, intr, T_true)) | vis
             masks[i] = (full.astype(np.uint8), vis.astype(np.uint8))
-            full_px[k, i], vis_px[k, i] = full.sum(), vis.sum()
+            full_px[k, i], vis_px[k, i] = np.count_nonzero(full), np.count_nonzero(vis)
             label[vis] = oid
         nd = np.isin(inst, np.flatnonzero(no_depth)) if no_depth.any() else None
         depth = apply_depth_model(depth_clean, intr, nd, rng, sensor, normals)

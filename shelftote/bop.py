@@ -131,8 +131,8 @@ def _write_scene(scene_dir: Path, scene: Scene, put) -> None:
                     (scene_dir / sub).mkdir(exist_ok=True)
                     put(images.write_png, scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png",
                         m.astype(np.uint8) * 255)
-                n_all, n_vis = int(full.sum()), int(visib.sum())
-                n_valid = int((visib & (depth > 0)).sum()) if depth is not None else 0
+                n_all, n_vis = int(np.count_nonzero(full)), int(np.count_nonzero(visib))
+                n_valid = int(np.count_nonzero(visib & (depth > 0))) if depth is not None else 0
                 infos.append({"bbox_obj": bbox(full), "bbox_visib": bbox(visib), "px_count_all": n_all,
                               "px_count_valid": n_valid, "px_count_visib": n_vis,
                               "visib_fract": (n_vis / n_all) if n_all else 0.0})

@@ -96,7 +96,7 @@ def test_checkpoint_manifest_and_threshold(trained):
     assert m["config"]["variants"] == ["siamese", "n-net", "k-net"]
     assert set(m["loss"]) == {"ge", "siamese", "n-net", "k-net"}
     assert m["val_threshold"] is not None and summary["val_threshold"] == m["val_threshold"]
-    assert 0.0 <= m["val_threshold"] <= 1.0  # k-net novelty is 1 - a probability
+    assert -2.0 <= m["val_threshold"] <= 2.0  # a difference of two cosines
 
 
 def test_eval_recognition_runs_the_variants_above_chance(trained, products, tmp_path):
@@ -113,6 +113,9 @@ def test_eval_recognition_runs_the_variants_above_chance(trained, products, tmp_
         assert v["mixed"] > 15.0, (m, v["mixed"])  # chance is 5 % (1 of 20)
     assert res["recog-siamese"]["mixed"] > 40.0
     assert res["recog-n-net"]["novel"] > 20.0  # matching generalises to objects never trained on
+    # known vs novel from which side the best match is on: better than calling every query known
+    share_known = res["recog-two-stage"]["n_known"] / 80 * 100
+    assert res["recog-two-stage"]["kvn"] > share_known
 
 
 def test_variant_missing_from_checkpoint_is_one_line(trained, products):
