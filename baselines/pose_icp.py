@@ -37,11 +37,13 @@ WORKSPACE_MARGIN_M = 0.01
 BACKGROUND_M = 0.005  # points closer than this to the pre-scanned bin / tote are background
 
 
-def _far_from(points: np.ndarray, background: np.ndarray, dist_m: float) -> np.ndarray:
-    """Boolean mask of `points` farther than `dist_m` from every background point."""
+def _far_from(points: np.ndarray, background, dist_m: float) -> np.ndarray:
+    """Boolean mask of `points` farther than `dist_m` from every background point (`background`: N x 3 points or
+    a scipy cKDTree of them)."""
     from scipy.spatial import cKDTree
 
-    d, _ = cKDTree(background).query(points, k=1, distance_upper_bound=dist_m)
+    tree = background if isinstance(background, cKDTree) else cKDTree(background)
+    d, _ = tree.query(points, k=1, distance_upper_bound=dist_m)
     return ~np.isfinite(d)
 
 
@@ -202,6 +204,9 @@ class PoseIcp:
         if self.views:
             keep = VIEW_SUBSETS[self.views][scene.environment]
             scene = dataclasses.replace(scene, frames=[fr for fr in scene.frames if fr.im_id in keep])
+        # decode each view's images once (segmentation and projection both read them)
+        scene = dataclasses.replace(scene, frames=[dataclasses.replace(fr, color_source=fr.color, depth_source=fr.depth)
+                                                   for fr in scene.frames])
         if self.refine_cameras and (scene.environment == "shelf" or self.refine_tote):
             from .camera_refine import refine_poses
 
@@ -233,6 +238,7 @@ class PoseIcp:
                 if c is not None:
                     confs.setdefault(oid, []).append(c[uv[::step, 1], uv[::step, 0]])
         out = []
+        bg_tree = None  # built on first use, once per scene
         for oid, n in counts.items():
             if oid not in models:
                 continue
@@ -248,7 +254,11 @@ class PoseIcp:
                 hi = np.asarray(scene.extra["workspace"]["max"]) + WORKSPACE_MARGIN_M
                 cloud = cloud[np.all((cloud >= lo) & (cloud <= hi), axis=1)]
             if self.denoise and len(cloud) and "background_points" in scene.extra:  # near the pre-scanned bin
-                cloud = cloud[_far_from(cloud, scene.extra["background_points"], BACKGROUND_M)]
+                if bg_tree is None:
+                    from scipy.spatial import cKDTree
+
+                    bg_tree = cKDTree(scene.extra["background_points"])
+                cloud = cloud[_far_from(cloud, bg_tree, BACKGROUND_M)]
             if len(cloud) < MIN_POINTS:
                 continue
             pc = _pcd(cloud).voxel_down_sample(VOXEL_M / 2)

@@ -1,6 +1,8 @@
 """Benchmark (issue 7): the affordance FCNs against the ARC 2017 heuristics, in one process on the same images:
 inference seconds per 640x480 suction image and per 16-rotation heightmap, and Table 3.1 precision on the test
-split of an affordance set; then heat-map overlays of every method on the real ARC 2017 demo data.
+split of an affordance set; then heat-map overlays of every method on the real ARC 2017 demo data (--out, with
+all of them on one sheet, affordance-demo.png; the grasp maps turned back into the heightmap's frame, best
+rotation per pixel).
 
     generators run affordance --scenes 150 --seed 7 --suction-trials 100 --grasp-trials 100 --out aff
     shelftote train suction-fcn --data aff/suction --epochs 30
@@ -77,7 +79,23 @@ def demos(shared: Path, out: Path) -> list[str]:
 
         images.write_color(out / f"{name}.png", cv2.resize(vis, None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST))
         written.append(f"{name}.png")
-    return written
+    images.write_color(out / "affordance-demo.png", contact_sheet(out, written))
+    return written + ["affordance-demo.png"]
+
+
+def contact_sheet(folder: Path, names: list[str]):
+    """The suction overlays on one row, the grasp overlays on the next, each captioned with its method."""
+    import cv2
+
+    def tile(name, size):
+        im = cv2.resize(images.read_color(folder / name), size, interpolation=cv2.INTER_AREA)
+        cv2.putText(im, name[:-4], (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2, cv2.LINE_AA)
+        return im
+
+    top = np.hstack([tile(n, (480, 360)) for n in names if n.startswith("suction")])
+    bot = np.hstack([tile(n, (320, 224)) for n in names if n.startswith("grasp")])
+    w = max(top.shape[1], bot.shape[1])
+    return np.vstack([np.pad(x, ((0, 0), (0, w - x.shape[1]), (0, 0))) for x in (top, bot)])
 
 
 def main() -> None:

@@ -14,7 +14,7 @@ import numpy as np
 
 
 def main() -> None:
-    from eval.harness import without_ground_truth
+    from eval.harness import attach_background, without_ground_truth
     from eval.methods import load
     from shelftote.bop import Dataset
     from shelftote.minibench import mini_benchmark
@@ -31,7 +31,9 @@ def main() -> None:
     for split in ds.splits():
         for sid in ds.scene_ids(split):
             sc = ds.scene(split, sid)
-            method.predict(without_ground_truth(sc, keep_labels=getattr(method, "oracle_segmentation", False)), models)
+            blind = without_ground_truth(sc, keep_labels=getattr(method, "oracle_segmentation", False))
+            attach_background(blind, ds.root)
+            method.predict(blind, models)
             rows[sc.environment].append(method.last_timing)
     for env, target in (("shelf", 2.0), ("tote", 5.0)):
         if not rows[env]:

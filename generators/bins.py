@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 BIN_SIZE_M = {
     "A": (0.396, 0.299, 0.266), "B": (0.441, 0.330, 0.268), "C": (0.320, 0.299, 0.275),
     "D": (0.363, 0.302, 0.245), "E": (0.407, 0.336, 0.228), "F": (0.380, 0.300, 0.242),
@@ -66,3 +68,32 @@ def interior(environment: str, bin_id: str) -> tuple[tuple[float, float], tuple[
         return (-x / 2, x / 2), (-y / 2, y / 2), h
     d, w, h = BIN_SIZE_M[bin_id]
     return (0.0, d), (-w / 2, w / 2), h
+
+
+def background_points(environment: str, bin_id: str, step_m: float = 0.005) -> np.ndarray:
+    """N x 3 points (bin / tote frame, meters) on the inner surfaces of the empty bin or tote, every `step_m`:
+    the generator's counterpart of the original system's pre-scanned background (floor, walls and, in a shelf
+    bin, back wall and ceiling; the front stays open)."""
+    (x0, x1), (y0, y1), h = interior(environment, bin_id)
+
+    def grid(a0, a1, b0, b1):
+        a, b = np.meshgrid(np.arange(a0, a1 + 1e-9, step_m), np.arange(b0, b1 + 1e-9, step_m), indexing="ij")
+        return a.ravel(), b.ravel()
+
+    faces = []
+    x, y = grid(x0, x1, y0, y1)
+    faces.append(np.stack([x, y, np.zeros_like(x)], 1))  # floor
+    if environment == "shelf":
+        faces.append(np.stack([x, y, np.full_like(x, h)], 1))  # ceiling
+        yy, z = grid(y0, y1, 0.0, h)
+        faces.append(np.stack([np.full_like(yy, x1), yy, z], 1))  # back
+    else:
+        yy, z = grid(y0, y1, 0.0, h)
+        faces += [np.stack([np.full_like(yy, xv), yy, z], 1) for xv in (x0, x1)]
+    xx, z = grid(x0, x1, 0.0, h)
+    faces += [np.stack([xx, np.full_like(xx, yv), z], 1) for yv in (y0, y1)]
+    return np.round(np.concatenate(faces), 6)
+
+
+def background_name(environment: str, bin_id: str) -> str:
+    return "tote.ply" if environment == "tote" else f"bin{bin_id}.ply"

@@ -161,6 +161,9 @@ def generate(out, scenes: int, seed: int = 0, workers: int = 1, backend: str = "
     catalog = Catalog()
     if not (out / "models" / "models_info.json").is_file():
         write_models(out / "models", catalog, list(range(1, len(catalog) + 1)))
+    from .shelftote_gen import write_backgrounds
+
+    write_backgrounds(out / "models" / "bins")
     bop.write_dataset_info(out, f"shelftote-selfsup-seed{seed}", [split], {"source": {"generator": "selfsup"}})
     todo = [i for i in range(scenes) if not executor.scene_done(out, split, i)]
     from .shelftote_gen import _init_worker

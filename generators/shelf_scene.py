@@ -310,6 +310,8 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
              "bin_to_world": np.eye(4).tolist(),
              # the free inside of the bin or tote, world frame: what a robot knows from its calibration
              "workspace": {"min": [x0, y0, 0.0], "max": [x1, y1, h]}, "object_visibility": visibility,
+             # the empty bin's inner surfaces, written once per dataset by the generator (bins.background_points)
+             "background_model": f"models/bins/{bins.background_name(layout.environment, layout.bin_id)}",
              "leaning": [pl.leaning for pl, (e, _) in zip(layout.placements, actors) if any(e is k[0] for k in kept)],
              "dropped_out_of_bin": dropped, "camera_poses": "recorded (perturbed)" if sensor.pose_error else "true"}
     return Scene(scene_id, layout.environment, layout.bin_id if layout.environment == "shelf" else "tote", venue,

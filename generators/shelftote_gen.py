@@ -19,7 +19,7 @@ from shelftote.errors import InputError
 from . import executor
 from .sensor import SensorConfig
 
-VERSION = 2  # 2: scene_info.json records the workspace box
+VERSION = 3  # 2: scene_info.json records the workspace box; 3: and the background scan (models/bins/)
 LEVELS = ("1-3", "4-5", "6+")
 
 
@@ -105,6 +105,24 @@ def _init_worker() -> None:
     keep_warm()
 
 
+def write_backgrounds(folder: Path) -> None:
+    """The empty shelf bins' and the tote's inner surfaces as point clouds (PLY, bin frame, meters): the
+    background scans `scene_info.json` names (`background_model`)."""
+    import trimesh
+
+    from shelftote.atomic import atomic_file
+
+    from . import bins
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for env, ids in (("shelf", sorted(bins.BIN_SIZE_M)), ("tote", ["tote"])):
+        for bin_id in ids:
+            path = folder / bins.background_name(env, bin_id)
+            if not path.is_file():
+                with atomic_file(path, "wb") as f:
+                    f.write(trimesh.PointCloud(bins.background_points(env, bin_id)).export(file_type="ply"))
+
+
 def generate(cfg: GenConfig, out: str | Path, workers: int = 1, backend: str = "local",
              ray_address: str | None = None, overwrite: bool = False) -> dict:
     """Generate (or resume) `cfg.scenes` scenes into `out`. Returns counts and timing."""
@@ -116,6 +134,7 @@ def generate(cfg: GenConfig, out: str | Path, workers: int = 1, backend: str = "
     catalog = _catalog(cfg)
     if not (out / "models" / "models_info.json").is_file():
         write_models(out / "models", catalog, list(range(1, len(catalog) + 1)))
+    write_backgrounds(out / "models" / "bins")
     bop.write_dataset_info(out, f"shelftote-synthetic-seed{cfg.seed}", [cfg.split],
                            {"source": {"generator": "shelftote", "version": VERSION}, "objects": catalog.names()})
     todo = [i for i in range(cfg.scenes) if not executor.scene_done(out, cfg.split, i)]
