@@ -12,9 +12,11 @@ half the depth the cloud does not cover (the cameras see the near surface only);
 (ICP fitness at 0.5 cm) wins. Confidence: the mean segmentation confidence of the object's points (the thesis's),
 or the ICP fitness where the segmentation gives none (ground truth). Objects with too few points get no pose.
 
-The thesis's trimmed ICP (keeping the closest 90 %, then 45 %, of the pairs) was tried and measured worse here
-(gt seg on the mini benchmark: 40.7 / 85.2 % against 44.0 / 96.0 %; on the real sample scene it flipped the
-chenille-stems scan), so the distance schedule stays. Objects without depth (transparent, black, mesh) get a pose
+The thesis's trimmed ICP (keeping the closest 90 %, then 45 %, of the pairs; `icp_trimmed`) is the registered
+variant `pose-icp-trimmed` / `pose-icp-gtseg-trimmed`. Measured on the mini benchmark: rot. / trans. 43.3 / 66.7
+against 40.0 / 66.7 on FCN segmentation, 50.0 / 86.7 against 35.7 / 92.9 on ground truth; on the real sample
+scene it flips the chenille-stems scan (113 degrees from the original system's estimate, against 6.5). The
+distance schedule stays the default. Objects without depth (transparent, black, mesh) get a pose
 from voxel carving: the visual hull of their masks over all views, its centre and principal axes.
 
 Background: where the scene names a pre-scanned background (real APC 2016 scenes converted with the bin scans,
@@ -32,6 +34,7 @@ from shelftote.transforms import apply
 
 VOXEL_M = 0.005
 ICP_STAGES_M = (0.02, 0.01, 0.005)
+TRIM_RATIOS = (0.9, 0.45)  # the thesis's coarse-to-fine inlier ratios (pose-icp-trimmed)
 MIN_POINTS = 30
 WORKSPACE_MARGIN_M = 0.01
 BACKGROUND_M = 0.005  # points closer than this to the pre-scanned bin / tote are background
@@ -96,6 +99,36 @@ def _icp(source, target, T, stages, iters):
     return T
 
 
+def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """The rigid 4x4 transform minimising sum |T src - dst|^2 (Kabsch / Umeyama without scale)."""
+    cs, cd = src.mean(axis=0), dst.mean(axis=0)
+    U, _, Vt = np.linalg.svd((src - cs).T @ (dst - cd))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ D @ U.T
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, cd - R @ cs
+    return T
+
+
+def icp_trimmed(model_pts: np.ndarray, cloud: np.ndarray, T: np.ndarray, ratios=TRIM_RATIOS, iters: int = 30,
+                tol_m: float = 1e-5) -> np.ndarray:
+    """The thesis's ICP: per stage, each observed point is paired with its nearest model point and only the
+    closest `ratio` of the pairs (90 %, then 45 %) align the model; returns the refined object-to-world pose."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(model_pts)
+    for ratio in ratios:
+        for _ in range(iters):
+            local = (cloud - T[:3, 3]) @ T[:3, :3]  # the cloud in the model's frame
+            d, j = tree.query(local, k=1)
+            keep = np.argsort(d)[: max(3, int(ratio * len(d)))]
+            step = kabsch(model_pts[j[keep]], local[keep])  # model -> where the cloud is, model frame
+            T = T @ step
+            if np.linalg.norm(step[:3, 3]) < tol_m and np.allclose(step[:3, :3], np.eye(3), atol=1e-6):
+                break
+    return T
+
+
 def _fitness(target, source, T) -> tuple[float, float]:
     """How much of the observed cloud the posed model explains (fitness, inlier RMSE) at the finest distance."""
     import open3d as o3d
@@ -105,7 +138,7 @@ def _fitness(target, source, T) -> tuple[float, float]:
 
 
 def fit_model(cloud: np.ndarray, model_pts: np.ndarray, view_dir: np.ndarray,
-              stages: tuple[float, ...] = ICP_STAGES_M) -> tuple[np.ndarray, float]:
+              stages: tuple[float, ...] = ICP_STAGES_M, trimmed: bool = False) -> tuple[np.ndarray, float]:
     """4x4 object-to-world pose of `model_pts` (model frame, m) fitted to `cloud` (world, m), and its fitness.
 
     Each of the four PCA starts is refined through all ICP stages; the one explaining most of the cloud wins.
@@ -123,7 +156,7 @@ def fit_model(cloud: np.ndarray, model_pts: np.ndarray, view_dir: np.ndarray,
         unseen = np.ptp((model_pts - c_model) @ R.T @ view_dir) - np.ptp((cloud - c_cloud) @ view_dir)
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = R, c_cloud + view_dir * max(unseen, 0.0) / 2.0 - R @ c_model
-        T = _icp(source, target, T, stages, 30)
+        T = icp_trimmed(model_pts, cloud, T) if trimmed else _icp(source, target, T, stages, 30)
         fit = _fitness(target, source, T)
         if best is None or (fit[0], -fit[1]) > (best[1][0], -best[1][1]):
             best = (T, fit)
@@ -182,6 +215,7 @@ class PoseIcp:
     views: str | None = None  # None = all views, or a key of VIEW_SUBSETS
     denoise = True  # statistical outlier removal and the largest spatial cluster
     icp_plus = True  # coarse-to-fine ICP; False: one stage at 1 cm
+    trimmed_icp = False  # True: the thesis's trimmed ICP (closest 90 %, then 45 %, of the pairs)
     min_confidence = 0.0  # conf-10 / conf-70 keep estimates scoring above 0.1 / 0.7
     refine_cameras = False  # bundle-adjust the recorded camera poses first (baselines/camera_refine.py)
     refine_tote = False  # measured harmful on the tote (see camera_refine.py)
@@ -280,7 +314,8 @@ class PoseIcp:
                 if len(part) < MIN_POINTS:
                     continue
                 part = np.asarray(_pcd(part).voxel_down_sample(VOXEL_M).points)
-                T, fitness = fit_model(part, model_pts, ray, ICP_STAGES_M if self.icp_plus else (0.01,))
+                T, fitness = fit_model(part, model_pts, ray, ICP_STAGES_M if self.icp_plus else (0.01,),
+                                       trimmed=self.trimmed_icp)
                 # the thesis's confidence is the mean segmentation confidence of the object's points
                 out.append((oid, T, seg_conf if seg_conf is not None else fitness))
         out = [e for e in out if e[2] > self.min_confidence]
@@ -347,6 +382,12 @@ PoseIcpConf10 = _variant(PoseIcp, "pose-icp-conf10", "pose-icp keeping estimates
                          min_confidence=0.1)
 PoseIcpConf70 = _variant(PoseIcp, "pose-icp-conf70", "pose-icp keeping estimates with confidence > 70 % ('conf-70').",
                          min_confidence=0.7)
+PoseIcpTrimmed = _variant(PoseIcp, "pose-icp-trimmed",
+                          "pose-icp with the thesis's trimmed ICP (closest 90 %, then 45 %, of the pairs).",
+                          trimmed_icp=True)
+PoseIcpGtSegTrimmed = _variant(PoseIcpGtSeg, "pose-icp-gtseg-trimmed",
+                               "pose-icp-gtseg with the thesis's trimmed ICP (closest 90 %, then 45 %, of the pairs).",
+                               trimmed_icp=True)
 PoseIcpRefined = _variant(PoseIcp, "pose-icp-refined",
                           "pose-icp with camera poses bundle-adjusted (pycolmap) first; experimental, measured harmful.",
                           refine_cameras=True)

@@ -170,3 +170,19 @@ def test_harness_attaches_background_points_in_the_world_frame(tmp_path):
                split="test", extra={"background_model": "models/bins/binA.ply", "bin_to_world": T.tolist()})
     attach_background(sc, tmp_path)
     assert np.allclose(sc.extra["background_points"], [[1.0, 2.0, 3.0], [1.1, 2.0, 3.0]])
+
+
+def test_trimmed_icp_recovers_a_pose_despite_outliers():
+    from baselines.pose_icp import icp_trimmed, kabsch
+    from shelftote.transforms import apply, make
+
+    rng = np.random.default_rng(0)
+    box = trimesh.creation.box((0.12, 0.08, 0.05))
+    model = np.asarray(trimesh.sample.sample_surface(box, 3000, seed=1)[0])
+    T_true = make(Rotation.from_euler("xyz", [4, -3, 6], degrees=True).as_matrix(), [0.01, -0.008, 0.005])
+    assert np.allclose(kabsch(model, apply(T_true, model)), T_true, atol=1e-9)
+    seen = apply(T_true, model[model[:, 2] > -0.02])  # the cameras see the top and sides only
+    cloud = np.concatenate([seen, rng.uniform(-0.15, 0.15, (len(seen) // 5, 3))])  # and 20 % clutter
+    T = icp_trimmed(model, cloud, np.eye(4))
+    assert np.linalg.norm(T[:3, 3] - T_true[:3, 3]) < 0.003
+    assert Rotation.from_matrix(T[:3, :3].T @ T_true[:3, :3]).magnitude() < np.deg2rad(1.5)
