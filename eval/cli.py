@@ -61,11 +61,12 @@ def eval_main(argv: list[str]) -> int:
     p.add_argument("--split", default="test")
     p.add_argument("--out", help="output folder (one subfolder per method when there are several)")
     p.add_argument("--no-bop", action="store_true", help="pose: skip the BOP metrics")
+    p.add_argument("--regenerate", action="store_true", help="regenerate the embedded mini benchmark first")
     a = p.parse_args(argv)
     if a.dataset is None:
         from shelftote.minibench import mini_benchmark
 
-        a.dataset = str(mini_benchmark(a.task))
+        a.dataset = str(mini_benchmark(a.task, regenerate=a.regenerate))
     specs = [m for m in a.method.split(",") if m] if a.method else [None]
     loaded = [methods.load(m, a.task) for m in specs] if a.method else [None]  # check them all before running any
     results = []

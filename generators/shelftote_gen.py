@@ -159,6 +159,7 @@ class ShelfToteGenerator:
 
     summary = "Shelf&Tote multi-view RGB-D scenes with 6D poses, masks and occlusion (canonical format)"
     needs_render = True
+    version = VERSION
 
     @staticmethod
     def describe() -> str:
@@ -195,7 +196,7 @@ class ShelfToteGenerator:
         if not ok:
             raise InputError(None, f"the mini benchmark is rendered with SAPIEN, which found no Vulkan device "
                                    f"({detail}); {VULKAN_HELP}; or pass --dataset")
-        print(f"generating the embedded mini benchmark into {dest} (first use, about a minute)", file=sys.stderr)
+        print(f"generating the embedded mini benchmark into {dest} (about half a minute)", file=sys.stderr)
         p = subprocess.run([sys.executable, "-m", "generators.shelftote_gen", "--minibench", str(dest)])
         if p.returncode != 0:
             raise InputError(dest, f"mini benchmark generation failed (exit {p.returncode})")
@@ -205,7 +206,16 @@ def _minibench_main(dest: str) -> int:
     import os
     import sys
 
-    r = generate(MINIBENCH, dest, workers=1)
+    import shutil
+
+    # generated beside `dest` (resumable) and renamed into place when complete: a killed run never leaves a
+    # mini benchmark that looks finished; an older one at `dest` is replaced only then
+    dest = Path(dest)
+    partial = dest.with_name(dest.name + ".partial")
+    r = generate(MINIBENCH, partial, workers=1)
+    if dest.exists():
+        shutil.rmtree(dest)
+    partial.rename(dest)
     print(f"mini benchmark: {r['scenes']} scenes in {r['wall_s']:.0f} s -> {dest}", file=sys.stderr)
     sys.stderr.flush()
     os._exit(0)
