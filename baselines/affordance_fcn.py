@@ -180,7 +180,7 @@ class SuctionFcn:
         import torch
 
         if self._nets is None:
-            self._cfg, self._nets = _load_nets(self.checkpoint, f"suction-fcn --data DIR/suction")
+            self._cfg, self._nets = _load_nets(self.checkpoint, "suction-fcn --data DIR/suction")
         c, d = prepare(sample["color"], sample["depth_m"], self._cfg["scale"])
         with torch.no_grad():
             logits = self._nets[0](c[None], d[None])

@@ -12,7 +12,6 @@ pipeline's rule), clipped to [0.05, 0.95]."""
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -170,8 +169,6 @@ class FcnSeg:
         self._net = None
 
     def _load(self):
-        import torch
-
         if self._net is None:
             ck = load_checkpoint(self.checkpoint, f"fcn-seg --data DIR --variant {self.variant}")
             net = _net(ck["config"]["variant"], ck["config"]["width"])

@@ -75,7 +75,6 @@ def add_train_args(p) -> None:
 
 
 def _encoder(width: int, dim: int, n_classes: int = 0):
-    import torch
     from torch import nn
 
     def stage(i, o):
@@ -249,8 +248,6 @@ def _train_variant(variant: str, ts: TrainingSet, cfg: RecognitionTrainConfig, g
 def train(data: str | Path, out: str | Path, cfg: RecognitionTrainConfig, log=print) -> dict:
     """Train the variants in `cfg.variants` on the known objects of a products set; choose the two-stage
     threshold on its validation episodes (when k-net and n-net are both trained)."""
-    import torch
-
     bad = [v for v in cfg.variants if v not in VARIANTS]
     if bad or not cfg.variants:
         raise InputError(None, f"unknown recognition variant {bad[0] if bad else ''!r}; choose from {', '.join(VARIANTS)}")
@@ -426,43 +423,17 @@ class _RecognitionMethod:
         return s, novelty
 
 
-class RecogNN(_RecognitionMethod):
-    """Recognition (Table 3.3 'nearest neighbor'): features of a classifier of the known objects."""
-
-    variant = "nn"
+def _method(variant: str, doc: str):
+    return type(f"Recog_{variant.replace('-', '_')}", (_RecognitionMethod,), {"variant": variant, "__doc__": doc})
 
 
-class RecogSiamese(_RecognitionMethod):
-    """Recognition (Table 3.3 'Siamese'): one shared stream for observed and product images."""
-
-    variant = "siamese"
-
-
-class RecogTwoStream(_RecognitionMethod):
-    """Recognition (Table 3.3 'two-stream'): separate observed and product streams."""
-
-    variant = "two-stream"
-
-
-class RecogTwoStreamGE(_RecognitionMethod):
-    """Recognition (Table 3.3 'two-stream + GE'): product stream frozen to a product-image feature extractor."""
-
-    variant = "two-stream-ge"
-
-
-class RecogNNet(_RecognitionMethod):
-    """Recognition (Table 3.3 'two-stream + GE + MP (N-net)'): nearest product image as anchor."""
-
-    variant = "n-net"
-
-
-class RecogKNet(_RecognitionMethod):
-    """Recognition (Table 3.3 'N-net + AC (K-net)'): N-net with an auxiliary known-object classifier."""
-
-    variant = "k-net"
-
-
-class RecogTwoStage(_RecognitionMethod):
-    """Recognition (Table 3.3 'two-stage K-net + N-net'): K-net known/novel gate (threshold chosen on val)."""
-
-    variant = "two-stage"
+RecogNN = _method("nn", "Recognition (Table 3.3 'nearest neighbor'): features of a classifier of the known objects.")
+RecogSiamese = _method("siamese", "Recognition (Table 3.3 'Siamese'): one shared stream for observed and product images.")
+RecogTwoStream = _method("two-stream", "Recognition (Table 3.3 'two-stream'): separate observed and product streams.")
+RecogTwoStreamGE = _method("two-stream-ge", "Recognition (Table 3.3 'two-stream + GE'): product stream frozen to a "
+                                            "product-image feature extractor.")
+RecogNNet = _method("n-net", "Recognition (Table 3.3 'two-stream + GE + MP (N-net)'): nearest product image as anchor.")
+RecogKNet = _method("k-net", "Recognition (Table 3.3 'N-net + AC (K-net)'): N-net with an auxiliary known-object "
+                             "classifier.")
+RecogTwoStage = _method("two-stage", "Recognition (Table 3.3 'two-stage K-net + N-net'): K-net known/novel gate "
+                                     "(threshold chosen on val).")
