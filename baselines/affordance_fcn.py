@@ -166,57 +166,68 @@ def _load_nets(checkpoint: Path, hint: str) -> tuple[dict, list]:
     return cfg, nets
 
 
-class SuctionFcn:
+class _AffordanceNet:
+    """A trained affordance network as an eval method: loads its checkpoint on first use."""
+
+    name = ""
+    train_hint = ""  # the `shelftote train` arguments that make its checkpoint
+
+    def __init__(self, checkpoint: str | Path | None = None):
+        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(self.name)
+        self._nets = None
+
+    def _loaded(self) -> tuple[dict, list]:
+        if self._nets is None:
+            self._cfg, self._nets = _load_nets(self.checkpoint, self.train_hint)
+        return self._cfg, self._nets
+
+    @staticmethod
+    def _positive(logits, shape) -> np.ndarray:
+        """N x 2 x h x w logits -> N x H x W positive-class probability, bilinearly upsampled to `shape`."""
+        import torch
+
+        p = torch.softmax(logits, 1)[:, 1:2]
+        return torch.nn.functional.interpolate(p, size=tuple(shape), mode="bilinear", align_corners=False)[:, 0].numpy()
+
+
+class SuctionFcn(_AffordanceNet):
     """Suction FCN (Table 3.1 'ConvNet'): color and depth towers, bilinear upsampling."""
 
     task = "suction"
     name = "suction-fcn"
-
-    def __init__(self, checkpoint: str | Path | None = None):
-        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(self.name)
-        self._nets = None
+    train_hint = "suction-fcn --data DIR/suction"
 
     def predict(self, sample) -> np.ndarray:
         import torch
 
-        if self._nets is None:
-            self._cfg, self._nets = _load_nets(self.checkpoint, "suction-fcn --data DIR/suction")
-        c, d = prepare(sample["color"], sample["depth_m"], self._cfg["scale"])
+        cfg, nets = self._loaded()
+        c, d = prepare(sample["color"], sample["depth_m"], cfg["scale"])
         with torch.no_grad():
-            logits = self._nets[0](c[None], d[None])
-            p = torch.softmax(logits, 1)[:, 1:2]
-            p = torch.nn.functional.interpolate(p, size=sample["color"].shape[:2], mode="bilinear", align_corners=False)
-        return p[0, 0].numpy()
+            return self._positive(nets[0](c[None], d[None]), sample["color"].shape[:2])[0]
 
 
-class GraspFcn:
+class GraspFcn(_AffordanceNet):
     """Grasp FCN (Table 3.1 'ConvNet'): 16 rotated heightmaps through one shared network, horizontal grasps."""
 
     task = "grasp"
     name = "grasp-fcn"
-
-    def __init__(self, checkpoint: str | Path | None = None):
-        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(self.name)
-        self._nets = None
+    train_hint = "grasp-fcn --data DIR/parallel-jaw"
 
     def predict(self, sample) -> np.ndarray:
         import torch
 
-        if self._nets is None:
-            self._cfg, self._nets = _load_nets(self.checkpoint, f"{self.name.replace('-per-angle', '')} --data "
-                                               f"DIR/parallel-jaw{' --per-angle' if 'per-angle' in self.name else ''}")
-        C, D = heightmap_inputs(sample["color"], sample["height_m"], self._cfg["scale"])
+        cfg, nets = self._loaded()
+        C, D = heightmap_inputs(sample["color"], sample["height_m"], cfg["scale"])
         with torch.no_grad():
-            if len(self._nets) == 1:
-                logits = self._nets[0](C, D)
-            else:
-                logits = torch.cat([net(C[r:r + 1], D[r:r + 1]) for r, net in enumerate(self._nets)])
-            p = torch.softmax(logits, 1)[:, 1:2]
-            p = torch.nn.functional.interpolate(p, size=sample["height_m"].shape, mode="bilinear", align_corners=False)
-        return p[:, 0].numpy()
+            if len(nets) == 1:
+                logits = nets[0](C, D)
+            else:  # one network per rotation
+                logits = torch.cat([net(C[r:r + 1], D[r:r + 1]) for r, net in enumerate(nets)])
+            return self._positive(logits, sample["height_m"].shape)
 
 
 class GraspFcnPerAngle(GraspFcn):
     """Grasp FCN ablation: one network per rotation, each trained on its angle's labels only."""
 
     name = "grasp-fcn-per-angle"
+    train_hint = "grasp-fcn --per-angle --data DIR/parallel-jaw"
