@@ -20,12 +20,13 @@ import json
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from eval import affordance, methods
 from eval.affordance_data import grasp_samples, suction_samples
 from shelftote import arc2017, images
-from shelftote.heightmap import HeightmapSpec, heightmap
+from shelftote.heightmap import HeightmapSpec, heightmap, rotate
 from shelftote.show import heat_overlay
 
 
@@ -70,13 +71,8 @@ def demos(shared: Path, out: Path) -> list[str]:
     for name in ("grasp-fcn", "grasp-fcn-per-angle", "grasp-baseline"):
         maps = methods.load(name, "grasp").predict({"color": hm_color, "height_m": hm})
         # each rotation's map back into the heightmap's frame, best rotation per pixel
-        from shelftote.heightmap import rotations
-
-        back = np.stack([rotations(maps[r].astype(np.float32), 16)[(16 - r) % 16] for r in range(16)])
-        best = back.max(axis=0)
+        best = np.max([rotate(maps[r].astype(np.float32), -r) for r in range(len(maps))], axis=0)
         vis = heat_overlay(hm_color, best / max(best.max(), 1e-9))
-        import cv2
-
         images.write_color(out / f"{name}.png", cv2.resize(vis, None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST))
         written.append(f"{name}.png")
     images.write_color(out / "affordance-demo.png", contact_sheet(out, written))
@@ -85,8 +81,6 @@ def demos(shared: Path, out: Path) -> list[str]:
 
 def contact_sheet(folder: Path, names: list[str]):
     """The suction overlays on one row, the grasp overlays on the next, each captioned with its method."""
-    import cv2
-
     def tile(name, size):
         im = cv2.resize(images.read_color(folder / name), size, interpolation=cv2.INTER_AREA)
         cv2.putText(im, name[:-4], (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2, cv2.LINE_AA)

@@ -148,15 +148,17 @@ def rotate_point(x: float, y: float, r: int, shape: tuple[int, int], k: int = 16
     return float(u), float(v)
 
 
-def rotations(img: np.ndarray, k: int = 16) -> np.ndarray:
-    """`img` rotated by 360/k degree steps about its centre (counter-clockwise in the image), k x H x W[xC],
-    same size; nearest-neighbour for integer images (labels), bilinear for float images."""
+def rotate(img: np.ndarray, r: int, k: int = 16) -> np.ndarray:
+    """`img` turned by r x 360/k degrees about its centre (counter-clockwise in the image), same size;
+    nearest-neighbour for integer images (labels), bilinear for float images. r may be negative (back)."""
     import cv2
 
     H, W = img.shape[:2]
     interp = cv2.INTER_LINEAR if np.issubdtype(img.dtype, np.floating) else cv2.INTER_NEAREST
-    out = []
-    for r in range(k):
-        M = cv2.getRotationMatrix2D(((W - 1) / 2, (H - 1) / 2), r * 360.0 / k, 1.0)
-        out.append(cv2.warpAffine(img, M, (W, H), flags=interp, borderMode=cv2.BORDER_CONSTANT, borderValue=0))
-    return np.stack(out)
+    M = cv2.getRotationMatrix2D(((W - 1) / 2, (H - 1) / 2), r * 360.0 / k, 1.0)
+    return cv2.warpAffine(img, M, (W, H), flags=interp, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+
+
+def rotations(img: np.ndarray, k: int = 16) -> np.ndarray:
+    """`img` in all k rotations (`rotate`), k x H x W[xC]."""
+    return np.stack([rotate(img, r, k) for r in range(k)])
