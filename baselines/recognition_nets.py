@@ -374,22 +374,13 @@ class Recognizer:
 
     def choose_two_stage_threshold(self, root: Path) -> float:
         from eval.recognition import choose_threshold
+        from eval.recognition_data import episode_inputs
 
-        eps = json.loads((Path(root) / "episodes.json").read_text())["episodes"]
-        val = [e for e in eps if e["split"] == "val"]
+        val = list(episode_inputs(root, ("val",)))
         if not val:
             raise InputError(Path(root) / "episodes.json", "no validation episodes to choose the threshold on")
-        cache: dict = {}
-
-        def read(rel):
-            if rel not in cache:
-                cache[rel] = images.read_color(Path(root) / rel)
-            return cache[rel]
-
-        nov = [self.scores("k-net", {"query": read(e["query_image"]), "candidate_ids": e["candidates"],
-                                     "candidates": [[read(x) for x in c] for c in e["candidate_images"]]})[1]
-               for e in val]
-        return choose_threshold(np.array(nov), np.array([e["query_known"] for e in val]))
+        nov = [self.scores("k-net", ep)[1] for _, ep in val]
+        return choose_threshold(np.array(nov), np.array([e["query_known"] for e, _ in val]))
 
 
 _LOADED: dict = {}

@@ -13,13 +13,12 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 
-from eval import methods, score
+from eval import methods
 from eval.recognition import accuracies, choose_threshold, kvn_accuracy, top1_correct
-from shelftote import images
+from eval.recognition_data import episode_inputs
 
 VARIANTS = ["recog-nn", "recog-siamese", "recog-two-stream", "recog-two-stream-ge", "recog-n-net", "recog-k-net",
             "recog-two-stage"]
@@ -29,15 +28,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", required=True)
     a = ap.parse_args()
-    root = Path(a.data)
-    eps = score.read_episodes(root / "episodes.json")
-    cache: dict = {}
-
-    def read(rel):
-        if rel not in cache:
-            cache[rel] = images.read_color(root / rel)
-        return cache[rel]
-
+    inputs = dict(zip(("val", "test"), ([*episode_inputs(a.data, (sp,))] for sp in ("val", "test"))))  # read once
     out = {}
     for name in VARIANTS:
         m = methods.load(name, "recognition")
@@ -45,9 +36,7 @@ def main() -> None:
         t_all, n_all = 0.0, 0
         for split in ("val", "test"):
             S, N, A, K = [], [], [], []
-            for e in (e for e in eps if e["split"] == split):
-                ep = {"query": read(e["query_image"]), "candidate_ids": list(e["candidates"]),
-                      "candidates": [[read(x) for x in c] for c in e["candidate_images"]]}
+            for e, ep in inputs[split]:
                 t = time.perf_counter()
                 s, nov = m.predict(ep)
                 t_all += time.perf_counter() - t

@@ -164,26 +164,15 @@ def _eval_recognition(a, method, out):
 
     import numpy as np
 
-    from shelftote import images
-
     from . import score
 
     root = Path(a.dataset)
     ep_path = root / "episodes.json"
     if method:
-        eps = [e for e in score.read_episodes(ep_path) if e["split"] in ("val", "test")]  # train is for training
+        from .recognition_data import episode_inputs
+
         lines = ["episode_id,scores,novelty"]
-        cache = {}
-
-        def read(rel):
-            if rel not in cache:
-                cache[rel] = images.read_color(root / rel)
-            return cache[rel]
-
-        for e in eps:
-            # each candidate: one product image, or a list of them (several views)
-            ep = {"query": read(e["query_image"]), "candidate_ids": list(e["candidates"]),
-                  "candidates": [[read(c)] if isinstance(c, str) else [read(x) for x in c] for c in e["candidate_images"]]}
+        for e, ep in episode_inputs(root, ("val", "test")):  # train episodes are for training
             s, nov = method.predict(ep)
             lines.append(f"{e['id']},{' '.join(repr(float(x)) for x in np.asarray(s))},{float(nov)!r}")
         pred_path = (out / "predictions.csv") if out else root / ".predictions.partial.csv"
