@@ -2,6 +2,8 @@
 the rendering tests."""
 
 import functools
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -53,3 +55,9 @@ def skip_without_vulkan() -> None:
     ok, why = vulkan()
     if not ok:
         pytest.skip(f"no usable Vulkan device for SAPIEN: {why}")
+
+
+def shelftote_cli(*args, env=None) -> subprocess.CompletedProcess:
+    """`shelftote ARGS...` in a child process (text output captured; `env` replaces the environment)."""
+    return subprocess.run([sys.executable, "-m", "shelftote.cli", *map(str, args)], capture_output=True, text=True,
+                          env=env)

@@ -4,8 +4,6 @@ the rotation-shared grasp network's orientation awareness, CLI errors."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -15,6 +13,7 @@ pytest.importorskip("torch")
 from baselines import affordance_fcn  # noqa: E402
 from shelftote import images  # noqa: E402
 from shelftote.heightmap import rotate_point  # noqa: E402
+from tests.helpers import shelftote_cli  # noqa: E402
 
 
 def test_pool_labels_positive_wins_then_negative_then_ignored():
@@ -52,23 +51,19 @@ def _suction_set(root, n=8, seed=0):
     return root
 
 
-def _shelftote(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "shelftote.cli", *args], capture_output=True, text=True, env=env)
-
-
 def test_suction_fcn_learns_the_boxes_and_evaluates(tmp_path, monkeypatch):
     import os
 
     data = _suction_set(tmp_path / "suction")
     env = {**os.environ, "SHELFTOTE_MODELS": str(tmp_path / "models")}
-    r = _shelftote("train", "suction-fcn", "--data", str(data), "--epochs", "25", "--width", "16", env=env)
+    r = shelftote_cli("train", "suction-fcn", "--data", str(data), "--epochs", "25", "--width", "16", env=env)
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout.strip().splitlines()[-1])
     assert summary["images"] == 6
     manifest = json.loads((tmp_path / "models" / "suction-fcn" / "manifest.json").read_text())
     assert manifest["method"] == "suction-fcn" and len(manifest["data_sha256"]) == 64 and len(manifest["loss"]) == 25
     assert manifest["loss"][-1] < manifest["loss"][0]
-    r = _shelftote("eval", "--task", "suction", "--dataset", str(data), "--method", "suction-fcn",
+    r = shelftote_cli("eval", "--task", "suction", "--dataset", str(data), "--method", "suction-fcn",
                    "--out", str(tmp_path / "ev"), env=env)
     assert r.returncode == 0, r.stderr
     res = json.loads((tmp_path / "ev" / "results.json").read_text())["result"]
@@ -157,7 +152,7 @@ def test_missing_checkpoint_and_bad_data_are_one_line_errors(tmp_path):
 
     env = {**os.environ, "SHELFTOTE_MODELS": str(tmp_path / "none")}
     data = _suction_set(tmp_path / "suction", n=3)
-    r = _shelftote("eval", "--task", "suction", "--dataset", str(data), "--method", "suction-fcn", env=env)
+    r = shelftote_cli("eval", "--task", "suction", "--dataset", str(data), "--method", "suction-fcn", env=env)
     assert r.returncode == 2 and "shelftote train suction-fcn" in r.stderr and "Traceback" not in r.stderr
-    r = _shelftote("train", "grasp-fcn", "--data", str(tmp_path / "nothing"), env=env)
+    r = shelftote_cli("train", "grasp-fcn", "--data", str(tmp_path / "nothing"), env=env)
     assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1

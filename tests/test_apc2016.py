@@ -1,6 +1,3 @@
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -10,6 +7,7 @@ from shelftote.catalog import Catalog, read_object_names_mat
 from shelftote.convert import convert_apc2016, convert_apc2016_predictions
 from shelftote.errors import InputError
 from shelftote.predictions import read_pose_csv
+from tests.helpers import shelftote_cli
 
 
 def _cam_info_mats(path):
@@ -119,10 +117,6 @@ def _copy_scene(src, dst, n_frames=15):
     return dst
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "shelftote.cli", *map(str, args)], capture_output=True, text=True)
-
-
 @pytest.mark.parametrize("mutate, message", [
     (lambda lines: lines[:-3], "4 rows per frame"),
     (lambda lines: [l.replace("6.15195190e+02", "abc") for l in lines], "non-numeric"),
@@ -134,7 +128,7 @@ def test_bad_cam_info(sample_scene, tmp_path, mutate, message):
     (d / "cam.info.txt").write_text("\n".join(mutate(lines)) + "\n")
     with pytest.raises(InputError, match=message):
         apc2016.parse_cam_info(d / "cam.info.txt")
-    p = _cli("convert", "apc2016", d, tmp_path / "out", "--venue", "office")
+    p = shelftote_cli("convert", "apc2016", d, tmp_path / "out", "--venue", "office")
     assert p.returncode == 2, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and "cam.info.txt" in p.stderr and message in p.stderr
     assert "Traceback" not in p.stderr
@@ -146,26 +140,26 @@ def test_bad_depth_png(sample_scene, tmp_path):
 
     d = _copy_scene(sample_scene, tmp_path / "s")
     cv2.imwrite(str(d / "frame-000004.depth.png"), np.zeros((10, 10), np.uint16))
-    p = _cli("convert", "apc2016", d, tmp_path / "out", "--venue", "office", "--no-calibration")
+    p = shelftote_cli("convert", "apc2016", d, tmp_path / "out", "--venue", "office", "--no-calibration")
     assert p.returncode == 2 and "frame-000004.depth.png" in p.stderr and "10x10" in p.stderr
     cv2.imwrite(str(d / "frame-000004.depth.png"), np.zeros((480, 640), np.uint8))
-    p = _cli("convert", "apc2016", d, tmp_path / "out", "--venue", "office", "--no-calibration")
+    p = shelftote_cli("convert", "apc2016", d, tmp_path / "out", "--venue", "office", "--no-calibration")
     assert p.returncode == 2 and "16-bit" in p.stderr
     assert not (tmp_path / "out").exists()
     (d / "frame-000009.color.png").unlink()
-    p = _cli("convert", "apc2016", d, tmp_path / "out", "--venue", "office", "--no-calibration")
+    p = shelftote_cli("convert", "apc2016", d, tmp_path / "out", "--venue", "office", "--no-calibration")
     assert p.returncode == 2 and "frame-000009.color.png: file not found" in p.stderr
 
 
 def test_cli_convert_info_show(sample_scene, tmp_path):
-    p = _cli("convert", "apc2016", sample_scene, tmp_path / "ds", "--venue", "office")
+    p = shelftote_cli("convert", "apc2016", sample_scene, tmp_path / "ds", "--venue", "office")
     assert p.returncode == 0, p.stderr
-    p = _cli("info", tmp_path / "ds", "--json")
+    p = shelftote_cli("info", tmp_path / "ds", "--json")
     import json
 
     s = json.loads(p.stdout)
     assert (s["scenes"], s["frames"], s["objects"]) == (1, 15, 4)
-    p = _cli("show", tmp_path / "ds", 0, "--frame", 7, "--out", tmp_path / "f.png")
+    p = shelftote_cli("show", tmp_path / "ds", 0, "--frame", 7, "--out", tmp_path / "f.png")
     assert p.returncode == 0, p.stderr
     img = images.read_color(tmp_path / "f.png")
     assert img.shape == (480, 640, 3)

@@ -1,6 +1,4 @@
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -9,12 +7,7 @@ from shelftote import bop
 from shelftote.atomic import atomic_dir
 from shelftote.catalog import Catalog
 from shelftote.convert import convert_apc2016, write_models
-from tests.helpers import tiny_scene
-
-
-def _cli(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "shelftote.cli", *map(str, args)], capture_output=True, text=True,
-                          env=env)
+from tests.helpers import shelftote_cli, tiny_scene
 
 
 def test_segmentation_reproduces_the_original_evaluator(sample_scene, tmp_path):
@@ -26,7 +19,7 @@ def test_segmentation_reproduces_the_original_evaluator(sample_scene, tmp_path):
 
     ds = tmp_path / "ds"
     convert_apc2016(sample_scene, ds, venue="competition")
-    p = _cli("eval", "--task", "segmentation", "--dataset", ds, "--predictions", ds / "predictions" / "apc2016-fcn",
+    p = shelftote_cli("eval", "--task", "segmentation", "--dataset", ds, "--predictions", ds / "predictions" / "apc2016-fcn",
              "--out", tmp_path / "ev")
     assert p.returncode == 0, p.stderr
     res = json.loads((tmp_path / "ev" / "results.json").read_text())["result"]
@@ -85,7 +78,7 @@ def test_pose_eval_with_a_method_file(tmp_path):
 
     (tmp_path / "m.py").write_text(METHOD_FILE)
     env = dict(os.environ, SHIFTED_GT_DATASET=str(ds))
-    p = _cli("eval", "--task", "pose", "--dataset", ds, "--method", tmp_path / "m.py", "--out", tmp_path / "o", env=env)
+    p = shelftote_cli("eval", "--task", "pose", "--dataset", ds, "--method", tmp_path / "m.py", "--out", tmp_path / "o", env=env)
     assert p.returncode == 0, p.stderr
     assert "shifted-gt (rot.)" in p.stdout and "thesis: Full (rot.)" in p.stdout
     r = json.loads((tmp_path / "o" / "results.json").read_text())["result"]
@@ -97,18 +90,18 @@ def test_pose_eval_with_a_method_file(tmp_path):
     assert r["per_object"]["22"]["trans_acc"] == 100.0
     assert r["bop"]["mssd_ar"] > 0
     # the written predictions re-score to the same numbers
-    p2 = _cli("eval", "--task", "pose", "--dataset", ds, "--predictions", tmp_path / "o" / "predictions.csv", "--no-bop")
+    p2 = shelftote_cli("eval", "--task", "pose", "--dataset", ds, "--predictions", tmp_path / "o" / "predictions.csv", "--no-bop")
     assert p2.returncode == 0 and "predictions.csv (trans.)" in p2.stdout
 
 
 def test_eval_bad_method(tmp_path):
     ds = _tiny_dataset(tmp_path)
     (tmp_path / "bad.py").write_text("raise RuntimeError('nope')\n")
-    p = _cli("eval", "--task", "pose", "--dataset", ds, "--method", tmp_path / "bad.py")
+    p = shelftote_cli("eval", "--task", "pose", "--dataset", ds, "--method", tmp_path / "bad.py")
     assert p.returncode == 2 and "importing it failed: RuntimeError: nope" in p.stderr
-    p = _cli("eval", "--task", "segmentation", "--dataset", ds, "--method", tmp_path / "nothere.py")
+    p = shelftote_cli("eval", "--task", "segmentation", "--dataset", ds, "--method", tmp_path / "nothere.py")
     assert p.returncode == 2
-    p = _cli("eval", "--task", "pose", "--dataset", ds, "--method", "no-such-method")
+    p = shelftote_cli("eval", "--task", "pose", "--dataset", ds, "--method", "no-such-method")
     assert p.returncode == 2 and "unknown method" in p.stderr
 
 
@@ -137,7 +130,7 @@ class FromLabels:
 def test_segmentation_eval_with_a_method(tmp_path):
     ds = _tiny_dataset(tmp_path)
     (tmp_path / "s.py").write_text(SEG_METHOD)
-    p = _cli("eval", "--task", "segmentation", "--dataset", ds, "--method", tmp_path / "s.py", "--out", tmp_path / "o")
+    p = shelftote_cli("eval", "--task", "segmentation", "--dataset", ds, "--method", tmp_path / "s.py", "--out", tmp_path / "o")
     assert p.returncode == 0, p.stderr
     r = json.loads((tmp_path / "o" / "results.json").read_text())["result"]
     # label blocks are 10 rows high (150 px for obj 22, 100 px for obj 8): tp < 200 -> undefined everywhere
@@ -177,13 +170,13 @@ def test_suction_and_grasp_eval_on_arc_layout(tmp_path):
         lab[24, 34] = 128 if k == 0 else 0
         cv2.imwrite(str(root / "label" / f"s{k}.png"), lab)
     (tmp_path / "m.py").write_text(SUCTION_METHOD)
-    p = _cli("eval", "--task", "suction", "--dataset", root, "--method", tmp_path / "m.py", "--out", tmp_path / "o")
+    p = shelftote_cli("eval", "--task", "suction", "--dataset", root, "--method", tmp_path / "m.py", "--out", tmp_path / "o")
     assert p.returncode == 0, p.stderr
     r = json.loads((tmp_path / "o" / "results.json").read_text())["result"]
     # smoothed square peaks at its centre pixel (24, 34) in both images: Top-1 = 1 TP + 1 FP
     assert r["top1"] == 50.0 and r["counts"]["top1"] == {"tp": 1, "fp": 1}
     assert sorted(p.name for p in (tmp_path / "o" / "predictions").iterdir()) == ["s0.npy", "s1.npy"]
-    p = _cli("eval", "--task", "suction", "--dataset", root, "--predictions", tmp_path / "o" / "predictions")
+    p = shelftote_cli("eval", "--task", "suction", "--dataset", root, "--predictions", tmp_path / "o" / "predictions")
     assert p.returncode == 0 and "thesis: ConvNet" in p.stdout
 
 
@@ -193,7 +186,7 @@ def test_several_methods_share_one_table(tmp_path):
     ds = _tiny_dataset(tmp_path)
     (tmp_path / "m.py").write_text(METHOD_FILE)
     env = dict(os.environ, SHIFTED_GT_DATASET=str(ds))
-    p = _cli("eval", "--task", "pose", "--dataset", ds, "--method", f"{tmp_path / 'm.py'},pose-icp-gtseg", "--no-bop",
+    p = shelftote_cli("eval", "--task", "pose", "--dataset", ds, "--method", f"{tmp_path / 'm.py'},pose-icp-gtseg", "--no-bop",
              "--out", tmp_path / "o", env=env)
     assert p.returncode == 0, p.stderr
     assert "shifted-gt (rot.)" in p.stdout and "pose-icp-gtseg (rot.)" in p.stdout

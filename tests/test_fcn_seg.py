@@ -2,8 +2,6 @@
 
 import json
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -14,7 +12,7 @@ from shelftote import bop
 from shelftote.atomic import atomic_dir
 from shelftote.catalog import Catalog
 from shelftote.convert import write_models
-from tests.helpers import tiny_scene
+from tests.helpers import shelftote_cli, tiny_scene
 
 
 @pytest.fixture(scope="module")
@@ -32,13 +30,9 @@ def tiny(tmp_path_factory):
     return root
 
 
-def _cli(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "shelftote.cli", *map(str, args)], capture_output=True, text=True, env=env)
-
-
 def test_train_and_eval(tiny, tmp_path):
     models = tmp_path / "models"
-    p = _cli("train", "fcn-seg", "--data", tiny, "--variant", "color", "--epochs", "6", "--batch", "2",
+    p = shelftote_cli("train", "fcn-seg", "--data", tiny, "--variant", "color", "--epochs", "6", "--batch", "2",
              "--out", models / "fcn-seg-color")
     assert p.returncode == 0, p.stderr
     m = json.loads((models / "fcn-seg-color" / "manifest.json").read_text())
@@ -46,7 +40,7 @@ def test_train_and_eval(tiny, tmp_path):
     assert m["loss"][-1] < m["loss"][0] and all(np.isfinite(m["loss"]))
     assert len(m["data_sha256"]) == 64 and m["wall_s"] > 0
     env = dict(os.environ, SHELFTOTE_MODELS=str(models))
-    p = _cli("eval", "--task", "segmentation", "--dataset", tiny, "--method", "fcn-seg-color", "--out", tmp_path / "o", env=env)
+    p = shelftote_cli("eval", "--task", "segmentation", "--dataset", tiny, "--method", "fcn-seg-color", "--out", tmp_path / "o", env=env)
     assert p.returncode == 0, p.stderr
     assert "fcn-seg-color (F)" in p.stdout and "thesis: color" in p.stdout
     r = json.loads((tmp_path / "o" / "results.json").read_text())["result"]
@@ -57,12 +51,12 @@ def test_train_and_eval(tiny, tmp_path):
 
 @pytest.mark.parametrize("variant", ["color+depth", "depth"])
 def test_other_variants_train(tiny, tmp_path, variant):
-    p = _cli("train", "fcn-seg", "--data", tiny, "--variant", variant, "--epochs", "1", "--batch", "3", "--out", tmp_path / "m")
+    p = shelftote_cli("train", "fcn-seg", "--data", tiny, "--variant", variant, "--epochs", "1", "--batch", "3", "--out", tmp_path / "m")
     assert p.returncode == 0, p.stderr
     assert json.loads((tmp_path / "m" / "manifest.json").read_text())["config"]["variant"] == variant
 
 
 def test_missing_checkpoint_says_how_to_train(tiny, tmp_path):
     env = dict(os.environ, SHELFTOTE_MODELS=str(tmp_path / "none"))
-    p = _cli("eval", "--task", "segmentation", "--dataset", tiny, "--method", "fcn-seg-depth", env=env)
+    p = shelftote_cli("eval", "--task", "segmentation", "--dataset", tiny, "--method", "fcn-seg-depth", env=env)
     assert p.returncode == 2 and "shelftote train fcn-seg" in p.stderr and len(p.stderr.strip().splitlines()) == 1

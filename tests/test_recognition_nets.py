@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -17,6 +15,7 @@ from baselines import recognition_nets as rn  # noqa: E402
 from generators.products_gen import ProductsConfig, make_episodes  # noqa: E402
 from shelftote import images  # noqa: E402
 from shelftote.catalog import Catalog  # noqa: E402
+from tests.helpers import shelftote_cli  # noqa: E402
 
 
 def _pattern(oid: int) -> tuple[np.ndarray, int]:
@@ -64,16 +63,12 @@ def products(tmp_path_factory):
     return root, ep
 
 
-def _shelftote(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "shelftote.cli", *args], capture_output=True, text=True, env=env)
-
-
 @pytest.fixture(scope="module")
 def trained(products, tmp_path_factory):
     root, _ = products
     models = tmp_path_factory.mktemp("models")
     env = {**os.environ, "SHELFTOTE_MODELS": str(models)}
-    r = _shelftote("train", "recognition", "--data", str(root), "--epochs", "6", "--width", "8",
+    r = shelftote_cli("train", "recognition", "--data", str(root), "--epochs", "6", "--width", "8",
                    "--variants", "siamese,n-net,k-net", env=env)
     assert r.returncode == 0, r.stderr
     return models, env, json.loads(r.stdout.strip().splitlines()[-1])
@@ -102,7 +97,7 @@ def test_checkpoint_manifest_and_threshold(trained):
 def test_eval_recognition_runs_the_variants_above_chance(trained, products, tmp_path):
     root, _ = products
     models, env, _ = trained
-    r = _shelftote("eval", "--task", "recognition", "--dataset", str(root), "--method",
+    r = shelftote_cli("eval", "--task", "recognition", "--dataset", str(root), "--method",
                    "recog-siamese,recog-n-net,recog-two-stage", "--out", str(tmp_path / "ev"), env=env)
     assert r.returncode == 0, r.stderr
     assert "Table 3.3-shaped" in r.stdout and "thesis: two-stage K-net + N-net" in r.stdout
@@ -121,13 +116,13 @@ def test_eval_recognition_runs_the_variants_above_chance(trained, products, tmp_
 def test_variant_missing_from_checkpoint_is_one_line(trained, products):
     root, _ = products
     _, env, _ = trained
-    r = _shelftote("eval", "--task", "recognition", "--dataset", str(root), "--method", "recog-two-stream", env=env)
+    r = shelftote_cli("eval", "--task", "recognition", "--dataset", str(root), "--method", "recog-two-stream", env=env)
     assert r.returncode == 2 and "--variants two-stream" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_unknown_variant_and_incomplete_set_are_one_line(tmp_path, products):
     root, _ = products
-    r = _shelftote("train", "recognition", "--data", str(root), "--variants", "resnet", "--out", str(tmp_path / "x"))
+    r = shelftote_cli("train", "recognition", "--data", str(root), "--variants", "resnet", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "resnet" in r.stderr and "Traceback" not in r.stderr
-    r = _shelftote("train", "recognition", "--data", str(tmp_path), "--out", str(tmp_path / "x"))
+    r = shelftote_cli("train", "recognition", "--data", str(tmp_path), "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "objects.json" in r.stderr and "Traceback" not in r.stderr

@@ -1,6 +1,4 @@
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -11,10 +9,7 @@ from shelftote.catalog import Catalog
 from shelftote.convert import write_models
 from shelftote.errors import InputError
 from shelftote.predictions import PoseRows, read_pose_csv, write_pose_csv
-
-
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "shelftote.cli", *map(str, args)], capture_output=True, text=True)
+from tests.helpers import shelftote_cli
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +48,7 @@ def test_real_predictions_scored_against_perturbed_copy(real_rows, models, tmp_p
     est = PoseRows(gt.scene_id, gt.im_id, gt.obj_id, np.ones(n), est_R, est_t, gt.time, gt.row)
     write_pose_csv(tmp_path / "gt.csv", gt)
     write_pose_csv(tmp_path / "est.csv", est)
-    p = _cli("score", "pose", "--gt", tmp_path / "gt.csv", "--pred", tmp_path / "est.csv",
+    p = shelftote_cli("score", "pose", "--gt", tmp_path / "gt.csv", "--pred", tmp_path / "est.csv",
              "--models-info", models / "models_info.json", "--metric", "apc16", "--errors", tmp_path / "err.csv")
     assert p.returncode == 0, p.stderr
     r = json.loads(p.stdout)
@@ -72,7 +67,7 @@ def test_original_predictions_skip_counts(real_rows, models, tmp_path):
     gt = _subset(real_rows, real_rows.has_pose())
     write_pose_csv(tmp_path / "gt.csv", gt)
     write_pose_csv(tmp_path / "est.csv", real_rows)
-    p = _cli("score", "pose", "--gt", tmp_path / "gt.csv", "--pred", tmp_path / "est.csv",
+    p = shelftote_cli("score", "pose", "--gt", tmp_path / "gt.csv", "--pred", tmp_path / "est.csv",
              "--models-info", models / "models_info.json")
     r = json.loads(p.stdout)
     n_nan = int((~real_rows.has_pose()).sum())
@@ -92,7 +87,7 @@ def test_bop_score(models, tmp_path):
                    np.array([[0, 0, 1.0], [0.3, 0, 1.0]]), -np.ones(2), np.arange(2))
     write_pose_csv(tmp_path / "gt.csv", gt)
     write_pose_csv(tmp_path / "est.csv", est)
-    p = _cli("score", "pose", "--gt", tmp_path / "gt.csv", "--pred", tmp_path / "est.csv",
+    p = shelftote_cli("score", "pose", "--gt", tmp_path / "gt.csv", "--pred", tmp_path / "est.csv",
              "--models-info", models / "models_info.json", "--metric", "bop", "--errors", tmp_path / "e.csv")
     assert p.returncode == 0, p.stderr
     r = json.loads(p.stdout)
@@ -118,10 +113,10 @@ def test_bad_pose_rows(models, tmp_path, line, message):
     (tmp_path / "est.csv").write_text(header + good + line + "\n")
     args = ["score", "pose", "--gt", tmp_path / "gt.csv", "--pred", tmp_path / "est.csv",
             "--models-info", models / "models_info.json"]
-    p = _cli(*args)
+    p = shelftote_cli(*args)
     assert p.returncode == 2
     assert p.stderr.strip().splitlines() == [p.stderr.strip()] and "est.csv, row 3" in p.stderr and message in p.stderr
-    p = _cli(*args, "--lenient")
+    p = shelftote_cli(*args, "--lenient")
     assert p.returncode == 0 and json.loads(p.stdout)["n_bad_rows"] == 1
 
 
@@ -152,7 +147,7 @@ def test_score_suction_and_grasp(tmp_path):
     _write_png(lab / "a.png", label)
     p = np.zeros((60, 80)); p[28:33, 38:43] = 1.0
     np.save(pred / "a.npy", p)
-    r = json.loads(_cli("score", "suction", "--labels", lab, "--pred", pred).stdout)
+    r = json.loads(shelftote_cli("score", "suction", "--labels", lab, "--pred", pred).stdout)
     assert r["top1"] == 100.0 and r["counts"]["top1"] == {"tp": 1, "fp": 0}
     # grasp: 16 rotations, only rotation 3 labelled
     glab, gpred = tmp_path / "glab", tmp_path / "gpred"
@@ -161,17 +156,17 @@ def test_score_suction_and_grasp(tmp_path):
         _write_png(glab / f"h-{k:02d}.png", label if k == 3 else np.full((60, 80), 255, np.uint8))
     g = np.zeros((16, 60, 80)); g[3, 5, 5] = 1.0
     np.save(gpred / "h.npy", g)
-    r = json.loads(_cli("score", "grasp", "--labels", glab, "--pred", gpred).stdout)
+    r = json.loads(shelftote_cli("score", "grasp", "--labels", glab, "--pred", gpred).stdout)
     assert r["top1"] == 0.0 and r["n_scored"] == 1 and r["n_skipped"] == 15
     # bad shapes / values: one line, exit 2
     np.save(pred / "a.npy", np.zeros((10, 10)))
-    q = _cli("score", "suction", "--labels", lab, "--pred", pred)
+    q = shelftote_cli("score", "suction", "--labels", lab, "--pred", pred)
     assert q.returncode == 2 and "a.png" in q.stderr and "Traceback" not in q.stderr
     np.save(pred / "a.npy", np.full((60, 80), 2.0))
-    q = _cli("score", "suction", "--labels", lab, "--pred", pred)
+    q = shelftote_cli("score", "suction", "--labels", lab, "--pred", pred)
     assert q.returncode == 2 and "[0, 1]" in q.stderr
     np.save(gpred / "h.npy", np.zeros((8, 60, 80)))
-    q = _cli("score", "grasp", "--labels", glab, "--pred", gpred)
+    q = shelftote_cli("score", "grasp", "--labels", glab, "--pred", gpred)
     assert q.returncode == 2 and "16xHxW" in q.stderr
 
 
@@ -184,12 +179,12 @@ def test_score_recognition(tmp_path):
         s = np.zeros(20); s[e["answer_index"] if e["id"] != 5 else 0] = 1
         lines.append(f"{e['id']},{' '.join(map(str, s))},{0.0 if e['query_known'] else 1.0}")
     (tmp_path / "p.csv").write_text("\n".join(lines) + "\n")
-    p = _cli("score", "recognition", "--episodes", tmp_path / "ep.json", "--pred", tmp_path / "p.csv")
+    p = shelftote_cli("score", "recognition", "--episodes", tmp_path / "ep.json", "--pred", tmp_path / "p.csv")
     assert p.returncode == 0, p.stderr
     r = json.loads(p.stdout)
     # test episodes 4..11: episode 5 (novel) wrong -> known 4/4, novel 3/4
     assert (r["known"], r["novel"], r["mixed"]) == (100.0, 75.0, 87.5)
     assert r["kvn"] == 100.0 and r["kvn_optimistic"] == 100.0
     (tmp_path / "p.csv").write_text("episode_id,scores,novelty\n4,1 2,0\n")
-    p = _cli("score", "recognition", "--episodes", tmp_path / "ep.json", "--pred", tmp_path / "p.csv")
+    p = shelftote_cli("score", "recognition", "--episodes", tmp_path / "ep.json", "--pred", tmp_path / "p.csv")
     assert p.returncode == 2 and "row 2" in p.stderr and "expected 20 scores" in p.stderr
