@@ -169,6 +169,11 @@ def find_scene_dirs(src: str | Path) -> list[Path]:
     return dirs
 
 
+def background_scan(catalog: Catalog, environment: str, bin_id: str) -> Path | None:
+    """The pre-scanned empty bin (shelf) or tote of a scene, where the catalogue's models folder has it."""
+    return catalog.bin_model_path(bin_id if environment == "shelf" else "tote")
+
+
 def read_scene(scene_dir: str | Path, scene_id: int, catalog: Catalog, *, venue: str | None = None,
                name: str | None = None, split: str = "test", calibration: Path | None | bool = True) -> Scene:
     """Import one APC 2016 scene. `calibration`: True = look for it as the original did, a path = use that
@@ -188,8 +193,8 @@ def read_scene(scene_dir: str | Path, scene_id: int, catalog: Catalog, *, venue:
              "bin_to_world": ci.bin_to_world.tolist(), "depth_K": ci.depth_K.tolist(),
              "depth_to_color": ci.depth_to_color.tolist(), "camera_poses": "recorded",
              "cam_to_world_recorded": [T.tolist() for T in ci.cam_to_world]}
-    bin_scan = catalog.bin_model_path(ci.bin_id if ci.environment == "shelf" else "tote")
-    if bin_scan is not None and bin_scan.is_file():
+    bin_scan = background_scan(catalog, ci.environment, ci.bin_id)
+    if bin_scan is not None:
         # the pre-scanned background (bin or tote, in the bin's frame): pose estimation may drop points near it;
         # the converter copies it to models/bins/. No workspace box is derived from it: the scan's extent, tried,
         # cut objects that cross the open front of the bin (on the sample scene, chenille stems 1.2 -> 5.7 cm off)

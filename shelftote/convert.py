@@ -54,7 +54,7 @@ def convert_apc2016(src: str | Path, dest: str | Path, *, models_dir: str | Path
                 scan = tmp / scene.extra["background_model"]
                 if not scan.is_file():
                     scan.parent.mkdir(parents=True, exist_ok=True)
-                    shutil.copyfile(Path(models_dir) / "bins" / scan.name, scan)
+                    shutil.copyfile(apc2016.background_scan(catalog, scene.environment, scene.bin_id), scan)
             splits.add(split)
             obj_ids.update(o.obj_id for o in scene.objects)
             n_frames += len(scene.frames)
