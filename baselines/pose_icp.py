@@ -20,10 +20,10 @@ distance schedule stays the default. Objects without depth (transparent, black, 
 from voxel carving: the visual hull of their masks over all views, its centre and principal axes.
 
 Background: where the scene names a pre-scanned background (real APC 2016 scenes converted with the bin scans,
-`shelftote convert apc2016 --models DIR`; the harness puts its world points in `extra["background_points"]`),
-denoising also drops points within 5 mm of it (on the real sample scene, 1 cm flipped the chenille stems). No
-workspace box is derived from the scan (its extent cut objects crossing the bin's open front). Generated scenes
-record their workspace box but no background scan."""
+`shelftote convert apc2016 --models DIR`; generated scenes, with the empty bin's inner surfaces; the harness puts
+its world points in `extra["background_points"]`), denoising also drops points within 5 mm of it (on the real
+sample scene, 1 cm flipped the chenille stems). Real scenes get no workspace box from the scan (its extent cut
+objects crossing the bin's open front); generated scenes record theirs."""
 
 from __future__ import annotations
 
@@ -272,7 +272,12 @@ class PoseIcp:
                 if c is not None:
                     confs.setdefault(oid, []).append(c[uv[::step, 1], uv[::step, 0]])
         out = []
-        bg_tree = None  # built on first use, once per scene
+        background = scene.extra.get("background_points") if self.denoise else None
+        bg_tree = None
+        if background is not None and len(background):
+            from scipy.spatial import cKDTree
+
+            bg_tree = cKDTree(background)  # once per scene
         for oid, n in counts.items():
             if oid not in models:
                 continue
@@ -287,11 +292,7 @@ class PoseIcp:
                 lo = np.asarray(scene.extra["workspace"]["min"]) - WORKSPACE_MARGIN_M
                 hi = np.asarray(scene.extra["workspace"]["max"]) + WORKSPACE_MARGIN_M
                 cloud = cloud[np.all((cloud >= lo) & (cloud <= hi), axis=1)]
-            if self.denoise and len(cloud) and "background_points" in scene.extra:  # near the pre-scanned bin
-                if bg_tree is None:
-                    from scipy.spatial import cKDTree
-
-                    bg_tree = cKDTree(scene.extra["background_points"])
+            if bg_tree is not None and len(cloud):  # near the pre-scanned bin
                 cloud = cloud[_far_from(cloud, bg_tree, BACKGROUND_M)]
             if len(cloud) < MIN_POINTS:
                 continue
