@@ -36,6 +36,8 @@ class ObjectAsset:
     collision: str  # "box", "sphere" or "convex"
     half_size: tuple[float, float, float]
     source: str  # "procedural" or "scan"
+    convex: bool = False  # the mesh is convex (its silhouettes are the hulls of its projected vertices)
+    closed: bool = False  # the mesh is watertight (see shelftote.show.silhouette)
 
 
 
@@ -100,5 +102,7 @@ def object_asset(obj: CatalogObject, use_scan: bool = True, cache: Path | None =
         with atomic_file(path, "wb") as f:
             f.write(vis.export(file_type="glb"))
     half = tuple(float(x) for x in np.ptp(geom.vertices, axis=0) / 2)
+    merged = trimesh.Trimesh(geom.vertices, geom.faces, process=True)
     return ObjectAsset(obj.obj_id, obj.name, path, np.asarray(geom.vertices, np.float64),
-                       np.asarray(geom.faces, np.int64), collision, half, "scan" if scan else "procedural")
+                       np.asarray(geom.faces, np.int64), collision, half, "scan" if scan else "procedural",
+                       bool(merged.is_convex), bool(merged.is_watertight))

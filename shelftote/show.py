@@ -19,16 +19,28 @@ def palette(n: int) -> np.ndarray:
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0]
 
 
-def silhouette(vertices_m: np.ndarray, faces: np.ndarray, obj_to_cam: np.ndarray, frame: Frame) -> np.ndarray:
-    """Boolean HxW silhouette of a posed mesh (faces filled), ignoring occlusion."""
+def silhouette(vertices_m: np.ndarray, faces: np.ndarray, obj_to_cam: np.ndarray, frame: Frame,
+               convex: bool = False, closed: bool = False) -> np.ndarray:
+    """Boolean HxW silhouette of a posed mesh, ignoring occlusion: the union of its projected triangles, each
+    filled on its own (one even-odd fill of all of them would cancel where front and back faces overlap).
+    Triangles with a vertex behind the camera are skipped. `closed`: the mesh is watertight, so the triangles
+    facing one way (in the image) already cover the silhouette and the others are skipped. `convex`: where
+    the mesh lies wholly in front of the camera, its silhouette is the convex hull of its projected vertices,
+    filled at once."""
     intr = frame.intrinsics
     uv, z = project(apply(obj_to_cam, vertices_m), intr)
     mask = np.zeros((intr.height, intr.width), np.uint8)
-    front = (z[faces] > 1e-3).all(axis=1)
-    tris = np.round(uv[faces[front]] * 4).astype(np.int32)  # 2 fractional bits
-    if len(tris):
-        cv2.fillPoly(mask, list(tris), 1, lineType=cv2.LINE_8, shift=2)
-    return mask.astype(bool)
+    px = np.round(uv * 4).astype(np.int32)  # 2 fractional bits
+    if convex and (z > 1e-3).all():
+        cv2.fillConvexPoly(mask, cv2.convexHull(px), 1, lineType=cv2.LINE_8, shift=2)
+        return mask.view(bool)
+    tris = px[faces[(z[faces] > 1e-3).all(axis=1)]]
+    if closed:
+        e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+        tris = tris[e1[:, 0].astype(np.int64) * e2[:, 1] - e1[:, 1].astype(np.int64) * e2[:, 0] <= 0]
+    for tri in tris:
+        cv2.fillConvexPoly(mask, tri, 1, lineType=cv2.LINE_8, shift=2)
+    return mask.view(bool)
 
 
 def draw_frame(scene: Scene, frame: Frame, models: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,

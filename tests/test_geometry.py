@@ -58,3 +58,24 @@ def test_fuse_two_views_of_one_point():
     pts, cols = fuse_views(frames)
     assert pts.shape == (2, 3)
     assert np.allclose(pts, p_world, atol=1e-6)
+
+
+@pytest.mark.parametrize("convex,closed", [(False, False), (False, True), (True, False)])
+def test_silhouette_of_a_box_fills_its_projection(convex, closed):
+    # seen head-on, a box's front and back faces project onto the same rectangle: each triangle must be
+    # filled on its own (one even-odd fill of all twelve left little more than the edges)
+    import trimesh
+
+    from shelftote.show import silhouette
+
+    box = trimesh.creation.box([0.2, 0.1, 0.05])
+    intr = Intrinsics(500.0, 500.0, 319.5, 239.5, 640, 480)
+    fr = Frame(0, intr, np.eye(4))
+    m = silhouette(box.vertices, box.faces, make(np.eye(3), [0.0, 0.0, 0.5]), fr, convex=convex, closed=closed)
+    # the front face (at 0.475 m) spans 0.2 x 0.1 m -> 210.5 x 105.3 px; the back face is smaller, inside it
+    assert m.dtype == bool
+    assert abs(int(m.sum()) - 210.5 * 105.3) < 0.02 * 210.5 * 105.3
+    rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+    assert abs(cols[-1] - cols[0] + 1 - 210.5) <= 2 and abs(rows[-1] - rows[0] + 1 - 105.3) <= 2
+    # a box behind the camera has no silhouette
+    assert not silhouette(box.vertices, box.faces, make(np.eye(3), [0.0, 0.0, -0.5]), fr, convex, closed).any()
