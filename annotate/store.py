@@ -241,6 +241,6 @@ def _stroke(s: dict, keys) -> tuple:
 
 
 def _write_png_atomic(path: Path, img: np.ndarray) -> None:
-    ok, buf = cv2.imencode(".png", img, images.PNG_PARAMS)
+    data = images.encode_png(img)
     with atomic_file(path, "wb") as f:
-        f.write(buf.tobytes())
+        f.write(data)

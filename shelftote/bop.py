@@ -69,6 +69,14 @@ def bbox(mask: np.ndarray) -> list[int]:
     return [int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1)]
 
 
+def _write_depth(path: Path, depth_m: np.ndarray, png_filter: str) -> None:
+    images.write_png(path, images.encode_deci_mm(depth_m), png_filter)  # DEPTH_SCALE_MM = 0.1
+
+
+def _write_mask(path: Path, mask: np.ndarray) -> None:
+    images.write_png(path, np.multiply(mask, 255, dtype=np.uint8))
+
+
 def write_scene(scene_dir: Path, scene: Scene, threads: int = 2) -> None:
     """Write one scene. Images are taken from the frames' sources; absent layers are skipped. PNG encoding
     runs in `threads` threads (OpenCV releases the GIL); the files do not depend on their number."""
@@ -77,8 +85,8 @@ def write_scene(scene_dir: Path, scene: Scene, threads: int = 2) -> None:
     pool = ThreadPoolExecutor(max(1, threads))
     pending = []
 
-    def put(fn, path, img):
-        pending.append(pool.submit(fn, path, img))
+    def put(fn, path, *args):
+        pending.append(pool.submit(fn, path, *args))
 
     try:
         _write_scene(Path(scene_dir), scene, put)
@@ -106,14 +114,12 @@ def _write_scene(scene_dir: Path, scene: Scene, put) -> None:
         if color is not None:
             put(images.write_color, scene_dir / "rgb" / f"{fr.im_id:06d}.png", color)
         depth = fr.depth
-        if depth is not None:
-            d = np.round(np.nan_to_num(depth).astype(np.float64) * 1000.0 / DEPTH_SCALE_MM)
-            put(images.write_png, scene_dir / "depth" / f"{fr.im_id:06d}.png", np.clip(d, 0, 65535).astype(np.uint16))
+        if depth is not None:  # sensor depth is noisy: the "sub" row filter encodes it fastest
+            put(_write_depth, scene_dir / "depth" / f"{fr.im_id:06d}.png", depth, "sub")
         clean = fr.depth_clean
         if clean is not None:
             (scene_dir / "depth_clean").mkdir(exist_ok=True)
-            d = np.round(np.nan_to_num(clean).astype(np.float64) * 1000.0 / DEPTH_SCALE_MM)
-            put(images.write_png, scene_dir / "depth_clean" / f"{fr.im_id:06d}.png", np.clip(d, 0, 65535).astype(np.uint16))
+            put(_write_depth, scene_dir / "depth_clean" / f"{fr.im_id:06d}.png", clean, "paeth")
         label = fr.label
         if label is not None:
             (scene_dir / "label").mkdir(exist_ok=True)
@@ -129,8 +135,7 @@ def _write_scene(scene_dir: Path, scene: Scene, put) -> None:
                 full, visib = fr.mask(gt_index, visible=False), fr.mask(gt_index, visible=True)
                 for sub, m in (("mask", full), ("mask_visib", visib)):
                     (scene_dir / sub).mkdir(exist_ok=True)
-                    put(images.write_png, scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png",
-                        m.astype(np.uint8) * 255)
+                    put(_write_mask, scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png", m)
                 n_all, n_vis = int(np.count_nonzero(full)), int(np.count_nonzero(visib))
                 n_valid = int(np.count_nonzero(visib & (depth > 0))) if depth is not None else 0
                 infos.append({"bbox_obj": bbox(full), "bbox_visib": bbox(visib), "px_count_all": n_all,

@@ -33,7 +33,7 @@ def read_color(path: str | Path, shape: tuple[int, int] | None = None) -> np.nda
 
 def write_color(path: str | Path, rgb: np.ndarray) -> None:
     """Write HxWx3 uint8 RGB as PNG (fixed compression for byte-identical output)."""
-    _write(path, cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2BGR))
+    Path(path).write_bytes(_encode(cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2BGR), "up"))
 
 
 def _read_single_channel(path: str | Path, dtype, shape) -> np.ndarray:
@@ -55,24 +55,35 @@ def read_uint8(path: str | Path, shape: tuple[int, int] | None = None) -> np.nda
     return _read_single_channel(path, np.uint8, shape)
 
 
-def write_png(path: str | Path, img: np.ndarray) -> None:
-    """Write a uint8 or uint16 single-channel image as PNG."""
-    if img.dtype not in (np.uint8, np.uint16):
-        raise TypeError(f"write_png takes uint8 or uint16, got {img.dtype}")
-    _write(path, np.ascontiguousarray(img))
+def write_png(path: str | Path, img: np.ndarray, png_filter: str | None = None) -> None:
+    """Write a uint8 or uint16 single-channel image as PNG. `png_filter`: the PNG row filter (see
+    PNG_FILTERS); by default "none" for 8-bit images (labels, masks: long runs) and "paeth" for 16-bit ones
+    (smooth depth); noisy sensor depth compresses as well and faster with "sub"."""
+    Path(path).write_bytes(encode_png(img, png_filter))
 
 
-# zlib level 1 with the RLE strategy: measured fastest and smallest here for color, depth and masks
-# (640x480 color 8 ms / 88 KB, depth 9 ms / 280 KB, mask 1.7 ms / 1 KB); fixed, so output is byte-identical
-PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]
+def encode_png(img: np.ndarray, png_filter: str | None = None) -> bytes:
+    """The PNG bytes of a uint8 or uint16 single-channel image (see write_png)."""
+    if img.dtype not in (np.uint8, np.uint16) or img.ndim != 2:
+        raise TypeError(f"PNG images here are single-channel uint8 or uint16, got {img.dtype} {img.shape}")
+    return _encode(np.ascontiguousarray(img), png_filter or ("none" if img.dtype == np.uint8 else "paeth"))
 
 
-def _write(path: str | Path, img: np.ndarray) -> None:
-    path = Path(path)
-    ok, buf = cv2.imencode(".png", img, PNG_PARAMS)
+# zlib level 1 with the RLE strategy and one fixed row filter per kind of image, so output is byte-identical.
+# libpng's default tries all five filters on every row; one fixed filter, chosen per kind on generated 640x480
+# frames, halves the encoding time at about the same size (color "up": 4.4 ms / 103 KB against 7.8 ms / 94 KB;
+# sensor depth "sub": 4.8 ms / 269 KB against 8.1 / 266; clean depth "paeth": 3.1 ms / 48 KB against 4.5 / 48;
+# masks "none": 0.4 ms / 1 KB against 1.7 / 2)
+PNG_FILTERS = {"none": cv2.IMWRITE_PNG_FILTER_NONE, "sub": cv2.IMWRITE_PNG_FILTER_SUB,
+               "up": cv2.IMWRITE_PNG_FILTER_UP, "paeth": cv2.IMWRITE_PNG_FILTER_PAETH}
+
+
+def _encode(img: np.ndarray, png_filter: str) -> bytes:
+    ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY,
+                                         cv2.IMWRITE_PNG_STRATEGY_RLE, cv2.IMWRITE_PNG_FILTER, PNG_FILTERS[png_filter]])
     if not ok:
-        raise OSError(f"{path}: PNG encoding failed")
-    path.write_bytes(buf.tobytes())
+        raise OSError("PNG encoding failed")
+    return buf.tobytes()
 
 
 def _check_shape(path, img, shape) -> None:
@@ -109,8 +120,10 @@ def decode_deci_mm(raw: np.ndarray) -> np.ndarray:
 
 
 def encode_deci_mm(depth_m: np.ndarray) -> np.ndarray:
-    """Meters -> uint16 deci-millimetres (ARC 2017 layout); values past 6.5535 m saturate."""
-    return np.round(np.clip(np.nan_to_num(depth_m), 0, 6.5535) * 10000.0).astype(np.uint16)
+    """Meters -> uint16 deci-millimetres (ARC 2017 layout, and the canonical depth PNG); values past 6.5535 m
+    saturate, NaN is 0. float32 arithmetic: exact for depth decoded from whole deci-millimetres."""
+    d = np.fmin(np.fmax(np.asarray(depth_m, np.float32) * np.float32(10000.0), 0), 65535)  # fmax(NaN, 0) = 0
+    return np.rint(d, out=d).astype(np.uint16)
 
 
 def read_depth_apc2016(path: str | Path, shape=None) -> np.ndarray:
