@@ -19,7 +19,8 @@ def bare(n_frames: int, size: tuple[int, int]) -> float:
     import sapien
 
     from generators.cameras import look_at
-    from generators.shelf_scene import _CV_TO_ENTITY, _pose, load_assets
+    from generators.pictures import set_view
+    from generators.shelf_scene import load_assets
     from shelftote.catalog import Catalog
 
     a = load_assets([10], Catalog(), False)[10]
@@ -32,7 +33,7 @@ def bare(n_frames: int, size: tuple[int, int]) -> float:
     cam = s.add_camera("c", size[0], size[1], 0.6, 0.01, 5.0)
     t0 = time.perf_counter()
     for k in range(n_frames):
-        cam.set_entity_pose(_pose(look_at([0.4 * np.cos(k), 0.4 * np.sin(k), 0.2], [0, 0, 0]) @ _CV_TO_ENTITY))
+        set_view(cam, look_at([0.4 * np.cos(k), 0.4 * np.sin(k), 0.2], [0, 0, 0]))
         s.update_render()
         cam.take_picture()
         cam.get_picture("Color")

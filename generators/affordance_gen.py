@@ -41,9 +41,9 @@ from . import executor
 from .affordance_trials import (GripperConfig, SuctionConfig, World, grasp_physics, seal_check, suction_physics,
                                 to_dict)
 from .cameras import REALSENSE, look_at
-from .sensor import SensorConfig, apply_depth_model
+from .sensor import SensorConfig, apply_depth_model, view_cosine
 
-VERSION = 1
+VERSION = 2  # 2: narrower renderer picture formats, Box-Muller depth noise
 N_ROT = 16
 # heightmap frame: x along the tote's long side (world y), y = -world x; origin 0.3 / 0.2 m off the floor centre
 HM_FROM_WORLD = np.array([[0, 1, 0, 0], [-1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float64)
@@ -74,15 +74,15 @@ def camera_poses(index: int, seed: int) -> list[np.ndarray]:
 
 def _capture(sapien_scene, views) -> list[dict]:
     """Color, clean depth, actor segmentation and camera-frame normals (OpenCV axes) per view."""
-    from .shelf_scene import _CV_TO_ENTITY, _pose, add_camera, convert_pictures, fetch_pictures
+    from .pictures import add_camera, convert_pictures, fetch_pictures, set_view
 
     cam = add_camera(sapien_scene, "arc", REALSENSE)
     out = []
     for T in views:
-        cam.set_entity_pose(_pose(T @ _CV_TO_ENTITY))
+        set_view(cam, T)
         sapien_scene.update_render()
         cam.take_picture()
-        out.append(convert_pictures(fetch_pictures(cam)))
+        out.append(convert_pictures(fetch_pictures(cam), normals=True))
     sapien_scene.remove_entity(cam.entity)
     return out
 
@@ -156,7 +156,8 @@ def _world_points(cap: dict, cam_to_world: np.ndarray):
 
 def make_scene(cfg: AffordanceConfig, index: int) -> dict:
     """Everything for scene `index`: images, heightmap, trials and labels (a pure function of cfg and index)."""
-    from .shelf_scene import Layout, build_and_settle, instance_map, load_assets, sample_layout
+    from .pictures import instance_map
+    from .shelf_scene import Layout, build_and_settle, load_assets, sample_layout
     from .warm import keep_warm
 
     keep_warm()
@@ -172,8 +173,10 @@ def make_scene(cfg: AffordanceConfig, index: int) -> dict:
     caps = _capture(scene, views)
     world = World(scene, actors)
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, index, 23]))
-    sensor_depth = [apply_depth_model(c["depth"], REALSENSE, None, rng, cfg.sensor, c["normals"]) for c in caps]
-    bg_depth = [apply_depth_model(b["depth"], REALSENSE, None, rng, cfg.sensor, b["normals"]) for b in bg]
+    sensor_depth = [apply_depth_model(c["depth"], REALSENSE, None, rng, cfg.sensor, view_cosine(c["normals"], REALSENSE))
+                    for c in caps]
+    bg_depth = [apply_depth_model(b["depth"], REALSENSE, None, rng, cfg.sensor, view_cosine(b["normals"], REALSENSE))
+                for b in bg]
 
     # --- suction, camera 0 -----------------------------------------------------------------------------------
     cap, T0 = caps[0], views[0]

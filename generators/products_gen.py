@@ -37,7 +37,7 @@ from shelftote.errors import InputError
 
 from . import executor
 
-VERSION = 1
+VERSION = 2  # 2: 8-bit color pictures (generators.pictures)
 SIZE = 160  # product and observed images are SIZE x SIZE
 
 
@@ -61,9 +61,9 @@ def _intr(size: int, fov_deg: float) -> Intrinsics:
 
 def _render(scene, cam, cam_to_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(color, actor segmentation) of `cam` (shelf_scene.add_camera) at `cam_to_world`."""
-    from .shelf_scene import _CV_TO_ENTITY, _pose, convert_pictures, fetch_pictures
+    from .pictures import convert_pictures, fetch_pictures, set_view
 
-    cam.set_entity_pose(_pose(cam_to_world @ _CV_TO_ENTITY))
+    set_view(cam, cam_to_world)
     scene.update_render()
     cam.take_picture()
     pic = convert_pictures(fetch_pictures(cam))
@@ -106,7 +106,7 @@ CANONICAL = [(0, 0), (180, 0), (90, 0), (-90, 0), (0, 80), (35, 30)]  # (azimuth
 def product_views(asset, n: int) -> list[np.ndarray]:
     """White background, even light: n canonical views (the first six; more at a golden-angle spiral)."""
     from .cameras import look_at
-    from .shelf_scene import add_camera
+    from .pictures import add_camera
 
     s = _scene(0.55, [([0.3, 0.4, -1.0], 0.6), ([-0.5, -0.3, -0.6], 0.35), ([0.0, 0.8, 0.2], 0.25)])
     obj = _add_object(s, asset, np.eye(4))
@@ -142,7 +142,7 @@ def held_view(asset, rng: np.random.Generator) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
     from .cameras import look_at
-    from .shelf_scene import add_camera
+    from .pictures import add_camera
 
     d = rng.normal(size=3)
     d[2] = -abs(d[2]) - 0.3
@@ -168,7 +168,8 @@ def held_view(asset, rng: np.random.Generator) -> np.ndarray:
 def bin_crop(obj_id: int, index: int, seed: int, catalog: Catalog, rng: np.random.Generator) -> np.ndarray:
     """The object among up to four others in a tote, seen from above, cropped around its visible mask."""
     from .cameras import REALSENSE, look_at
-    from .shelf_scene import Layout, Placement, add_camera, build_and_settle, load_assets, sample_layout
+    from .pictures import add_camera
+    from .shelf_scene import Layout, Placement, build_and_settle, load_assets, sample_layout
 
     base = sample_layout(index, seed, "tote", "4-5", catalog, duplicate_p=0.0, lean_p=0.0)
     others = [p for p in base.placements if p.obj_id != obj_id][:4]

@@ -31,7 +31,7 @@ from shelftote.transforms import apply
 from . import executor
 from .sensor import SensorConfig
 
-VERSION = 1
+VERSION = 2  # 2: narrower renderer picture formats, Box-Muller depth noise, full masks fixed
 
 
 def align_background(color: np.ndarray, bg_color: np.ndarray) -> np.ndarray:

@@ -59,30 +59,63 @@ def _rays(intr: Intrinsics) -> np.ndarray:
 _RAYS: dict = {}
 
 
-def apply_depth_model(depth_m: np.ndarray, intr: Intrinsics, no_depth_mask: np.ndarray | None,
-                      rng: np.random.Generator, cfg: SensorConfig, normals: np.ndarray | None = None) -> np.ndarray:
-    """Clean HxW depth (meters, 0 = nothing) -> sensor depth. `normals`: HxWx3 camera-frame unit normals
-    (OpenCV axes) where the renderer gives them; otherwise they are computed from the depth."""
-    d = depth_m.astype(np.float32, copy=True)
-    valid = d > 0
-    if cfg.depth_noise:
-        z = d[valid]
-        d[valid] = z + rng.standard_normal(z.shape, dtype=np.float32) * sigma_z(z)
-    if cfg.missing_depth:
-        key = (intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy)
-        if key not in _RAYS:
+def _signed_rays(intr: Intrinsics, channels: int, opengl: bool) -> np.ndarray:
+    """HxWxC viewing rays in the normals' axes (OpenGL: y and z flipped), zero past the third channel."""
+    key = (intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy, channels, opengl)
+    if key not in _RAYS:
+        r = np.zeros((intr.height, intr.width, channels), np.float32)
+        r[..., :3] = _rays(intr) * (np.array([1, -1, -1], np.float32) if opengl else 1)
+        if len(_RAYS) > 8:
             _RAYS.clear()
-            _RAYS[key] = _rays(intr)
-        ray = _RAYS[key]
-        if normals is None:
-            pts = ray / ray[..., 2:3] * depth_m[..., None]
-            normals = surface_normals(pts.astype(np.float64)).astype(np.float32)
-        cos = np.abs(normals[..., 0] * ray[..., 0] + normals[..., 1] * ray[..., 1] + normals[..., 2] * ray[..., 2])
+        _RAYS[key] = r
+    return _RAYS[key]
+
+
+def view_cosine(normals: np.ndarray, intr: Intrinsics, opengl: bool = False) -> np.ndarray:
+    """HxW |cos| of the angle between each pixel's surface normal and its viewing ray (0 where the normal is
+    zero). `normals`: HxWx3 or HxWx4 (the 4th channel is ignored), camera frame, OpenCV axes or, with
+    `opengl`, the renderer's OpenGL axes (y up, z backwards) as SAPIEN's Normal picture gives them."""
+    # einsum's own loop: a BLAS product here would start threads that fight the renderer's for the cores
+    return np.abs(np.einsum("ijk,ijk->ij", normals, _signed_rays(intr, normals.shape[2], opengl), dtype=np.float32))
+
+
+def standard_normal(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """float32 standard normal samples by the Box-Muller transform of `rng`'s uniforms: a third of the time
+    of Generator.standard_normal here; tails are cut at 5.8 sigma (float32 uniforms)."""
+    n = int(np.prod(shape))
+    u = rng.random((2, (n + 1) // 2), dtype=np.float32)
+    r = np.sqrt(np.float32(-2) * np.log1p(-u[0]))
+    a = np.float32(2 * np.pi) * u[1]
+    out = np.empty(2 * r.size, np.float32)
+    np.multiply(r, np.cos(a), out=out[:r.size])
+    np.multiply(r, np.sin(a), out=out[r.size:])
+    return out[:n].reshape(shape)
+
+
+def apply_depth_model(depth_m: np.ndarray, intr: Intrinsics, no_depth_mask: np.ndarray | None,
+                      rng: np.random.Generator, cfg: SensorConfig, view_cos: np.ndarray | None = None) -> np.ndarray:
+    """Clean HxW depth (meters, 0 = nothing) -> sensor depth. `view_cos`: HxW `view_cosine` of the renderer's
+    normals where it gives them; otherwise it is computed from normals estimated on the depth. Whole-image
+    float32 passes: one normal and one uniform draw per pixel, no gathers."""
+    import cv2
+
+    clean = np.asarray(depth_m, dtype=np.float32)
+    valid = clean > 0
+    d = clean.copy()
+    if cfg.depth_noise:
+        d += sigma_z(d) * standard_normal(rng, d.shape)
+    if cfg.missing_depth:
+        if view_cos is None:
+            ray = _rays(intr)
+            pts = ray / ray[..., 2:3] * clean[..., None]
+            view_cos = view_cosine(surface_normals(pts.astype(np.float64)).astype(np.float32), intr)
         # where a normal is undefined (all zeros), cos is 0: only pixels with depth count (the rest stay 0)
-        drop = valid & (cos < np.float32(np.cos(np.deg2rad(cfg.grazing_deg))))
-        gy, gx = np.gradient(depth_m)
+        drop = view_cos < np.float32(np.cos(np.deg2rad(cfg.grazing_deg)))
+        # depth discontinuities: |d/dx| + |d/dy| by central differences, the border replicated
+        gx = cv2.Sobel(clean, cv2.CV_32F, 1, 0, ksize=1, scale=0.5, borderType=cv2.BORDER_REPLICATE)
+        gy = cv2.Sobel(clean, cv2.CV_32F, 0, 1, ksize=1, scale=0.5, borderType=cv2.BORDER_REPLICATE)
         u = rng.random(d.shape, dtype=np.float32)
-        drop |= ((np.abs(gx) + np.abs(gy)) > cfg.edge_m) & (u < 0.5)
+        drop |= (np.abs(gx) + np.abs(gy) > cfg.edge_m) & (u < 0.5)
         drop |= u > 1.0 - cfg.speckle
         d[drop] = 0.0
     if cfg.no_depth_objects and no_depth_mask is not None:

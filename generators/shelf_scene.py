@@ -20,11 +20,10 @@ from shelftote.transforms import inv
 from . import bins
 from .assets import ObjectAsset, object_asset
 from .cameras import REALSENSE, shelf_views, tote_views
-from .sensor import SensorConfig, apply_depth_model, recorded_poses
+from .pictures import add_camera, convert_pictures, fetch_pictures, instance_map, sapien_pose, set_view
+from .sensor import SensorConfig, apply_depth_model, recorded_poses, view_cosine
 
 CLUTTER_LEVELS = {"1-3": (1, 3), "4-5": (4, 5), "6+": (6, 8)}
-# cv camera axes -> SAPIEN camera entity axes (entity x forward, y left, z up)
-_CV_TO_ENTITY = np.array([[0, -1, 0, 0], [0, 0, -1, 0], [1, 0, 0, 0], [0, 0, 0, 1]], dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -105,12 +104,6 @@ def sample_layout(index: int, seed: int, environment: str, clutter: str, catalog
     return Layout(index, environment, bin_id, tuple(placements), light, seed)
 
 
-def _pose(T):
-    import sapien
-
-    return sapien.Pose(np.asarray(T, dtype=np.float64))
-
-
 def _collision_file(asset: ObjectAsset):
     """A convex-hull .obj beside the visual asset, for convex collision."""
     import trimesh
@@ -169,7 +162,7 @@ def build_and_settle(layout: Layout, assets: dict[int, ObjectAsset], catalog: Ca
             b.add_convex_collision_from_file(str(_collision_file(a)), density=density)
         b.add_visual_from_file(str(a.visual_path))
         e = b.build(name=f"obj-{k}-{a.name}")
-        e.set_pose(_pose(pl.pose))
+        e.set_pose(sapien_pose(pl.pose))
         actors.append((e, pl.obj_id))
         for attempt in range(4):
             for _ in range(96):
@@ -181,7 +174,7 @@ def build_and_settle(layout: Layout, assets: dict[int, ObjectAsset], catalog: Ca
             (x0, x1), (y0, y1), _ = bins.interior(layout.environment, layout.bin_id)
             T[0, 3] = redrop.uniform(x0 + 0.25 * (x1 - x0), x0 + 0.75 * (x1 - x0))
             T[1, 3] = redrop.uniform(y0 + 0.25 * (y1 - y0), y0 + 0.75 * (y1 - y0))
-            e.set_pose(_pose(T))
+            e.set_pose(sapien_pose(T))
             rb = e.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
             rb.set_linear_velocity([0, 0, 0])
             rb.set_angular_velocity([0, 0, 0])
@@ -208,38 +201,6 @@ def _inside(T: np.ndarray, environment: str, bin_id: str) -> bool:
     return x0 - 0.01 <= x <= x1 + 0.01 and y0 - 0.01 <= y <= y1 + 0.01 and -0.01 <= z <= h
 
 
-def add_camera(scene, name: str, intr, near: float = 0.02, far: float = 5.0):
-    """A SAPIEN camera with these pinhole intrinsics (OpenCV convention)."""
-    cam = scene.add_camera(name, intr.width, intr.height, 1.0, near, far)
-    cam.set_focal_lengths(intr.fx, intr.fy)
-    cam.set_principal_point(intr.cx + 0.5, intr.cy + 0.5)  # SAPIEN's pixel centres sit at +0.5
-    return cam
-
-
-def fetch_pictures(cam) -> dict:
-    """The renderer's pictures of the camera's last take_picture (waits for them)."""
-    return {k: cam.get_picture(k) for k in ("Color", "Position", "Segmentation", "Normal")}
-
-
-def convert_pictures(raw: dict) -> dict:
-    """color (uint8 RGB), depth (clean, float32 m, 0 = nothing), seg (actor per_scene_id per pixel) and
-    normals (camera frame, OpenCV axes)."""
-    import cv2
-
-    # x 255, rounded and saturated to uint8 in one pass (renderer colors are never negative)
-    return {"color": cv2.cvtColor(cv2.convertScaleAbs(raw["Color"], alpha=255.0), cv2.COLOR_RGBA2RGB),
-            "depth": np.where(raw["Position"][..., 3] < 1, -raw["Position"][..., 2], 0.0).astype(np.float32),
-            "seg": raw["Segmentation"][..., 1],
-            "normals": raw["Normal"][..., :3] * np.array([1, -1, -1], np.float32)}  # OpenGL camera axes -> OpenCV
-
-
-def instance_map(seg: np.ndarray, per_scene_ids: list[int]) -> np.ndarray:
-    """Per pixel, the index into `per_scene_ids` of the actor seen there, -1 for anything else."""
-    lut = np.full(max(per_scene_ids, default=0) + 2, -1, np.int64)
-    lut[np.asarray(per_scene_ids, dtype=np.int64)] = np.arange(len(per_scene_ids))
-    return lut[np.minimum(seg, len(lut) - 1)]
-
-
 def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, assets: dict[int, ObjectAsset],
                  sensor: SensorConfig, venue: str = "synthetic", split: str = "test") -> Scene:
     """Everything for one scene: physics, rendering, labels, sensor model."""
@@ -263,7 +224,7 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     views = tote_views() if layout.environment == "tote" else shelf_views()
 
     def submit(k: int) -> None:
-        cams[k % 2].set_entity_pose(_pose(views[k] @ _CV_TO_ENTITY))
+        set_view(cams[k % 2], views[k])
         scene.update_render()
         cams[k % 2].take_picture()
 
@@ -271,6 +232,8 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     rng = np.random.default_rng(np.random.SeedSequence([seed, layout.index, 11]))
     recorded = recorded_poses(views, rng, sensor)
     kept_ids = [e.per_scene_id for e, _, _ in kept]
+    # instance index (-1 = none) + 1 -> object id, for the label image in one lookup
+    label_of = np.array([0] + [oid for _, oid, _ in kept], np.uint8)
     no_depth = np.array([catalog.by_id(oid).is_("no_depth") for _, oid, _ in kept], bool)
     frames = []
     full_px = np.zeros((len(views), len(kept)))
@@ -281,19 +244,19 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
         if k + 1 < len(views):
             submit(k + 1)  # converting view k overlaps rendering view k + 1
         pic = convert_pictures(raw)
-        color, depth_clean, normals = pic["color"], pic["depth"], pic["normals"]
+        color, depth_clean = pic["color"], pic["depth"]
         inst = instance_map(pic["seg"], kept_ids)
         w2c = inv(T_true)
-        masks, label = {}, np.zeros(inst.shape, np.uint8)
+        masks = {}
         for i, (_, oid, T_obj) in enumerate(kept):
             vis = inst == i
             a = assets[oid]
-            full = silhouette(a.vertices, a.faces, w2c @ T_obj, Frame(k, intr, T_true)) | vis
-            masks[i] = (full.astype(np.uint8), vis.astype(np.uint8))
+            full = silhouette(a.vertices, a.faces, w2c @ T_obj, Frame(k, intr, T_true), a.convex, a.closed) | vis
+            masks[i] = (full, vis)
             full_px[k, i], vis_px[k, i] = np.count_nonzero(full), np.count_nonzero(vis)
-            label[vis] = oid
+        label = label_of[inst + 1]
         nd = np.isin(inst, np.flatnonzero(no_depth)) if no_depth.any() else None
-        depth = apply_depth_model(depth_clean, intr, nd, rng, sensor, normals)
+        depth = apply_depth_model(depth_clean, intr, nd, rng, sensor, view_cosine(raw["Normal"], intr, opengl=True))
         frames.append(Frame(k, intr, T_rec, color, depth, label, masks, cam_to_world_true=T_true,
                             depth_clean_source=depth_clean))
     with np.errstate(invalid="ignore", divide="ignore"):

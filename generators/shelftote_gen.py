@@ -19,7 +19,8 @@ from shelftote.errors import InputError
 from . import executor
 from .sensor import SensorConfig
 
-VERSION = 3  # 2: scene_info.json records the workspace box; 3: and the background scan (models/bins/)
+VERSION = 4  # 2: scene_info.json records the workspace box; 3: and the background scan (models/bins/);
+# 4: full masks fixed (shelftote.show.silhouette), 8-bit color and linear-depth pictures, new noise sampling
 LEVELS = ("1-3", "4-5", "6+")
 
 

@@ -14,6 +14,9 @@ def keep_warm(width: int = 640, height: int = 480) -> None:
         return
     import sapien
 
+    from .pictures import configure
+
+    configure()  # before the first picture of the process: cameras keep the formats set then
     scene = sapien.Scene()
     cam = scene.add_camera("keep-warm", width, height, 1.0, 0.02, 5.0)
     scene.update_render()

@@ -126,6 +126,7 @@ def _write_scene(scene_dir: Path, scene: Scene, put) -> None:
             put(images.write_png, scene_dir / "label" / f"{fr.im_id:06d}.png", label.astype(np.uint8))
         gts[key] = []
         infos = []
+        has_depth = None if depth is None else depth > 0
         for gt_index, inst in posed:
             o2c = w2c @ inst.obj_to_world
             gts[key].append({"obj_id": inst.obj_id, "cam_R_m2c": _flat(o2c[:3, :3]),
@@ -137,7 +138,7 @@ def _write_scene(scene_dir: Path, scene: Scene, put) -> None:
                     (scene_dir / sub).mkdir(exist_ok=True)
                     put(_write_mask, scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png", m)
                 n_all, n_vis = int(np.count_nonzero(full)), int(np.count_nonzero(visib))
-                n_valid = int(np.count_nonzero(visib & (depth > 0))) if depth is not None else 0
+                n_valid = int(np.count_nonzero(visib & has_depth)) if depth is not None else 0
                 infos.append({"bbox_obj": bbox(full), "bbox_visib": bbox(visib), "px_count_all": n_all,
                               "px_count_valid": n_valid, "px_count_visib": n_vis,
                               "visib_fract": (n_vis / n_all) if n_all else 0.0})

@@ -67,7 +67,7 @@ class Frame:
         """Boolean HxW mask of instance `gt_index` (visible part, or the full silhouette)."""
         full, vis = self.mask_sources.get(gt_index, (None, None))
         m = _load(vis if visible else full)
-        return None if m is None else m > 0
+        return None if m is None else m if m.dtype == bool else m > 0
 
     @property
     def world_to_cam(self) -> np.ndarray:
