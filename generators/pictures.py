@@ -88,4 +88,4 @@ def instance_map(seg: np.ndarray, per_scene_ids: list[int]) -> np.ndarray:
     """Per pixel, the index into `per_scene_ids` of the actor seen there, -1 for anything else."""
     lut = np.full(max(per_scene_ids, default=0) + 2, -1, np.int16)
     lut[np.asarray(per_scene_ids, dtype=np.int64)] = np.arange(len(per_scene_ids))
-    return lut[np.minimum(seg, len(lut) - 1)]
+    return np.take(lut, np.minimum(seg, len(lut) - 1))

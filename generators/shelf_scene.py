@@ -254,7 +254,7 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
             full = silhouette(a.vertices, a.faces, w2c @ T_obj, Frame(k, intr, T_true), a.convex, a.closed) | vis
             masks[i] = (full, vis)
             full_px[k, i], vis_px[k, i] = np.count_nonzero(full), np.count_nonzero(vis)
-        label = label_of[inst + 1]
+        label = np.take(label_of, inst + 1)
         nd = np.isin(inst, np.flatnonzero(no_depth)) if no_depth.any() else None
         depth = apply_depth_model(depth_clean, intr, nd, rng, sensor, view_cosine(raw["Normal"], intr, opengl=True))
         frames.append(Frame(k, intr, T_rec, color, depth, label, masks, cam_to_world_true=T_true,

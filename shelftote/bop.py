@@ -69,8 +69,8 @@ def bbox(mask: np.ndarray) -> list[int]:
     return [int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1)]
 
 
-def _write_depth(path: Path, depth_m: np.ndarray, png_filter: str) -> None:
-    images.write_png(path, images.encode_deci_mm(depth_m), png_filter)  # DEPTH_SCALE_MM = 0.1
+def _write_depth(path: Path, depth_m: np.ndarray, content: str) -> None:
+    images.write_png(path, images.encode_deci_mm(depth_m), content)  # DEPTH_SCALE_MM = 0.1
 
 
 def _write_mask(path: Path, mask: np.ndarray) -> None:
@@ -114,12 +114,12 @@ def _write_scene(scene_dir: Path, scene: Scene, put) -> None:
         if color is not None:
             put(images.write_color, scene_dir / "rgb" / f"{fr.im_id:06d}.png", color)
         depth = fr.depth
-        if depth is not None:  # sensor depth is noisy: the "sub" row filter encodes it fastest
-            put(_write_depth, scene_dir / "depth" / f"{fr.im_id:06d}.png", depth, "sub")
+        if depth is not None:
+            put(_write_depth, scene_dir / "depth" / f"{fr.im_id:06d}.png", depth, "noisy")
         clean = fr.depth_clean
         if clean is not None:
             (scene_dir / "depth_clean").mkdir(exist_ok=True)
-            put(_write_depth, scene_dir / "depth_clean" / f"{fr.im_id:06d}.png", clean, "paeth")
+            put(_write_depth, scene_dir / "depth_clean" / f"{fr.im_id:06d}.png", clean, "smooth")
         label = fr.label
         if label is not None:
             (scene_dir / "label").mkdir(exist_ok=True)

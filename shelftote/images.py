@@ -33,7 +33,7 @@ def read_color(path: str | Path, shape: tuple[int, int] | None = None) -> np.nda
 
 def write_color(path: str | Path, rgb: np.ndarray) -> None:
     """Write HxWx3 uint8 RGB as PNG (fixed compression for byte-identical output)."""
-    Path(path).write_bytes(_encode(cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2BGR), "up"))
+    Path(path).write_bytes(_encode(cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2BGR), "color"))
 
 
 def _read_single_channel(path: str | Path, dtype, shape) -> np.ndarray:
@@ -55,32 +55,37 @@ def read_uint8(path: str | Path, shape: tuple[int, int] | None = None) -> np.nda
     return _read_single_channel(path, np.uint8, shape)
 
 
-def write_png(path: str | Path, img: np.ndarray, png_filter: str | None = None) -> None:
-    """Write a uint8 or uint16 single-channel image as PNG. `png_filter`: the PNG row filter (see
-    PNG_FILTERS); by default "none" for 8-bit images (labels, masks: long runs) and "paeth" for 16-bit ones
-    (smooth depth); noisy sensor depth compresses as well and faster with "sub"."""
-    Path(path).write_bytes(encode_png(img, png_filter))
+def write_png(path: str | Path, img: np.ndarray, content: str | None = None) -> None:
+    """Write a uint8 or uint16 single-channel image as PNG. `content` picks the encoder settings (see
+    PNG_MODES): by default "sparse" for 8-bit images (labels, masks) and "smooth" for 16-bit ones (clean
+    depth); "noisy" for sensor depth."""
+    Path(path).write_bytes(encode_png(img, content))
 
 
-def encode_png(img: np.ndarray, png_filter: str | None = None) -> bytes:
+def encode_png(img: np.ndarray, content: str | None = None) -> bytes:
     """The PNG bytes of a uint8 or uint16 single-channel image (see write_png)."""
     if img.dtype not in (np.uint8, np.uint16) or img.ndim != 2:
         raise TypeError(f"PNG images here are single-channel uint8 or uint16, got {img.dtype} {img.shape}")
-    return _encode(np.ascontiguousarray(img), png_filter or ("none" if img.dtype == np.uint8 else "paeth"))
+    return _encode(np.ascontiguousarray(img), content or ("sparse" if img.dtype == np.uint8 else "smooth"))
 
 
-# zlib level 1 with the RLE strategy and one fixed row filter per kind of image, so output is byte-identical.
-# libpng's default tries all five filters on every row; one fixed filter, chosen per kind on generated 640x480
-# frames, halves the encoding time at about the same size (color "up": 4.4 ms / 103 KB against 7.8 ms / 94 KB;
-# sensor depth "sub": 4.8 ms / 269 KB against 8.1 / 266; clean depth "paeth": 3.1 ms / 48 KB against 4.5 / 48;
-# masks "none": 0.4 ms / 1 KB against 1.7 / 2)
-PNG_FILTERS = {"none": cv2.IMWRITE_PNG_FILTER_NONE, "sub": cv2.IMWRITE_PNG_FILTER_SUB,
-               "up": cv2.IMWRITE_PNG_FILTER_UP, "paeth": cv2.IMWRITE_PNG_FILTER_PAETH}
+# zlib level 1 with one fixed row filter and zlib strategy per kind of content, so output is byte-identical.
+# libpng's default tries all five row filters on every row; a fixed pair, chosen per kind on generated 640x480
+# frames, takes about half the encoding time at about the same size (against level 1, RLE, adaptive filters:
+# color 3.5 ms / 96 KB against 7.8 / 94; sensor depth 4.7 / 269 against 8.1 / 266; clean depth 2.1 / 43
+# against 4.5 / 48; a mask 0.4 / 1 against 1.7 / 2)
+PNG_MODES = {
+    "color": (cv2.IMWRITE_PNG_FILTER_NONE, cv2.IMWRITE_PNG_STRATEGY_DEFAULT),
+    "smooth": (cv2.IMWRITE_PNG_FILTER_UP, cv2.IMWRITE_PNG_STRATEGY_DEFAULT),
+    "noisy": (cv2.IMWRITE_PNG_FILTER_SUB, cv2.IMWRITE_PNG_STRATEGY_RLE),
+    "sparse": (cv2.IMWRITE_PNG_FILTER_NONE, cv2.IMWRITE_PNG_STRATEGY_RLE),
+}
 
 
-def _encode(img: np.ndarray, png_filter: str) -> bytes:
-    ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY,
-                                         cv2.IMWRITE_PNG_STRATEGY_RLE, cv2.IMWRITE_PNG_FILTER, PNG_FILTERS[png_filter]])
+def _encode(img: np.ndarray, content: str) -> bytes:
+    png_filter, strategy = PNG_MODES[content]
+    ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, strategy,
+                                         cv2.IMWRITE_PNG_FILTER, png_filter])
     if not ok:
         raise OSError("PNG encoding failed")
     return buf.tobytes()
