@@ -100,27 +100,31 @@ def apply_depth_model(depth_m: np.ndarray, intr: Intrinsics, no_depth_mask: np.n
     import cv2
 
     clean = np.asarray(depth_m, dtype=np.float32)
-    valid = clean > 0
-    d = clean.copy()
     if cfg.depth_noise:
-        d += sigma_z(d) * standard_normal(rng, d.shape)
+        d = sigma_z(clean)
+        d *= standard_normal(rng, d.shape)
+        d += clean
+    else:
+        d = clean.copy()
+    keep = clean > 0
     if cfg.missing_depth:
         if view_cos is None:
             ray = _rays(intr)
             pts = ray / ray[..., 2:3] * clean[..., None]
             view_cos = view_cosine(surface_normals(pts.astype(np.float64)).astype(np.float32), intr)
         # where a normal is undefined (all zeros), cos is 0: only pixels with depth count (the rest stay 0)
-        drop = view_cos < np.float32(np.cos(np.deg2rad(cfg.grazing_deg)))
+        keep &= view_cos >= np.float32(np.cos(np.deg2rad(cfg.grazing_deg)))
         # depth discontinuities: |d/dx| + |d/dy| by central differences, the border replicated
-        gx = cv2.Sobel(clean, cv2.CV_32F, 1, 0, ksize=1, scale=0.5, borderType=cv2.BORDER_REPLICATE)
-        gy = cv2.Sobel(clean, cv2.CV_32F, 0, 1, ksize=1, scale=0.5, borderType=cv2.BORDER_REPLICATE)
+        g = np.abs(cv2.Sobel(clean, cv2.CV_32F, 1, 0, ksize=1, scale=0.5, borderType=cv2.BORDER_REPLICATE))
+        g += np.abs(cv2.Sobel(clean, cv2.CV_32F, 0, 1, ksize=1, scale=0.5, borderType=cv2.BORDER_REPLICATE))
         u = rng.random(d.shape, dtype=np.float32)
-        drop |= (np.abs(gx) + np.abs(gy) > cfg.edge_m) & (u < 0.5)
-        drop |= u > 1.0 - cfg.speckle
-        d[drop] = 0.0
+        edge = g > cfg.edge_m
+        edge &= u < 0.5
+        keep &= ~edge
+        keep &= u <= 1.0 - cfg.speckle
     if cfg.no_depth_objects and no_depth_mask is not None:
-        d[no_depth_mask] = 0.0
-    d[~valid] = 0.0
+        keep &= ~no_depth_mask
+    d *= keep
     np.maximum(d, 0.0, out=d)
     return d
 
