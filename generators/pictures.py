@@ -7,7 +7,8 @@ targets that do not need the range: 8-bit color and material targets, 16-bit flo
 channel of linear depth, 16-bit actor ids (normals stay 32-bit: converting half floats on the CPU costs more
 than it saves). Measured on a shelf scene: the bare render loop goes from 29.5 to 39.0 frames/s
 (benchmarks/generator_throughput.py). The pictures the labels are made from keep their meaning: color is the
-8-bit value the float target rounds to (within 1 level), depth the same float32 camera-frame z. A camera
+8-bit value of the float target within 3 levels (mean difference 0.1 level, from the half-float lighting),
+depth the same float32 camera-frame z. A camera
 takes the formats set when its first picture is taken, so `configure()` must run before that (`add_camera`
 and `warm.keep_warm` call it)."""
 
