@@ -111,3 +111,31 @@ def test_same_input_same_bytes(tmp_path):
     assert files == sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
     for f in files:
         assert (a / f).read_bytes() == (b / f).read_bytes(), f
+
+
+@pytest.mark.parametrize("content", ["color", "smooth", "noisy", "sparse"])
+def test_png_modes_are_lossless(tmp_path, content):
+    import cv2
+
+    from shelftote import images
+
+    rng = np.random.default_rng(0)
+    img16 = rng.integers(0, 65536, (48, 64), dtype=np.uint16)
+    img8 = rng.integers(0, 256, (48, 64), dtype=np.uint8)
+    for img in (img16, img8):
+        images.write_png(tmp_path / "a.png", img, content)
+        assert np.array_equal(cv2.imread(str(tmp_path / "a.png"), cv2.IMREAD_UNCHANGED), img)
+    rgb = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    images.write_color(tmp_path / "c.png", rgb)
+    assert np.array_equal(images.read_color(tmp_path / "c.png"), rgb)
+    with pytest.raises(TypeError):
+        images.encode_png(rgb)
+
+
+def test_deci_mm_encoding_is_exact_and_saturates():
+    from shelftote import images
+
+    raw = np.arange(0, 65536, dtype=np.uint16).reshape(256, 256)
+    assert np.array_equal(images.encode_deci_mm(images.decode_deci_mm(raw)), raw)
+    odd = np.array([np.nan, np.inf, -np.inf, -0.1, 7.0, 0.00004, 0.00005001], np.float32)
+    assert images.encode_deci_mm(odd).tolist() == [0, 65535, 0, 0, 65535, 0, 1]

@@ -241,3 +241,28 @@ def test_selfsup_labels_reach_f_08_on_easy_scenes(tmp_path):
     assert r["table"]["shelf"]["n_objects"] == 1 and r["table"]["tote"]["n_objects"] == 1
     ds = Dataset(out)
     assert [o.obj_id for o in ds.scene("test", 0).objects] == [1] and [o.obj_id for o in ds.scene("test", 1).objects] == [1]
+
+
+def test_view_cosine_and_box_muller_normals():
+    from generators.cameras import REALSENSE
+    from generators.sensor import standard_normal, view_cosine
+
+    h, w = REALSENSE.height, REALSENSE.width
+    facing = np.zeros((h, w, 3), np.float32)
+    facing[..., 2] = -1.0  # a wall facing the camera (OpenCV axes: normal towards -z)
+    c = view_cosine(facing, REALSENSE)
+    # |cos| = the ray's z component: 1 at the principal point, fx / sqrt(fx^2 + dx^2 + dy^2) at a corner
+    assert c[240, 320] == pytest.approx(1.0, abs=1e-5)
+    assert c[0, 0] == pytest.approx(615 / np.sqrt(615 ** 2 + 319.5 ** 2 + 239.5 ** 2), abs=1e-5)
+    tilted = np.zeros((h, w, 3), np.float32)
+    tilted[...] = (0.36, 0.48, -0.8)
+    gl = np.zeros((h, w, 4), np.float32)
+    gl[...] = (0.36, -0.48, 0.8, 0.0)  # the same normal in OpenGL axes (y up, z backwards), 4 channels as SAPIEN's
+    ct = view_cosine(tilted, REALSENSE)
+    assert ct[240, 320] == pytest.approx(0.8, abs=2e-3)  # half a pixel off the principal point
+    assert np.allclose(view_cosine(gl, REALSENSE, opengl=True), ct, atol=1e-6)
+    assert not np.allclose(view_cosine(gl, REALSENSE), ct, atol=1e-3)
+    z = standard_normal(np.random.default_rng(3), (480, 640))
+    assert z.dtype == np.float32 and abs(z.mean()) < 0.01 and abs(z.std() - 1) < 0.01
+    assert abs(float(((z > 1) & (z < 2)).mean()) - 0.1359) < 0.003  # the normal's mass between 1 and 2 sigma
+    assert np.array_equal(z, standard_normal(np.random.default_rng(3), (480, 640)))
