@@ -395,8 +395,12 @@ class _RecognitionMethod:
         self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(CHECKPOINT_NAME)
 
     def _model(self) -> Recognizer:
-        key = str(self.checkpoint.resolve())
-        if key not in _LOADED:  # one load (and one embedding cache) shared by the variants of a run
+        # one load (and one embedding cache) shared by the variants of a run; a checkpoint rewritten since
+        # (retrained in the same process) has another modification time and is loaded again
+        st = self.checkpoint.stat() if self.checkpoint.is_file() else None
+        key = (str(self.checkpoint.resolve()), st and st.st_mtime_ns, st and st.st_size)
+        if key not in _LOADED:
+            _LOADED.clear()
             _LOADED[key] = Recognizer.load(self.checkpoint)
         model = _LOADED[key]
         need = ("k-net", "n-net") if self.variant == "two-stage" else (self.variant,)

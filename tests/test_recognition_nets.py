@@ -126,3 +126,19 @@ def test_unknown_variant_and_incomplete_set_are_one_line(tmp_path, products):
     assert r.returncode == 2 and "resnet" in r.stderr and "Traceback" not in r.stderr
     r = shelftote_cli("train", "recognition", "--data", str(tmp_path), "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "objects.json" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_rewritten_checkpoint_is_loaded_again(trained, monkeypatch):
+    models, _, _ = trained
+    ck = models / "recognition" / "model.pt"
+    loads = []
+    real = rn.Recognizer.load.__func__
+    monkeypatch.setattr(rn.Recognizer, "load", classmethod(lambda cls, p: loads.append(p) or real(cls, p)))
+    monkeypatch.setattr(rn, "_LOADED", {})
+    a, b = rn.RecogKNet(ck), rn.RecogNNet(ck)
+    a._model(), b._model()
+    assert len(loads) == 1  # the variants of a run share one load
+    st = ck.stat()
+    os.utime(ck, ns=(st.st_atime_ns, st.st_mtime_ns + 10 ** 9))  # as retraining in this process would leave it
+    b._model()
+    assert len(loads) == 2
