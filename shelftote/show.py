@@ -26,13 +26,21 @@ def silhouette(vertices_m: np.ndarray, faces: np.ndarray, obj_to_cam: np.ndarray
     Triangles with a vertex behind the camera are skipped. `closed`: the mesh is watertight, so the triangles
     facing one way (in the image) already cover the silhouette and the others are skipped. `convex`: where
     the mesh lies wholly in front of the camera, its silhouette is the convex hull of its projected vertices,
-    filled at once."""
+    filled at once with a renderer's rule (pixel centres inside); the triangle fills include their outlines, a
+    band of about half a pixel."""
     intr = frame.intrinsics
     uv, z = project(apply(obj_to_cam, vertices_m), intr)
     mask = np.zeros((intr.height, intr.width), np.uint8)
     px = np.round(uv * 4).astype(np.int32)  # 2 fractional bits
     if convex and (z > 1e-3).all():
         cv2.fillConvexPoly(mask, cv2.convexHull(px), 1, lineType=cv2.LINE_8, shift=2)
+        # the fill includes its outline; keep, as a renderer does, only the pixels whose centres lie inside
+        hull = cv2.convexHull(uv.astype(np.float32))[:, 0].astype(np.float64)
+        ys, xs = np.nonzero(mask & ~cv2.erode(mask, np.ones((3, 3), np.uint8)))
+        edge = np.roll(hull, -1, axis=0) - hull
+        side = edge[None, :, 0] * (ys[:, None] - hull[None, :, 1]) - edge[None, :, 1] * (xs[:, None] - hull[None, :, 0])
+        outside = ~((side >= 0).all(axis=1) | (side <= 0).all(axis=1))
+        mask[ys[outside], xs[outside]] = 0
         return mask.view(bool)
     tris = px[faces[(z[faces] > 1e-3).all(axis=1)]]
     if closed:

@@ -131,6 +131,36 @@ def test_generated_scene_reads_back_and_is_consistent(two_scenes):
 
 
 @needs_vulkan
+def test_full_masks_are_whole_silhouettes_hidden_only_by_nearer_surfaces(two_scenes):
+    """Where a full mask is not visible, something nearer than the object hides it (a too-large full mask would
+    reach the bin walls behind), and the scenes hold occluded objects. Pixels at the mask's edge are left out:
+    non-convex objects' triangle fills include a half-pixel outline. (That full masks are complete is
+    test_geometry's silhouette test.)"""
+    import cv2
+
+    import trimesh
+
+    from shelftote.transforms import apply, inv
+
+    ds = Dataset(two_scenes)
+    occlusions = []
+    for sc in ds.scenes():
+        verts = {oid: np.asarray(trimesh.load(ds.model_path(oid), process=False, force="mesh").vertices) / 1000.0
+                 for oid in {o.obj_id for o in sc.objects}}
+        for fr in sc.frames[::3]:
+            for g, inst in sc.posed_objects():
+                full = fr.mask(g, visible=False)
+                hidden = cv2.erode(full.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~fr.mask(g)
+                if hidden.sum() < 20:
+                    continue
+                z_far = apply(inv(fr.cam_to_world_true) @ inst.obj_to_world, verts[inst.obj_id])[:, 2].max()
+                d = fr.depth_clean[hidden]
+                assert (d > 0).mean() > 0.99 and (d < z_far + 0.005).mean() > 0.98, (sc.scene_id, fr.im_id, inst.name)
+        occlusions += [o.occlusion for o in sc.objects]
+    assert max(occlusions) > 0.3
+
+
+@needs_vulkan
 def test_depth_lies_on_the_posed_model_surface(two_scenes):
     """Clean depth under each visible mask, back-projected with the true camera pose, within 1 cm of the posed
     model surface for >= 95 % of its pixels; the sensor-model depth within 1 cm for most of them."""
