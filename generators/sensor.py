@@ -109,7 +109,7 @@ def apply_depth_model(depth_m: np.ndarray, intr: Intrinsics, no_depth_mask: np.n
     keep = clean > 0
     if cfg.missing_depth:
         if view_cos is None:
-            ray = _rays(intr)
+            ray = _signed_rays(intr, 3, False)  # the cached viewing rays
             pts = ray / ray[..., 2:3] * clean[..., None]
             view_cos = view_cosine(surface_normals(pts.astype(np.float64)).astype(np.float32), intr)
         # where a normal is undefined (all zeros), cos is 0: only pixels with depth count (the rest stay 0)

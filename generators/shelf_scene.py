@@ -246,12 +246,12 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
         pic = convert_pictures(raw)
         color, depth_clean = pic["color"], pic["depth"]
         inst = instance_map(pic["seg"], kept_ids)
-        w2c = inv(T_true)
+        w2c, view = inv(T_true), Frame(k, intr, T_true)
         masks = {}
         for i, (_, oid, T_obj) in enumerate(kept):
             vis = inst == i
             a = assets[oid]
-            full = silhouette(a.vertices, a.faces, w2c @ T_obj, Frame(k, intr, T_true), a.convex, a.closed) | vis
+            full = silhouette(a.vertices, a.faces, w2c @ T_obj, view, a.convex, a.closed) | vis
             masks[i] = (full, vis)
             full_px[k, i], vis_px[k, i] = np.count_nonzero(full), np.count_nonzero(vis)
         label = np.take(label_of, inst + 1)
