@@ -14,9 +14,11 @@ def score_main(argv: list[str]) -> int:
                                 "object (NaN as null).")
     sub = p.add_subparsers(dest="task", required=True)
     s = sub.add_parser("pose")
-    s.add_argument("--gt", required=True, help="ground truth BOP pose CSV")
+    s.add_argument("--gt", required=True, help="ground truth: a BOP pose CSV, or a canonical dataset folder")
     s.add_argument("--pred", required=True, help="estimates BOP pose CSV")
-    s.add_argument("--models-info", required=True, help="models_info.json (obj_OBJID.ply beside it for bop)")
+    s.add_argument("--models-info", help="models_info.json (obj_OBJID.ply beside it for bop); default with a "
+                                         "dataset: its models/models_info.json")
+    s.add_argument("--split", default="test", help="with a dataset as --gt: which split")
     s.add_argument("--metric", choices=["apc16", "bop"], default="apc16")
     s.add_argument("--errors", help="write one row per scored estimate to this CSV")
     s.add_argument("--intrinsics", help="3x3 camera matrix file, for MSPD of per-image poses")
@@ -31,7 +33,7 @@ def score_main(argv: list[str]) -> int:
     s.add_argument("--lenient", action="store_true")
     a = p.parse_args(argv)
     if a.task == "pose":
-        out = score.score_pose(a.gt, a.pred, a.models_info, a.metric, a.errors, a.intrinsics, a.lenient)
+        out = score.score_pose(a.gt, a.pred, a.models_info, a.metric, a.errors, a.intrinsics, a.lenient, a.split)
     elif a.task == "suction":
         out = score.score_suction(a.labels, a.pred)
     elif a.task == "grasp":

@@ -38,10 +38,17 @@ def dataset_hash(ds: Dataset) -> str:
     return h.hexdigest()
 
 
-def _flags(obj_ids) -> dict[str, np.ndarray]:
+def _flags(obj_ids, models_info: dict[int, dict]) -> dict[str, np.ndarray]:
+    """Per item: the deformable / no-depth / thin flags of its object, from the dataset's models_info.json (which
+    holds the benchmark's objects.mat flags where it was converted with them), else from the catalogue."""
     cat = Catalog()
-    return {f: np.array([cat.by_id(int(o)).is_(f) if 1 <= int(o) <= 39 else False for o in obj_ids], bool)
-            for f in ("deformable", "no_depth", "thin")}
+
+    def flag(o: int, f: str) -> bool:
+        if f in models_info.get(o, {}):
+            return bool(models_info[o][f])
+        return cat.by_id(o).is_(f) if 1 <= o <= len(cat) else False
+
+    return {f: np.array([flag(int(o), f) for o in obj_ids], bool) for f in ("deformable", "no_depth", "thin")}
 
 
 # --- pose ---------------------------------------------------------------------------------------------------
@@ -145,7 +152,7 @@ def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True)
         v, e, c = scene_attr.get(int(est.scene_id[i]), ("synthetic", "shelf", 0))
         venue.append(v); env.append(e); clutter.append(c)
         occ.append(attrs["occ"][g] if g >= 0 else None)
-    fl = _flags(est.obj_id)
+    fl = _flags(est.obj_id, ds.models_info)
     bm = breakdowns.masks(venue, env, clutter, occ, fl["deformable"], fl["no_depth"], fl["thin"])
     table = {col: pose_scoring.apc16_accumulate(match, bm[col]) for col in BREAKDOWN_COLUMNS}
     per_object = {}
@@ -244,7 +251,7 @@ def evaluate_segmentation(ds: Dataset, split: str, pred_root: Path) -> dict:
                           "env": sc.environment, "clutter": sc.clutter, "occ": float(np.mean(occ)) if occ else None})
     if not items:
         raise InputError(ds.root, f"split {split!r} has no segmentation labels to score")
-    fl = _flags([it["obj_id"] for it in items])
+    fl = _flags([it["obj_id"] for it in items], ds.models_info)
     bm = breakdowns.masks([it["venue"] for it in items], [it["env"] for it in items],
                           [it["clutter"] for it in items], [it["occ"] for it in items],
                           fl["deformable"], fl["no_depth"], fl["thin"])

@@ -39,9 +39,24 @@ def _take(rows: PoseRows, keep: np.ndarray) -> PoseRows:
 
 
 def score_pose(gt_csv, pred_csv, models_info_path, metric: str, errors_csv=None, intrinsics=None,
-               lenient: bool = False) -> dict:
+               lenient: bool = False, split: str = "test") -> dict:
+    """`gt_csv`: a ground-truth pose CSV, or a canonical dataset folder (its `split`'s world-frame poses; then
+    `models_info_path` defaults to the dataset's models/models_info.json)."""
+    if Path(gt_csv).is_dir():
+        from shelftote.bop import Dataset
+
+        from .harness import pose_ground_truth
+
+        ds = Dataset(gt_csv)
+        if split not in ds.splits():
+            raise InputError(gt_csv, f"no split {split!r} (have {', '.join(ds.splits()) or 'none'})")
+        gt, _ = pose_ground_truth(ds, split)
+        models_info_path = models_info_path or ds.root / "models" / "models_info.json"
+    else:
+        if models_info_path is None:
+            raise InputError(None, "--models-info is needed when --gt is a CSV file")
+        gt, _ = read_pose_csv(gt_csv, allow_nan=False)
     models_info = read_models_info(models_info_path)
-    gt, _ = read_pose_csv(gt_csv, allow_nan=False)
     est, problems = read_pose_csv(pred_csv, lenient=lenient)
     est = _check_known(pred_csv, est, gt, models_info, lenient, problems)
     if metric == "apc16":

@@ -30,7 +30,7 @@ from .catalog import BIN_IDS, Catalog
 from .errors import InputError
 from .predictions import PoseRows
 from .scene import Frame, ObjectInstance, Scene
-from .transforms import rigid_problem
+from .transforms import apply, inv, rigid_problem
 
 PIVOT = {"shelf": 7, "tote": 0}
 WIDTH, HEIGHT = 640, 480
@@ -215,15 +215,80 @@ def read_scene(scene_dir: str | Path, scene_id: int, catalog: Catalog, *, venue:
             if not p.is_file():
                 raise InputError(p, "file not found (cam.info.txt lists this frame)")
         segm_p = scene_dir / "segm" / f"frame-{k:06d}.segm.png"
+        hdr = images.png_header(depth_p)
+        if hdr is not None and hdr[2:] != (16, 0):  # checked now: a color image here would convert "fine"
+            raise InputError(depth_p, f"expected a single-channel 16-bit PNG (APC 2016 depth), got a "
+                                      f"{hdr[2]}-bit PNG of color type {hdr[3]}")
         frames.append(Frame(
             im_id=k, intrinsics=intr, cam_to_world=T,
             color_source=(lambda p=color_p: images.read_color(p, (HEIGHT, WIDTH))),
             depth_source=(lambda p=depth_p: images.read_depth_apc2016(p, (HEIGHT, WIDTH))),
             label_source=(lambda p=segm_p: read_segm_label(p)) if segm_p.is_file() else None,
+            color_png=str(color_p) if images.is_rgb8_png(color_p, (HEIGHT, WIDTH)) else None,
         ))
     objects = [ObjectInstance(catalog.id_of(o), o) for o in ci.objects]
     return Scene(scene_id=scene_id, environment=ci.environment, bin_id=ci.bin_id, venue=venue, objects=objects,
                  frames=frames, name=name or scene_dir.name, split=split, extra=extra)
+
+
+def attach_masks(scene: Scene, meshes: dict[int, tuple[np.ndarray, np.ndarray]]) -> None:
+    """Per-instance full and visible masks of a posed real scene, rendered from the object scans (`meshes`:
+    {obj_id: (vertices m, faces)}; instances without a scan get none). Full: the pixels the posed model covers.
+    Visible: of those, the pixels where the view's `segm` label shows the object, split between duplicates of
+    an object by which one's model is nearer; in views without a label, the pixels where this model is the
+    nearest of the rendered ones. Masks are computed when a frame's masks are first read."""
+    from .render import DepthRenderer, projected_box
+
+    rendered = [(g, inst) for g, inst in scene.posed_objects() if inst.obj_id in meshes]
+    if not rendered:
+        return
+    r = DepthRenderer()
+    verts = []
+    for _, inst in rendered:
+        v, f = meshes[inst.obj_id]
+        verts.append(apply(inst.obj_to_world, v))
+        r.add(verts[-1], f)
+    r.warm()  # build every ray-casting scene now: frames are written from several threads
+
+    def compute(fr: Frame, memo: dict) -> dict:
+        if memo:
+            return memo
+        w2c = inv(fr.cam_to_world)
+        boxes = [projected_box(v, w2c, fr.intrinsics) for v in verts]
+        depths = [r.render(fr.cam_to_world, fr.intrinsics, b, only=k)[0] if b else None
+                  for k, b in enumerate(boxes)]
+        label = fr.label
+        nearest = None
+        if label is None:
+            nearest = r.render(fr.cam_to_world, fr.intrinsics, _union(boxes))[1]
+        for k, (g, inst) in enumerate(rendered):
+            if depths[k] is None:
+                full = np.zeros((fr.intrinsics.height, fr.intrinsics.width), bool)
+                memo[g] = (full, full)
+                continue
+            full = depths[k] > 0
+            if label is None:
+                vis = nearest == k
+            else:
+                vis = full & (label == inst.obj_id)
+                for j, (_, other) in enumerate(rendered):  # a duplicate nearer at a pixel takes it
+                    if j != k and other.obj_id == inst.obj_id and depths[j] is not None:
+                        vis &= ~((depths[j] > 0) & (depths[j] < depths[k]))
+            memo[g] = (full, vis)
+        return memo
+
+    for fr in scene.frames:
+        memo: dict = {}
+        for g, _ in rendered:
+            fr.mask_sources[g] = (lambda fr=fr, memo=memo, g=g: compute(fr, memo)[g][0],
+                                  lambda fr=fr, memo=memo, g=g: compute(fr, memo)[g][1])
+
+
+def _union(boxes):
+    boxes = [b for b in boxes if b]
+    if not boxes:
+        return (0, 0, 0, 0)
+    return (min(b[0] for b in boxes), min(b[1] for b in boxes), max(b[2] for b in boxes), max(b[3] for b in boxes))
 
 
 def read_segm_label(path: Path) -> np.ndarray:
@@ -257,11 +322,10 @@ def read_confidences(scene_dir: Path, objects: list[str], n_frames: int):
     return thresholds, load
 
 
-# --- .mat prediction lists -------------------------------------------------------------------------------------
+# --- .mat files: prediction and label lists, object properties ------------------------------------------------
 
-def read_predictions_mat(path: str | Path, catalog: Catalog) -> list[dict]:
-    """Entries of the original `predictions.mat`: scene name, object id, 4x4 world pose (m), confidence,
-    segmentation precision and recall."""
+def _load_mat(path: Path, variable: str) -> np.ndarray:
+    """The cell array `variable` of a MATLAB .mat file, flattened (one cell per entry)."""
     import scipy.io
 
     path = Path(path)
@@ -269,33 +333,149 @@ def read_predictions_mat(path: str | Path, catalog: Catalog) -> list[dict]:
         raise InputError(path, "file not found")
     try:
         m = scipy.io.loadmat(str(path))
-    except (ValueError, OSError, NotImplementedError) as e:
-        raise InputError(path, f"not a MATLAB .mat file ({e})") from None
-    key = "predictions" if "predictions" in m else "labels" if "labels" in m else None
-    if key is None:
-        raise InputError(path, "holds neither 'predictions' nor 'labels'")
+    except Exception as e:  # scipy raises ValueError, TypeError, OSError... on damaged or foreign files
+        raise InputError(path, f"not a readable MATLAB .mat file ({type(e).__name__}: {e})") from None
+    if variable not in m:
+        have = ", ".join(k for k in m if not k.startswith("__")) or "none"
+        raise InputError(path, f"holds no variable {variable!r} (variables: {have})")
+    cells = np.asarray(m[variable])
+    if cells.dtype != object:
+        raise InputError(path, f"{variable!r} must be a cell array of structs, got a {cells.dtype} array")
+    return cells.reshape(-1)
+
+
+class _Entry:
+    """One struct of a cell array, with field access that names the file, entry and field on error."""
+
+    def __init__(self, path: Path, variable: str, index: int, cell):
+        self.path, self.variable, self.index = path, variable, index
+        s = np.asarray(cell)
+        if s.dtype == object and s.size == 1:  # a cell holding the struct
+            s = np.asarray(s.reshape(-1)[0])
+        if s.dtype.names is None or s.size != 1:
+            self.fail("is not a struct")
+        self.s = s.reshape(-1)[0]
+
+    def fail(self, what: str):
+        raise InputError(self.path, f"{self.variable}{{{self.index}}} {what}", row=None)
+
+    def raw(self, field: str):
+        if field not in self.s.dtype.names:
+            self.fail(f"has no field {field!r} (fields: {', '.join(self.s.dtype.names)})")
+        return np.asarray(self.s[field])
+
+    def text(self, field: str) -> str:
+        v = self.raw(field)
+        if v.dtype.kind not in "US" or v.size != 1:
+            self.fail(f"field {field!r} must be a string")
+        return str(v.reshape(-1)[0])
+
+    def matrix(self, field: str, shape: tuple[int, ...]) -> np.ndarray:
+        v = self.raw(field)
+        if v.dtype.kind not in "fiub" or v.shape != shape:
+            self.fail(f"field {field!r} must be a {'x'.join(map(str, shape))} numeric matrix, "
+                      f"got {v.dtype} with shape {'x'.join(map(str, v.shape))}")
+        return v.astype(np.float64)
+
+    def numbers(self, field: str) -> np.ndarray:
+        v = self.raw(field)
+        if v.dtype.kind not in "fiub":
+            self.fail(f"field {field!r} must be numeric, got {v.dtype}")
+        return v.astype(np.float64).reshape(-1)
+
+    def number(self, field: str, default: float | None = None) -> float:
+        if default is not None and field not in self.s.dtype.names:
+            return default
+        v = self.numbers(field)
+        if v.size != 1:
+            self.fail(f"field {field!r} must be one number, got {v.size}")
+        return float(v[0])
+
+
+def _entries(path: Path, variable: str) -> list[_Entry]:
+    path = Path(path)
+    return [_Entry(path, variable, i, c) for i, c in enumerate(_load_mat(path, variable), start=1)]
+
+
+def _object_name(e: _Entry, catalog: Catalog) -> str:
+    name = e.text("objectName")
+    if name not in catalog.names():
+        e.fail(f"names an unknown object {name!r}")
+    return name
+
+
+def read_predictions_mat(path: str | Path, catalog: Catalog) -> list[dict]:
+    """Entries of the original `predictions.mat` (variable `predictions`: cells with sceneName, objectName,
+    objectPose 4x4 world-frame meters, confidence, segmPrecision, segmRecall)."""
     out = []
-    for i, cell in enumerate(np.asarray(m[key]).reshape(-1), start=1):
-        e = np.asarray(cell).reshape(-1)[0]
-        try:
-            scene = str(np.asarray(e["sceneName"]).reshape(-1)[0])
-            obj = str(np.asarray(e["objectName"]).reshape(-1)[0])
-            pose = np.asarray(e["objectPose"], dtype=np.float64).reshape(4, 4)
-        except (ValueError, KeyError, IndexError) as err:
-            raise InputError(path, f"entry is missing sceneName/objectName/objectPose ({err})", row=i) from None
-        if obj not in catalog.names():
-            raise InputError(path, f"unknown object {obj!r}", row=i)
-
-        def num(field: str) -> float:
-            try:
-                return float(np.asarray(e[field]).reshape(-1)[0])
-            except (ValueError, KeyError, IndexError):
-                return float("nan")
-
-        out.append({"scene": scene, "obj_id": catalog.id_of(obj), "obj_to_world": pose,
-                    "confidence": num("confidence"), "segm_precision": num("segmPrecision"),
-                    "segm_recall": num("segmRecall"), "occlusion": num("occlusion")})
+    for e in _entries(Path(path), "predictions"):
+        obj = _object_name(e, catalog)
+        out.append({"scene": e.text("sceneName"), "obj_id": catalog.id_of(obj),
+                    "obj_to_world": e.matrix("objectPose", (4, 4)), "confidence": e.number("confidence"),
+                    "segm_precision": e.number("segmPrecision", float("nan")),
+                    "segm_recall": e.number("segmRecall", float("nan"))})
     return out
+
+
+def read_labels_mat(path: str | Path, catalog: Catalog) -> dict[str, list[dict]]:
+    """The benchmark's ground truth, `labels.mat` (variable `labels`: cells with sceneName, objectName,
+    objectPose 4x4 object-to-world in meters, occlusion in percent, a number or one per view) ->
+    {scene name: [{"name", "obj_id", "obj_to_world", "occlusion" (fraction: the nanmean over views / 100, as
+    `getError.m` averages it; None when every view is NaN), "entry" (1-based cell index)}]} in file order.
+    Duplicated objects are several cells with the same scene and object name."""
+    from .transforms import rigid_problem
+
+    out: dict[str, list[dict]] = {}
+    for e in _entries(Path(path), "labels"):
+        obj = _object_name(e, catalog)
+        T = e.matrix("objectPose", (4, 4))
+        problem = rigid_problem(T, tol=1e-3)
+        if problem:
+            e.fail(f"objectPose is not a rigid transform: {problem}")
+        occ = e.numbers("occlusion")
+        finite = occ[np.isfinite(occ)]
+        if (finite < 0).any() or (finite > 100).any():
+            e.fail(f"occlusion must be a percentage in [0, 100], got {finite.min():g}..{finite.max():g}")
+        out.setdefault(e.text("sceneName"), []).append(
+            {"name": obj, "obj_id": catalog.id_of(obj), "obj_to_world": T, "entry": e.index,
+             "occlusion": float(finite.mean()) / 100.0 if len(finite) else None})
+    return out
+
+
+def read_objects_mat(path: str | Path, catalog: Catalog) -> dict[int, dict]:
+    """The benchmark's object properties, `objects.mat` (variable `objects`: one cell per object in
+    `objectNames.mat` order, with xSymmetry, ySymmetry, zSymmetry in {0, 90, 180, 360} and the logical flags
+    isDeformable, noDepth, isThin) -> {obj_id: {"symmetry": (x, y, z), "deformable", "no_depth", "thin"}}."""
+    entries = _entries(Path(path), "objects")
+    if len(entries) != len(catalog):
+        raise InputError(path, f"'objects' has {len(entries)} cells, expected {len(catalog)} "
+                               "(one per object, in objectNames.mat order)")
+    out = {}
+    for oid, e in enumerate(entries, start=1):
+        sym = tuple(e.number(f) for f in ("xSymmetry", "ySymmetry", "zSymmetry"))
+        if any(s not in (0, 90, 180, 360) for s in sym):
+            e.fail(f"symmetries must be 0, 90, 180 or 360, got {sym}")
+        flags = {k: e.number(f) for k, f in (("deformable", "isDeformable"), ("no_depth", "noDepth"),
+                                             ("thin", "isThin"))}
+        for k, v in flags.items():
+            if v not in (0, 1):
+                e.fail(f"flag {k} must be logical (0 or 1), got {v:g}")
+        out[oid] = {"symmetry": tuple(int(s) for s in sym), **{k: bool(v) for k, v in flags.items()}}
+    return out
+
+
+def attach_ground_truth(scene: Scene, labels: list[dict], path: Path) -> None:
+    """Give the scene's objects (the cam.info.txt list, duplicates included) the poses and occlusions of their
+    `labels.mat` entries: each entry takes the first object of its name not yet posed, in list order."""
+    free = list(scene.objects)
+    for lab in labels:
+        k = next((i for i, o in enumerate(free) if o.name == lab["name"]), None)
+        if k is None:
+            n_list = sum(o.name == lab["name"] for o in scene.objects)
+            raise InputError(path, f"labels{{{lab['entry']}}}: scene {scene.name!r} lists {n_list} "
+                                   f"{lab['name']!r} in cam.info.txt but labels.mat has more")
+        inst = free.pop(k)
+        inst.obj_to_world, inst.occlusion = lab["obj_to_world"], lab["occlusion"]
 
 
 def predictions_to_rows(entries: list[dict], scene_ids: dict[str, int]) -> PoseRows:

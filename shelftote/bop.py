@@ -78,30 +78,19 @@ def _write_mask(path: Path, mask: np.ndarray) -> None:
 
 
 def write_scene(scene_dir: Path, scene: Scene, threads: int = 2) -> None:
-    """Write one scene. Images are taken from the frames' sources; absent layers are skipped. PNG encoding
-    runs in `threads` threads (OpenCV releases the GIL); the files do not depend on their number."""
+    """Write one scene. Images are taken from the frames' sources; absent layers are skipped. Frames are
+    decoded and encoded in `threads` threads (OpenCV releases the GIL); the files do not depend on their
+    number."""
     from concurrent.futures import ThreadPoolExecutor
 
-    pool = ThreadPoolExecutor(max(1, threads))
-    pending = []
-
-    def put(fn, path, *args):
-        pending.append(pool.submit(fn, path, *args))
-
-    try:
-        _write_scene(Path(scene_dir), scene, put)
-        for f in pending:
-            f.result()
-    finally:
-        pool.shutdown(wait=True)
-
-
-def _write_scene(scene_dir: Path, scene: Scene, put) -> None:
+    scene_dir = Path(scene_dir)
     for sub in ("rgb", "depth"):
         (scene_dir / sub).mkdir(parents=True, exist_ok=True)
     posed = scene.posed_objects()
-    cams, gts, gt_infos, true_poses = {}, {}, {}, {}
-    has_masks = False
+    with ThreadPoolExecutor(max(1, threads)) as pool:
+        jobs = [pool.submit(_write_frame, scene_dir, fr, posed) for fr in scene.frames]
+        gt_infos = {str(fr.im_id): job.result() for fr, job in zip(scene.frames, jobs)}
+    cams, gts, true_poses = {}, {}, {}
     for fr in scene.frames:
         key = str(fr.im_id)
         w2c_rec = inv(fr.cam_to_world)
@@ -110,43 +99,16 @@ def _write_scene(scene_dir: Path, scene: Scene, put) -> None:
         if fr.cam_to_world_true is not None:
             true_poses[key] = np.asarray(fr.cam_to_world_true).tolist()
         w2c = inv(fr.true_cam_to_world)  # per-image ground truth is relative to where the image was taken
-        color = fr.color
-        if color is not None:
-            put(images.write_color, scene_dir / "rgb" / f"{fr.im_id:06d}.png", color)
-        depth = fr.depth
-        if depth is not None:
-            put(_write_depth, scene_dir / "depth" / f"{fr.im_id:06d}.png", depth, "noisy")
-        clean = fr.depth_clean
-        if clean is not None:
-            (scene_dir / "depth_clean").mkdir(exist_ok=True)
-            put(_write_depth, scene_dir / "depth_clean" / f"{fr.im_id:06d}.png", clean, "smooth")
-        label = fr.label
-        if label is not None:
-            (scene_dir / "label").mkdir(exist_ok=True)
-            put(images.write_png, scene_dir / "label" / f"{fr.im_id:06d}.png", label.astype(np.uint8))
         gts[key] = []
-        infos = []
-        has_depth = None if depth is None else depth > 0
-        for gt_index, inst in posed:
+        for _, inst in posed:
             o2c = w2c @ inst.obj_to_world
             gts[key].append({"obj_id": inst.obj_id, "cam_R_m2c": _flat(o2c[:3, :3]),
                              "cam_t_m2c": _flat(o2c[:3, 3] * 1000.0)})
-            if gt_index in fr.mask_sources:
-                has_masks = True
-                full, visib = fr.mask(gt_index, visible=False), fr.mask(gt_index, visible=True)
-                for sub, m in (("mask", full), ("mask_visib", visib)):
-                    (scene_dir / sub).mkdir(exist_ok=True)
-                    put(_write_mask, scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png", m)
-                n_all, n_vis = int(np.count_nonzero(full)), int(np.count_nonzero(visib))
-                n_valid = int(np.count_nonzero(visib & has_depth)) if depth is not None else 0
-                infos.append({"bbox_obj": bbox(full), "bbox_visib": bbox(visib), "px_count_all": n_all,
-                              "px_count_valid": n_valid, "px_count_visib": n_vis,
-                              "visib_fract": (n_vis / n_all) if n_all else 0.0})
-        gt_infos[key] = infos
     _dump(scene_dir / "scene_camera.json", cams)
     _dump(scene_dir / "scene_gt.json", gts)
-    if has_masks:
-        _dump(scene_dir / "scene_gt_info.json", gt_infos)
+    if any(info is not None for infos in gt_infos.values() for info in infos):
+        _dump(scene_dir / "scene_gt_info.json",
+              {k: [NOT_RENDERED if i is None else i for i in infos] for k, infos in gt_infos.items()})
     gt_index_of = {id(inst): i for i, inst in posed}
     info = {
         "scene_id": scene.scene_id, "name": scene.name, "environment": scene.environment,
@@ -161,6 +123,50 @@ def _write_scene(scene_dir: Path, scene: Scene, put) -> None:
         info["cam_to_world_true"] = true_poses
     info.update(scene.extra)
     _dump(scene_dir / "scene_info.json", info)
+
+
+# scene_gt_info entry of an instance no mask was made for (no model to render it from): nothing rendered, as
+# bop_toolkit's calc_gt_info records an object that projects to no pixel
+NOT_RENDERED = {"bbox_obj": [-1, -1, -1, -1], "bbox_visib": [-1, -1, -1, -1], "px_count_all": 0,
+                "px_count_valid": 0, "px_count_visib": 0, "visib_fract": 0.0}
+
+
+def _write_frame(scene_dir: Path, fr: Frame, posed) -> list[dict | None]:
+    """Write one frame's images; returns its scene_gt_info entries (None for an instance without masks)."""
+    name = f"{fr.im_id:06d}.png"
+    if fr.color_png is not None:  # already an 8-bit RGB PNG of the frame: kept byte for byte
+        (scene_dir / "rgb" / name).write_bytes(Path(fr.color_png).read_bytes())
+    else:
+        color = fr.color
+        if color is not None:
+            images.write_color(scene_dir / "rgb" / name, color)
+    depth = fr.depth
+    if depth is not None:
+        _write_depth(scene_dir / "depth" / name, depth, "noisy")
+    clean = fr.depth_clean
+    if clean is not None:
+        (scene_dir / "depth_clean").mkdir(exist_ok=True)
+        _write_depth(scene_dir / "depth_clean" / name, clean, "smooth")
+    label = fr.label
+    if label is not None:
+        (scene_dir / "label").mkdir(exist_ok=True)
+        images.write_png(scene_dir / "label" / name, label.astype(np.uint8))
+    infos: list[dict | None] = []
+    has_depth = None if depth is None else depth > 0
+    for gt_index, _ in posed:
+        if gt_index not in fr.mask_sources:
+            infos.append(None)
+            continue
+        full, visib = fr.mask(gt_index, visible=False), fr.mask(gt_index, visible=True)
+        for sub, m in (("mask", full), ("mask_visib", visib)):
+            (scene_dir / sub).mkdir(exist_ok=True)
+            _write_mask(scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png", m)
+        n_all, n_vis = int(np.count_nonzero(full)), int(np.count_nonzero(visib))
+        n_valid = int(np.count_nonzero(visib & has_depth)) if depth is not None else 0
+        infos.append({"bbox_obj": bbox(full), "bbox_visib": bbox(visib), "px_count_all": n_all,
+                      "px_count_valid": n_valid, "px_count_visib": n_vis,
+                      "visib_fract": (n_vis / n_all) if n_all else 0.0})
+    return infos
 
 
 def write_models_info(models_dir: Path, entries: dict[int, dict]) -> None:
@@ -180,6 +186,9 @@ class Dataset:
             raise InputError(self.root, "dataset folder not found")
         info_path = self.root / "dataset_info.json"
         if not info_path.is_file():
+            if (self.root / ".convert.json").is_file():
+                raise InputError(self.root, "an interrupted conversion, not a complete dataset; run the same "
+                                            "`shelftote convert` command again to resume it")
             raise InputError(info_path, "not a shelftote dataset (no dataset_info.json); "
                                         "convert one with `shelftote convert` or download one")
         self.info = _load_json(info_path)
@@ -216,7 +225,10 @@ class Dataset:
     def summary(self) -> dict:
         """Counts for `shelftote info`."""
         out = {"name": self.name, "root": str(self.root), "splits": {}, "scenes": 0, "frames": 0,
-               "objects": 0, "environments": {}, "venues": {}}
+               "objects": 0, "posed": 0, "environments": {}, "venues": {}}
+        gt = self.info.get("ground_truth")
+        out["ground_truth_note"] = (None if not gt else f"converted without labels.mat" if not gt.get("labels")
+                                    else None)
         obj_ids = set()
         for s in self.splits():
             n_sc = n_fr = 0
@@ -230,6 +242,7 @@ class Dataset:
                 out["venues"][info["venue"]] = out["venues"].get(info["venue"], 0) + 1
                 obj_ids.update(o["obj_id"] for o in info["objects"])
                 out["objects"] += len(info["objects"])
+                out["posed"] += sum(o.get("obj_to_world") is not None for o in info["objects"])
             out["splits"][s] = {"scenes": n_sc, "frames": n_fr}
             out["scenes"] += n_sc
             out["frames"] += n_fr

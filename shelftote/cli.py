@@ -25,6 +25,11 @@ def _cmd_info(a) -> int:
           f"distinct objects {len(s['object_ids'])}, models {s['models']}")
     print("  environments: " + ", ".join(f"{k} {v}" for k, v in sorted(s["environments"].items())))
     print("  venues: " + ", ".join(f"{k} {v}" for k, v in sorted(s["venues"].items())))
+    if s["posed"]:
+        print(f"  ground truth: {s['posed']} of {s['objects']} object instances posed")
+    else:
+        why = s["ground_truth_note"] or "no object has a pose"
+        print(f"  ground truth: none ({why}); pose evaluation needs it")
     return 0
 
 
@@ -34,11 +39,19 @@ def _cmd_convert(a) -> int:
     if a.format == "apc2016":
         calib = False if a.no_calibration else (Path(a.calibration) if a.calibration else True)
         r = convert.convert_apc2016(a.src, a.dest, models_dir=a.models, venue=a.venue, calibration=calib,
-                                    overwrite=a.overwrite)
-        print(f"converted {r['scenes']} scenes, {r['frames']} frames, {r['objects']} objects -> {r['dest']}")
+                                    overwrite=a.overwrite, labels=a.labels, objects=a.objects)
+        gt = (f"{r['posed']} posed object instances from {r['labels']}" if r["labels"] else
+              "no labels.mat found: no ground-truth poses")
+        print(f"converted {r['scenes']} scenes, {r['frames']} frames, {r['objects']} objects ({gt}) -> {r['dest']}")
+        if r["label_scenes_not_found"]:
+            print(f"note: labels.mat names {len(r['label_scenes_not_found'])} scenes that were not converted, e.g. "
+                  f"{r['label_scenes_not_found'][0]!r}", file=sys.stderr)
     else:
         r = convert.convert_apc2016_predictions(a.src, a.dest, dataset=a.dataset)
-        print(f"converted {r['predictions']} predictions over {r['scenes']} scenes -> {r['out']}")
+        lo = r["left_out"]
+        left = (f"; left out {lo['predictions']} predictions of {lo['scenes']} scenes not in {a.dataset}"
+                if lo["scenes"] else "")
+        print(f"converted {r['predictions']} predictions over {r['scenes']} scenes -> {r['out']}{left}")
     return 0
 
 
@@ -166,7 +179,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--venue", choices=["office", "warehouse", "competition"], help="when the path does not say")
     s.add_argument("--calibration", help="a cam.poses file to apply (default: found beside the scenes)")
     s.add_argument("--no-calibration", action="store_true", help="keep the recorded camera poses")
-    s.add_argument("--dataset", help="apc2016-predictions: map scene names to this dataset's scene ids")
+    s.add_argument("--labels", help="apc2016: the benchmark's labels.mat (default: found at the benchmark root)")
+    s.add_argument("--objects", help="apc2016: the benchmark's objects.mat (default: found at the benchmark root)")
+    s.add_argument("--dataset", help="apc2016-predictions: map scene names to this dataset's scene ids (rows of "
+                                     "scenes it does not hold are left out)")
     s.add_argument("--overwrite", action="store_true")
     s.set_defaults(fn=_cmd_convert)
 

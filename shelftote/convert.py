@@ -2,20 +2,23 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
 import numpy as np
 
 from . import apc2016, bop, images
-from .atomic import atomic_dir
+from .atomic import atomic_dir, atomic_file
 from .catalog import Catalog, apc16_to_bop_symmetries
 from .errors import InputError
-from .predictions import confidence_path, write_pose_csv, write_thresholds
+from .predictions import confidence_path, pose_csv_text, write_thresholds
 from .procedural import object_mesh
 from .progress import track
 
 SPLIT_NAMES = ("train", "val", "test")
+VENUE_DIRS = ("office", "warehouse")
+STATE = ".convert.json"  # in an incomplete canonical dataset: what is being converted, so a re-run resumes it
 
 
 def _split_of(rel: Path) -> str:
@@ -25,59 +28,190 @@ def _split_of(rel: Path) -> str:
     return "test"
 
 
+def scene_name(scene_dir: Path, root: Path, names: dict[str, str] | None = None) -> str:
+    """The name the benchmark gives a scene folder, as its `labels.mat` and `predictions.mat` use it:
+    `names[rel]` where given (rel = the folder below `root`), else its last four path components
+    (venue/session/environment/scene-NNNN, as the original `runEval.m` cuts them) when those start with
+    office or warehouse, else its path below `root`."""
+    rel = scene_dir.relative_to(root).as_posix() if scene_dir != root else scene_dir.name
+    if names and rel in names:
+        return names[rel]
+    parts = scene_dir.resolve().parts
+    if len(parts) >= 4 and parts[-4] in VENUE_DIRS:
+        return "/".join(parts[-4:])
+    return rel
+
+
+def find_ground_truth(scene_dirs: list[Path], src: Path, filename: str) -> Path | None:
+    """`labels.mat` / `objects.mat` at the benchmark root: the nearest folder holding it among the folders
+    from the scenes' common parent up to `src`."""
+    common = Path(os.path.commonpath([str(d.parent) for d in scene_dirs]))
+    for d in [common, *common.parents]:
+        if (d / filename).is_file():
+            return d / filename
+        if d == src or src not in d.parents:
+            break
+    return None
+
+
 def convert_apc2016(src: str | Path, dest: str | Path, *, models_dir: str | Path | None = None,
                     venue: str | None = None, calibration: bool | Path = True, overwrite: bool = False,
-                    name: str | None = None) -> dict:
-    """APC 2016 scene folder (or tree of them) -> canonical dataset at `dest`.
+                    name: str | None = None, scene_names: dict[str, str] | None = None,
+                    labels: str | Path | None = None, objects: str | Path | None = None) -> dict:
+    """APC 2016 scene folder (or a tree of them, e.g. the benchmark root) -> canonical dataset at `dest`.
 
-    Scene ids follow the sorted relative paths; each scene's original name (its path below `src`) is kept in
-    `scene_info.json`. The original system's confidence maps, where a scene has `masks/`, are written as a
-    segmentation prediction folder `dest/predictions/apc2016-fcn/`. Models: the scans in `models_dir`
-    meshed (cached), else procedural stand-ins, for every object that appears.
+    Scene ids follow the sorted folder paths; each scene's benchmark name (`scene_name`) is kept in
+    `scene_info.json`. Ground truth: `labels` / `objects` (default: `labels.mat` / `objects.mat` at the benchmark
+    root, when there) give per-instance world poses and occlusion, written as `scene_gt.json` per view and the
+    objects of `scene_info.json`, with per-instance full and visible masks rendered from the scans (where
+    `models_dir` has them; the visible part is where the view's `segm` label shows the object); `objects.mat`'s
+    symmetries and flags replace the catalogue's in `models_info.json`. Without `labels.mat` the scenes import
+    without poses. The original system's confidence maps, where a scene has `masks/`, go to a segmentation
+    prediction folder `dest/predictions/apc2016-fcn/`. Models: the scans in `models_dir` meshed (cached), else
+    procedural stand-ins, for every object that appears.
+
+    Scene by scene: each scene is written to a temporary folder and renamed when complete, and
+    `dataset_info.json` is written last. An interrupted conversion resumes where it stopped when run again with
+    the same source and options (`overwrite` starts afresh).
     """
     src, dest = Path(src), Path(dest)
     catalog = Catalog(models_dir)
+    if models_dir is not None and not Path(models_dir).is_dir():
+        raise InputError(models_dir, "models folder not found (it should hold objects/NAME.ply scans)")
     scene_dirs = apc2016.find_scene_dirs(src)
     root = src if len(scene_dirs) > 1 or scene_dirs[0] != src else src.parent
-    if dest.exists() and not overwrite:
-        raise InputError(dest, "already exists (pass --overwrite to replace it)")
-    splits, obj_ids, n_frames = set(), set(), 0
-    with atomic_dir(dest, overwrite=overwrite) as tmp:
-        thresholds = {}
-        for sid, sdir in enumerate(track(scene_dirs, total=len(scene_dirs), description="convert", unit="scenes")):
-            rel = sdir.relative_to(root)
-            split = _split_of(rel)
-            scene = apc2016.read_scene(sdir, sid, catalog, venue=venue, name=rel.as_posix(), split=split,
-                                       calibration=calibration)
-            bop.write_scene(tmp / split / f"{sid:06d}", scene)
-            if "background_model" in scene.extra:  # the bin / tote scan, copied once
-                scan = tmp / scene.extra["background_model"]
-                if not scan.is_file():
-                    scan.parent.mkdir(parents=True, exist_ok=True)
-                    shutil.copyfile(apc2016.background_scan(catalog, scene.environment, scene.bin_id), scan)
-            splits.add(split)
-            obj_ids.update(o.obj_id for o in scene.objects)
-            n_frames += len(scene.frames)
-            conf = apc2016.read_confidences(sdir, [o.name for o in scene.objects], len(scene.frames))
-            if conf is not None:
-                thr, load = conf
-                pred_root = tmp / "predictions" / "apc2016-fcn"
-                thresholds[sid] = {catalog.id_of(o): t for o, t in thr.items()}
-                for fr in scene.frames:
-                    for obj in thr:
-                        p = confidence_path(pred_root, split, sid, fr.im_id, catalog.id_of(obj))
-                        p.parent.mkdir(parents=True, exist_ok=True)
-                        images.write_png(p, load(fr.im_id, obj))
-        if thresholds:
-            write_thresholds(tmp / "predictions" / "apc2016-fcn", thresholds)
-        write_models(tmp / "models", catalog, sorted(obj_ids))
-        bop.write_dataset_info(tmp, name or dest.name, sorted(splits),
-                               {"source": {"format": "apc2016", "path": str(src)}, "objects": catalog.names()})
-    return {"scenes": len(scene_dirs), "frames": n_frames, "objects": len(obj_ids), "dest": str(dest)}
+    labels_p = Path(labels) if labels else find_ground_truth(scene_dirs, src, "labels.mat")
+    objects_p = Path(objects) if objects else find_ground_truth(scene_dirs, src, "objects.mat")
+    gt = apc2016.read_labels_mat(labels_p, catalog) if labels_p else {}
+    props = apc2016.read_objects_mat(objects_p, catalog) if objects_p else {}
+    state = {"format": "apc2016", "src": str(src.resolve()), "scenes": len(scene_dirs),
+             "models": None if models_dir is None else str(Path(models_dir).resolve()), "venue": venue,
+             "calibration": str(calibration), "scene_names": scene_names or {},
+             "labels": _file_id(labels_p), "objects": _file_id(objects_p), "version": 1}
+    _prepare_dest(dest, state, overwrite)
+    try:
+        return _convert_scenes(src, dest, root, scene_dirs, catalog, gt, props, labels_p, objects_p, venue,
+                               calibration, name, scene_names)
+    except BaseException as e:
+        done = [p for split in SPLIT_NAMES for p in (dest / split).glob("[0-9]*") if p.is_dir()]
+        if not done:  # nothing worth resuming: leave nothing behind
+            shutil.rmtree(dest, ignore_errors=True)
+        elif isinstance(e, InputError):
+            e.message += f" ({len(done)} scenes converted so far are kept: run the same command again to resume)"
+            e.args = (e.line(),)
+        raise
 
 
-def write_models(models_dir: Path, catalog: Catalog, obj_ids: list[int]) -> None:
-    """obj_XXXXXX.ply in millimetres + models_info.json for `obj_ids` (scan meshes where available)."""
+def _convert_scenes(src, dest, root, scene_dirs, catalog, gt, props, labels_p, objects_p, venue, calibration,
+                    name, scene_names) -> dict:
+    names = {d: scene_name(d, root, scene_names) for d in scene_dirs}
+    meshes = _scan_meshes(catalog, gt, names.values())
+    splits, obj_ids, n_frames, n_posed, thresholds = set(), set(), 0, 0, {}
+    used_names = set()
+    for sid, sdir in enumerate(track(scene_dirs, total=len(scene_dirs), description="convert", unit="scenes")):
+        split = _split_of(sdir.relative_to(root) if sdir != root else Path(sdir.name))
+        scene = apc2016.read_scene(sdir, sid, catalog, venue=venue, name=names[sdir], split=split,
+                                   calibration=calibration)
+        used_names.add(scene.name)
+        if scene.name in gt:
+            apc2016.attach_ground_truth(scene, gt[scene.name], labels_p)
+            apc2016.attach_masks(scene, meshes)
+        splits.add(split)
+        obj_ids.update(o.obj_id for o in scene.objects)
+        n_frames += len(scene.frames)
+        n_posed += len(scene.posed_objects())
+        conf = apc2016.read_confidences(sdir, [o.name for o in scene.objects], len(scene.frames))
+        if conf is not None:
+            thresholds[sid] = {catalog.id_of(o): t for o, t in conf[0].items()}
+        final = dest / split / f"{sid:06d}"
+        if final.is_dir():  # converted by an earlier, interrupted run
+            continue
+        if conf is not None:
+            _write_confidences(dest / "predictions" / "apc2016-fcn", split, scene, conf, catalog)
+        with atomic_dir(final, overwrite=True) as tmp:
+            bop.write_scene(tmp, scene)
+        if "background_model" in scene.extra:  # the bin / tote scan, copied once
+            scan = dest / scene.extra["background_model"]
+            if not scan.is_file():
+                with atomic_file(scan, "wb") as f:
+                    f.write(apc2016.background_scan(catalog, scene.environment, scene.bin_id).read_bytes())
+    if thresholds:
+        write_thresholds(dest / "predictions" / "apc2016-fcn", thresholds)
+    write_models(dest / "models", catalog, sorted(obj_ids), props)
+    unmatched = sorted(set(gt) - used_names)
+    ground_truth = {"labels": labels_p.name if labels_p else None, "objects": objects_p.name if objects_p else None,
+                    "posed_instances": n_posed, "label_scenes_not_found": len(unmatched)}
+    bop.write_dataset_info(dest, name or dest.name, sorted(splits),
+                           {"source": {"format": "apc2016", "path": str(src)}, "objects": catalog.names(),
+                            "ground_truth": ground_truth})
+    (dest / STATE).unlink(missing_ok=True)
+    return {"scenes": len(scene_dirs), "frames": n_frames, "objects": len(obj_ids), "dest": str(dest),
+            "posed": n_posed, "labels": str(labels_p) if labels_p else None,
+            "label_scenes_not_found": unmatched}
+
+
+def _file_id(path: Path | None) -> dict | None:
+    if path is None:
+        return None
+    st = path.stat()
+    return {"path": str(path.resolve()), "size": st.st_size, "mtime_ns": st.st_mtime_ns}
+
+
+def _prepare_dest(dest: Path, state: dict, overwrite: bool) -> None:
+    """Start afresh, or resume a conversion of the same source with the same options."""
+    import json
+
+    state_p = dest / STATE
+    if dest.exists() and overwrite:
+        shutil.rmtree(dest)
+    if dest.exists():
+        if (dest / "dataset_info.json").is_file() or not state_p.is_file():
+            raise InputError(dest, "already exists (pass --overwrite to replace it)")
+        try:
+            old = json.loads(state_p.read_text())
+        except (OSError, ValueError):
+            old = None
+        if old != state:
+            raise InputError(dest, "holds an interrupted conversion of another source or with other options; "
+                                   "pass --overwrite to start afresh")
+        for junk in dest.rglob(".*.partial"):  # the scene folder being written when it stopped
+            shutil.rmtree(junk, ignore_errors=True) if junk.is_dir() else junk.unlink()
+        return
+    dest.mkdir(parents=True)
+    with atomic_file(state_p) as f:
+        json.dump(state, f, indent=1)
+
+
+def _scan_meshes(catalog: Catalog, gt: dict, scene_names) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """{obj_id: (vertices m, faces)} of the meshed scans of the objects the converted scenes' labels pose."""
+    from .meshing import scan_mesh
+
+    wanted = sorted({lab["obj_id"] for n in scene_names for lab in gt.get(n, [])})
+    out = {}
+    for oid in wanted:
+        path = catalog.by_id(oid).model_path
+        if path is not None:
+            m = scan_mesh(path)
+            out[oid] = (np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces))
+    return out
+
+
+def _write_confidences(pred_root: Path, split: str, scene, conf, catalog: Catalog) -> None:
+    """The original system's confidence maps of one scene, into the prediction folder (atomically per scene)."""
+    thr, load = conf
+    final = pred_root / split / f"{scene.scene_id:06d}"
+    with atomic_dir(final, overwrite=True) as tmp:
+        for fr in scene.frames:
+            for obj in thr:
+                p = confidence_path(pred_root, split, scene.scene_id, fr.im_id, catalog.id_of(obj))
+                images.write_png(tmp / p.name, load(fr.im_id, obj))
+
+
+def write_models(models_dir: Path, catalog: Catalog, obj_ids: list[int], properties: dict[int, dict] | None = None
+                 ) -> None:
+    """obj_XXXXXX.ply in millimetres + models_info.json for `obj_ids` (scan meshes where available).
+    `properties` ({obj_id: {"symmetry", "deformable", "no_depth", "thin"}}, the benchmark's `objects.mat`)
+    replace the catalogue's symmetry and flags; `models_info.json` records which source each came from."""
     from .meshing import scan_mesh
 
     models_dir.mkdir(parents=True, exist_ok=True)
@@ -90,16 +224,22 @@ def write_models(models_dir: Path, catalog: Catalog, obj_ids: list[int]) -> None
             mesh, source = object_mesh(obj), "procedural"
         mesh_mm = mesh.copy()
         mesh_mm.apply_scale(1000.0)
-        (models_dir / f"obj_{oid:06d}.ply").write_bytes(mesh_mm.export(file_type="ply"))
+        with atomic_file(models_dir / f"obj_{oid:06d}.ply", "wb") as f:
+            f.write(mesh_mm.export(file_type="ply"))
         lo, hi = mesh_mm.bounds
         hull = mesh_mm.convex_hull.vertices
         diameter = float(np.max(np.linalg.norm(hull[:, None] - hull[None], axis=2)))
+        flags = {k: v for k, v in obj.properties.items() if k in ("deformable", "thin", "no_depth", "porous",
+                                                                   "mass_kg")}
+        symmetry, prop_source = obj.symmetry, "catalog"
+        if properties and oid in properties:
+            symmetry, prop_source = properties[oid]["symmetry"], "objects.mat"
+            flags.update({k: properties[oid][k] for k in ("deformable", "thin", "no_depth")})
         entries[oid] = {"diameter": diameter, "min_x": float(lo[0]), "min_y": float(lo[1]), "min_z": float(lo[2]),
                         "size_x": float(hi[0] - lo[0]), "size_y": float(hi[1] - lo[1]),
-                        "size_z": float(hi[2] - lo[2]), **apc16_to_bop_symmetries(obj.symmetry),
-                        "name": obj.name, "apc16_symmetry": list(obj.symmetry), "source": source,
-                        **{k: v for k, v in obj.properties.items() if k in ("deformable", "thin", "no_depth",
-                                                                             "porous", "mass_kg")}}
+                        "size_z": float(hi[2] - lo[2]), **apc16_to_bop_symmetries(symmetry),
+                        "name": obj.name, "apc16_symmetry": list(symmetry), "source": source,
+                        "properties_source": prop_source, **flags}
     bop.write_models_info(models_dir, entries)
 
 
@@ -107,35 +247,37 @@ def convert_apc2016_predictions(mat: str | Path, out_csv: str | Path, dataset: s
     """The original `predictions.mat` -> pose CSV (world frame, im_id = -1) + `<out>.scenes.json` mapping
     scene ids to the original scene names + `<out>.segm.csv` with the stored segmentation precision/recall.
 
-    With `dataset`, scene ids are those of the converted dataset (matched by scene name; unmatched names are
-    an error); without, ids follow the sorted names.
+    With `dataset`, scene ids are those of the converted dataset (matched by scene name), and only the rows of
+    the scenes it holds are converted (a dataset may hold part of the benchmark: the sample scene, say); the
+    result counts the rows and scenes left out. Without, every row is converted, ids following the sorted names.
     """
     import json
-
-    from .atomic import atomic_file
 
     catalog = Catalog()
     entries = apc2016.read_predictions_mat(mat, catalog)
     names = sorted({e["scene"] for e in entries})
+    left_out = {"predictions": 0, "scenes": 0}
     if dataset is not None:
         ds = bop.Dataset(dataset)
         by_name = {sc.name: sc.scene_id for sc in ds.scenes()}
-        missing = [n for n in names if n not in by_name]
-        if missing:
-            raise InputError(mat, f"{len(missing)} scene names are not in {dataset}, e.g. {missing[0]!r}")
-        ids = {n: by_name[n] for n in names}
+        held = [n for n in names if n in by_name]
+        if not held:
+            raise InputError(mat, f"none of its {len(names)} scene names is in {dataset} (its scenes are named "
+                                  f"e.g. {next(iter(by_name), 'nothing')!r}, predictions.mat's e.g. {names[0]!r})")
+        left_out = {"predictions": sum(e["scene"] not in by_name for e in entries),
+                    "scenes": len(names) - len(held)}
+        entries = [e for e in entries if e["scene"] in by_name]
+        ids = {n: by_name[n] for n in held}
     else:
         ids = {n: i for i, n in enumerate(names)}
     rows = apc2016.predictions_to_rows(entries, ids)
     out_csv = Path(out_csv)
-    out_csv.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_csv.with_name(f".{out_csv.name}.partial")
-    write_pose_csv(tmp, rows)
     with atomic_file(out_csv.with_suffix(".scenes.json")) as f:
         json.dump({str(i): n for n, i in sorted(ids.items(), key=lambda kv: kv[1])}, f, indent=1)
     with atomic_file(out_csv.with_suffix(".segm.csv")) as f:
         f.write("scene_id,obj_id,segm_precision,segm_recall\n")
         for e in entries:
             f.write(f"{ids[e['scene']]},{e['obj_id']},{e['segm_precision']!r},{e['segm_recall']!r}\n")
-    tmp.replace(out_csv)
-    return {"predictions": len(entries), "scenes": len(names), "out": str(out_csv)}
+    with atomic_file(out_csv) as f:  # last: the CSV's presence means the three files are complete
+        f.write(pose_csv_text(rows))
+    return {"predictions": len(entries), "scenes": len(ids), "out": str(out_csv), "left_out": left_out}

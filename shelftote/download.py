@@ -276,8 +276,12 @@ def download(name: str, opt: Options) -> Path:
     if rec.converter == "apc2016":
         from .convert import convert_apc2016
 
-        r = convert_apc2016(src, root / "canonical", overwrite=True, name=name, **rec.convert_options)
-        converted = {"format": "canonical", "path": "canonical", **{k: r[k] for k in ("scenes", "frames", "objects")}}
+        canonical = root / "canonical"
+        # an interrupted conversion of these files resumes; anything else there is replaced
+        resume = (canonical / ".convert.json").is_file() and not (canonical / "dataset_info.json").is_file()
+        r = convert_apc2016(src, canonical, overwrite=not resume, name=name, **rec.convert_options)
+        converted = {"format": "canonical", "path": "canonical",
+                     **{k: r[k] for k in ("scenes", "frames", "objects", "posed")}}
     manifest = {"name": name, "title": rec.title, "license": rec.license, "source": "mirror" if mirror else "canonical",
                 "files": {fr.name: {"size": (raw / fr.name).stat().st_size, "sha256": _sha256_of(raw / fr.name)}
                           for fr in rec.files},

@@ -31,6 +31,26 @@ def read_color(path: str | Path, shape: tuple[int, int] | None = None) -> np.nda
     return img
 
 
+def png_header(path: str | Path) -> tuple[int, int, int, int] | None:
+    """(width, height, bit depth, color type) from a PNG file's IHDR chunk, or None when the file does not start
+    like a PNG. Color type 2 is RGB, 0 gray, 6 RGBA, 3 palette."""
+    import struct
+
+    with open(path, "rb") as f:
+        head = f.read(33)
+    if len(head) < 33 or head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
+        return None
+    w, h, depth, ctype = struct.unpack(">IIBB", head[16:26])
+    return w, h, depth, ctype
+
+
+def is_rgb8_png(path: str | Path, shape: tuple[int, int] | None = None) -> bool:
+    """True when `path` is a PNG of 8-bit RGB pixels (of `shape` = (height, width), where given), so that it
+    can be kept as it is where an RGB PNG is wanted."""
+    hdr = png_header(path)
+    return hdr is not None and hdr[2:] == (8, 2) and (shape is None or (hdr[1], hdr[0]) == tuple(shape))
+
+
 def write_color(path: str | Path, rgb: np.ndarray) -> None:
     """Write HxWx3 uint8 RGB as PNG (fixed compression for byte-identical output)."""
     Path(path).write_bytes(_encode(cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2BGR), "color"))

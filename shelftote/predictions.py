@@ -64,6 +64,10 @@ def _fmt(x: float) -> str:
 
 
 def write_pose_csv(path: str | Path, rows: PoseRows) -> None:
+    Path(path).write_text(pose_csv_text(rows))
+
+
+def pose_csv_text(rows: PoseRows) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(POSE_HEADER)
@@ -71,7 +75,7 @@ def write_pose_csv(path: str | Path, rows: PoseRows) -> None:
         w.writerow([int(rows.scene_id[i]), int(rows.im_id[i]), int(rows.obj_id[i]), _fmt(rows.score[i]),
                     " ".join(_fmt(v) for v in rows.R[i].reshape(-1)),
                     " ".join(_fmt(v * 1000.0) for v in rows.t_m[i]), _fmt(rows.time[i])])
-    Path(path).write_text(buf.getvalue())
+    return buf.getvalue()
 
 
 def read_pose_csv(path: str | Path, lenient: bool = False, allow_nan: bool = True,

@@ -41,6 +41,9 @@ class Frame:
     # noise-free depth where `depth` went through the sensor model
     cam_to_world_true: np.ndarray | None = None
     depth_clean_source: Source = None
+    # an 8-bit RGB PNG file holding exactly `color` (an imported scene's own file): writers copy it byte for
+    # byte instead of encoding the image again
+    color_png: str | None = None
 
     @property
     def color(self) -> np.ndarray | None:

@@ -146,6 +146,9 @@ def test_bad_depth_png(sample_scene, tmp_path):
     p = shelftote_cli("convert", "apc2016", d, tmp_path / "out", "--venue", "office", "--no-calibration")
     assert p.returncode == 2 and "16-bit" in p.stderr
     assert not (tmp_path / "out").exists()
+    import shutil
+
+    shutil.copy(sample_scene / "frame-000004.depth.png", d / "frame-000004.depth.png")
     (d / "frame-000009.color.png").unlink()
     p = shelftote_cli("convert", "apc2016", d, tmp_path / "out", "--venue", "office", "--no-calibration")
     assert p.returncode == 2 and "frame-000009.color.png: file not found" in p.stderr

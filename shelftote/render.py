@@ -1,0 +1,115 @@
+"""Depth rendering of posed triangle meshes on the CPU, by ray casting (open3d's `RaycastingScene`, Embree).
+
+One ray per pixel centre: pixel (u, v) (0-based, OpenCV's convention, integer coordinates at pixel centres)
+looks along K^-1 [u, v, 1]; with that direction unnormalised (z = 1) the hit distance is the depth z directly.
+Rays can be restricted to a box of the image (`roi`), so that a small object costs only its own pixels.
+
+Used for what needs model depth rather than a silhouette: per-instance full and visible masks of real scenes
+(`shelftote.apc2016` ground truth) and the VSD pose error (`eval.pose`), as BOP renders both with OpenGL.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .camera import Intrinsics
+from .transforms import apply
+
+
+def projected_box(vertices_m: np.ndarray, obj_to_cam: np.ndarray, intr: Intrinsics,
+                  margin: int = 2) -> tuple[int, int, int, int] | None:
+    """(x0, y0, x1, y1), exclusive ends, of the pixels a posed mesh can cover, clipped to the image; None when
+    it projects outside. A mesh that reaches behind the camera covers the whole image as far as this knows."""
+    pts = apply(obj_to_cam, np.asarray(vertices_m, dtype=np.float64))
+    if (pts[:, 2] <= 1e-6).any():
+        return (0, 0, intr.width, intr.height) if (pts[:, 2] > 1e-6).any() else None
+    u = intr.fx * pts[:, 0] / pts[:, 2] + intr.cx
+    v = intr.fy * pts[:, 1] / pts[:, 2] + intr.cy
+    x0, x1 = int(np.floor(u.min())) - margin, int(np.ceil(u.max())) + margin + 1
+    y0, y1 = int(np.floor(v.min())) - margin, int(np.ceil(v.max())) + margin + 1
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, intr.width), min(y1, intr.height)
+    if x0 >= x1 or y0 >= y1:
+        return None
+    return x0, y0, x1, y1
+
+
+class DepthRenderer:
+    """Meshes placed once (in any common frame), rendered from many cameras.
+
+    `add(vertices_m, faces, obj_to_frame)` returns the mesh's index; `render(cam_to_frame, intr, roi, only)`
+    returns (depth HxW float32 meters, 0 where nothing is hit; index HxW int32 of the nearest mesh, -1 where
+    none), over the whole image or a box of it (`roi` = (x0, y0, x1, y1), the rest 0 / -1); `only` renders one
+    mesh alone (its occlusion-free silhouette and depth)."""
+
+    def __init__(self):
+        import open3d as o3d
+
+        self._o3d = o3d
+        self._scenes: dict[int | None, object] = {}
+        self._meshes: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def add(self, vertices_m: np.ndarray, faces: np.ndarray, obj_to_frame: np.ndarray | None = None) -> int:
+        v = np.asarray(vertices_m, dtype=np.float64)
+        if obj_to_frame is not None:
+            v = apply(obj_to_frame, v)
+        self._meshes.append((v.astype(np.float32), np.asarray(faces, dtype=np.uint32)))
+        self._scenes.clear()
+        return len(self._meshes) - 1
+
+    def __len__(self) -> int:
+        return len(self._meshes)
+
+    def warm(self) -> None:
+        """Build the ray-casting scenes of all meshes and of each alone now (rendering from several threads
+        then only reads them)."""
+        for only in (None, *range(len(self._meshes))):
+            self._scene(only)
+
+    def _scene(self, only: int | None):
+        if only not in self._scenes:
+            o3d = self._o3d
+            sc = o3d.t.geometry.RaycastingScene()
+            for k, (v, f) in enumerate(self._meshes):
+                if only is None or k == only:
+                    gid = sc.add_triangles(o3d.core.Tensor(v), o3d.core.Tensor(f))
+                    assert gid == (k if only is None else 0)
+            self._scenes[only] = sc
+        return self._scenes[only]
+
+    def render(self, cam_to_frame: np.ndarray, intr: Intrinsics, roi: tuple[int, int, int, int] | None = None,
+               only: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        o3d = self._o3d
+        H, W = intr.height, intr.width
+        depth = np.zeros((H, W), np.float32)
+        index = np.full((H, W), -1, np.int32)
+        if not self._meshes:
+            return depth, index
+        x0, y0, x1, y1 = roi if roi is not None else (0, 0, W, H)
+        if x0 >= x1 or y0 >= y1:
+            return depth, index
+        u, v = np.meshgrid(np.arange(x0, x1, dtype=np.float64), np.arange(y0, y1, dtype=np.float64))
+        d_cam = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u)], axis=-1)
+        R, t = np.asarray(cam_to_frame, dtype=np.float64)[:3, :3], np.asarray(cam_to_frame)[:3, 3]
+        rays = np.empty(d_cam.shape[:2] + (6,), np.float32)
+        rays[..., :3] = t
+        rays[..., 3:] = d_cam @ R.T  # still z = 1 along the camera's axis: t_hit is the depth
+        ans = self._scene(only).cast_rays(o3d.core.Tensor(rays.reshape(-1, 6)))
+        t_hit = ans["t_hit"].numpy().reshape(y1 - y0, x1 - x0)
+        hit = np.isfinite(t_hit)
+        depth[y0:y1, x0:x1] = np.where(hit, t_hit, 0)
+        gid = ans["geometry_ids"].numpy().reshape(y1 - y0, x1 - x0).astype(np.int64)
+        if only is not None:
+            gid = np.where(hit, only, -1)
+        index[y0:y1, x0:x1] = np.where(hit, gid, -1)
+        return depth, index
+
+
+def render_object_depth(vertices_m: np.ndarray, faces: np.ndarray, obj_to_cam: np.ndarray,
+                        intr: Intrinsics) -> np.ndarray:
+    """Depth (HxW float32 meters, 0 = background) of one posed mesh, over its projected box only."""
+    r = DepthRenderer()
+    r.add(vertices_m, faces, obj_to_cam)
+    roi = projected_box(vertices_m, obj_to_cam, intr)
+    if roi is None:
+        return np.zeros((intr.height, intr.width), np.float32)
+    return r.render(np.eye(4), intr, roi)[0]
