@@ -223,6 +223,7 @@ def read_scene(scene_dir: str | Path, scene_id: int, catalog: Catalog, *, venue:
             im_id=k, intrinsics=intr, cam_to_world=T,
             color_source=(lambda p=color_p: images.read_color(p, (HEIGHT, WIDTH))),
             depth_source=(lambda p=depth_p: images.read_depth_apc2016(p, (HEIGHT, WIDTH))),
+            depth_deci_mm_source=(lambda p=depth_p: images.read_deci_mm_apc2016(p, (HEIGHT, WIDTH))),
             label_source=(lambda p=segm_p: read_segm_label(p)) if segm_p.is_file() else None,
             color_png=str(color_p) if images.is_rgb8_png(color_p, (HEIGHT, WIDTH)) else None,
         ))

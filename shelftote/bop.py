@@ -140,9 +140,14 @@ def _write_frame(scene_dir: Path, fr: Frame, posed) -> list[dict | None]:
         color = fr.color
         if color is not None:
             images.write_color(scene_dir / "rgb" / name, color)
-    depth = fr.depth
-    if depth is not None:
-        _write_depth(scene_dir / "depth" / name, depth, "noisy")
+    if fr.depth_deci_mm_source is not None:  # DEPTH_SCALE_MM = 0.1: the PNG holds deci-millimetres as they are
+        raw = fr.depth_deci_mm
+        images.write_png(scene_dir / "depth" / name, raw, "sparse")
+        depth = raw
+    else:
+        depth = fr.depth
+        if depth is not None:
+            _write_depth(scene_dir / "depth" / name, depth, "noisy")
     clean = fr.depth_clean
     if clean is not None:
         (scene_dir / "depth_clean").mkdir(exist_ok=True)

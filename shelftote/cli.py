@@ -131,10 +131,14 @@ def _cmd_download(a) -> int:
 
     dest = Path(a.dest) if a.dest else dl.default_dest()
     if a.list or not a.name:
-        for r in dl.listing(dest):
+        rows = dl.listing(dest)
+        for r in rows:
             size = "generated" if r["generated"] else ("?" if r["size"] is None else f"{r['size'] / 1e6:.1f} MB")
             state = "" if r["present"] is None else ("present" if r["present"] else "absent")
-            print(f"{r['name']:<24} {size:>10}  {state:<8} {r['license']:<36} {r['title']}")
+            print(f"{r['name']:<24} {size:>10}  {state:<8} {r['integrity'] or '':<11} {r['license']:<36} {r['title']}")
+        if any(r["integrity"] == "unverified" for r in rows):
+            print("unverified: no published size or hash for some files; the first download records them and "
+                  "later `shelftote verify` runs check against those")
         return 0
     try:
         root = dl.download(a.name, dl.Options(dest=dest, mirror=a.mirror, timeout_s=a.timeout, retries=a.retries))

@@ -166,7 +166,9 @@ def _transfer(url: str, part: Path, size: int | None, opt: Options, label: str) 
     with resp:
         if offset and resp.status != 206:
             offset = 0  # the server ignored Range: it sends the whole file; start over
-        total = size if size is not None else (int(resp.headers.get("Content-Length", 0)) + offset or None)
+        announced = _content_length(resp)
+        expected = None if announced is None else offset + announced
+        total = size if size is not None else expected
         bar = _Bar(label, total, opt.quiet)
         bar.advance(offset)
         try:
@@ -186,6 +188,19 @@ def _transfer(url: str, part: Path, size: int | None, opt: Options, label: str) 
                     bar.advance(len(block))
         finally:
             bar.close()
+        got = part.stat().st_size
+        if expected is not None and got != expected:  # the connection closed early (or the server lied)
+            if got > expected:
+                part.unlink()
+            raise _Retryable(f"got {got} bytes, the server announced {expected}")
+
+
+def _content_length(resp) -> int | None:
+    try:
+        n = int(resp.headers.get("Content-Length", ""))
+    except ValueError:
+        return None
+    return n if n >= 0 else None
 
 
 def _verified(path: Path, size: int | None, sha256: str | None) -> bool:
@@ -270,7 +285,19 @@ def download(name: str, opt: Options) -> Path:
     src = raw
     if rec.archive:
         for fr in rec.files:
-            extract(raw / fr.name, root / "extracted")
+            try:
+                extract(raw / fr.name, root / "extracted")
+            except DownloadError:
+                if fr.sha256 is not None:
+                    raise
+                # no published hash to have caught a damaged file: fetch it once more, from scratch
+                (raw / fr.name).unlink()
+                fetch(_url_for(rec, fr, mirror), raw / fr.name, fr.size, fr.sha256, opt, label=fr.name)
+                try:
+                    extract(raw / fr.name, root / "extracted")
+                except DownloadError:
+                    (raw / fr.name).unlink()
+                    raise
         src = root / "extracted"
     converted = None
     if rec.converter == "apc2016":
@@ -282,8 +309,12 @@ def download(name: str, opt: Options) -> Path:
         r = convert_apc2016(src, canonical, overwrite=not resume, name=name, **rec.convert_options)
         converted = {"format": "canonical", "path": "canonical",
                      **{k: r[k] for k in ("scenes", "frames", "objects", "posed")}}
+    today = time.strftime("%Y-%m-%d")
     manifest = {"name": name, "title": rec.title, "license": rec.license, "source": "mirror" if mirror else "canonical",
-                "files": {fr.name: {"size": (raw / fr.name).stat().st_size, "sha256": _sha256_of(raw / fr.name)}
+                "files": {fr.name: {"size": (raw / fr.name).stat().st_size, "sha256": _sha256_of(raw / fr.name),
+                                    # the registry's published size and hash, or ours, recorded now: later
+                                    # `verify` runs check against it (trust on first download)
+                                    "integrity": "published" if fr.sha256 else f"recorded on first download {today}"}
                           for fr in rec.files},
                 "converted": converted}
     with atomic_file(root / MANIFEST) as f:
@@ -305,20 +336,35 @@ def verify(name: str, dest: Path) -> list[str]:
         if not p.is_file():
             problems.append(f"{p}: missing")
             continue
-        want = fr.sha256 or manifest["files"].get(fr.name, {}).get("sha256")
-        if fr.size is not None and p.stat().st_size != fr.size:
-            problems.append(f"{p}: {p.stat().st_size} bytes, expected {fr.size}")
-        elif want and _sha256_of(p) != want:
-            problems.append(f"{p}: sha256 mismatch")
+        recorded = manifest["files"].get(fr.name, {})
+        want = fr.sha256 or recorded.get("sha256")
+        want_size = fr.size if fr.size is not None else recorded.get("size")
+        where = "" if fr.sha256 else " (as recorded on its first download)"
+        if want is None:
+            problems.append(f"{p}: no size or hash recorded for it; download it again to record them")
+        elif want_size is not None and p.stat().st_size != want_size:
+            problems.append(f"{p}: {p.stat().st_size} bytes, expected {want_size}{where}")
+        elif _sha256_of(p) != want:
+            problems.append(f"{p}: sha256 mismatch{where}")
     return problems
 
 
 def listing(dest: Path) -> list[dict]:
+    """Per registered dataset: name, title, size, license, whether it is present in `dest`, and `integrity`:
+    "published" (the registry has every file's size and sha256), "recorded" (some have none published, and
+    the first download recorded them: later `verify` runs check against those), or "unverified" (some have
+    none published and the dataset was never downloaded here: the first download can only check that the
+    transfer is complete and the archive opens)."""
     out = []
     for rec in load().values():
+        present = is_present(dest, rec.name) if not rec.generated else None
+        integrity = None
+        if not rec.generated:
+            integrity = ("published" if all(f.sha256 for f in rec.files) else "recorded" if present
+                         else "unverified")
         out.append({"name": rec.name, "title": rec.title, "size": rec.known_size, "files": len(rec.files),
-                    "license": rec.license, "present": is_present(dest, rec.name) if not rec.generated else None,
-                    "generated": bool(rec.generated)})
+                    "license": rec.license, "present": present, "generated": bool(rec.generated),
+                    "integrity": integrity})
     return out
 
 

@@ -129,8 +129,8 @@ def decode_apc2016_depth(raw: np.ndarray) -> np.ndarray:
 
 def unshift_apc2016_depth(raw: np.ndarray) -> np.ndarray:
     """APC 2016 shifted PNG values -> plain uint16 deci-millimetres."""
-    d = raw.astype(np.uint32)
-    return (((d << 13) | (d >> 3)) & 0xFFFF).astype(np.uint16)
+    d = np.asarray(raw, dtype=np.uint16)
+    return (d << np.uint16(13)) | (d >> np.uint16(3))  # uint16 arithmetic drops the bits shifted out
 
 
 def encode_apc2016_depth(depth_m: np.ndarray) -> np.ndarray:
@@ -153,6 +153,11 @@ def encode_deci_mm(depth_m: np.ndarray) -> np.ndarray:
 
 def read_depth_apc2016(path: str | Path, shape=None) -> np.ndarray:
     return decode_apc2016_depth(read_uint16(path, shape))
+
+
+def read_deci_mm_apc2016(path: str | Path, shape=None) -> np.ndarray:
+    """An APC 2016 depth PNG as plain uint16 deci-millimetres (what a canonical depth PNG stores)."""
+    return unshift_apc2016_depth(read_uint16(path, shape))
 
 
 def read_depth_deci_mm(path: str | Path, shape=None) -> np.ndarray:

@@ -44,6 +44,9 @@ class Frame:
     # an 8-bit RGB PNG file holding exactly `color` (an imported scene's own file): writers copy it byte for
     # byte instead of encoding the image again
     color_png: str | None = None
+    # the depth as uint16 deci-millimetres (depth_m = value / 10000), where the source stores it so: writers
+    # encode it without the round trip through meters
+    depth_deci_mm_source: Source = None
 
     @property
     def color(self) -> np.ndarray | None:
@@ -52,6 +55,11 @@ class Frame:
     @property
     def depth(self) -> np.ndarray | None:
         return _load(self.depth_source)
+
+    @property
+    def depth_deci_mm(self) -> np.ndarray | None:
+        """The depth as the source stores it, uint16 deci-millimetres, where it has that form; else None."""
+        return _load(self.depth_deci_mm_source)
 
     @property
     def depth_clean(self) -> np.ndarray | None:

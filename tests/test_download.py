@@ -317,3 +317,65 @@ def test_registry_records_match_shared_data():
         from shelftote.registry import get
 
         get("nope")
+
+
+def test_unsized_file_cut_off_is_not_recorded_complete(tmp_path, monkeypatch, blob):
+    """Where the registry has no size, the length the server announced is checked: a file cut off mid-way is
+    retried (resumed), and with no retry left it is not recorded in any manifest."""
+    srv = Server({"/d/a.bin": blob}, cut=100_000)
+    try:
+        reg = _registry(tmp_path, "t", {"a.bin": blob}, base=srv.base + "/d", sizes=False)
+        recs = json.loads(reg.read_text())
+        recs["datasets"][0]["files"][0]["sha256"] = None  # nothing published: size and hash unknown
+        reg.write_text(json.dumps(recs))
+        monkeypatch.setenv("SHELFTOTE_REGISTRY", str(reg))
+        with pytest.raises(dl.DownloadError, match="server announced 300000"):
+            dl.download("t", _opt(tmp_path, retries=0))
+        assert not dl.is_present(tmp_path / "data", "t")
+        assert not (tmp_path / "data" / "t" / "raw" / "a.bin").exists()
+        root = dl.download("t", _opt(tmp_path))  # resumes the partial file
+        assert (root / "raw" / "a.bin").read_bytes() == blob
+        m = json.loads((root / "manifest.json").read_text())["files"]["a.bin"]
+        assert m["size"] == len(blob) and m["integrity"].startswith("recorded on first download")
+    finally:
+        srv.close()
+
+
+def test_unpublished_archive_hash_recorded_on_first_download_then_verified(tmp_path, monkeypatch):
+    good = _zip_bytes({"data/a.txt": b"hello"})
+    srv = Server({"/d/big.zip": good[: len(good) // 2]})  # the origin serves a truncated archive, consistently
+    try:
+        reg = _registry(tmp_path, "z", {"big.zip": good}, archive=True, base=srv.base + "/d", sizes=False)
+        recs = json.loads(reg.read_text())
+        recs["datasets"][0]["files"][0]["sha256"] = None
+        reg.write_text(json.dumps(recs))
+        env = dict(os.environ, SHELFTOTE_REGISTRY=str(reg))
+        cli = [sys.executable, "-m", "shelftote.cli"]
+        p = subprocess.run(cli + ["download", "--list", "--dest", str(tmp_path / "data")], env=env,
+                           capture_output=True, text=True)
+        assert "unverified" in p.stdout and "records them" in p.stdout
+        p = subprocess.run(cli + ["download", "z", "--dest", str(tmp_path / "data")], env=env, capture_output=True,
+                           text=True)
+        assert p.returncode != 0 and ("truncated" in p.stderr or "damaged" in p.stderr), p.stderr
+        n = len(srv.requests)
+        assert n == 2  # fetched once more before giving up
+        assert not (tmp_path / "data" / "z" / "raw" / "big.zip").exists()  # the bad file blocks no re-run
+        srv.files["/d/big.zip"] = good
+        p = subprocess.run(cli + ["download", "z", "--dest", str(tmp_path / "data")], env=env, capture_output=True,
+                           text=True)
+        assert p.returncode == 0, p.stderr
+        p = subprocess.run(cli + ["download", "--list", "--dest", str(tmp_path / "data")], env=env,
+                           capture_output=True, text=True)
+        assert "recorded" in p.stdout and "present" in p.stdout
+        p = subprocess.run(cli + ["verify", "z", "--dest", str(tmp_path / "data")], env=env, capture_output=True,
+                           text=True)
+        assert p.returncode == 0 and "all files verified" in p.stdout
+        f = tmp_path / "data" / "z" / "raw" / "big.zip"
+        data = bytearray(f.read_bytes())
+        data[10] ^= 0xFF
+        f.write_bytes(bytes(data))
+        p = subprocess.run(cli + ["verify", "z", "--dest", str(tmp_path / "data")], env=env, capture_output=True,
+                           text=True)
+        assert p.returncode == 1 and "sha256 mismatch (as recorded on its first download)" in p.stderr
+    finally:
+        srv.close()
