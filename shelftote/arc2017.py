@@ -75,3 +75,66 @@ def read_capture(capture_dir: str | Path) -> tuple[list[dict], np.ndarray]:
             "cam_to_world": read_pose(d / f"camera-{k}.pose.txt"),
         })
     return views, read_matrix(d / "bin-position.txt", (3,))
+
+
+# --- the image-matching (recognition) set ---------------------------------------------------------------------
+
+MATCHING_CROP = (120, 30, 520, 430)  # x0, y0, x1, y1 of the observed images, as the original test.lua crops them
+
+
+def read_list(path: Path) -> list[str]:
+    """A list file of the image-matching set: one entry a line (blank lines skipped)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    try:
+        return [line.strip() for line in path.read_text().splitlines() if line.strip()]
+    except UnicodeDecodeError as e:
+        raise InputError(path, f"not a text file ({e.reason} at byte {e.start})") from None
+
+
+def read_int_list(path: Path, lo: int, hi: int) -> list[int]:
+    """One integer label a line, each in [lo, hi] (1-based class indices)."""
+    out = []
+    for row, s in enumerate(read_list(path), start=1):
+        try:
+            v = int(float(s))
+        except ValueError:
+            raise InputError(path, f"expected an integer label, got {s[:40]!r}", row=row) from None
+        if not lo <= v <= hi:
+            raise InputError(path, f"label {v} is outside 1..{hi} (the classes' 1-based indices)", row=row)
+        out.append(v)
+    return out
+
+
+def read_candidate_rows(path: Path, n_classes: int) -> list[list[int]]:
+    """`test-other-objects-list.txt`: per test image, the 1-based ids of the objects in the bin (its candidates),
+    separated by spaces, tabs or commas; zeros (MATLAB's dlmread padding) are dropped."""
+    out = []
+    for row, s in enumerate(read_list(path), start=1):
+        try:
+            ids = [int(float(x)) for x in s.replace(",", " ").split()]
+        except ValueError:
+            raise InputError(path, f"expected class ids, got {s[:40]!r}", row=row) from None
+        ids = [i for i in ids if i != 0]
+        bad = [i for i in ids if not 1 <= i <= n_classes]
+        if bad:
+            raise InputError(path, f"class id {bad[0]} is outside 1..{n_classes}", row=row)
+        seen = []
+        for i in ids:
+            if i not in seen:
+                seen.append(i)
+        out.append(seen)
+    return out
+
+
+def class_folders(path: Path) -> list[str]:
+    """The class folders of `path` in MATLAB `dir` order (byte order), as the original evaluator lists them."""
+    path = Path(path)
+    if not path.is_dir():
+        raise InputError(path, "folder not found (the image-matching set's class folders)")
+    names = sorted((p.name for p in path.iterdir() if p.is_dir() and not p.name.startswith(".")),
+                   key=lambda n: n.encode())
+    if not names:
+        raise InputError(path, "holds no class folders")
+    return names

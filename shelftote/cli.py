@@ -46,6 +46,10 @@ def _cmd_convert(a) -> int:
         if r["label_scenes_not_found"]:
             print(f"note: labels.mat names {len(r['label_scenes_not_found'])} scenes that were not converted, e.g. "
                   f"{r['label_scenes_not_found'][0]!r}", file=sys.stderr)
+    elif a.format == "arc2017-image-matching":
+        r = convert.convert_arc2017_image_matching(a.src, a.dest, val_fraction=a.val_fraction, overwrite=a.overwrite)
+        print(f"converted {r['classes']} classes ({r['known']} known, {r['novel']} novel), {r['train_images']} "
+              f"training images, {r['episodes']} episodes ({r['val']} val, {r['test']} test) -> {r['dest']}")
     else:
         r = convert.convert_apc2016_predictions(a.src, a.dest, dataset=a.dataset)
         lo = r["left_out"]
@@ -175,8 +179,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(fn=_cmd_info)
 
     s = sub.add_parser("convert", help="import an original layout into the canonical format")
-    s.add_argument("format", choices=["apc2016", "apc2016-predictions"],
-                   help="apc2016: scene folder(s) -> dataset; apc2016-predictions: predictions.mat -> pose CSV")
+    s.add_argument("format", choices=["apc2016", "apc2016-predictions", "arc2017-image-matching"],
+                   help="apc2016: scene folder(s) -> dataset; apc2016-predictions: predictions.mat -> pose CSV; "
+                        "arc2017-image-matching: the recognition set -> products layout and 1-vs-20 episodes")
     s.add_argument("src")
     s.add_argument("dest")
     s.add_argument("--models", help="models folder with objects/NAME.ply scans (else procedural stand-ins)")
@@ -187,6 +192,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--objects", help="apc2016: the benchmark's objects.mat (default: found at the benchmark root)")
     s.add_argument("--dataset", help="apc2016-predictions: map scene names to this dataset's scene ids (rows of "
                                      "scenes it does not hold are left out)")
+    s.add_argument("--val-fraction", type=float, default=0.2,
+                   help="arc2017-image-matching: share of the test images that become validation episodes, where "
+                        "the known-vs-novel threshold is chosen (0: none, as the original)")
     s.add_argument("--overwrite", action="store_true")
     s.set_defaults(fn=_cmd_convert)
 

@@ -281,3 +281,140 @@ def convert_apc2016_predictions(mat: str | Path, out_csv: str | Path, dataset: s
     with atomic_file(out_csv) as f:  # last: the CSV's presence means the three files are complete
         f.write(pose_csv_text(rows))
     return {"predictions": len(entries), "scenes": len(ids), "out": str(out_csv), "left_out": left_out}
+
+
+def convert_arc2017_image_matching(src: str | Path, dest: str | Path, *, val_fraction: float = 0.2,
+                                   overwrite: bool = False) -> dict:
+    """The ARC 2017 image-matching set (the `data/` folder of `image-matching-dataset.zip`, or the folder
+    holding it) -> the products layout that `shelftote eval --task recognition` and `shelftote train
+    recognition` read: `observed/ID-CLASS/*.png`, `products/ID-CLASS/*`, `objects.json`, `episodes.json`.
+
+    Read as the original `evaluateModel.m` and `DataLoader.lua` read it: classes are the folders of
+    `test-item-data/` (ids 1..T in that order, as `test-labels.txt` and `test-other-objects-list.txt` number them)
+    and of `train-imgs/` (a training class whose lower-case name is a test class's is that class; the others get
+    ids T+1...); a test class is known when it is a training class. Each test image is a 1-vs-N episode whose
+    candidates are its row of `test-other-objects-list.txt` (20 objects in the original) and whose candidates'
+    images are their product images (`test-product-imgs.txt`, and `train-product-imgs.txt` for known classes).
+    Observed images (train and test) are cropped to x 120-520, y 30-430, as the original's loaders crop them.
+
+    The original has no validation split: it chose its known-vs-novel threshold on the test images themselves
+    (reported as "optimistic"). Here every test image whose index k has floor((k+1) f) > floor(k f) (f =
+    `val_fraction`, evenly spread) becomes a validation episode, on which the threshold is chosen; with
+    `val_fraction` 0 every test image stays a test episode, as in the original, and only the optimistic number
+    is defined.
+    """
+    import json
+
+    from . import arc2017
+
+    src, dest = Path(src), Path(dest)
+    data = src / "data" if (src / "data" / "test-labels.txt").is_file() else src
+    if not (data / "test-labels.txt").is_file():
+        raise InputError(src, "not the image-matching set: no test-labels.txt here or in data/")
+    if not 0 <= val_fraction < 1:
+        raise InputError(None, f"--val-fraction must be in [0, 1), got {val_fraction}")
+    if dest.exists() and not overwrite:
+        raise InputError(dest, "already exists (pass --overwrite to replace it)")
+    test_classes = arc2017.class_folders(data / "test-item-data")
+    train_classes = arc2017.class_folders(data / "train-imgs")
+    T = len(test_classes)
+    test_id_of = {c.lower(): i for i, c in enumerate(test_classes, start=1)}
+    train_ids, next_id = [], T + 1
+    for c in train_classes:
+        if c.lower() in test_id_of:
+            train_ids.append(test_id_of[c.lower()])
+        else:
+            train_ids.append(next_id)
+            next_id += 1
+    names = {i: c for i, c in enumerate(test_classes, start=1)}
+    names.update({i: c for i, c in zip(train_ids, train_classes) if i > T})
+    known = sorted(set(train_ids))
+    novel = [i for i in range(1, T + 1) if i not in known]
+
+    def paired(img_list: str, label_list: str, ids: list[int]) -> list[tuple[Path, int, int]]:
+        imgs = arc2017.read_list(data / img_list)
+        labels = arc2017.read_int_list(data / label_list, 1, len(ids))
+        if len(imgs) != len(labels):
+            raise InputError(data / label_list, f"has {len(labels)} labels for the {len(imgs)} images of {img_list}")
+        return [(_resolve_listed(data, rel, data / img_list, row), ids[lab - 1], row)
+                for row, (rel, lab) in enumerate(zip(imgs, labels), start=1)]
+
+    test_ids = list(range(1, T + 1))
+    tests = paired("test-imgs.txt", "test-labels.txt", test_ids)
+    products = paired("test-product-imgs.txt", "test-product-labels.txt", test_ids)
+    trains = paired("train-imgs.txt", "train-labels.txt", train_ids)
+    if (data / "train-product-imgs.txt").is_file():
+        products += paired("train-product-imgs.txt", "train-product-labels.txt", train_ids)
+    cands = arc2017.read_candidate_rows(data / "test-other-objects-list.txt", T)
+    if len(cands) != len(tests):
+        raise InputError(data / "test-other-objects-list.txt", f"has {len(cands)} rows for {len(tests)} test images")
+    for row, ((_, oid, _), c) in enumerate(zip(tests, cands), start=1):
+        if oid not in c:
+            raise InputError(data / "test-other-objects-list.txt", f"the test image's object ({oid}, "
+                             f"{names[oid]}) is not among its candidates", row=row)
+
+    def slug(oid: int) -> str:
+        return f"{oid:03d}-{names[oid]}"
+
+    with atomic_dir(dest, overwrite=overwrite) as tmp:
+        product_images: dict[int, list[str]] = {}
+        seen = set()
+        for path, oid, _ in track(products, total=len(products), description="product images", unit="images"):
+            if path.resolve() in seen:
+                continue
+            seen.add(path.resolve())
+            rel = f"products/{slug(oid)}/{len(product_images.get(oid, [])):04d}{path.suffix.lower()}"
+            (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(path, tmp / rel)
+            product_images.setdefault(oid, []).append(rel)
+        for row, c in enumerate(cands, start=1):
+            lacking = [i for i in c if i not in product_images]
+            if lacking:
+                raise InputError(data / "test-other-objects-list.txt", f"candidate {lacking[0]} "
+                                 f"({names[lacking[0]]}) has no product image", row=row)
+
+        def observed(items, prefix: str) -> list[str]:
+            out = []
+            for k, (path, oid, row) in enumerate(track(items, total=len(items), description=f"{prefix} images",
+                                                      unit="images")):
+                img = images.read_color(path)
+                x0, y0, x1, y1 = arc2017.MATCHING_CROP
+                if img.shape[0] < y1 or img.shape[1] < x1:
+                    raise InputError(path, f"image is {img.shape[1]}x{img.shape[0]}; the original crops observed "
+                                           f"images to x {x0}-{x1}, y {y0}-{y1}")
+                rel = f"observed/{slug(oid)}/{prefix}-{k:05d}.png"
+                (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+                images.write_color(tmp / rel, img[y0:y1, x0:x1])
+                out.append(rel)
+            return out
+
+        train_files = observed(trains, "train")
+        test_files = observed(tests, "test")
+        episodes, split_files = [], {"train": train_files, "val": [], "test": []}
+        for k, ((_, oid, _), rel, c) in enumerate(zip(tests, test_files, cands)):
+            split = "val" if int((k + 1) * val_fraction) > int(k * val_fraction) else "test"
+            split_files[split].append(rel)
+            episodes.append({"id": k, "split": split, "query_image": rel, "query_object": oid,
+                             "query_known": oid in known, "candidates": c,
+                             "candidate_images": [product_images[i] for i in c], "answer_index": c.index(oid)})
+        with atomic_file(tmp / "objects.json") as f:
+            json.dump({"known": known, "novel": novel, "observed": split_files,
+                       "product_images": {str(k): v for k, v in sorted(product_images.items())},
+                       "names": {str(k): v for k, v in sorted(names.items())},
+                       "source": {"format": "arc2017-image-matching", "path": str(src), "val_fraction": val_fraction}},
+                      f, indent=1)
+        with atomic_file(tmp / "episodes.json") as f:
+            json.dump({"episodes": episodes}, f, indent=0)
+    n_val = sum(e["split"] == "val" for e in episodes)
+    return {"classes": len(names), "known": len(known), "novel": len(novel), "train_images": len(train_files),
+            "episodes": len(episodes), "val": n_val, "test": len(episodes) - n_val, "dest": str(dest)}
+
+
+def _resolve_listed(data: Path, rel: str, listing: Path, row: int) -> Path:
+    """An image path as a list file of the image-matching set gives it: relative to the set's parent folder (the
+    original scripts ran beside `data/`), to `data/` itself, or absolute."""
+    p = Path(rel)
+    for cand in ([p] if p.is_absolute() else [data.parent / p, data / p, listing.parent / p]):
+        if cand.is_file():
+            return cand
+    raise InputError(listing, f"image {rel!r} not found (looked beside data/ and in it)", row=row)

@@ -310,6 +310,11 @@ def download(name: str, opt: Options) -> Path:
         converted = {"format": "canonical", "path": "canonical",
                      **{k: r[k] for k in ("scenes", "frames", "objects", "posed")}}
     today = time.strftime("%Y-%m-%d")
+    if rec.converter == "arc2017-image-matching":
+        from .convert import convert_arc2017_image_matching
+
+        r = convert_arc2017_image_matching(src, root / "products", overwrite=True, **rec.convert_options)
+        converted = {"format": "products", "path": "products", **{k: r[k] for k in ("classes", "episodes")}}
     manifest = {"name": name, "title": rec.title, "license": rec.license, "source": "mirror" if mirror else "canonical",
                 "files": {fr.name: {"size": (raw / fr.name).stat().st_size, "sha256": _sha256_of(raw / fr.name),
                                     # the registry's published size and hash, or ours, recorded now: later

@@ -1,0 +1,67 @@
+"""Fixture trees in the original ARC 2017 layouts: the image-matching set (class folders, list files, 1-vs-20
+candidate rows) and the parallel-jaw grasping set (heightmaps, `.good.txt` / `.bad.txt` grasp endpoints)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from shelftote import images
+
+
+def matching_tree(root: Path, n_known: int = 10, n_novel: int = 10, n_train_only: int = 2,
+                  per_class: int = 2, seed: int = 0) -> dict:
+    """`root/data/...` as image-matching-dataset.zip unpacks. Each class is a flat colour; observed images are
+    640x480 with the object in the crop window on a grey backdrop; product images are 120x120 on white. Test
+    classes are numbered in folder order; known ones share their (differently cased) name with a training
+    class. Every test image's candidates are all 20 test classes, in a random order."""
+    rng = np.random.default_rng(seed)
+    data = root / "data"
+    known = [f"Known_Item_{k:02d}" for k in range(n_known)]
+    novel = [f"novel_item_{k:02d}" for k in range(n_novel)]
+    train_only = [f"Train_Only_{k}" for k in range(n_train_only)]
+    test_classes = sorted(known + novel, key=lambda n: n.encode())
+    train_classes = sorted([k.lower() for k in known] + train_only, key=lambda n: n.encode())
+    color = {c.lower(): rng.integers(30, 225, 3) for c in test_classes + train_classes}
+
+    def observed(c):
+        img = np.full((480, 640, 3), 90, np.uint8)
+        img[100:350, 200:450] = color[c.lower()] + rng.integers(-10, 10, 3)
+        return img
+
+    def product(c):
+        img = np.full((120, 120, 3), 255, np.uint8)
+        img[20:100, 20:100] = color[c.lower()]
+        return img
+
+    lists = {k: [] for k in ("test-imgs", "test-labels", "test-product-imgs", "test-product-labels", "train-imgs",
+                             "train-labels", "train-product-imgs", "train-product-labels", "test-other-objects-list")}
+    for i, c in enumerate(test_classes, start=1):
+        (data / "test-item-data" / c).mkdir(parents=True)
+        for k in range(2):
+            rel = f"data/test-item-data/{c}/{c}_Product_{k}.png"
+            images.write_color(root / rel, product(c))
+            lists["test-product-imgs"].append(rel)
+            lists["test-product-labels"].append(str(i))
+        (data / "test-imgs").mkdir(exist_ok=True)
+        for k in range(per_class):
+            rel = f"data/test-imgs/{c}-{k}.png"
+            images.write_color(root / rel, observed(c))
+            lists["test-imgs"].append(rel)
+            lists["test-labels"].append(str(i))
+            lists["test-other-objects-list"].append(" ".join(str(x) for x in rng.permutation(len(test_classes)) + 1))
+    for i, c in enumerate(train_classes, start=1):
+        (data / "train-imgs" / c).mkdir(parents=True)
+        for k in range(3):
+            rel = f"data/train-imgs/{c}/{k}.png"
+            images.write_color(root / rel, observed(c))
+            lists["train-imgs"].append(rel)
+            lists["train-labels"].append(str(i))
+        rel = f"data/train-imgs/{c}/product.png"
+        images.write_color(root / rel, product(c))
+        lists["train-product-imgs"].append(rel)
+        lists["train-product-labels"].append(str(i))
+    for name, lines in lists.items():
+        (data / f"{name}.txt").write_text("\n".join(lines) + "\n")
+    return {"test_classes": test_classes, "train_classes": train_classes, "known": known, "novel": novel}
