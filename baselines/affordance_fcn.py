@@ -3,7 +3,7 @@
 
 - `suction-fcn`: an RGB-D image in, a per-pixel suction affordance out. Two towers, color and depth cloned into
   three channels, merged by convolutions and decoded with bilinear upsampling (the network of `fcn-seg`,
-  `baselines.fcn_seg._net`, with two classes: negative, positive). Inputs are downsampled 4x (160x120); the
+  `baselines.fcn_seg.fcn_net`, with two classes: negative, positive). Inputs are downsampled 4x (160x120); the
   output is upsampled bilinearly back to 640x480.
 - `grasp-fcn`: the heightmap (color, and height cloned into three channels) rotated into 16 angles
   (shelftote.heightmap.rotations), each rotation through one shared network that predicts horizontal grasps
@@ -28,7 +28,7 @@ from shelftote import images
 from shelftote.errors import InputError
 from shelftote.heightmap import rotations
 
-from .fcn_seg import _net, prepare
+from .fcn_seg import fcn_net, prepare
 from .training import default_checkpoint, fit_pixelwise, load_checkpoint, save_checkpoint
 
 N_ROT = 16
@@ -124,7 +124,7 @@ def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=pri
     if cfg.per_angle:
         states, history = [], []
         for r in range(N_ROT):
-            net = _net("color+depth", cfg.width, 2)
+            net = fcn_net("color+depth", cfg.width, 2)
             sel = np.nonzero(rots == r)[0]
             if len(sel) == 0 or not (Y[sel] == 1).any():
                 log(f"rotation {r}: no positive labels; its network stays untrained")
@@ -136,7 +136,7 @@ def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=pri
             states.append(net.state_dict())
         state = {f"{r}.{k}": v for r, s in enumerate(states) for k, v in s.items()}
     else:
-        net = _net("color+depth", cfg.width, 2)
+        net = fcn_net("color+depth", cfg.width, 2)
         history = fit_pixelwise(net, X_c, X_d, Y, **common, vflip=True)
         state = net.state_dict()
     digest = hashlib.sha256("\n".join(names).encode())  # every file of the training images, in a fixed order
@@ -156,11 +156,11 @@ def _load_nets(checkpoint: Path, hint: str) -> tuple[dict, list]:
     if cfg.get("per_angle"):
         nets = []
         for r in range(N_ROT):
-            net = _net("color+depth", cfg["width"], 2)
+            net = fcn_net("color+depth", cfg["width"], 2)
             net.load_state_dict({k.split(".", 1)[1]: v for k, v in ck["state"].items() if k.split(".", 1)[0] == str(r)})
             nets.append(net.eval())
     else:
-        net = _net("color+depth", cfg["width"], 2)
+        net = fcn_net("color+depth", cfg["width"], 2)
         net.load_state_dict(ck["state"])
         nets = [net.eval()]
     return cfg, nets

@@ -1,10 +1,19 @@
 """`fcn-seg`: fully convolutional segmentation networks for the 39 APC objects + background (40 classes), in the
-three variants of Table 2.1: color, color+depth (a second tower for depth, fused before decoding), depth only.
+variants of Table 2.1: color, color+depth (a second tower for depth, fused before decoding), depth only, and the
+thesis's own depth input, HHA (`shelftote.hha`): hha and color+hha.
 
-Trained from scratch on generated data: no pretrained weights can be downloaded here (the thesis fine-tuned
-ImageNet VGG FCNs), so expect lower F-scores than its table for the same data. The network is small enough to
-train on 2 CPU cores: inputs are downsampled 4x (160x120), four stride-2 stages (32-64-128-128 channels), a
-decoder with skip connections and bilinear upsampling; predictions are upsampled back to full resolution.
+Trained from scratch: no pretrained weights can be downloaded here (the thesis fine-tuned ImageNet VGG FCNs), so
+expect lower F-scores than its table for the same data. The network is small enough to train on 2 CPU cores:
+inputs are downsampled 4x (160x120), four stride-2 stages (32-64-128-128 channels), a decoder with skip
+connections and bilinear upsampling; predictions are upsampled back to full resolution.
+
+Training data (`shelftote train fcn-seg --data DIR`): a canonical dataset with label images, or the APC 2016
+self-supervised training set in its original layout (shelf/OBJECT/scene-NNNN/, read as it is, streamed through
+a DataLoader; each mask's pixels labelled with its object's id; images drawn with probability inversely
+proportional to their object's image count, so that objects come up equally often, as the original trainer's
+round-robin over objects). `--environment shelf|tote` trains the original's separate shelf and tote networks
+(`fcn-seg-VARIANT-shelf` / `-tote`); a method uses the network of a scene's environment where one was trained,
+else the joint one.
 
 Thresholds (the APC 2016 protocol compares a per-object confidence to a per-object threshold): per scene and
 object, the mean of the object's probability over all views plus three standard deviations (the APC 2016
@@ -21,11 +30,13 @@ import numpy as np
 from shelftote.errors import InputError
 
 from . import training
-from .training import fit_pixelwise, load_checkpoint, save_checkpoint
+from .training import fit_pixelwise_data, load_checkpoint, sampled_class_weights, save_checkpoint
 
 N_CLASSES = 40
 SCALE = 4  # input downsampling
-VARIANTS = ("color", "color+depth", "depth")
+VARIANTS = ("color", "color+depth", "depth", "color+hha", "hha")
+ENVIRONMENTS = ("shelf", "tote")
+IN_MEMORY_MAX_FRAMES = 2000  # smaller sets are decoded once and kept in memory; larger ones stream
 
 
 @dataclass(frozen=True)
@@ -37,9 +48,20 @@ class TrainConfig:
     fraction: float = 1.0  # of the training frames (the 1 % / 10 % / 100 % ablation)
     seed: int = 0
     width: int = 32
+    environment: str | None = None  # shelf | tote: the original's separate networks
+    workers: int = 0  # DataLoader worker processes when streaming
 
 
-def _net(variant: str, width: int, n_classes: int = N_CLASSES):
+def uses_color(variant: str) -> bool:
+    return variant.startswith("color")
+
+
+def depth_input(variant: str) -> str | None:
+    """What the second tower sees: "depth" (meters, cloned into three channels), "hha", or None."""
+    return "hha" if variant.endswith("hha") else "depth" if variant.endswith("depth") else None
+
+
+def fcn_net(variant: str, width: int, n_classes: int = N_CLASSES):
     """Two towers (color; depth cloned into three channels), four stride-2 stages each, fused by convolutions,
     decoded with bilinear upsampling and skip connections to logits at the input's resolution."""
     import torch
@@ -66,9 +88,9 @@ def _net(variant: str, width: int, n_classes: int = N_CLASSES):
             super().__init__()
             w = width
             self.variant = variant
-            self.color = Tower(3) if variant in ("color", "color+depth") else None
-            self.depth = Tower(3) if variant in ("depth", "color+depth") else None  # depth cloned into 3 channels
-            k = 2 if variant == "color+depth" else 1
+            self.color = Tower(3) if uses_color(variant) else None
+            self.depth = Tower(3) if depth_input(variant) else None  # depth cloned into 3 channels, or HHA
+            k = 2 if self.color is not None and self.depth is not None else 1
             self.fuse = nn.Conv2d(4 * w * k, 4 * w, 1)
             self.up3 = block(4 * w + 4 * w * k, 2 * w, 1)
             self.up2 = block(2 * w + 2 * w * k, w, 1)
@@ -80,7 +102,7 @@ def _net(variant: str, width: int, n_classes: int = N_CLASSES):
             if self.color is not None:
                 feats.append(self.color(rgb))
             if self.depth is not None:
-                feats.append(self.depth(depth.expand(-1, 3, -1, -1)))
+                feats.append(self.depth(depth.expand(-1, 3, -1, -1)))  # HHA has its three already
             f1, f2, f3, f4 = (torch.cat(level, 1) for level in zip(*feats))
             up = nn.functional.interpolate
             x = self.fuse(f4)
@@ -103,29 +125,53 @@ def prepare(color: np.ndarray, depth_m: np.ndarray, scale: int = SCALE, depth_un
     return torch.from_numpy(c.transpose(2, 0, 1).copy()), torch.from_numpy(d[None].copy())
 
 
-def _frames(data: Path, split: str | None):
-    from shelftote.bop import Dataset
-
-    ds = Dataset(data)
-    splits = [split] if split else ds.splits()
-    out = []
-    for s in splits:
-        for sid in ds.scene_ids(s):
-            for fr in ds.scene(s, sid).frames:
-                if fr.label_source is not None:
-                    out.append(fr)
-    if not out:
-        raise InputError(data, "no frames with label images to train on")
-    return ds, out
-
-
-def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None = None, log=print) -> dict:
-    """Train on the labelled frames of `data`; writes `out/model.pt` and `out/manifest.json` (data hash, config,
-    seed, wall time, loss per epoch). Deterministic for a given seed and data on one machine."""
+def network_inputs(inputs: dict, variant: str, scale: int = SCALE):
+    """(color tensor, second-tower tensor) of one frame for `variant`: the depth as `prepare` makes it, or the
+    HHA image downsampled like the color and scaled to [-1, 1]."""
     import cv2
     import torch
 
-    from eval.harness import dataset_hash
+    c, d = prepare(inputs["color"], inputs["depth_m"], scale)
+    if depth_input(variant) == "hha":
+        h, w = c.shape[-2:]
+        hha = cv2.resize(inputs["hha"], (w, h), interpolation=cv2.INTER_AREA).astype(np.float32) / 127.5 - 1.0
+        d = torch.from_numpy(hha.transpose(2, 0, 1).copy())
+    return c, d
+
+
+def label_target(label: np.ndarray, scale: int = SCALE):
+    """HxW uint8 object ids -> int64 tensor at 1/scale (nearest), 255 (unlabeled) -> -100 (ignored)."""
+    import cv2
+    import torch
+
+    y = cv2.resize(label, (label.shape[1] // scale, label.shape[0] // scale),
+                   interpolation=cv2.INTER_NEAREST).astype(np.int64)
+    y[y >= N_CLASSES] = -100
+    return torch.from_numpy(y)
+
+
+class _Items:
+    """(color, second tower, label) tensors of a SegmentationFrames subset, for the training loop."""
+
+    def __init__(self, frames, indices: list[int], variant: str):
+        self.frames, self.indices, self.variant = frames, indices, variant
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    def __getitem__(self, k: int):
+        inputs, label = self.frames.raw(self.indices[k])
+        c, d = network_inputs(inputs, self.variant)
+        return c, d, label_target(label)
+
+
+def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None = None, log=print) -> dict:
+    """Train on the labelled frames of `data` (a canonical dataset or the APC 2016 training layout); writes
+    `out/model.pt` and `out/manifest.json` (data hash, config, seed, wall time, loss per epoch). Deterministic
+    for a given seed and data on one machine, whatever the number of workers."""
+    import torch
+
+    from shelftote.torchdata import SegmentationFrames
 
     if cfg.variant not in VARIANTS:
         raise InputError(None, f"variant must be one of {', '.join(VARIANTS)}, got {cfg.variant!r}")
@@ -133,28 +179,37 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None
         raise InputError(None, f"fraction must be in (0, 1], got {cfg.fraction}")
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    ds, frames = _frames(Path(data), split)
-    keep = max(1, int(round(cfg.fraction * len(frames))))
-    frames = [frames[i] for i in sorted(rng.choice(len(frames), keep, replace=False))]
+    frames = SegmentationFrames(data, split, cfg.environment, with_hha=depth_input(cfg.variant) == "hha")
+    n = len(frames)
+    keep = max(1, int(round(cfg.fraction * n)))
+    indices = [int(i) for i in sorted(rng.choice(n, keep, replace=False))]
     t0 = time.perf_counter()
-    xs_c, xs_d, ys = [], [], []
-    for fr in frames:
-        c, d = prepare(fr.color, fr.depth)
-        lab = fr.label
-        y = cv2.resize(lab, (lab.shape[1] // SCALE, lab.shape[0] // SCALE), interpolation=cv2.INTER_NEAREST).astype(np.int64)
-        y[y >= N_CLASSES] = -100  # 255 = unlabeled: ignored by the loss
-        xs_c.append(c), xs_d.append(d), ys.append(torch.from_numpy(y))
-    X_c, X_d, Y = torch.stack(xs_c), torch.stack(xs_d), torch.stack(ys)
-    net = _net(cfg.variant, cfg.width)
-    history = fit_pixelwise(net, X_c, X_d, Y, epochs=cfg.epochs, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
-                            n_classes=N_CLASSES, log=log)
+    items = _Items(frames, indices, cfg.variant)
+    if len(items) <= IN_MEMORY_MAX_FRAMES:  # decode once, keep in memory
+        cols = list(zip(*(items[k] for k in range(len(items)))))
+        items = torch.utils.data.TensorDataset(*(torch.stack(c) for c in cols))
+    weights = sampled_class_weights(items, N_CLASSES, cfg.seed, max_items=len(items) if isinstance(
+        items, torch.utils.data.TensorDataset) else 256)
+    sample_weights = None
+    if frames.layout == "apc2016-training":  # every object as often, as the original's round-robin
+        objs = np.array([frames.objects[i] for i in indices])
+        counts = {o: int((objs == o).sum()) for o in set(objs.tolist())}
+        sample_weights = torch.tensor([1.0 / counts[o] for o in objs.tolist()], dtype=torch.float64)
+    net = fcn_net(cfg.variant, cfg.width)
+    history = fit_pixelwise_data(net, items, weights, epochs=cfg.epochs, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
+                                 log=log, workers=cfg.workers, sample_weights=sample_weights)
     return save_checkpoint(out, "fcn-seg", asdict(cfg), net.state_dict(),
-                           {"data": str(Path(data).resolve()), "data_sha256": dataset_hash(ds), "frames": len(frames),
+                           {"data": str(Path(data).resolve()), "data_layout": frames.layout,
+                            "data_sha256": frames.fingerprint(), "frames": len(indices),
                             "wall_s": round(time.perf_counter() - t0, 1), "loss": history})
 
 
-def default_checkpoint(variant: str) -> Path:
-    return training.default_checkpoint(f"fcn-seg-{variant.replace('+', '-')}")
+def checkpoint_name(variant: str, environment: str | None = None) -> str:
+    return f"fcn-seg-{variant.replace('+', '-')}" + (f"-{environment}" if environment else "")
+
+
+def default_checkpoint(variant: str, environment: str | None = None) -> Path:
+    return training.default_checkpoint(checkpoint_name(variant, environment))
 
 
 class FcnSeg:
@@ -165,23 +220,37 @@ class FcnSeg:
 
     def __init__(self, checkpoint: str | Path | None = None):
         self.name = f"fcn-seg-{self.variant}"
-        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(self.variant)
-        self._net = None
+        self.checkpoint = Path(checkpoint) if checkpoint else None
+        self._nets: dict = {}
 
-    def _load(self):
-        if self._net is None:
-            ck = load_checkpoint(self.checkpoint, f"fcn-seg --data DIR --variant {self.variant}")
-            net = _net(ck["config"]["variant"], ck["config"]["width"])
+    def _checkpoint_for(self, environment: str) -> Path:
+        if self.checkpoint is not None:
+            return self.checkpoint
+        own = default_checkpoint(self.variant, environment)
+        return own if own.is_file() else default_checkpoint(self.variant)
+
+    def _load(self, environment: str = "shelf"):
+        path = self._checkpoint_for(environment)
+        if path not in self._nets:
+            ck = load_checkpoint(path, f"fcn-seg --data DIR --variant {self.variant}")
+            net = fcn_net(ck["config"]["variant"], ck["config"]["width"])
             net.load_state_dict(ck["state"])
-            self._net = net.eval()
-        return self._net
+            self._nets[path] = net.eval()
+        return self._nets[path]
 
-    def probabilities(self, frame, obj_ids: list[int]) -> np.ndarray:
+    def probabilities(self, frame, obj_ids: list[int], environment: str = "shelf",
+                      bin_to_world: np.ndarray | None = None) -> np.ndarray:
         """(1 + k) x H x W softmax over background and the scene's objects (the APC task lists them)."""
         import torch
 
-        net = self._load()
-        c, d = prepare(frame.color, frame.depth)
+        net = self._load(environment)
+        inputs = {"color": frame.color, "depth_m": frame.depth}
+        if depth_input(self.variant) == "hha":
+            from shelftote.hha import fill_holes, hha
+
+            inputs["hha"] = hha(fill_holes(inputs["depth_m"]), frame.intrinsics, frame.cam_to_world,
+                                np.eye(4) if bin_to_world is None else bin_to_world, environment)
+        c, d = network_inputs(inputs, self.variant)
         with torch.no_grad():
             logits = net(c[None], d[None])[0]
         sel = torch.tensor([0] + list(obj_ids))
@@ -193,8 +262,9 @@ class FcnSeg:
         ids = sorted({o.obj_id for o in scene.objects})
         conf = {}
         stats = {oid: [] for oid in ids}
+        b2w = np.asarray(scene.extra.get("bin_to_world", np.eye(4)), dtype=np.float64)
         for fr in scene.frames:
-            p = self.probabilities(fr, ids)
+            p = self.probabilities(fr, ids, scene.environment, b2w)
             conf[fr.im_id] = {oid: p[1 + j] for j, oid in enumerate(ids)}
             for j, oid in enumerate(ids):
                 stats[oid].append(p[1 + j][::4, ::4].ravel())
@@ -215,3 +285,15 @@ class FcnSegDepth(FcnSeg):
     """FCN segmentation (Table 2.1), depth-only variant."""
 
     variant = "depth"
+
+
+class FcnSegHha(FcnSeg):
+    """FCN segmentation on the HHA depth encoding alone (the thesis's depth network)."""
+
+    variant = "hha"
+
+
+class FcnSegColorHha(FcnSeg):
+    """FCN segmentation, color and HHA towers (the thesis's color+depth network)."""
+
+    variant = "color+hha"

@@ -22,13 +22,17 @@ def main(argv: list[str]) -> int:
     sub = p.add_subparsers(dest="what", required=True)
 
     s = sub.add_parser("fcn-seg", help="FCN segmentation (Table 2.1)")
-    s.add_argument("--data", required=True, help="a canonical dataset with label images (e.g. generated)")
+    s.add_argument("--data", required=True, help="a canonical dataset with label images (e.g. generated), or the "
+                                                   "APC 2016 training set in its original layout")
     s.add_argument("--split", help="train on this split only")
     s.add_argument("--variant", choices=fcn_seg.VARIANTS, default="color")
     s.add_argument("--epochs", type=int, default=fcn_seg.TrainConfig.epochs)
     s.add_argument("--batch", type=int, default=fcn_seg.TrainConfig.batch)
     s.add_argument("--lr", type=float, default=fcn_seg.TrainConfig.lr)
     s.add_argument("--fraction", type=float, default=1.0, help="use this fraction of the frames (1 %% / 10 %% ablation)")
+    s.add_argument("--environment", choices=fcn_seg.ENVIRONMENTS,
+                   help="train on this environment's frames only: the original's separate shelf and tote networks")
+    s.add_argument("--workers", type=int, default=0, help="DataLoader worker processes when streaming a large set")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", help="checkpoint folder (default: where the registered method looks)")
 
@@ -54,8 +58,9 @@ def main(argv: list[str]) -> int:
 
     a = p.parse_args(argv)
     if a.what == "fcn-seg":
-        cfg = fcn_seg.TrainConfig(a.variant, a.epochs, a.batch, a.lr, a.fraction, a.seed)
-        out = Path(a.out) if a.out else fcn_seg.default_checkpoint(a.variant).parent
+        cfg = fcn_seg.TrainConfig(a.variant, a.epochs, a.batch, a.lr, a.fraction, a.seed,
+                                  environment=a.environment, workers=a.workers)
+        out = Path(a.out) if a.out else fcn_seg.default_checkpoint(a.variant, a.environment).parent
         m = fcn_seg.train(a.data, out, cfg, a.split, log=_log)
         summary = {"frames": m["frames"], "final_loss": m["loss"][-1]}
     elif a.what in ("suction-fcn", "grasp-fcn"):

@@ -63,28 +63,58 @@ def class_weights(Y, n_classes: int):
     return w / w.mean()
 
 
-def fit_pixelwise(net, X_c, X_d, Y, *, epochs: int, batch: int, lr: float, seed: int, n_classes: int,
-                  vflip: bool = False, log=print, label: str = "") -> list[float]:
-    """Train `net(color, depth) -> logits at the input's resolution` with class-weighted cross entropy on the
-    labelled pixels of Y (N x h x w int64, -100 = ignored), AdamW with a one-cycle schedule and random horizontal
-    (and with `vflip`, vertical) flips of each batch. Deterministic for a seed (the caller seeds the network's
-    initialisation). Returns the mean loss per epoch."""
+def sampled_class_weights(dataset, n_classes: int, seed: int, max_items: int = 256):
+    """`class_weights` of the labels of up to `max_items` items of `dataset` (items (color, depth, label)),
+    chosen by seed: a large set need not be read whole to weight its classes."""
     import torch
 
-    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
-    steps = epochs * ((len(Y) + batch - 1) // batch)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=max(steps, 1))
-    loss_fn = torch.nn.CrossEntropyLoss(weight=class_weights(Y, n_classes), ignore_index=-100)
+    n = len(dataset)
     g = torch.Generator().manual_seed(seed)
+    idx = torch.randperm(n, generator=g)[:max_items].sort().values.tolist() if n > max_items else range(n)
+    return class_weights(torch.stack([dataset[i][2] for i in idx]), n_classes)
+
+
+def fit_pixelwise(net, X_c, X_d, Y, *, epochs: int, batch: int, lr: float, seed: int, n_classes: int,
+                  vflip: bool = False, log=print, label: str = "") -> list[float]:
+    """`fit_pixelwise_data` on tensors in memory (N x C x h x w color and depth, N x h x w labels)."""
+    import torch
+
+    return fit_pixelwise_data(net, torch.utils.data.TensorDataset(X_c, X_d, Y), class_weights(Y, n_classes),
+                              epochs=epochs, batch=batch, lr=lr, seed=seed, vflip=vflip, log=log, label=label)
+
+
+def fit_pixelwise_data(net, dataset, weights, *, epochs: int, batch: int, lr: float, seed: int,
+                       vflip: bool = False, log=print, label: str = "", workers: int = 0,
+                       sample_weights=None) -> list[float]:
+    """Train `net(color, depth) -> logits at the input's resolution` with class-weighted cross entropy on the
+    labelled pixels (label -100 = ignored) of `dataset`, a torch Dataset of (color, depth, label) tensors read
+    through a DataLoader (`workers` processes; the batches do not depend on their number). AdamW with a one-cycle
+    schedule and random horizontal (and with `vflip`, vertical) flips of each batch. Each epoch visits every item
+    once in a random order, or, with `sample_weights` (one per item), draws len(dataset) items with replacement in
+    proportion to them. Deterministic for a seed (the caller seeds the network's initialisation). Returns the
+    mean loss per epoch."""
+    import torch
+
+    n = len(dataset)
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
+    steps = epochs * ((n + batch - 1) // batch)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=max(steps, 1))
+    loss_fn = torch.nn.CrossEntropyLoss(weight=weights, ignore_index=-100)
+    g = torch.Generator().manual_seed(seed)  # the order of items and the flips, drawn here in the main loop
+    sampler = _EpochOrder()
+    loader = torch.utils.data.DataLoader(dataset, batch_size=batch, sampler=sampler, num_workers=workers,
+                                         generator=torch.Generator().manual_seed(seed + 1),
+                                         persistent_workers=workers > 0)
     history = []
     t0 = time.perf_counter()
     for epoch in range(epochs):
+        if sample_weights is None:
+            sampler.order = torch.randperm(n, generator=g).tolist()
+        else:
+            sampler.order = torch.multinomial(sample_weights, n, replacement=True, generator=g).tolist()
         net.train()
-        perm = torch.randperm(len(Y), generator=g)
-        total, n = 0.0, 0
-        for i in range(0, len(Y), batch):
-            idx = perm[i:i + batch]
-            c, d, y = X_c[idx], X_d[idx], Y[idx]
+        total, count = 0.0, 0
+        for c, d, y in loader:
             for axis in ((-1, -2) if vflip else (-1,)):
                 if torch.rand(1, generator=g).item() < 0.5:
                     c, d, y = c.flip(axis), d.flip(axis), y.flip(axis)
@@ -95,8 +125,22 @@ def fit_pixelwise(net, X_c, X_d, Y, *, epochs: int, batch: int, lr: float, seed:
             loss.backward()
             opt.step()
             sched.step()
-            total += loss.item() * len(idx)
-            n += len(idx)
-        history.append(total / max(n, 1))
+            total += loss.item() * len(y)
+            count += len(y)
+        history.append(total / max(count, 1))
         log(f"{label}epoch {epoch + 1}/{epochs}: loss {history[-1]:.4f} ({time.perf_counter() - t0:.0f} s)")
     return history
+
+
+class _EpochOrder:
+    """A sampler whose order the training loop sets before each epoch, so that the draws for the order and for
+    the flips come from one generator in one sequence, whatever the DataLoader prefetches."""
+
+    def __init__(self):
+        self.order: list[int] = []
+
+    def __iter__(self):
+        return iter(list(self.order))
+
+    def __len__(self) -> int:
+        return len(self.order)

@@ -105,7 +105,7 @@ def _evaluate_one(a, method, out):
         ds = Dataset(a.dataset)
         if a.split not in ds.splits():
             raise InputError(a.dataset, f"no split {a.split!r} (have {', '.join(ds.splits()) or 'none'})")
-        meta["dataset_sha256"] = harness.dataset_hash(ds)
+        meta["dataset_sha256"] = ds.metadata_hash()
         if a.task == "pose":
             est = harness.run_pose_method(ds, a.split, method) if method else read_pose_csv(a.predictions)[0]
             result = harness.evaluate_pose(ds, a.split, est, with_bop=not a.no_bop)

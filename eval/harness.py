@@ -22,22 +22,6 @@ from . import breakdowns, pose_scoring, segmentation
 from .reference import BREAKDOWN_COLUMNS
 
 
-def dataset_hash(ds: Dataset) -> str:
-    """sha256 over the dataset's metadata (dataset_info, models_info, every scene's JSON files): changes
-    whenever a label, pose or camera changes, without reading the images."""
-    h = hashlib.sha256()
-    files = [ds.root / "dataset_info.json", ds.root / "models" / "models_info.json"]
-    for split in ds.splits():
-        for sid in ds.scene_ids(split):
-            d = ds.scene_dir(split, sid)
-            files += [d / n for n in ("scene_info.json", "scene_camera.json", "scene_gt.json", "scene_gt_info.json")]
-    for f in files:
-        if f.is_file():
-            h.update(str(f.relative_to(ds.root)).encode())
-            h.update(f.read_bytes())
-    return h.hexdigest()
-
-
 def _flags(obj_ids, models_info: dict[int, dict]) -> dict[str, np.ndarray]:
     """Per item: the deformable / no-depth / thin flags of its object, from the dataset's models_info.json (which
     holds the benchmark's objects.mat flags where it was converted with them), else from the catalogue."""

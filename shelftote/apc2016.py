@@ -488,3 +488,71 @@ def predictions_to_rows(entries: list[dict], scene_ids: dict[str, int]) -> PoseR
                     obj_id=np.array([e["obj_id"] for e in entries], dtype=np.int64),
                     score=np.array([e["confidence"] for e in entries]), R=T[:, :3, :3], t_m=T[:, :3, 3],
                     time=np.full(n, -1.0), row=np.arange(1, n + 1))
+
+
+# --- the self-supervised segmentation training set -------------------------------------------------------------
+
+@dataclass(frozen=True)
+class TrainingFrame:
+    """One image of the APC 2016 training set: `<root>/<environment>/<object>/scene-NNNN/frame-NNNNNN.*`."""
+
+    environment: str
+    object_name: str
+    scene_dir: Path
+    frame: str  # "frame-NNNNNN"
+
+    def path(self, kind: str) -> Path:
+        """`color`, `depth`, `mask` (masks/frame-N.mask.png) or `hha` (HHA/frame-N.HHA.png)."""
+        if kind == "mask":
+            return self.scene_dir / "masks" / f"{self.frame}.mask.png"
+        if kind == "hha":
+            return self.scene_dir / "HHA" / f"{self.frame}.HHA.png"
+        return self.scene_dir / f"{self.frame}.{kind}.png"
+
+
+def is_training_layout(root: Path) -> bool:
+    """True for a folder in the layout of the APC 2016 self-supervised training set (`shelf/` and/or `tote/`
+    holding one folder per object, each holding `scene-NNNN/` folders)."""
+    root = Path(root)
+    for env in PIVOT:
+        d = root / env
+        if d.is_dir() and any(p.is_dir() and any(q.name.startswith("scene-") for q in p.iterdir())
+                              for p in d.iterdir() if p.is_dir()):
+            return True
+    return False
+
+
+def training_frames(root: str | Path, catalog: Catalog, environment: str | None = None) -> list[TrainingFrame]:
+    """Every image of the training set (or of one environment), in sorted order, listed without reading any
+    image. Object folders must be catalogue names (the label of a mask pixel is the object's id)."""
+    import os
+
+    root = Path(root)
+    envs = [environment] if environment else [e for e in PIVOT if (root / e).is_dir()]
+    out = []
+    for env in envs:
+        if not (root / env).is_dir():
+            raise InputError(root / env, "folder not found (the training set has shelf/ and tote/)")
+        for obj in sorted(p.name for p in (root / env).iterdir() if p.is_dir()):
+            if obj not in catalog.names():
+                raise InputError(root / env / obj, "is not one of the 39 object names (objectNames.mat)")
+            for sc in sorted(p for p in (root / env / obj).iterdir() if p.is_dir() and p.name.startswith("scene-")):
+                with os.scandir(sc) as it:
+                    names = sorted(e.name[: -len(".color.png")] for e in it if e.name.endswith(".color.png"))
+                out += [TrainingFrame(env, obj, sc, n) for n in names]
+    if not out:
+        raise InputError(root, "no frame-NNNNNN.color.png images in the training layout")
+    return out
+
+
+def read_training_frame(fr: TrainingFrame, catalog: Catalog, with_hha: bool = False) -> dict:
+    """{"color" HxWx3 uint8, "depth_m" HxW float32 (the APC depth encoding), "label" HxW uint8 (the object's
+    id where its mask is > 0, else 0), "hha" HxWx3 uint8 (with `with_hha`: the set's own HHA image)}."""
+    color = images.read_color(fr.path("color"))
+    shape = color.shape[:2]
+    mask = images.read_uint8(fr.path("mask"), shape)
+    out = {"color": color, "depth_m": images.read_depth_apc2016(fr.path("depth"), shape),
+           "label": np.where(mask > 0, np.uint8(catalog.id_of(fr.object_name)), np.uint8(0))}
+    if with_hha:
+        out["hha"] = images.read_color(fr.path("hha"), shape)
+    return out

@@ -227,6 +227,24 @@ class Dataset:
     def model_path(self, obj_id: int) -> Path:
         return self.root / "models" / f"obj_{obj_id:06d}.ply"
 
+    def metadata_hash(self) -> str:
+        """sha256 over the dataset's metadata (dataset_info, models_info, every scene's JSON files): changes
+        whenever a label, pose or camera changes, without reading the images."""
+        import hashlib
+
+        h = hashlib.sha256()
+        files = [self.root / "dataset_info.json", self.root / "models" / "models_info.json"]
+        for split in self.splits():
+            for sid in self.scene_ids(split):
+                d = self.scene_dir(split, sid)
+                files += [d / n for n in ("scene_info.json", "scene_camera.json", "scene_gt.json",
+                                          "scene_gt_info.json")]
+        for f in files:
+            if f.is_file():
+                h.update(str(f.relative_to(self.root)).encode())
+                h.update(f.read_bytes())
+        return h.hexdigest()
+
     def summary(self) -> dict:
         """Counts for `shelftote info`."""
         out = {"name": self.name, "root": str(self.root), "splits": {}, "scenes": 0, "frames": 0,

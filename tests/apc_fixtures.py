@@ -114,3 +114,36 @@ def moved(T, R=np.eye(3), dt=(0, 0, 0)) -> np.ndarray:
     out[:3, :3] = T[:3, :3] @ R
     out[:3, 3] = T[:3, 3] + np.asarray(dt)
     return out
+
+
+def training_tree(root: Path, objects=("crayola_24_ct", "rawlings_baseball"), scenes: int = 2, frames: int = 2,
+                  h: int = 96, w: int = 128, seed: int = 0) -> list[tuple[str, str, Path]]:
+    """The APC 2016 self-supervised training set's layout, small: <env>/<object>/scene-NNNN/ with color, APC-encoded
+    depth, masks/ and HHA/ per frame; each object a coloured blob on a grey background at a random place.
+    Returns (environment, object, scene folder) for every scene."""
+    from shelftote import images
+
+    rng = np.random.default_rng(seed)
+    out = []
+    colours = {o: rng.integers(40, 220, 3) for o in objects}
+    for env in ("shelf", "tote"):
+        for obj in objects:
+            for s in range(scenes):
+                d = root / env / obj / f"scene-{s:04d}"
+                (d / "masks").mkdir(parents=True)
+                (d / "HHA").mkdir()
+                for k in range(frames):
+                    y, x = rng.integers(10, h - 40), rng.integers(10, w - 50)
+                    mask = np.zeros((h, w), np.uint8)
+                    mask[y:y + 30, x:x + 40] = 255
+                    color = np.full((h, w, 3), 120, np.uint8)
+                    color[mask > 0] = colours[obj]
+                    depth = np.full((h, w), 0.6, np.float32)
+                    depth[mask > 0] = 0.5
+                    images.write_color(d / f"frame-{k:06d}.color.png", color)
+                    images.write_png(d / f"frame-{k:06d}.depth.png", images.encode_apc2016_depth(depth))
+                    images.write_png(d / "masks" / f"frame-{k:06d}.mask.png", mask)
+                    images.write_color(d / "HHA" / f"frame-{k:06d}.HHA.png",
+                                       np.stack([mask, mask // 2, np.full_like(mask, 128)], axis=-1))
+                out.append((env, obj, d))
+    return out

@@ -60,3 +60,67 @@ def test_missing_checkpoint_says_how_to_train(tiny, tmp_path):
     env = dict(os.environ, SHELFTOTE_MODELS=str(tmp_path / "none"))
     p = shelftote_cli("eval", "--task", "segmentation", "--dataset", tiny, "--method", "fcn-seg-depth", env=env)
     assert p.returncode == 2 and "shelftote train fcn-seg" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+def test_training_set_layout_read_as_it_is(tmp_path):
+    """The APC 2016 training set's original layout trains fcn-seg directly (no conversion), labels are each
+    mask's object id, HHA variants read the set's HHA images, and --environment trains the separate shelf
+    network that the method then uses for shelf scenes."""
+    from shelftote import apc2016
+    from shelftote.torchdata import SegmentationFrames
+    from tests.apc_fixtures import training_tree
+
+    root = tmp_path / "training"
+    training_tree(root)
+    assert apc2016.is_training_layout(root) and not apc2016.is_training_layout(tmp_path)
+    ds = SegmentationFrames(root, with_hha=True)
+    assert len(ds) == 2 * 2 * 2 * 2 and ds.layout == "apc2016-training"
+    inputs, label = ds[0]
+    assert set(np.unique(label)) == {0, Catalog().id_of("crayola_24_ct")}
+    assert inputs["hha"].shape == (96, 128, 3) and inputs["environment"] == "shelf"
+    assert inputs["depth_m"][label > 0].max() == pytest.approx(0.5)
+    assert len(SegmentationFrames(root, environment="tote")) == 8
+    models = tmp_path / "models"
+    p = shelftote_cli("train", "fcn-seg", "--data", root, "--variant", "color+hha", "--environment", "shelf",
+                      "--epochs", "2", "--batch", "4", "--out", models / "fcn-seg-color-hha-shelf")
+    assert p.returncode == 0, p.stderr
+    m = json.loads((models / "fcn-seg-color-hha-shelf" / "manifest.json").read_text())
+    assert (m["frames"], m["data_layout"], m["config"]["environment"]) == (8, "apc2016-training", "shelf")
+    from baselines import fcn_seg
+
+    os.environ["SHELFTOTE_MODELS"] = str(models)
+    try:
+        method = fcn_seg.FcnSegColorHha()
+        assert method._checkpoint_for("shelf") == models / "fcn-seg-color-hha-shelf" / "model.pt"
+        assert method._checkpoint_for("tote") == models / "fcn-seg-color-hha" / "model.pt"  # the joint one
+    finally:
+        del os.environ["SHELFTOTE_MODELS"]
+
+
+def test_hha_variant_on_a_canonical_dataset(tiny, tmp_path):
+    """HHA computed from depth for canonical frames (the thesis's encoding): trains, evaluates."""
+    models = tmp_path / "models"
+    p = shelftote_cli("train", "fcn-seg", "--data", tiny, "--variant", "hha", "--epochs", "1", "--batch", "3",
+                      "--out", models / "fcn-seg-hha")
+    assert p.returncode == 0, p.stderr
+    env = dict(os.environ, SHELFTOTE_MODELS=str(models))
+    p = shelftote_cli("eval", "--task", "segmentation", "--dataset", tiny, "--method", "fcn-seg-hha", env=env)
+    assert p.returncode == 0, p.stderr
+
+
+def test_streamed_training_equals_in_memory(tiny, tmp_path, monkeypatch):
+    """The same seed gives the same network whether the frames are kept in memory or streamed through a
+    DataLoader with 2 workers."""
+    import torch
+
+    from baselines import fcn_seg
+
+    cfg = fcn_seg.TrainConfig("color", epochs=2, batch=2)
+    a = fcn_seg.train(tiny, tmp_path / "a", cfg, log=lambda s: None)
+    monkeypatch.setattr(fcn_seg, "IN_MEMORY_MAX_FRAMES", 0)
+    b = fcn_seg.train(tiny, tmp_path / "b", fcn_seg.TrainConfig("color", epochs=2, batch=2, workers=2),
+                      log=lambda s: None)
+    assert a["loss"] == pytest.approx(b["loss"], rel=1e-5)
+    sa = torch.load(tmp_path / "a" / "model.pt", weights_only=True)["state"]
+    sb = torch.load(tmp_path / "b" / "model.pt", weights_only=True)["state"]
+    assert all(torch.allclose(sa[k].float(), sb[k].float(), atol=1e-5) for k in sa)
