@@ -74,13 +74,13 @@ def heightmap_inputs(color: np.ndarray, height_m: np.ndarray, scale: int):
 def _suction_items(root: Path, cfg: AffordanceTrainConfig):
     import torch
 
-    from eval.affordance_data import suction_samples
+    from shelftote.arc2017 import suction_samples
 
     xs_c, xs_d, ys, names = [], [], [], []
-    for name, sample, label_path in suction_samples(root, "train"):
+    for name, sample, labels in suction_samples(root, "train"):
         c, d = prepare(sample["color"], sample["depth_m"], cfg.scale)
         xs_c.append(c), xs_d.append(d), names.append(name)
-        ys.append(torch.from_numpy(pool_labels(images.read_affordance_label(label_path, sample["color"].shape[:2]), cfg.scale)))
+        ys.append(torch.from_numpy(pool_labels(labels(), cfg.scale)))
     return names, torch.stack(xs_c), torch.stack(xs_d), torch.stack(ys), None
 
 
@@ -88,14 +88,14 @@ def _grasp_items(root: Path, cfg: AffordanceTrainConfig):
     """One item per (heightmap, rotation with labels); also returns each item's rotation."""
     import torch
 
-    from eval.affordance_data import grasp_samples
+    from shelftote.arc2017 import grasp_samples
 
     xs_c, xs_d, ys, rots, names = [], [], [], [], []
-    for name, sample, label_paths in grasp_samples(root, "train"):
+    for name, sample, labels in grasp_samples(root, "train"):
         C, D = heightmap_inputs(sample["color"], sample["height_m"], cfg.scale)
         names.append(name)
-        for r, lp in enumerate(label_paths):
-            y = pool_labels(images.read_affordance_label(lp, sample["height_m"].shape), cfg.scale)
+        for r, lab in enumerate(labels.maps()):
+            y = pool_labels(lab, cfg.scale)
             if (y >= 0).any():
                 xs_c.append(C[r]), xs_d.append(D[r]), ys.append(torch.from_numpy(y)), rots.append(r)
     if not ys:

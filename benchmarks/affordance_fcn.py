@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 from eval import affordance, methods
-from eval.affordance_data import grasp_samples, suction_samples
+from shelftote.arc2017 import grasp_samples, suction_samples
 from shelftote import arc2017, images
 from shelftote.heightmap import HeightmapSpec, heightmap, rotate
 from shelftote.show import heat_overlay
@@ -38,14 +38,14 @@ def run(task: str, names: list[str], root: Path) -> dict:
     for name, m in zip(names, ms):
         m.predict(samples[0][1])  # load weights, warm up
         pairs, times = [], []
-        for _, sample, label_paths in samples:
+        for _, sample, labels in samples:
             t = time.perf_counter()
             pred = np.asarray(m.predict(sample), dtype=np.float64)
             times.append(time.perf_counter() - t)
             if task == "suction":
-                pairs.append((pred, images.read_affordance_label(label_paths, pred.shape)))
+                pairs.append((pred, labels()))
             else:
-                pairs += [(pred[r], images.read_affordance_label(lp, pred.shape[1:])) for r, lp in enumerate(label_paths)]
+                pairs += list(affordance.grasp_rotation_pairs(pred, labels))
         r = affordance.pooled_precision(pairs, smooth=task == "suction")
         out[name] = {"s_per_sample": round(float(np.mean(times)), 4), "samples": len(samples),
                      **{k: round(r[k], 1) for k in affordance.LEVELS}}

@@ -1,6 +1,6 @@
 """Affordance metrics of the ARC 2017 evaluator (arc-robot-vision `*/convnet/evaluate.m`). Pure functions.
 
-Labels: 0 negative, 128 positive, 255 unlabeled. Suction: the prediction is clipped to [0, 0.9999] and
+Labels: 0 negative, 128 positive, 255 unlabeled. Suction: values >= 1 become 0.9999 and negative ones 0, then
 smoothed with a Gaussian of sigma 7 px (MATLAB `imgaussfilt`: 31-tap kernel, replicated borders). Per image,
 threshold Top-1 = max - 1e-4; Top 1 / 5 / 10 % = the 99th / 95th / 90th percentile (MATLAB `prctile`);
 TP = prediction > threshold and label 128, FP = prediction > threshold and label 0; TP and FP are pooled over
@@ -17,10 +17,13 @@ LEVELS = {"top1": None, "top1pct": 99.0, "top5pct": 95.0, "top10pct": 90.0}
 
 
 def smooth_suction(pred: np.ndarray, sigma: float = 7.0) -> np.ndarray:
-    """Clip to [0, 0.9999] and Gaussian-smooth as `imgaussfilt(x, 7)` (kernel radius ceil(2 sigma), replicate)."""
+    """As `evaluate.m`: values >= 1 set to 0.9999 and values < 0 to 0 (those in [0.9999, 1) are kept), then
+    Gaussian-smoothed as `imgaussfilt(x, 7)` (kernel radius ceil(2 sigma), replicated borders)."""
     from scipy.ndimage import gaussian_filter
 
-    p = np.clip(np.asarray(pred, dtype=np.float64), 0.0, 0.9999)
+    p = np.array(pred, dtype=np.float64)
+    p[p >= 1] = 0.9999
+    p[p < 0] = 0.0
     return gaussian_filter(p, sigma=sigma, truncate=np.ceil(2 * sigma) / sigma, mode="nearest")
 
 
@@ -78,3 +81,25 @@ def proposal_correct(u: float, v: float, angle_deg: float, pos_labels: list[tupl
         if len(xs) and np.min((xs - u) ** 2 + (ys - v) ** 2) <= max_px ** 2:
             return True
     return False
+
+
+def grasp_rotation_pairs(pred: np.ndarray, labels, protocol: list | None = None):
+    """(prediction, label) per rotation of one heightmap. `pred`: 16 x H x W in shelftote's rotation frames;
+    `labels`: shelftote.arc2017.GraspLabels. Sets labelled with grasp endpoints (the real ARC 2017 set) are
+    scored as `evaluate.m` scores them, on the original's 40 x 40 grid per rotation (`arc2017.grasp_label_grid`),
+    the prediction max-pooled over each 8 x 8 cell of the padded map (`arc2017.maps_to_grid`; cells of the padding
+    that a rotation brings into view score 0); sets with per-rotation label images at heightmap resolution.
+    `protocol` (a list) gets "arc2017-grid" or "per-pixel" appended once."""
+    from shelftote import arc2017
+
+    grid = labels.grid()
+    if protocol is not None and not protocol:
+        protocol.append("per-pixel" if grid is None else "arc2017-grid")
+    if grid is None:
+        maps = labels.maps()
+        for r in range(len(maps)):
+            yield pred[r], maps[r]
+        return
+    scores = arc2017.maps_to_grid(pred)
+    for k in range(len(grid)):
+        yield scores[k], grid[k]

@@ -25,8 +25,9 @@ def score_main(argv: list[str]) -> int:
     s.add_argument("--lenient", action="store_true", help="skip and count bad rows instead of stopping")
     for name in ("suction", "grasp"):
         s = sub.add_parser(name)
-        s.add_argument("--labels", required=True)
-        s.add_argument("--pred", required=True)
+        s.add_argument("--labels", required=True, help="an ARC-layout folder (scored on --split) or a label folder")
+        s.add_argument("--pred", required=True, help="folder of NAME.npy predictions")
+        s.add_argument("--split", default="test")
     s = sub.add_parser("recognition")
     s.add_argument("--episodes", required=True)
     s.add_argument("--pred", required=True)
@@ -35,9 +36,9 @@ def score_main(argv: list[str]) -> int:
     if a.task == "pose":
         out = score.score_pose(a.gt, a.pred, a.models_info, a.metric, a.errors, a.intrinsics, a.lenient, a.split)
     elif a.task == "suction":
-        out = score.score_suction(a.labels, a.pred)
+        out = score.score_suction(a.labels, a.pred, a.split)
     elif a.task == "grasp":
-        out = score.score_grasp(a.labels, a.pred)
+        out = score.score_grasp(a.labels, a.pred, a.split)
     else:
         out = score.score_recognition(a.episodes, a.pred, a.lenient)
     print(json.dumps(json_safe(out)))
@@ -132,32 +133,35 @@ def _eval_affordance(a, method, out):
 
     import numpy as np
 
+    from shelftote import arc2017
+
     from . import affordance, score
-    from .affordance_data import grasp_samples, suction_samples
 
     root = Path(a.dataset)
     pred_dir = (out / "predictions") if out else None
     if pred_dir:
         pred_dir.mkdir(exist_ok=True)
+    protocol = []
 
     def pairs():
-        samples = (suction_samples if a.task == "suction" else grasp_samples)(root, a.split)
-        for name, sample, label_paths in samples:
+        samples = (arc2017.suction_samples if a.task == "suction" else arc2017.grasp_samples)(root, a.split)
+        for name, sample, labels in samples:
             if method:
                 pred = np.asarray(method.predict(sample), dtype=np.float64)
                 if pred_dir:
                     np.save(pred_dir / f"{name}.npy", pred.astype(np.float32))
             else:
-                pred = score._read_pred(Path(a.predictions) / f"{name}.npy", 2 if a.task == "suction" else 3,
-                                        None if a.task == "suction" else 16)
+                pred = score.read_affordance_pred(Path(a.predictions) / f"{name}.npy", 2 if a.task == "suction" else 3,
+                                                  None if a.task == "suction" else 16)
             if a.task == "suction":
-                yield pred, score._read_label(label_paths, pred.shape)
+                yield pred, labels()
             else:
-                for r, lp in enumerate(label_paths):
-                    yield pred[r], score._read_label(lp, pred.shape[1:])
+                yield from affordance.grasp_rotation_pairs(pred, labels, protocol)
 
     r = affordance.pooled_precision(pairs(), smooth=a.task == "suction")
     r["task"] = a.task
+    if protocol:
+        r["protocol"] = protocol[0]
     return r
 
 

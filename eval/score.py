@@ -99,22 +99,18 @@ def _gt_instance(gt: PoseRows, g: int) -> int:
 
 # --- affordances --------------------------------------------------------------------------------------------
 
-def _read_label(path: Path, shape) -> np.ndarray:
-    from shelftote import images
-
-    return images.read_affordance_label(path, shape)
-
-
-def _read_pred(path: Path, ndim: int, n_rot: int | None = None) -> np.ndarray:
+def read_affordance_pred(path: Path, ndim: int, n_rot: int | None = None) -> np.ndarray:
+    """A prediction `.npy`: HxW (suction) or 16xHxW (grasp) numbers in [0, 1]."""
     if not path.is_file():
         raise InputError(path, "file not found")
     try:
         a = np.load(path, allow_pickle=False)
-    except (ValueError, OSError) as e:
+    except (ValueError, OSError, EOFError) as e:
         raise InputError(path, f"not a .npy array ({e})") from None
     want = "HxW" if ndim == 2 else f"{n_rot}xHxW"
-    if a.ndim != ndim or (n_rot is not None and a.shape[0] != n_rot) or not np.issubdtype(a.dtype, np.number):
-        raise InputError(path, f"expected a numeric {want} array, got {a.dtype} with shape {a.shape}")
+    if a.ndim != ndim or (n_rot is not None and a.shape[0] != n_rot) or not np.issubdtype(a.dtype, np.number) \
+            or np.issubdtype(a.dtype, np.complexfloating) or a.size == 0:
+        raise InputError(path, f"expected a real numeric {want} array, got {a.dtype} with shape {a.shape}")
     if not np.isfinite(a).all():
         raise InputError(path, "prediction has NaN or infinite values")
     if a.min() < 0 or a.max() > 1:
@@ -122,36 +118,40 @@ def _read_pred(path: Path, ndim: int, n_rot: int | None = None) -> np.ndarray:
     return a
 
 
-def suction_pairs(labels_dir: Path, pred_dir: Path):
-    labels_dir, pred_dir = Path(labels_dir), Path(pred_dir)
-    names = sorted(p.stem for p in labels_dir.glob("*.png"))
-    if not names:
-        raise InputError(labels_dir, "no label PNGs")
-    for name in names:
-        pred = _read_pred(pred_dir / f"{name}.npy", 2)
-        yield pred, _read_label(labels_dir / f"{name}.png", pred.shape)
+def suction_pairs(labels: Path, pred_dir: Path, split: str = "test"):
+    """`labels`: an ARC suction folder (its `split`) or a bare label folder (every label in it)."""
+    from shelftote import arc2017
+
+    labels, pred_dir = Path(labels), Path(pred_dir)
+    label_dir = labels / "label" if (labels / "label").is_dir() else labels
+    for name in arc2017.split_names(labels, "suction", split):
+        pred = read_affordance_pred(pred_dir / f"{name}.npy", 2)
+        from shelftote import images
+
+        yield pred, images.read_affordance_label(label_dir / f"{name}.png", pred.shape)
 
 
-def grasp_pairs(labels_dir: Path, pred_dir: Path, n_rot: int = 16):
-    labels_dir, pred_dir = Path(labels_dir), Path(pred_dir)
-    names = sorted({p.name.rsplit("-", 1)[0] for p in labels_dir.glob("*-[0-9][0-9].png")})
-    if not names:
-        raise InputError(labels_dir, "no NAME-RR.png rotation labels")
-    for name in names:
-        pred = _read_pred(pred_dir / f"{name}.npy", 3, n_rot)
-        for r in range(n_rot):
-            p = labels_dir / f"{name}-{r:02d}.png"
-            if not p.is_file():
-                raise InputError(p, "file not found (each heightmap needs 16 rotation labels)")
-            yield pred[r], _read_label(p, pred.shape[1:])
+def grasp_pairs(labels: Path, pred_dir: Path, split: str = "test", protocol: list | None = None):
+    """`labels`: an ARC parallel-jaw folder (its `split`) or a bare label folder (every heightmap in it)."""
+    from shelftote import arc2017
+
+    labels, pred_dir = Path(labels), Path(pred_dir)
+    label_dir = labels / "label" if (labels / "label").is_dir() else labels
+    for name in arc2017.split_names(labels, "grasp", split):
+        pred = read_affordance_pred(pred_dir / f"{name}.npy", 3, arc2017.N_ROTATIONS)
+        yield from affordance.grasp_rotation_pairs(pred, arc2017.GraspLabels(label_dir, name, pred.shape[1:]),
+                                                   protocol)
 
 
-def score_suction(labels, pred) -> dict:
-    return _affordance_json(affordance.pooled_precision(suction_pairs(labels, pred), smooth=True))
+def score_suction(labels, pred, split: str = "test") -> dict:
+    return _affordance_json(affordance.pooled_precision(suction_pairs(labels, pred, split), smooth=True))
 
 
-def score_grasp(labels, pred) -> dict:
-    return _affordance_json(affordance.pooled_precision(grasp_pairs(labels, pred), smooth=False))
+def score_grasp(labels, pred, split: str = "test") -> dict:
+    protocol: list = []
+    out = _affordance_json(affordance.pooled_precision(grasp_pairs(labels, pred, split, protocol), smooth=False))
+    out["protocol"] = protocol[0] if protocol else None
+    return out
 
 
 def _affordance_json(r: dict) -> dict:

@@ -65,3 +65,33 @@ def matching_tree(root: Path, n_known: int = 10, n_novel: int = 10, n_train_only
     for name, lines in lists.items():
         (data / f"{name}.txt").write_text("\n".join(lines) + "\n")
     return {"test_classes": test_classes, "train_classes": train_classes, "known": known, "novel": novel}
+
+
+def parallel_jaw_tree(root: Path, n: int = 5, seed: int = 0) -> dict:
+    """parallel-jaw-grasping-dataset.zip's layout: heightmap-color/, heightmap-depth/ (224x320), label/NAME.good.txt
+    and NAME.bad.txt (x1 y1 x2 y2 per line, 1-based pixels), test-split.txt (every fifth, as the original) and
+    train-split.txt. Each heightmap holds a few boxes; good grasps cross a box's short side, bad ones miss it."""
+    rng = np.random.default_rng(seed)
+    names = [f"{k:06d}" for k in range(n)]
+    for sub in ("heightmap-color", "heightmap-depth", "label"):
+        (root / sub).mkdir(parents=True)
+    grasps = {}
+    for name in names:
+        color = np.full((224, 320, 3), 60, np.uint8)
+        height = np.zeros((224, 320), np.float32)
+        good, bad = [], []
+        for _ in range(3):
+            cy, cx = rng.integers(40, 184), rng.integers(40, 280)
+            color[cy - 10:cy + 10, cx - 25:cx + 25] = rng.integers(100, 250, 3)
+            height[cy - 10:cy + 10, cx - 25:cx + 25] = 0.05
+            good.append((cx + 1, cy - 14 + 1, cx + 1, cy + 14 + 1))  # across the short side, 1-based
+            bad.append((cx - 40 + 1, cy + 1, cx - 30 + 1, cy + 20 + 1))
+        images.write_color(root / "heightmap-color" / f"{name}.png", color)
+        images.write_png(root / "heightmap-depth" / f"{name}.png", images.encode_deci_mm(height))
+        (root / "label" / f"{name}.good.txt").write_text("".join(f"{a} {b} {c} {d}\n" for a, b, c, d in good))
+        (root / "label" / f"{name}.bad.txt").write_text("".join(f"{a} {b} {c} {d}\n" for a, b, c, d in bad))
+        grasps[name] = (good, bad)
+    test = [nm for k, nm in enumerate(names, start=1) if k % 5 == 0]
+    (root / "test-split.txt").write_text("\n".join(test) + "\n")
+    (root / "train-split.txt").write_text("\n".join(nm for nm in names if nm not in test) + "\n")
+    return {"names": names, "test": test, "grasps": grasps}

@@ -78,7 +78,7 @@ def test_suction_fcn_prediction_shape_and_determinism(tmp_path):
     b = affordance_fcn.train(data, tmp_path / "b", cfg, log=lambda s: None)
     assert a["loss"] == b["loss"] and a["data_sha256"] == b["data_sha256"]
     m = affordance_fcn.SuctionFcn(tmp_path / "a" / "model.pt")
-    name, sample, _ = next(iter(__import__("eval.affordance_data", fromlist=["x"]).suction_samples(data)))
+    name, sample, _ = next(iter(__import__("shelftote.arc2017", fromlist=["x"]).suction_samples(data)))
     p = m.predict(sample)
     assert p.shape == (480, 640) and 0.0 <= p.min() and p.max() <= 1.0
 
@@ -115,7 +115,7 @@ def _grasp_set(root, n=24, seed=0):
 
 
 def test_grasp_fcn_shared_network_knows_the_orientation(tmp_path):
-    from eval.affordance_data import grasp_samples
+    from shelftote.arc2017 import grasp_samples
 
     data = _grasp_set(tmp_path / "pj")
     cfg = affordance_fcn.AffordanceTrainConfig("grasp", epochs=15, width=8, scale=4, lr=3e-3)
@@ -141,7 +141,7 @@ def test_grasp_fcn_per_angle_checkpoint_has_sixteen_networks(tmp_path):
     m = affordance_fcn.train(data, tmp_path / "pa", cfg, log=lambda s: None)
     assert m["method"] == "grasp-fcn-per-angle" and len(m["loss"]) == 16
     assert [len(h) for h in m["loss"]] == [1 if r in (0, 4, 8, 12) else 0 for r in range(16)]
-    from eval.affordance_data import grasp_samples
+    from shelftote.arc2017 import grasp_samples
 
     _, sample, _ = next(iter(grasp_samples(data, "test")))
     assert affordance_fcn.GraspFcnPerAngle(tmp_path / "pa" / "model.pt").predict(sample).shape == (16, 224, 320)

@@ -184,3 +184,18 @@ def test_fast_pair_errors_equal_reference_functions():
             assert adi_ == pytest.approx(pose.adi(Re, te_, Rg, tg, pts))
             assert mssd_ == pytest.approx(pose.mssd(Re, te_, Rg, tg, pts, syms))
             assert mspd_ == pytest.approx(pose.mspd(Re, te_, Rg, tg, K, pts, syms))
+
+
+def test_suction_clipping_as_evaluate_m():
+    """evaluate.m sets values >= 1 to 0.9999 and negatives to 0; values in [0.9999, 1) stay as they are."""
+    from eval.affordance import smooth_suction
+
+    p = np.zeros((40, 40))
+    p[20, 20] = 0.99995
+    q = p.copy()
+    q[20, 20] = 1.5
+    r = p.copy()
+    r[20, 20] = 0.9999
+    assert smooth_suction(p)[20, 20] > smooth_suction(r)[20, 20]  # kept, not clipped to 0.9999
+    assert smooth_suction(q)[20, 20] == pytest.approx(smooth_suction(r)[20, 20])
+    assert smooth_suction(-p).min() == 0
