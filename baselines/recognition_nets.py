@@ -374,7 +374,7 @@ class Recognizer:
 
     def choose_two_stage_threshold(self, root: Path) -> float:
         from eval.recognition import choose_threshold
-        from eval.recognition_data import episode_inputs
+        from shelftote.episodes import episode_inputs
 
         val = list(episode_inputs(root, ("val",)))
         if not val:

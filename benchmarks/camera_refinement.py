@@ -31,7 +31,7 @@ def main() -> None:
                     "--config", str(cfg)], check=True, stdout=subprocess.DEVNULL)
     from baselines.camera_refine import PIVOT, refine_poses
     from baselines.pose_icp import PoseIcpGtSeg
-    from eval.harness import evaluate_pose, without_ground_truth
+    from eval.task_pose import evaluate_pose, without_ground_truth
     from shelftote.bop import Dataset
     from shelftote.predictions import PoseRows
     from shelftote.show import load_models

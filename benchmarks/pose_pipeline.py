@@ -14,7 +14,7 @@ import numpy as np
 
 
 def main() -> None:
-    from eval.harness import attach_background, without_ground_truth
+    from eval.task_pose import attach_background, without_ground_truth
     from eval.methods import load
     from shelftote.bop import Dataset
     from shelftote.minibench import mini_benchmark

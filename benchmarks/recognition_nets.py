@@ -18,7 +18,7 @@ import numpy as np
 
 from eval import methods
 from eval.recognition import accuracies, choose_threshold, kvn_accuracy, top1_correct
-from eval.recognition_data import episode_inputs
+from shelftote.episodes import episode_inputs
 
 VARIANTS = ["recog-nn", "recog-siamese", "recog-two-stream", "recog-two-stream-ge", "recog-n-net", "recog-k-net",
             "recog-two-stage"]

@@ -37,3 +37,18 @@ def masks(venue, environment, clutter, occlusion, deformable, no_depth, thin) ->
     }
     assert list(m) == BREAKDOWN_COLUMNS
     return m
+
+
+def flags(obj_ids, models_info: dict[int, dict]) -> dict[str, np.ndarray]:
+    """Per item: the deformable / no-depth / thin flags of its object, from the dataset's models_info.json (which
+    holds the benchmark's objects.mat flags where it was converted with them), else from the catalogue."""
+    from shelftote.catalog import Catalog
+
+    cat = Catalog()
+
+    def flag(o: int, f: str) -> bool:
+        if f in models_info.get(o, {}):
+            return bool(models_info[o][f])
+        return cat.by_id(o).is_(f) if 1 <= o <= len(cat) else False
+
+    return {f: np.array([flag(int(o), f) for o in obj_ids], bool) for f in ("deformable", "no_depth", "thin")}

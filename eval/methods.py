@@ -33,7 +33,6 @@ from pathlib import Path
 from shelftote.errors import InputError
 
 GROUP = "shelftote.methods"
-TASKS = ("segmentation", "pose", "suction", "grasp", "recognition")
 
 
 def registered() -> dict[str, md.EntryPoint]:
@@ -74,7 +73,10 @@ def load(spec: str, task: str):
             raise InputError(None, f"unknown method {spec!r}; registered: {', '.join(sorted(reg)) or 'none'} "
                                    "(or give module:attr or path/to/file.py)")
         obj = reg[spec].load()
-    method = obj() if inspect.isclass(obj) else obj
+    try:
+        method = obj() if inspect.isclass(obj) else obj
+    except Exception as e:  # the user's class: report, don't crash
+        raise InputError(None, f"--method {spec}: creating it failed: {type(e).__name__}: {e}") from None
     if getattr(method, "task", None) != task:
         raise InputError(None, f"method {spec!r} is for task {getattr(method, 'task', None)!r}, not {task!r}")
     if not hasattr(method, "name"):

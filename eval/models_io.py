@@ -9,9 +9,6 @@ import numpy as np
 
 from shelftote.errors import InputError
 
-MAX_MODEL_POINTS = 1000
-
-
 def read_models_info(path: str | Path) -> dict[int, dict]:
     path = Path(path)
     if not path.is_file():
@@ -33,8 +30,9 @@ def apc16_symmetries(models_info: dict[int, dict], path: Path | str = "models_in
     return out
 
 
-def model_points(models_dir: Path, obj_ids, max_points: int = MAX_MODEL_POINTS) -> dict[int, np.ndarray]:
-    """obj_id -> up to `max_points` vertices (mm) of `obj_OBJID.ply`, evenly strided (deterministic)."""
+def model_points(models_dir: Path, obj_ids) -> dict[int, np.ndarray]:
+    """obj_id -> every vertex (mm) of `obj_OBJID.ply` (bop_toolkit uses every point of its evaluation models:
+    MSSD, MSPD and ADD-S are maxima or minima over them)."""
     import trimesh
 
     out = {}
@@ -42,9 +40,12 @@ def model_points(models_dir: Path, obj_ids, max_points: int = MAX_MODEL_POINTS) 
         p = Path(models_dir) / f"obj_{oid:06d}.ply"
         if not p.is_file():
             raise InputError(p, "file not found (the bop metric needs the model of every scored object)")
-        m = trimesh.load(p, process=False, force="mesh")
-        v = np.asarray(m.vertices, dtype=np.float64)
-        if len(v) > max_points:
-            v = v[np.linspace(0, len(v) - 1, max_points).round().astype(int)]
+        try:
+            m = trimesh.load(p, process=False, force="mesh")
+        except Exception as e:  # trimesh raises many kinds on damaged files
+            raise InputError(p, f"not a readable PLY mesh ({type(e).__name__}: {e})") from None
+        v = np.asarray(getattr(m, "vertices", np.zeros((0, 3))), dtype=np.float64)
+        if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
+            raise InputError(p, "holds no vertices")
         out[oid] = v
     return out

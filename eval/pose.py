@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from shelftote.visibility import depth_to_distance, visib_mask_est, visib_mask_gt  # noqa: F401 (re-used by VSD)
+
 
 # --- apc16 --------------------------------------------------------------------------------------------------
 
@@ -116,39 +118,94 @@ def mspd(R_est, t_est, R_gt, t_gt, K: np.ndarray, pts: np.ndarray, syms: list[di
 
 
 def symmetry_transformations(model_info: dict, max_sym_disc_step: float = 0.01) -> list[dict]:
-    """Discrete + discretised continuous symmetries (bop_toolkit `get_symmetry_transformations`), units of the
-    model info (mm). The continuous step is chosen so that the farthest surface point moves at most
-    `max_sym_disc_step` of the diameter."""
+    """The symmetry transformations of a model as bop_toolkit's `misc.get_symmetry_transformations`: the
+    identity and the discrete ones, each combined with every discretised continuous one (all continuous axes
+    together: ceil(pi / max_sym_disc_step) steps of 2 pi / that count about each axis, t = -R o + o for its
+    offset o), R = R_cont R_disc, t = R_cont t_disc + t_cont. Units of the model info (mm)."""
     trans_disc = [{"R": np.eye(3), "t": np.zeros((3, 1))}]
     for sym in model_info.get("symmetries_discrete", []):
         T = np.asarray(sym, dtype=np.float64).reshape(4, 4)
         trans_disc.append({"R": T[:3, :3], "t": T[:3, 3].reshape(3, 1)})
     trans_cont = []
-    diam = float(model_info.get("diameter", 1.0))
-    for sym in model_info.get("symmetries_continuous", [])[:1]:  # as bop_toolkit: one continuous axis
+    steps = int(np.ceil(np.pi / max_sym_disc_step))
+    for sym in model_info.get("symmetries_continuous", []):
         axis = np.asarray(sym["axis"], dtype=np.float64)
         offset = np.asarray(sym["offset"], dtype=np.float64).reshape(3, 1)
-        n_steps = int(np.ceil(np.pi / np.arccos(1.0 - (max_sym_disc_step * diam) ** 2 / (2 * (diam / 2) ** 2 + 1e-12))))
-        for i in range(n_steps):
-            R = _axis_angle(axis, i * 2.0 * np.pi / n_steps)
+        for i in range(steps):
+            R = _axis_angle(axis, i * 2.0 * np.pi / steps)
             trans_cont.append({"R": R, "t": -R @ offset + offset})
-    if not trans_cont:
-        return trans_disc
     out = []
-    for c in trans_cont:
-        for d in trans_disc:
-            out.append({"R": c["R"] @ d["R"], "t": c["R"] @ d["t"] + c["t"]})
+    for d in trans_disc:
+        if trans_cont:
+            out += [{"R": c["R"] @ d["R"], "t": c["R"] @ d["t"] + c["t"]} for c in trans_cont]
+        else:
+            out.append(d)
     return out
 
 
 def _axis_angle(axis, angle):
+    """Rotation by `angle` about `axis` (Rodrigues; bop_toolkit's transform.rotation_matrix)."""
     axis = axis / np.linalg.norm(axis)
     Kx = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     return np.eye(3) + np.sin(angle) * Kx + (1 - np.cos(angle)) * Kx @ Kx
 
 
-BOP_MSSD_THRESHOLDS = np.arange(1, 11) * 0.05  # fraction of the object diameter: 0.05..0.50
-BOP_MSPD_THRESHOLDS = np.arange(1, 11) * 5.0  # pixels, multiplied by image width / 640
+# --- VSD ------------------------------------------------------------------------------------------------------
+
+def vsd(R_est, t_est, R_gt, t_gt, depth_test: np.ndarray, K: np.ndarray, delta: float, taus,
+        normalized_by_diameter: bool, diameter: float, render, cost_type: str = "step") -> list[float]:
+    """Visible Surface Discrepancy (Hodan, Michel et al., ECCV 2018; bop_toolkit `pose_error.vsd`), one value per
+    misalignment tolerance tau. `render(R, t)` -> HxW depth of the model at that pose, in the units of
+    `depth_test` and t (mm); 0 where the model is not. The "step" cost counts |d_gt - d_est| >= tau on the
+    intersection of the two visible surfaces; pixels in only one of them cost 1; error = cost / union."""
+    return vsd_from_distances(depth_to_distance(render(R_est, t_est), K), depth_to_distance(render(R_gt, t_gt), K),
+                              depth_to_distance(depth_test, K), delta, taus, normalized_by_diameter, diameter,
+                              cost_type)
+
+
+def vsd_from_distances(dist_est: np.ndarray, dist_gt: np.ndarray, dist_test: np.ndarray, delta: float, taus,
+                       normalized_by_diameter: bool, diameter: float, cost_type: str = "step") -> list[float]:
+    """`vsd` on distance images already made (`depth_to_distance` of the two renderings and the test depth), so
+    that a scorer renders each pose once for all the pairs it takes part in."""
+    vis_gt = visib_mask_gt(dist_test, dist_gt, delta)
+    vis_est = visib_mask_est(dist_test, dist_est, vis_gt, delta)
+    inter = vis_gt & vis_est
+    union_count = int((vis_gt | vis_est).sum())
+    comp_count = union_count - int(inter.sum())
+    dists = np.abs(dist_gt[inter] - dist_est[inter])
+    if normalized_by_diameter:
+        dists = dists / diameter
+    if union_count == 0:
+        return [1.0] * len(taus)
+    out = []
+    for tau in taus:
+        if cost_type == "step":
+            costs = dists >= tau
+        elif cost_type == "tlinear":
+            costs = np.minimum(dists / tau, 1.0)
+        else:
+            raise ValueError(f"unknown VSD cost {cost_type!r}")
+        out.append(float((np.sum(costs) + comp_count) / float(union_count)))
+    return out
+
+
+def overlapping_sphere_projections(radius: float, p1, p2) -> bool:
+    """Whether the image projections of two spheres of `radius` centred at p1, p2 (camera frame) may overlap
+    (bop_toolkit's approximation, which spares VSD where they cannot)."""
+    p1, p2 = np.asarray(p1, dtype=np.float64).reshape(3), np.asarray(p2, dtype=np.float64).reshape(3)
+    if p1[2] == 0 or p2[2] == 0:
+        return False
+    dist = np.linalg.norm(p1[:2] / p1[2] - p2[:2] / p2[2])
+    return bool(dist < radius * (1.0 / p1[2] + 1.0 / p2[2]))
+
+
+# BOP 2019 settings (bop_toolkit scripts/eval_bop19_pose.py): the same floats as its np.arange grids
+VSD_DELTA_MM = 15.0
+VSD_TAUS = np.arange(0.05, 0.51, 0.05)
+VSD_THRESHOLDS = np.arange(0.05, 0.51, 0.05)
+MAX_SYM_DISC_STEP = 0.01
+BOP_MSSD_THRESHOLDS = np.arange(0.05, 0.51, 0.05)  # of the object diameter
+BOP_MSPD_THRESHOLDS = np.arange(5, 51, 5)  # pixels; errors are scaled by 640 / image width
 
 
 def recall_at(errors: np.ndarray, thresholds: np.ndarray, n_gt: int) -> np.ndarray:

@@ -68,49 +68,86 @@ def apc16_match(gt: PoseRows, est: PoseRows, symmetry: dict[int, tuple[int, int,
     return Apc16Match(status, gt_row, rot, trans)
 
 
-def apc16_accumulate(match: Apc16Match, subset: np.ndarray | None = None) -> dict:
+def apc16_accumulate(match: Apc16Match, subset: np.ndarray | None = None, n_missing: int = 0) -> dict:
     """Accuracies (percent) over the estimates in `subset` (boolean mask; default all).
 
-    rot_acc / trans_acc: over scored estimates (the original's numbers); *_strict: over scored + skipped
-    (no pose or confidence <= 0), the skipped counted as failures."""
+    rot_acc / trans_acc: over scored estimates (the original's numbers); *_strict: over scored + skipped (no pose
+    or confidence <= 0) + `n_missing` (ground-truth instances of the subset with no estimate at all), the skipped
+    and missing counted as failures."""
     sel = np.ones(len(match.status), bool) if subset is None else subset
     scored = sel & (match.status == "scored")
     skipped = sel & np.isin(match.status, ["no_pose", "low_confidence"])
     good_r = scored & (match.rot_err_deg < ROT_THRESHOLD_DEG)
     good_t = scored & (match.trans_err_m < TRANS_THRESHOLD_M)
-    n, n_all = int(scored.sum()), int(scored.sum() + skipped.sum())
+    n, n_all = int(scored.sum()), int(scored.sum() + skipped.sum()) + int(n_missing)
 
     def pct(k, d):
         return float(100.0 * k / d) if d else float("nan")
 
     return {"rot_acc": pct(good_r.sum(), n), "trans_acc": pct(good_t.sum(), n),
             "rot_acc_strict": pct(good_r.sum(), n_all), "trans_acc_strict": pct(good_t.sum(), n_all),
-            "n_scored": n, "n_skipped": int(skipped.sum()),
+            "n_scored": n, "n_skipped": int(skipped.sum()), "n_missing": int(n_missing),
             "n_no_pose": int((sel & (match.status == "no_pose")).sum()),
             "n_low_confidence": int((sel & (match.status == "low_confidence")).sum()),
             "n_no_gt": int((sel & (match.status == "no_gt")).sum())}
 
 
 # --- bop ----------------------------------------------------------------------------------------------------
+#
+# The BOP 2019 localization protocol, as bop_toolkit's eval_bop19_pose.py (eval_calc_errors.py ->
+# eval_calc_scores.py: pose_matching.match_poses_scene, score.calc_localization_scores) computes it, per image:
+# - targets: per image and object, inst_count = the GT instances with visib_fract >= 0.1 (test_targets_bop19);
+# - per target, the inst_count estimates of highest score (ties in file order) are evaluated against every GT
+#   instance of their object in the image: VSD (1 where the two bounding spheres' projections cannot overlap),
+#   MSSD, ADD, ADD-S (infinite where the centres are a diameter or more apart), MSPD;
+# - valid GT instances (visib_gt_min = -1): per target object, its inst_count most visible instances;
+# - per image and object, estimates in decreasing score greedily take the valid, unmatched GT instance with the
+#   lowest error below the threshold (strictly); recall = matches / sum of inst_count over all targets;
+# - MSSD, ADD, ADD-S errors are divided by the object's diameter, MSPD multiplied by 640 / image width;
+#   AR_VSD = mean recall over tau in 0.05..0.5 x threshold in 0.05..0.5, AR_MSSD over 0.05..0.5, AR_MSPD over
+#   5..50 px; AR = mean(AR_VSD, AR_MSSD, AR_MSPD).
+
 
 @dataclass
-class BopErrors:
-    """Per (estimate, candidate GT) pair errors; model units mm, MSPD px (NaN when no camera)."""
+class BopView:
+    """One image: camera matrix, size, its GT instances (obj_id, R, t in mm, visib_fract) in scene_gt order,
+    and a loader of its depth image in mm (None: no depth, so no VSD)."""
 
-    est_row: np.ndarray
-    gt_row: np.ndarray
-    re_deg: np.ndarray
-    te_mm: np.ndarray
-    add_mm: np.ndarray
-    adi_mm: np.ndarray
-    mssd_mm: np.ndarray
-    mspd_px: np.ndarray
-    groups: dict = field(default_factory=dict)  # key -> (est rows, gt rows)
+    scene_id: int
+    im_id: int
+    K: np.ndarray | None
+    width: int
+    gts: list[tuple[int, np.ndarray, np.ndarray, float]]
+    depth_mm: object = None
 
 
-class _ModelCache:
-    """Per object: model points, their KD-tree and their images under every symmetry (S x N x 3), so that a
-    pair's ADD-S is one tree query and its MSSD / MSPD one broadcast, with the same values as the reference
+@dataclass
+class BopRecord:
+    """One evaluated estimate: its view, object, score, row in the estimates, and its errors against each GT
+    instance of its object in the view: {kind: {gt_id: [value(s)]}} (VSD: one value per tau)."""
+
+    view: tuple[int, int]
+    obj_id: int
+    score: float
+    est_row: int
+    errors: dict
+
+
+def bop_targets(views: list[BopView], visib_min: float = 0.1) -> dict[tuple[int, int], dict[int, int]]:
+    """{(scene_id, im_id): {obj_id: inst_count}}: the GT instances with visib_fract >= visib_min, as BOP's
+    test_targets_bop19.json counts them."""
+    out: dict[tuple[int, int], dict[int, int]] = {}
+    for v in views:
+        for oid, _, _, vis in v.gts:
+            if vis >= visib_min:
+                out.setdefault((v.scene_id, v.im_id), {})
+                out[(v.scene_id, v.im_id)][oid] = out[(v.scene_id, v.im_id)].get(oid, 0) + 1
+    return out
+
+
+class _PoseCache:
+    """Per object: model points (mm), their KD-tree and their images under every symmetry (S x N x 3), so that
+    a pair's ADD-S is one tree query and its MSSD / MSPD one broadcast, with the values of the reference
     functions in `pose.py` (compared in tests/test_eval_metrics.py)."""
 
     def __init__(self, pts: np.ndarray, syms: list[dict]):
@@ -122,113 +159,170 @@ class _ModelCache:
         ts = np.stack([np.asarray(s["t"]).reshape(3) for s in syms])
         self.sym_pts = np.einsum("sij,nj->sni", Rs, pts) + ts[:, None, :]
 
-    def errors(self, Re, te_, Rg, tg, K=None):
-        e = self.pts @ Re.T + te_
-        g = self.pts @ Rg.T + tg
-        add = float(np.linalg.norm(e - g, axis=1).mean())
-        # ADD-S: nearest estimated point of each GT point = nearest model point of R_e^T (g - t_e)
-        adi = float(self.tree.query((g - te_) @ Re)[0].mean())
-        # MSSD in the GT's model frame: ||R_g^T (e - t_g) - S x||
-        e_in_gt = (e - tg) @ Rg
-        mssd_ = float(np.sqrt(((e_in_gt[None] - self.sym_pts) ** 2).sum(axis=2)).max(axis=1).min())
-        mspd_ = np.nan
-        if K is not None:
-            gs = self.sym_pts @ Rg.T + tg  # S x N x 3 in the camera
-            pe_ = e @ K.T
-            pe_ = pe_[:, :2] / pe_[:, 2:3]
-            pg = gs @ K.T
-            pg = pg[..., :2] / pg[..., 2:3]
-            mspd_ = float(np.sqrt(((pe_[None] - pg) ** 2).sum(axis=2)).max(axis=1).min())
-        return add, adi, mssd_, mspd_
+    def add(self, Re, te_, Rg, tg) -> float:
+        return float(np.linalg.norm((self.pts @ Re.T + te_) - (self.pts @ Rg.T + tg), axis=1).mean())
+
+    def adi(self, Re, te_, Rg, tg) -> float:
+        # nearest estimated point of each GT point = nearest model point of R_e^T (g - t_e)
+        return float(self.tree.query(((self.pts @ Rg.T + tg) - te_) @ Re)[0].mean())
+
+    def mssd(self, Re, te_, Rg, tg) -> float:
+        e_in_gt = ((self.pts @ Re.T + te_) - tg) @ Rg  # ||R_g^T (e - t_g) - S x||
+        return float(np.sqrt(((e_in_gt[None] - self.sym_pts) ** 2).sum(axis=2)).max(axis=1).min())
+
+    def mspd(self, Re, te_, Rg, tg, K) -> float:
+        pe_ = (self.pts @ Re.T + te_) @ K.T
+        pe_ = pe_[:, :2] / pe_[:, 2:3]
+        pg = (self.sym_pts @ Rg.T + tg) @ K.T
+        pg = pg[..., :2] / pg[..., 2:3]
+        return float(np.sqrt(((pe_[None] - pg) ** 2).sum(axis=2)).max(axis=1).min())
 
 
-def bop_errors(gt: PoseRows, est: PoseRows, models: dict[int, np.ndarray], models_info: dict[int, dict],
-               K: np.ndarray | None = None) -> BopErrors:
-    """Errors of every estimate against every GT instance of the same object in the same image/scene.
-    `models`: obj_id -> nx3 model points in mm. `K` enables MSPD for per-image poses."""
-    idx = _gt_index(gt)
-    cache = {oid: _ModelCache(models[oid], pe.symmetry_transformations(models_info[oid]))
-             for oid in set(est.obj_id.tolist()) if oid in models_info and oid in models}
-    cols = defaultdict(list)
-    groups = defaultdict(lambda: ([], []))
+ERROR_KINDS = ("vsd", "mssd", "mspd", "add", "adi")
+
+
+def bop_errors(views: list[BopView], est: PoseRows, models: dict[int, np.ndarray], models_info: dict[int, dict],
+               renderer=None, kinds=ERROR_KINDS, targets=None) -> list[BopRecord]:
+    """Errors of the evaluated estimates (see above). `est`: per-image rows (im_id >= 0: object-to-camera) or
+    world-frame rows, matched to views with im_id -1; `models`: obj_id -> N x 3 points (mm); `renderer`: a
+    shelftote.render.ModelRenderer holding the models (VSD; None skips it). Views without K get no MSPD or VSD,
+    views without depth no VSD."""
+    targets = bop_targets(views) if targets is None else targets
+    view_of = {(v.scene_id, v.im_id): v for v in views}
+    by_target: dict = defaultdict(list)
     has_pose = est.has_pose()
     for i in range(len(est)):
-        key = (int(est.scene_id[i]), int(est.im_id[i]), int(est.obj_id[i]))
-        cands = idx.get(key)
-        if not cands or not has_pose[i]:
-            continue
-        c = cache[key[2]]
-        Re, te_ = est.R[i], est.t_m[i] * 1000.0
-        groups[key][0].append(i)
-        for g in cands:
-            Rg, tg = gt.R[g], gt.t_m[g] * 1000.0
-            add_, adi_, mssd_, mspd_ = c.errors(Re, te_, Rg, tg, K if key[1] >= 0 else None)
-            cols["est_row"].append(i)
-            cols["gt_row"].append(g)
-            cols["re_deg"].append(pe.re(Re, Rg))
-            cols["te_mm"].append(pe.te(te_, tg))
-            cols["add_mm"].append(add_)
-            cols["adi_mm"].append(adi_)
-            cols["mssd_mm"].append(mssd_)
-            cols["mspd_px"].append(mspd_)
-    for key, g in idx.items():
-        groups[key][1].extend(g)
-    arr = {k: np.asarray(cols[k]) for k in ("est_row", "gt_row", "re_deg", "te_mm", "add_mm", "adi_mm",
-                                           "mssd_mm", "mspd_px")}
-    if not cols:
-        arr = {k: np.zeros(0, dtype=np.int64 if k.endswith("row") else np.float64) for k in arr}
-    return BopErrors(**arr, groups=dict(groups))
+        key = (int(est.scene_id[i]), int(est.im_id[i]))
+        if has_pose[i] and key in targets and int(est.obj_id[i]) in targets[key]:
+            by_target[key + (int(est.obj_id[i]),)].append(i)
+    caches: dict[int, _PoseCache] = {}
+    records = []
+    for (sid, im, oid), rows in sorted(by_target.items()):
+        v = view_of[(sid, im)]
+        top = sorted(rows, key=lambda r: -est.score[r])[: targets[(sid, im)][oid]]  # stable: file order on ties
+        if oid not in caches:
+            caches[oid] = _PoseCache(models[oid], pe.symmetry_transformations(models_info[oid], pe.MAX_SYM_DISC_STEP))
+        c, diam = caches[oid], float(models_info[oid]["diameter"])
+        depth = v.depth_mm() if ("vsd" in kinds and renderer is not None and v.depth_mm is not None
+                                 and v.K is not None) else None
+        dist_test = pe.depth_to_distance(depth, v.K) if depth is not None else None
+        gt_dist: dict[int, np.ndarray] = {}
+        for r in top:
+            Re, te_ = est.R[r], est.t_m[r] * 1000.0
+            errs = {k: {} for k in kinds}
+            est_dist = None
+            for g, (g_oid, Rg, tg, _) in enumerate(v.gts):
+                if g_oid != oid:
+                    continue
+                near = np.linalg.norm(te_ - tg) < diam
+                if "mssd" in kinds:
+                    errs["mssd"][g] = [c.mssd(Re, te_, Rg, tg) if near else float("inf")]
+                if "add" in kinds:
+                    errs["add"][g] = [c.add(Re, te_, Rg, tg) if near else float("inf")]
+                if "adi" in kinds:
+                    errs["adi"][g] = [c.adi(Re, te_, Rg, tg) if near else float("inf")]
+                if "mspd" in kinds and v.K is not None:
+                    errs["mspd"][g] = [c.mspd(Re, te_, Rg, tg, v.K)]
+                if dist_test is not None:
+                    if not pe.overlapping_sphere_projections(0.5 * diam, te_, tg):
+                        errs["vsd"][g] = [1.0] * len(pe.VSD_TAUS)
+                        continue
+                    if g not in gt_dist:
+                        gt_dist[g] = pe.depth_to_distance(renderer.render(oid, Rg, tg, v.K, v.width, depth.shape[0]), v.K)
+                    if est_dist is None:
+                        est_dist = pe.depth_to_distance(renderer.render(oid, Re, te_, v.K, v.width, depth.shape[0]), v.K)
+                    errs["vsd"][g] = pe.vsd_from_distances(est_dist, gt_dist[g], dist_test, pe.VSD_DELTA_MM,
+                                                           pe.VSD_TAUS, True, diam)
+            records.append(BopRecord((sid, im), oid, float(est.score[r]), r,
+                                     {k: e for k, e in errs.items() if e}))
+    return records
 
 
-def greedy_match(errors: BopErrors, err: np.ndarray, threshold_of_gt: np.ndarray, est: PoseRows) -> np.ndarray:
-    """BOP matching for one error type: in each image/scene and object, estimates in decreasing score take the
-    not-yet-matched GT with the lowest error below its threshold. Returns per GT row: matched (bool)."""
-    matched = np.zeros(len(threshold_of_gt), bool)
-    by_pair = {(int(e), int(g)): v for e, g, v in zip(errors.est_row, errors.gt_row, err)}
-    for key, (est_rows, gt_rows) in errors.groups.items():
-        if not est_rows:
-            continue
-        order = sorted(est_rows, key=lambda r: (-est.score[r], r))
-        taken = set()
-        for r in order:
-            best, best_g = np.inf, None
-            for g in gt_rows:
-                v = by_pair.get((r, g), np.inf)
-                if g not in taken and v < threshold_of_gt[g] and v < best:
-                    best, best_g = v, g
-            if best_g is not None:
-                taken.add(best_g)
-                matched[best_g] = True
-    return matched
-
-
-def bop_accumulate(errors: BopErrors, gt: PoseRows, est: PoseRows, models_info: dict[int, dict],
-                   image_width: int = 640, subset_gt: np.ndarray | None = None) -> dict:
-    """Recalls and average recalls: MSSD at 0.05..0.5 x diameter, MSPD at 5..50 px x width/640, ADD-S at
-    0.1 x diameter; AR = mean of the available AR_MSSD and AR_MSPD (no VSD: it needs rendered depth)."""
-    n_gt = len(gt)
-    sel = np.ones(n_gt, bool) if subset_gt is None else subset_gt
-    diam = np.array([models_info[int(o)]["diameter"] for o in gt.obj_id]) if n_gt else np.zeros(0)
-    out = {"n_gt": int(sel.sum()), "n_est": len(est)}
-    mssd_r = []
-    for th in pe.BOP_MSSD_THRESHOLDS:
-        m = greedy_match(errors, errors.mssd_mm, th * diam, est)
-        mssd_r.append(float((m & sel).sum() / max(sel.sum(), 1)))
-    out["mssd_recall"] = mssd_r
-    out["mssd_ar"] = float(np.mean(mssd_r))
-    if np.isfinite(errors.mspd_px).any():
-        mspd_r = []
-        for th in pe.BOP_MSPD_THRESHOLDS * image_width / 640.0:
-            m = greedy_match(errors, errors.mspd_px, np.full(n_gt, th), est)
-            mspd_r.append(float((m & sel).sum() / max(sel.sum(), 1)))
-        out["mspd_recall"] = mspd_r
-        out["mspd_ar"] = float(np.mean(mspd_r))
-    else:
-        out["mspd_ar"] = float("nan")
-    m = greedy_match(errors, errors.adi_mm, 0.1 * diam, est)
-    out["add_s_recall"] = float((m & sel).sum() / max(sel.sum(), 1))
-    m = greedy_match(errors, errors.add_mm, 0.1 * diam, est)
-    out["add_recall"] = float((m & sel).sum() / max(sel.sum(), 1))
-    ars = [v for v in (out["mssd_ar"], out["mspd_ar"]) if np.isfinite(v)]
-    out["ar"] = float(np.mean(ars)) if ars else float("nan")
+def _valid_gts(views: list[BopView], targets) -> dict[tuple[int, int], list[bool]]:
+    """Per image, which GT instances count (visib_gt_min = -1): of each target object, its inst_count most
+    visible instances (ties in scene_gt order)."""
+    out = {}
+    for v in views:
+        key = (v.scene_id, v.im_id)
+        tg = targets.get(key, {})
+        to_add = dict(tg)
+        valid = [False] * len(v.gts)
+        for g in sorted(range(len(v.gts)), key=lambda g: -v.gts[g][3]):
+            oid = v.gts[g][0]
+            if to_add.get(oid, 0) > 0:
+                valid[g] = True
+                to_add[oid] -= 1
+        out[key] = valid
     return out
+
+
+def bop_recall(records: list[BopRecord], kind: str, threshold: float, valid: dict, n_targets: int,
+               scale: dict[int, float] | None = None, tau_index: int = 0, width_of: dict | None = None) -> float:
+    """Recall at one threshold of one error kind (pose_matching.match_poses per image and object, then
+    score.calc_localization_scores). `scale`: obj_id -> divisor of the errors (the diameter); `width_of`: view
+    -> image width, errors times 640 / width (MSPD); `tau_index`: which VSD tau."""
+    groups: dict = defaultdict(list)
+    for rec in records:
+        if kind in rec.errors:
+            groups[(rec.view, rec.obj_id)].append(rec)
+    tp = 0
+    for (view, oid), recs in groups.items():
+        matched = set()
+        for rec in sorted(recs, key=lambda r: -r.score):
+            best_g, best_e = -1, threshold
+            for g, vals in rec.errors[kind].items():
+                e = vals[tau_index]
+                if scale is not None:
+                    e = e / scale[oid]
+                if width_of is not None:
+                    e = e * 640.0 / width_of[view]
+                if valid[view][g] and g not in matched and e < best_e:
+                    best_g, best_e = g, e
+            if best_g >= 0:
+                matched.add(best_g)
+                tp += 1
+    return tp / n_targets if n_targets else float("nan")
+
+
+def bop_scores(views: list[BopView], records: list[BopRecord], models_info: dict[int, dict], targets=None) -> dict:
+    """Recalls and average recalls of the BOP 2019 protocol over the views (see above), plus ADD and ADD-S
+    recall at 0.1 d (not part of BOP's AR). AR is given only where all three of VSD, MSSD and MSPD were
+    computed; `ar_of` names what `ar_available` (the mean of those computed) averages."""
+    targets = bop_targets(views) if targets is None else targets
+    valid = _valid_gts(views, targets)
+    n_targets = sum(n for tg in targets.values() for n in tg.values())
+    diam = {oid: float(info["diameter"]) for oid, info in models_info.items()}
+    width_of = {(v.scene_id, v.im_id): v.width for v in views}
+    computed = {k for rec in records for k in rec.errors}
+    out = {"n_targets": n_targets, "n_images": len(targets), "n_estimates_evaluated": len(records)}
+    ars = {}
+    if "vsd" in computed:
+        rec = [[bop_recall(records, "vsd", th, valid, n_targets, tau_index=i) for th in pe.VSD_THRESHOLDS]
+               for i in range(len(pe.VSD_TAUS))]
+        out["vsd_recall"], ars["vsd"] = rec, float(np.mean(rec))
+    if "mssd" in computed:
+        rec = [bop_recall(records, "mssd", th, valid, n_targets, scale=diam) for th in pe.BOP_MSSD_THRESHOLDS]
+        out["mssd_recall"], ars["mssd"] = rec, float(np.mean(rec))
+    if "mspd" in computed:
+        rec = [bop_recall(records, "mspd", th, valid, n_targets, width_of=width_of) for th in pe.BOP_MSPD_THRESHOLDS]
+        out["mspd_recall"], ars["mspd"] = rec, float(np.mean(rec))
+    for k in ("vsd", "mssd", "mspd"):
+        out[f"ar_{k}"] = ars.get(k, float("nan"))
+    for k, name in (("add", "add_recall"), ("adi", "add_s_recall")):
+        out[name] = bop_recall(records, k, 0.1, valid, n_targets, scale=diam) if k in computed else float("nan")
+    out["ar"] = float(np.mean([ars[k] for k in ("vsd", "mssd", "mspd")])) if len(ars) == 3 else float("nan")
+    out["ar_of"] = [k for k in ("vsd", "mssd", "mspd") if k in ars]
+    out["ar_available"] = float(np.mean(list(ars.values()))) if ars else float("nan")
+    return out
+
+
+def world_views(gt: PoseRows, models_info: dict[int, dict]) -> list[BopView]:
+    """Each scene's world-frame GT as one BOP 'image' without camera (im_id -1, every instance visible): the
+    protocol on multi-view poses where no per-view data is at hand (MSSD, ADD, ADD-S only)."""
+    views: dict[tuple[int, int], BopView] = {}
+    for i in range(len(gt)):
+        key = (int(gt.scene_id[i]), int(gt.im_id[i]))
+        if key not in views:
+            views[key] = BopView(key[0], key[1], None, 640, [])
+        views[key].gts.append((int(gt.obj_id[i]), gt.R[i], gt.t_m[i] * 1000.0, 1.0))
+    return list(views.values())

@@ -43,7 +43,7 @@ from .affordance_trials import (GripperConfig, SuctionConfig, World, grasp_physi
 from .cameras import REALSENSE, look_at
 from .sensor import SensorConfig, apply_depth_model, view_cosine
 
-VERSION = 2  # 2: narrower renderer picture formats, Box-Muller depth noise
+VERSION = 3  # 2: narrower renderer picture formats, Box-Muller depth noise; 3: heightmaps by getHeightmap.m's rules
 N_ROT = 16
 # heightmap frame: x along the tote's long side (world y), y = -world x; origin 0.3 / 0.2 m off the floor centre
 HM_FROM_WORLD = np.array([[0, 1, 0, 0], [-1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float64)

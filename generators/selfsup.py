@@ -31,7 +31,7 @@ from shelftote.transforms import apply
 from . import executor
 from .sensor import SensorConfig
 
-VERSION = 2  # 2: narrower renderer picture formats, Box-Muller depth noise, full masks fixed
+VERSION = 3  # 2: narrower renderer picture formats, Box-Muller depth noise, full masks fixed; 3: BOP files
 
 
 def align_background(color: np.ndarray, bg_color: np.ndarray) -> np.ndarray:
@@ -137,7 +137,10 @@ def make_scene(index: int, seed: int, sensor: SensorConfig, split: str, objects:
 
 def generate_one(out: Path, seed: int, sensor: SensorConfig, split: str, objects: tuple[int, ...], index: int) -> None:
     sc, auto, obj_id = make_scene(index, seed, sensor, split, objects)
-    executor.write_scene_atomically(out, split, index, lambda tmp: bop.write_scene(tmp, sc))
+    from .shelftote_gen import dataset_renderer
+
+    renderer = dataset_renderer(out)
+    executor.write_scene_atomically(out, split, index, lambda tmp: bop.write_scene(tmp, sc, renderer=renderer))
     pred = out / "predictions" / "selfsup"
     for im_id, m in auto.items():
         p = confidence_path(pred, split, index, im_id, obj_id)
@@ -172,6 +175,7 @@ def generate(out, scenes: int, seed: int = 0, workers: int = 1, backend: str = "
                         ray_address, initializer=_init_worker)
     # the automatic labels are binary: threshold 0.5 for each scene's one object
     write_thresholds(out / "predictions" / "selfsup", {i: {scene_kind(i, tuple(objects))[1]: 0.5} for i in range(scenes)})
+    bop.write_bop_extras(out)
     return {"scenes": scenes, "generated": len(todo), "wall_s": wall, "out": str(out)}
 
 

@@ -19,8 +19,9 @@ from shelftote.errors import InputError
 from . import executor
 from .sensor import SensorConfig
 
-VERSION = 4  # 2: scene_info.json records the workspace box; 3: and the background scan (models/bins/);
-# 4: full masks fixed (shelftote.show.silhouette), 8-bit color and linear-depth pictures, new noise sampling
+VERSION = 5  # 2: scene_info.json records the workspace box; 3: and the background scan (models/bins/);
+# 4: full masks fixed (shelftote.show.silhouette), 8-bit color and linear-depth pictures, new noise sampling;
+# 5: scene_gt_info.json by BOP's definitions, camera.json, models_eval/, test_targets_bop19.json
 LEVELS = ("1-3", "4-5", "6+")
 
 
@@ -91,8 +92,19 @@ def render_one(cfg: GenConfig, index: int):
     return scene
 
 
+_RENDERERS: dict = {}  # per process: the dataset's models, for scene_gt_info (BOP's definitions)
+
+
+def dataset_renderer(out: Path):
+    key = str(Path(out).resolve())
+    if key not in _RENDERERS:
+        _RENDERERS[key] = bop.model_renderer(Path(out) / "models")
+    return _RENDERERS[key]
+
+
 def write_one(cfg: GenConfig, out: Path, index: int, scene) -> None:
-    executor.write_scene_atomically(out, cfg.split, index, lambda tmp: bop.write_scene(tmp, scene))
+    renderer = dataset_renderer(out)
+    executor.write_scene_atomically(out, cfg.split, index, lambda tmp: bop.write_scene(tmp, scene, renderer=renderer))
 
 
 def generate_one(cfg: GenConfig, out: Path, index: int) -> None:
@@ -146,6 +158,7 @@ def generate(cfg: GenConfig, out: str | Path, workers: int = 1, backend: str = "
     else:
         wall = executor.run(functools.partial(generate_one, cfg, out), todo, workers, backend, ray_address,
                             initializer=_init_worker)
+    bop.write_bop_extras(out)
     return {"scenes": cfg.scenes, "generated": len(todo), "skipped": cfg.scenes - len(todo), "wall_s": wall,
             "out": str(out)}
 

@@ -38,13 +38,16 @@ def _dump(path: Path, obj) -> None:
     path.write_text(json.dumps(obj, indent=1, sort_keys=False) + "\n")
 
 
-def _load_json(path: Path):
+def load_json(path: Path):
+    """A JSON file; one clear line (file, line, what) when it is not JSON."""
     if not path.is_file():
         raise InputError(path, "file not found")
     try:
         return json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise InputError(path, f"invalid JSON at line {e.lineno}: {e.msg}") from None
+    except UnicodeDecodeError as e:
+        raise InputError(path, f"not UTF-8 text ({e.reason} at byte {e.start})") from None
 
 
 def _flat(a) -> list[float]:
@@ -62,11 +65,12 @@ def write_dataset_info(root: Path, name: str, splits: list[str], extra: dict | N
 
 
 def bbox(mask: np.ndarray) -> list[int]:
-    """BOP bounding box [x, y, w, h] of a boolean mask; [-1, -1, -1, -1] when empty."""
+    """Bounding box [x, y, w, h] of a boolean mask as BOP defines it (bop_toolkit `misc.calc_2d_bbox`: w =
+    max x - min x, h = max y - min y); [-1, -1, -1, -1] when empty."""
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     if len(cols) == 0:
         return [-1, -1, -1, -1]
-    return [int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1)]
+    return [int(cols[0]), int(rows[0]), int(cols[-1] - cols[0]), int(rows[-1] - rows[0])]
 
 
 def _write_depth(path: Path, depth_m: np.ndarray, content: str) -> None:
@@ -77,10 +81,11 @@ def _write_mask(path: Path, mask: np.ndarray) -> None:
     images.write_png(path, np.multiply(mask, 255, dtype=np.uint8))
 
 
-def write_scene(scene_dir: Path, scene: Scene, threads: int = 2) -> None:
+def write_scene(scene_dir: Path, scene: Scene, threads: int = 2, renderer=None) -> None:
     """Write one scene. Images are taken from the frames' sources; absent layers are skipped. Frames are
     decoded and encoded in `threads` threads (OpenCV releases the GIL); the files do not depend on their
-    number."""
+    number. With `renderer` (`model_renderer` of the dataset's models), `scene_gt_info.json` is written by
+    BOP's definitions (`write_gt_info`)."""
     from concurrent.futures import ThreadPoolExecutor
 
     scene_dir = Path(scene_dir)
@@ -88,8 +93,8 @@ def write_scene(scene_dir: Path, scene: Scene, threads: int = 2) -> None:
         (scene_dir / sub).mkdir(parents=True, exist_ok=True)
     posed = scene.posed_objects()
     with ThreadPoolExecutor(max(1, threads)) as pool:
-        jobs = [pool.submit(_write_frame, scene_dir, fr, posed) for fr in scene.frames]
-        gt_infos = {str(fr.im_id): job.result() for fr, job in zip(scene.frames, jobs)}
+        for job in [pool.submit(_write_frame, scene_dir, fr, posed) for fr in scene.frames]:
+            job.result()
     cams, gts, true_poses = {}, {}, {}
     for fr in scene.frames:
         key = str(fr.im_id)
@@ -106,9 +111,6 @@ def write_scene(scene_dir: Path, scene: Scene, threads: int = 2) -> None:
                              "cam_t_m2c": _flat(o2c[:3, 3] * 1000.0)})
     _dump(scene_dir / "scene_camera.json", cams)
     _dump(scene_dir / "scene_gt.json", gts)
-    if any(info is not None for infos in gt_infos.values() for info in infos):
-        _dump(scene_dir / "scene_gt_info.json",
-              {k: [NOT_RENDERED if i is None else i for i in infos] for k, infos in gt_infos.items()})
     gt_index_of = {id(inst): i for i, inst in posed}
     info = {
         "scene_id": scene.scene_id, "name": scene.name, "environment": scene.environment,
@@ -123,6 +125,8 @@ def write_scene(scene_dir: Path, scene: Scene, threads: int = 2) -> None:
         info["cam_to_world_true"] = true_poses
     info.update(scene.extra)
     _dump(scene_dir / "scene_info.json", info)
+    if renderer is not None:
+        write_gt_info(scene_dir, renderer)
 
 
 # scene_gt_info entry of an instance no mask was made for (no model to render it from): nothing rendered, as
@@ -131,8 +135,9 @@ NOT_RENDERED = {"bbox_obj": [-1, -1, -1, -1], "bbox_visib": [-1, -1, -1, -1], "p
                 "px_count_valid": 0, "px_count_visib": 0, "visib_fract": 0.0}
 
 
-def _write_frame(scene_dir: Path, fr: Frame, posed) -> list[dict | None]:
-    """Write one frame's images; returns its scene_gt_info entries (None for an instance without masks)."""
+def _write_frame(scene_dir: Path, fr: Frame, posed) -> None:
+    """Write one frame's images: color, depth, clean depth, label, and each posed instance's full and visible
+    masks where the frame has them."""
     name = f"{fr.im_id:06d}.png"
     if fr.color_png is not None:  # already an 8-bit RGB PNG of the frame: kept byte for byte
         (scene_dir / "rgb" / name).write_bytes(Path(fr.color_png).read_bytes())
@@ -141,9 +146,7 @@ def _write_frame(scene_dir: Path, fr: Frame, posed) -> list[dict | None]:
         if color is not None:
             images.write_color(scene_dir / "rgb" / name, color)
     if fr.depth_deci_mm_source is not None:  # DEPTH_SCALE_MM = 0.1: the PNG holds deci-millimetres as they are
-        raw = fr.depth_deci_mm
-        images.write_png(scene_dir / "depth" / name, raw, "sparse")
-        depth = raw
+        images.write_png(scene_dir / "depth" / name, fr.depth_deci_mm, "sparse")
     else:
         depth = fr.depth
         if depth is not None:
@@ -156,22 +159,12 @@ def _write_frame(scene_dir: Path, fr: Frame, posed) -> list[dict | None]:
     if label is not None:
         (scene_dir / "label").mkdir(exist_ok=True)
         images.write_png(scene_dir / "label" / name, label.astype(np.uint8))
-    infos: list[dict | None] = []
-    has_depth = None if depth is None else depth > 0
     for gt_index, _ in posed:
         if gt_index not in fr.mask_sources:
-            infos.append(None)
             continue
-        full, visib = fr.mask(gt_index, visible=False), fr.mask(gt_index, visible=True)
-        for sub, m in (("mask", full), ("mask_visib", visib)):
+        for sub, visible in (("mask", False), ("mask_visib", True)):
             (scene_dir / sub).mkdir(exist_ok=True)
-            _write_mask(scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png", m)
-        n_all, n_vis = int(np.count_nonzero(full)), int(np.count_nonzero(visib))
-        n_valid = int(np.count_nonzero(visib & has_depth)) if depth is not None else 0
-        infos.append({"bbox_obj": bbox(full), "bbox_visib": bbox(visib), "px_count_all": n_all,
-                      "px_count_valid": n_valid, "px_count_visib": n_vis,
-                      "visib_fract": (n_vis / n_all) if n_all else 0.0})
-    return infos
+            _write_mask(scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png", fr.mask(gt_index, visible=visible))
 
 
 def write_models_info(models_dir: Path, entries: dict[int, dict]) -> None:
@@ -196,11 +189,11 @@ class Dataset:
                                             "`shelftote convert` command again to resume it")
             raise InputError(info_path, "not a shelftote dataset (no dataset_info.json); "
                                         "convert one with `shelftote convert` or download one")
-        self.info = _load_json(info_path)
+        self.info = load_json(info_path)
         if self.info.get("format") != FORMAT:
             raise InputError(info_path, f"format is {self.info.get('format')!r}, expected {FORMAT!r}")
         mi = self.root / "models" / "models_info.json"
-        self.models_info = {int(k): v for k, v in _load_json(mi).items()} if mi.is_file() else {}
+        self.models_info = {int(k): v for k, v in load_json(mi).items()} if mi.is_file() else {}
 
     @property
     def name(self) -> str:
@@ -257,8 +250,8 @@ class Dataset:
             n_sc = n_fr = 0
             for sid in self.scene_ids(s):
                 d = self.scene_dir(s, sid)
-                info = _load_json(d / "scene_info.json")
-                cams = _load_json(d / "scene_camera.json")
+                info = load_json(d / "scene_info.json")
+                cams = load_json(d / "scene_camera.json")
                 n_sc += 1
                 n_fr += len(cams)
                 out["environments"][info["environment"]] = out["environments"].get(info["environment"], 0) + 1
@@ -277,8 +270,8 @@ class Dataset:
 def read_scene(scene_dir: str | Path, split: str = "test") -> Scene:
     """Read one canonical scene folder into a `Scene` with lazy images."""
     d = Path(scene_dir)
-    info = _load_json(d / "scene_info.json")
-    cams = _load_json(d / "scene_camera.json")
+    info = load_json(d / "scene_info.json")
+    cams = load_json(d / "scene_camera.json")
     w, h = info.get("width"), info.get("height")
     shape = (h, w) if w and h else None
     frames = []
@@ -340,10 +333,150 @@ def _read_depth(path: Path, shape, depth_scale_mm: float) -> np.ndarray:
 def read_scene_gt(scene_dir: str | Path) -> dict[int, list[dict]]:
     """`scene_gt.json` as {im_id: [{obj_id, obj_to_cam (4x4 m)}]}."""
     path = Path(scene_dir) / "scene_gt.json"
-    raw = _load_json(path)
+    raw = load_json(path)
     out = {}
     for key, lst in raw.items():
         out[int(key)] = [{"obj_id": int(g["obj_id"]),
                           "obj_to_cam": make(np.asarray(g["cam_R_m2c"]).reshape(3, 3),
                                              np.asarray(g["cam_t_m2c"]) / 1000.0)} for g in lst]
     return out
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# what BOP tools need beyond the scenes: scene_gt_info by BOP's definitions, camera.json, models_eval/,
+# test_targets_bop19.json
+
+BOP_VISIB_DELTA_MM = 15.0  # bop_toolkit calc_gt_info.py's delta
+TARGET_VISIB_MIN = 0.1  # test_targets_bop19: instances at least 10 % visible
+
+
+def model_renderer(models_dir: Path, sources: set[str] | None = None):
+    """A shelftote.render.ModelRenderer holding the obj_XXXXXX.ply of `models_dir` (mm): all of them, or those
+    whose models_info `source` is in `sources` (a real scene's instances are rendered from their scans only: a
+    procedural stand-in is not the object's shape)."""
+    import trimesh
+
+    from .render import ModelRenderer
+
+    info_path = Path(models_dir) / "models_info.json"
+    info = {int(k): v for k, v in load_json(info_path).items()} if info_path.is_file() else {}
+    r = ModelRenderer()
+    for p in sorted(Path(models_dir).glob("obj_*.ply")):
+        oid = int(p.stem.split("_")[1])
+        if sources is not None and info.get(oid, {}).get("source") not in sources:
+            continue
+        m = trimesh.load(p, process=False, force="mesh")
+        r.add(oid, np.asarray(m.vertices), np.asarray(m.faces))
+    return r
+
+
+def gt_info(gts: list[tuple[int, np.ndarray, np.ndarray]], K: np.ndarray, depth_mm: np.ndarray | None, renderer,
+            delta: float = BOP_VISIB_DELTA_MM) -> list[dict]:
+    """scene_gt_info entries of one image as bop_toolkit's calc_gt_info.py computes them: each instance's model
+    rendered (on a canvas three times the image, so that parts outside it count), px_count_all its pixels there;
+    visible where the rendering is not behind the image's depth by more than `delta` or the image has no depth
+    there (mode bop19); px_count_valid the in-image pixels of the rendering with depth; visib_fract = visible /
+    all; boxes by `bbox` (bbox_obj from the whole rendering, possibly outside the image), [-1]*4 when nothing is
+    visible. `gts`: (obj_id, R, t in mm); `depth_mm`: HxW (None: every rendered pixel counts as visible)."""
+    from .visibility import depth_to_distance, visib_mask_gt
+
+    H, W = depth_mm.shape
+    Kl = np.asarray(K, dtype=np.float64).copy()
+    Kl[0, 2] += W
+    Kl[1, 2] += H
+    dist_im = depth_to_distance(depth_mm, K)
+    out = []
+    for oid, R, t in gts:
+        if oid not in renderer:
+            out.append(dict(NOT_RENDERED))
+            continue
+        large = renderer.render(oid, R, t, Kl, 3 * W, 3 * H)
+        depth_gt = large[H:2 * H, W:2 * W]
+        dist_gt = depth_to_distance(depth_gt, K)
+        visib = visib_mask_gt(dist_im, dist_gt, delta)
+        n_all = int(np.count_nonzero(large))
+        n_visib = int(np.count_nonzero(visib))
+        entry = {"bbox_obj": [-1, -1, -1, -1], "bbox_visib": [-1, -1, -1, -1], "px_count_all": n_all,
+                 "px_count_valid": int(np.count_nonzero(dist_im[dist_gt > 0] > 0)), "px_count_visib": n_visib,
+                 "visib_fract": float(n_visib / n_all) if n_all else 0.0}
+        if n_visib > 0:
+            b = bbox(large > 0)
+            entry["bbox_obj"] = [b[0] - W, b[1] - H, b[2], b[3]]
+            entry["bbox_visib"] = bbox(visib)
+        out.append(entry)
+    return out
+
+
+def write_gt_info(scene_dir: Path, renderer) -> None:
+    """Write `scene_gt_info.json` of a written scene folder by BOP's definitions (`gt_info`), from its
+    scene_camera.json (K), scene_gt.json and depth/ images (all pixels visible where a view has no depth)."""
+    scene_dir = Path(scene_dir)
+    cams = load_json(scene_dir / "scene_camera.json")
+    gts = read_scene_gt(scene_dir)
+    info = load_json(scene_dir / "scene_info.json")
+    shape = (info.get("height") or 480, info.get("width") or 640)
+    out = {}
+    for key in sorted(cams, key=int):
+        im = int(key)
+        K = np.asarray(cams[key]["cam_K"], dtype=np.float64).reshape(3, 3)
+        p = scene_dir / "depth" / f"{im:06d}.png"
+        depth = (images.read_uint16(p).astype(np.float64) * float(cams[key].get("depth_scale", 1.0))
+                 if p.is_file() else np.zeros(shape))
+        out[key] = gt_info([(g["obj_id"], g["obj_to_cam"][:3, :3], g["obj_to_cam"][:3, 3] * 1000.0)
+                            for g in gts.get(im, [])], K, depth, renderer)
+    _dump(scene_dir / "scene_gt_info.json", out)
+
+
+def write_bop_extras(root: Path, models_eval_edge: float = 1 / 40) -> None:
+    """The dataset-level files of a BOP dataset and each scene's `scene_gt_coco.json` (shelftote.coco, where it has
+    instance masks): `camera.json` (the first image's intrinsics and depth scale),
+    `models_eval/` (the models subdivided until no edge is longer than `models_eval_edge` x the diameter, as
+    BOP's evaluation models are denser than display ones; with models_info.json) and
+    `test_targets_bop19.json` (per image and object, the instances at least 10 % visible by scene_gt_info)."""
+    import trimesh
+
+    root = Path(root)
+    models_info = {int(k): v for k, v in load_json(root / "models" / "models_info.json").items()}
+    first = None
+    targets = []
+    for split in sorted(p.name for p in root.iterdir() if p.is_dir() and p.name in ("train", "val", "test")):
+        for d in sorted(p for p in (root / split).iterdir() if p.is_dir() and p.name.isdigit()):
+            sid = int(d.name)
+            cams = load_json(d / "scene_camera.json")
+            if first is None and cams:
+                info = load_json(d / "scene_info.json")
+                c = cams[sorted(cams, key=int)[0]]
+                K = np.asarray(c["cam_K"]).reshape(3, 3)
+                first = {"cx": float(K[0, 2]), "cy": float(K[1, 2]), "depth_scale": float(c.get("depth_scale", 1.0)),
+                         "fx": float(K[0, 0]), "fy": float(K[1, 1]), "height": int(info.get("height") or 480),
+                         "width": int(info.get("width") or 640)}
+            gi_path = d / "scene_gt_info.json"
+            if (d / "mask_visib").is_dir():
+                from .coco import scene_gt_coco
+
+                cats = [{"id": oid, "name": v.get("name", str(oid)), "supercategory": "product"}
+                        for oid, v in sorted(models_info.items())]
+                _dump(d / "scene_gt_coco.json", scene_gt_coco(d, cats))
+            if split != "test" or not gi_path.is_file():
+                continue
+            gts, gi = load_json(d / "scene_gt.json"), load_json(gi_path)
+            for key in sorted(gts, key=int):
+                counts: dict[int, int] = {}
+                for g, e in zip(gts[key], gi.get(key, [])):
+                    if e["visib_fract"] >= TARGET_VISIB_MIN:
+                        counts[int(g["obj_id"])] = counts.get(int(g["obj_id"]), 0) + 1
+                targets += [{"im_id": int(key), "inst_count": n, "obj_id": o, "scene_id": sid}
+                            for o, n in sorted(counts.items())]
+    if first is not None:
+        _dump(root / "camera.json", first)
+    _dump(root / "test_targets_bop19.json", targets)
+    eval_dir = root / "models_eval"
+    eval_dir.mkdir(exist_ok=True)
+    entries = {}
+    for oid, info in sorted(models_info.items()):
+        m = trimesh.load(root / "models" / f"obj_{oid:06d}.ply", process=False, force="mesh")
+        v, f = trimesh.remesh.subdivide_to_size(m.vertices, m.faces, max_edge=float(info["diameter"]) * models_eval_edge,
+                                                 max_iter=20)
+        (eval_dir / f"obj_{oid:06d}.ply").write_bytes(trimesh.Trimesh(v, f, process=False).export(file_type="ply"))
+        entries[oid] = info
+    write_models_info(eval_dir, entries)

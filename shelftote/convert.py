@@ -106,6 +106,11 @@ def _convert_scenes(src, dest, root, scene_dirs, catalog, gt, props, labels_p, o
                     name, scene_names) -> dict:
     names = {d: scene_name(d, root, scene_names) for d in scene_dirs}
     meshes = _scan_meshes(catalog, gt, names.values())
+    # the models first: each scene's scene_gt_info is rendered from them (from the scans; stand-ins are not
+    # the objects' shapes)
+    all_ids = sorted({catalog.id_of(o) for d in scene_dirs for o in apc2016.parse_cam_info(d / "cam.info.txt").objects})
+    write_models(dest / "models", catalog, all_ids, props)
+    renderer = bop.model_renderer(dest / "models", sources={"scan"}) if gt else None
     splits, obj_ids, n_frames, n_posed, thresholds = set(), set(), 0, 0, {}
     used_names = set()
     for sid, sdir in enumerate(track(scene_dirs, total=len(scene_dirs), description="convert", unit="scenes")):
@@ -129,7 +134,7 @@ def _convert_scenes(src, dest, root, scene_dirs, catalog, gt, props, labels_p, o
         if conf is not None:
             _write_confidences(dest / "predictions" / "apc2016-fcn", split, scene, conf, catalog)
         with atomic_dir(final, overwrite=True) as tmp:
-            bop.write_scene(tmp, scene)
+            bop.write_scene(tmp, scene, renderer=renderer if scene.posed_objects() else None)
         if "background_model" in scene.extra:  # the bin / tote scan, copied once
             scan = dest / scene.extra["background_model"]
             if not scan.is_file():
@@ -137,10 +142,10 @@ def _convert_scenes(src, dest, root, scene_dirs, catalog, gt, props, labels_p, o
                     f.write(apc2016.background_scan(catalog, scene.environment, scene.bin_id).read_bytes())
     if thresholds:
         write_thresholds(dest / "predictions" / "apc2016-fcn", thresholds)
-    write_models(dest / "models", catalog, sorted(obj_ids), props)
     unmatched = sorted(set(gt) - used_names)
     ground_truth = {"labels": labels_p.name if labels_p else None, "objects": objects_p.name if objects_p else None,
                     "posed_instances": n_posed, "label_scenes_not_found": len(unmatched)}
+    bop.write_bop_extras(dest)
     bop.write_dataset_info(dest, name or dest.name, sorted(splits),
                            {"source": {"format": "apc2016", "path": str(src)}, "objects": catalog.names(),
                             "ground_truth": ground_truth})

@@ -1,15 +1,22 @@
 """Orthographic RGB-D heightmaps as the ARC 2017 system made them (`getHeightmap.m`), and their rotations.
 
 The grid is `ny` x `nx` pixels of `pixel_m` (2 mm) with its origin at `origin` (world meters); column j spans
-x, row i spans y, as in the original, then the map is flipped up-down and padded (12 rows, 10 columns on
-each side in the ARC system: 200x300 -> 224x320). Per view, points that differ from the empty-bin background
-in color (any channel by >= 0.3 of full scale) or depth (> 2 cm, where the background has depth) are
-foreground; a pixel's height is the highest foreground point above the origin's z (the original kept the last
-point written, which depends on pixel order; the highest is the order-free equivalent). Connected components
-under 50 pixels (8-connected, MATLAB `bwareaopen`) are removed per view; views are fused by max; heights are
-capped at 30 cm. Optionally, pixels without data where every view's depth was missing are filled at 3 cm
-(the original's `heightMap` used for grasping; its saved `raw-heightmap` is unfilled). Color is the color of
-the highest point of any kind (background included) over the pixel.
+x, row i spans y, as in the original, then the map is flipped up-down and padded (12 rows, 10 columns on each
+side in the ARC system: 200x300 -> 224x320). Per view, points that differ from the empty-bin background in
+color (not every channel within 0.3 of full scale) or depth (by more than 2 cm, where the background has depth)
+are foreground. Connected components under 50 pixels (8-connected, MATLAB `bwareaopen`) are removed per view;
+views are fused by max; heights are capped at 30 cm. Optionally, pixels without data where every view's depth
+was missing are filled at 3 cm (the original's `heightMap` used for grasping; its saved `raw-heightmap` is
+unfilled).
+
+Rules (`rule`):
+- "arc2017" (default), the original's, which the released ARC heightmaps and any network trained on them used:
+  pixels back-projected with 1-based coordinates (`meshgrid(1:640, 1:480)` minus cx, cy), grid cells by MATLAB's
+  round (half away from zero), and each cell keeping the last point written in MATLAB's column-major pixel
+  order: a view's height from its foreground points with depth and positive height, the color from every
+  point of every view (camera 1 after camera 0; pixels without depth too, which land under the camera).
+- "highest" (order-free): 0-based pixel coordinates, each cell's highest point (foreground for the height, any
+  valid point for the color), independent of pixel order.
 """
 
 from __future__ import annotations
@@ -20,6 +27,8 @@ import numpy as np
 
 from .geometry import depth_to_points
 from .transforms import apply
+
+RULES = ("arc2017", "highest")
 
 
 @dataclass(frozen=True)
@@ -48,21 +57,29 @@ class HeightmapSpec:
 
 def foreground_mask(color: np.ndarray, depth_m: np.ndarray, bg_color: np.ndarray, bg_depth_m: np.ndarray,
                     color_tol: float = 0.3, depth_tol_m: float = 0.02) -> np.ndarray:
-    """ARC background subtraction: some channel differs by >= `color_tol` (of 255), or the depth differs by
-    more than `depth_tol_m` where the background has depth."""
-    diff = np.abs(color.astype(np.float32) - bg_color.astype(np.float32)) / 255.0
+    """ARC background subtraction: not every channel within `color_tol` (of 255), or the depth differs by more
+    than `depth_tol_m` where the background has depth."""
+    diff = np.abs(color.astype(np.float64) / 255.0 - bg_color.astype(np.float64) / 255.0)
     fg_color = ~np.all(diff < color_tol, axis=2)
-    fg_depth = (bg_depth_m != 0) & (np.abs(depth_m - bg_depth_m) > depth_tol_m)
+    fg_depth = (bg_depth_m != 0) & (np.abs(depth_m.astype(np.float64) - bg_depth_m) > depth_tol_m)
     return fg_color | fg_depth
 
 
-def _grid_index(pts: np.ndarray, spec: HeightmapSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(row, col, inside) of world points; the original's 1-based round() and bounds, made 0-based."""
+def matlab_round(x: np.ndarray) -> np.ndarray:
+    """MATLAB's round: half away from zero."""
+    return np.sign(x) * np.floor(np.abs(x) + 0.5)
+
+
+def grid_cell(pts: np.ndarray, spec: HeightmapSpec, rule: str = "arc2017") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(row, col, inside) of Nx3 world points in the unflipped, unpadded grid: the original's 1-based rounded
+    cells and bounds, made 0-based (MATLAB's round for "arc2017", numpy's for "highest")."""
     x0, y0, _ = spec.origin
-    col = np.round((pts[:, 0] - x0) / spec.pixel_m).astype(np.int64)
-    row = np.round((pts[:, 1] - y0) / spec.pixel_m).astype(np.int64)
-    inside = (col > 0) & (col <= spec.nx) & (row > 0) & (row <= spec.ny)
-    return row - 1, col - 1, inside
+    rnd = matlab_round if rule == "arc2017" else np.round
+    with np.errstate(invalid="ignore"):
+        col = rnd((pts[:, 0] - x0) / spec.pixel_m)
+        row = rnd((pts[:, 1] - y0) / spec.pixel_m)
+        inside = (col > 0) & (col <= spec.nx) & (row > 0) & (row <= spec.ny)
+    return np.where(inside, row, 1).astype(np.int64) - 1, np.where(inside, col, 1).astype(np.int64) - 1, inside
 
 
 def _remove_small(mask: np.ndarray, min_px: int) -> np.ndarray:
@@ -77,52 +94,89 @@ def _remove_small(mask: np.ndarray, min_px: int) -> np.ndarray:
     return keep[lab]
 
 
-def heightmap(views, spec: HeightmapSpec, fill_missing: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def _last_per_cell(flat: np.ndarray) -> np.ndarray:
+    """Indices of the last occurrence of each cell in `flat` (the value a MATLAB indexed assignment keeps)."""
+    rev = flat[::-1]
+    _, first_in_rev = np.unique(rev, return_index=True)
+    return len(flat) - 1 - first_in_rev
+
+
+def _world_points(depth: np.ndarray, intr, cam_to_world: np.ndarray, one_based: bool, column_major: bool):
+    """World points of every pixel (depth 0 included: the camera centre) in MATLAB's column-major order or
+    row-major, with 1- or 0-based pixel coordinates; and the flat pixel index of each."""
+    H, W = depth.shape
+    off = 1.0 if one_based else 0.0
+    u, v = np.meshgrid(np.arange(W, dtype=np.float64) + off, np.arange(H, dtype=np.float64) + off)
+    order = "F" if column_major else "C"
+    z = depth.astype(np.float64).ravel(order)
+    pts = np.stack([(u.ravel(order) - intr.cx) * z / intr.fx, (v.ravel(order) - intr.cy) * z / intr.fy, z], axis=1)
+    pix = np.arange(H * W).reshape(H, W).ravel(order)
+    return apply(cam_to_world, pts), pix
+
+
+def heightmap(views, spec: HeightmapSpec, fill_missing: bool = False, rule: str = "arc2017"
+              ) -> tuple[np.ndarray, np.ndarray]:
     """Fuse views into (rows x cols x 3 uint8 color, rows x cols float32 height in meters, 0 = no data).
 
     `views`: iterable of dicts with `color` (HxWx3 uint8), `depth_m`, `intrinsics`, `cam_to_world`, and
-    `bg_color`, `bg_depth_m` (the empty bin from the same camera).
-    """
+    `bg_color`, `bg_depth_m` (the empty bin from the same camera). `rule`: "arc2017" or "highest" (above)."""
+    if rule not in RULES:
+        raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
     ny, nx = spec.ny, spec.nx
-    fused = np.zeros(ny * nx, np.float32)
+    arc = rule == "arc2017"
+    fused = np.zeros(ny * nx, np.float64)
     missing_all = np.ones(ny * nx, bool)
-    best_z = np.full(ny * nx, -np.inf)
     color = np.zeros((ny * nx, 3), np.uint8)
+    best_z = np.full(ny * nx, -np.inf)
     z0 = spec.origin[2]
     for v in views:
         depth, bg_depth = v["depth_m"], v["bg_depth_m"]
-        # color of the highest point of any kind
-        pts_cam, uv = depth_to_points(depth, v["intrinsics"])
-        pts = apply(v["cam_to_world"], pts_cam)
-        r, c, ok = _grid_index(pts, spec)
-        flat, z, cols = r[ok] * nx + c[ok], pts[ok, 2], v["color"][uv[ok, 1], uv[ok, 0]]
-        order = np.lexsort((z, flat))
-        flat, z, cols = flat[order], z[order], cols[order]
-        last = np.ones(len(flat), bool)
-        last[:-1] = flat[:-1] != flat[1:]
-        f, zz, cc = flat[last], z[last], cols[last]
-        higher = zz > best_z[f]
-        best_z[f[higher]], color[f[higher]] = zz[higher], cc[higher]
-        # foreground heights
-        fg = foreground_mask(v["color"], depth, v["bg_color"], bg_depth) & (depth > 0)
-        pts_cam, _ = depth_to_points(depth, v["intrinsics"], fg)
-        pts = apply(v["cam_to_world"], pts_cam)
-        r, c, ok = _grid_index(pts, spec)
-        h = pts[:, 2] - z0
-        ok &= h > 0
-        view_h = np.zeros(ny * nx, np.float32)
-        np.maximum.at(view_h, r[ok] * nx + c[ok], h[ok].astype(np.float32))
+        img = v["color"].reshape(-1, 3)
+        fg = (foreground_mask(v["color"], depth, v["bg_color"], bg_depth) & (depth != 0)).ravel()
+        if arc:
+            pts, pix = _world_points(depth, v["intrinsics"], v["cam_to_world"], True, True)
+            r, c, ok = grid_cell(pts, spec, rule)
+            flat = r * nx + c
+            # color: every point, the last written per cell (and later views over earlier ones)
+            sel = np.flatnonzero(ok)
+            last = sel[_last_per_cell(flat[sel])]
+            color[flat[last]] = img[pix[last]]
+            # height: foreground points with depth and positive height, the last written per cell
+            h = pts[:, 2] - z0
+            sel = np.flatnonzero(ok & (h > 0) & fg[pix])
+            last = sel[_last_per_cell(flat[sel])]
+            view_h = np.zeros(ny * nx, np.float64)
+            view_h[flat[last]] = h[last]
+        else:
+            pts_cam, uv = depth_to_points(depth, v["intrinsics"])
+            pts = apply(v["cam_to_world"], pts_cam)
+            r, c, ok = grid_cell(pts, spec, rule)
+            f, z, cols = r[ok] * nx + c[ok], pts[ok, 2], v["color"][uv[ok, 1], uv[ok, 0]]
+            order = np.lexsort((z, f))
+            f, z, cols = f[order], z[order], cols[order]
+            top = np.ones(len(f), bool)
+            top[:-1] = f[:-1] != f[1:]
+            higher = z[top] > best_z[f[top]]
+            best_z[f[top][higher]], color[f[top][higher]] = z[top][higher], cols[top][higher]
+            fg2 = fg.reshape(depth.shape)[uv[:, 1], uv[:, 0]]
+            h = pts[:, 2] - z0
+            keep = ok & fg2 & (h > 0)
+            view_h = np.zeros(ny * nx, np.float64)
+            np.maximum.at(view_h, r[keep] * nx + c[keep], h[keep])
         view_h[~_remove_small((view_h > 0).reshape(ny, nx), spec.min_component_px).ravel()] = 0
         np.maximum(fused, view_h, out=fused)
         # where this view's depth is missing, seen through the background depth
         miss = (depth == 0) & (bg_depth > 0)
-        pts_cam, _ = depth_to_points(bg_depth, v["intrinsics"], miss)
-        pts = apply(v["cam_to_world"], pts_cam)
-        r, c, ok = _grid_index(pts, spec)
+        if arc:
+            bpts, bpix = _world_points(bg_depth, v["intrinsics"], v["cam_to_world"], True, True)
+            bpts = bpts[miss.ravel(order="F")]
+        else:
+            bcam, _ = depth_to_points(bg_depth, v["intrinsics"], miss)
+            bpts = apply(v["cam_to_world"], bcam)
+        r, c, ok = grid_cell(bpts, spec, rule)
         view_miss = np.zeros(ny * nx, bool)
         view_miss[r[ok] * nx + c[ok]] = True
-        view_miss = _remove_small(view_miss.reshape(ny, nx), spec.min_component_px).ravel()
-        missing_all &= view_miss
+        missing_all &= _remove_small(view_miss.reshape(ny, nx), spec.min_component_px).ravel()
     fused = np.minimum(fused, spec.max_height_m)
     if fill_missing:
         fused[(fused == 0) & missing_all] = spec.missing_fill_m

@@ -55,6 +55,11 @@ class PoseRows:
         return cls(z.astype(int), z.astype(int), z.astype(int), z, np.zeros((0, 3, 3)), np.zeros((0, 3)), z,
                    z.astype(int))
 
+    def take(self, keep: np.ndarray) -> "PoseRows":
+        """The rows selected by a boolean mask or index array."""
+        return PoseRows(*(getattr(self, f)[keep] for f in ("scene_id", "im_id", "obj_id", "score", "R", "t_m",
+                                                            "time", "row")))
+
     def has_pose(self) -> np.ndarray:
         return np.isfinite(self.R).all(axis=(1, 2)) & np.isfinite(self.t_m).all(axis=1)
 
@@ -187,3 +192,24 @@ def read_thresholds(root: Path) -> dict[int, dict[int, float]]:
         return {int(s): {int(o): float(t) for o, t in d.items()} for s, d in raw.items()}
     except (json.JSONDecodeError, ValueError, AttributeError, TypeError) as e:
         raise InputError(path, f"expected {{scene_id: {{obj_id: threshold}}}} ({e})") from None
+
+
+# --- affordance maps ---------------------------------------------------------------------------------------
+
+def read_affordance_pred(path: Path, ndim: int, n_rot: int | None = None) -> np.ndarray:
+    """A prediction `.npy`: HxW (suction) or 16xHxW (grasp) numbers in [0, 1]."""
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    try:
+        a = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as e:
+        raise InputError(path, f"not a .npy array ({e})") from None
+    want = "HxW" if ndim == 2 else f"{n_rot}xHxW"
+    if a.ndim != ndim or (n_rot is not None and a.shape[0] != n_rot) or not np.issubdtype(a.dtype, np.number) \
+            or np.issubdtype(a.dtype, np.complexfloating) or a.size == 0:
+        raise InputError(path, f"expected a real numeric {want} array, got {a.dtype} with shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise InputError(path, "prediction has NaN or infinite values")
+    if a.min() < 0 or a.max() > 1:
+        raise InputError(path, f"values must lie in [0, 1], got {a.min():.4g}..{a.max():.4g}")
+    return a

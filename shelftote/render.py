@@ -113,3 +113,61 @@ def render_object_depth(vertices_m: np.ndarray, faces: np.ndarray, obj_to_cam: n
     if roi is None:
         return np.zeros((intr.height, intr.width), np.float32)
     return r.render(np.eye(4), intr, roi)[0]
+
+
+class ModelRenderer:
+    """Depth images of object models at many poses: one ray-casting scene per model, built once in the model's
+    own frame; a pose moves the rays, not the mesh. Units are the model's (mm for a dataset's models/), and t
+    in the same units. `render(obj_id, R, t, K, width, height)` -> HxW float64 depth (0 = background), rays
+    cast only over the projected box of the model's bounding box."""
+
+    def __init__(self):
+        import open3d as o3d
+
+        self._o3d = o3d
+        self._scenes: dict[int, object] = {}
+        self._corners: dict[int, np.ndarray] = {}
+
+    def add(self, obj_id: int, vertices: np.ndarray, faces: np.ndarray) -> None:
+        o3d = self._o3d
+        v = np.asarray(vertices, dtype=np.float32)
+        sc = o3d.t.geometry.RaycastingScene()
+        sc.add_triangles(o3d.core.Tensor(v), o3d.core.Tensor(np.asarray(faces, dtype=np.uint32)))
+        self._scenes[obj_id] = sc
+        lo, hi = v.min(axis=0).astype(np.float64), v.max(axis=0).astype(np.float64)
+        self._corners[obj_id] = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                                          for z in (lo[2], hi[2])])
+
+    def __contains__(self, obj_id: int) -> bool:
+        return obj_id in self._scenes
+
+    def box(self, obj_id: int, R, t, K, width: int, height: int) -> tuple[int, int, int, int] | None:
+        """The image box (x0, y0, x1, y1), exclusive ends, the model can cover at pose (R, t); None if none."""
+        R, t = np.asarray(R, dtype=np.float64).reshape(3, 3), np.asarray(t, dtype=np.float64).reshape(3)
+        c = self._corners[obj_id] @ R.T + t
+        if (c[:, 2] <= 0).all():
+            return None
+        if (c[:, 2] <= 0).any():
+            return (0, 0, width, height)
+        u = K[0, 0] * c[:, 0] / c[:, 2] + K[0, 2]
+        v = K[1, 1] * c[:, 1] / c[:, 2] + K[1, 2]
+        x0, x1 = max(int(np.floor(u.min())) - 1, 0), min(int(np.ceil(u.max())) + 2, width)
+        y0, y1 = max(int(np.floor(v.min())) - 1, 0), min(int(np.ceil(v.max())) + 2, height)
+        return None if x0 >= x1 or y0 >= y1 else (x0, y0, x1, y1)
+
+    def render(self, obj_id: int, R, t, K, width: int, height: int) -> np.ndarray:
+        depth = np.zeros((height, width), np.float64)
+        b = self.box(obj_id, R, t, K, width, height)
+        if b is None:
+            return depth
+        x0, y0, x1, y1 = b
+        R, t = np.asarray(R, dtype=np.float64).reshape(3, 3), np.asarray(t, dtype=np.float64).reshape(3)
+        u, v = np.meshgrid(np.arange(x0, x1, dtype=np.float64), np.arange(y0, y1, dtype=np.float64))
+        d_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], axis=-1)
+        rays = np.empty(d_cam.shape[:2] + (6,), np.float32)
+        rays[..., :3] = -R.T @ t  # the camera centre in the model's frame
+        rays[..., 3:] = d_cam @ R  # R^T d for each ray: z = 1 in the camera, so t_hit is the depth
+        t_hit = self._scenes[obj_id].cast_rays(self._o3d.core.Tensor(rays.reshape(-1, 6)))["t_hit"].numpy()
+        t_hit = t_hit.reshape(y1 - y0, x1 - x0)
+        depth[y0:y1, x0:x1] = np.where(np.isfinite(t_hit), t_hit, 0.0)
+        return depth

@@ -108,11 +108,11 @@ def test_seal_check():
 def test_heightmap_pixels_and_rotations_round_trip():
     spec = G.HM_SPEC
     # a world point goes to the pixel that maps back to it (shelftote.heightmap's grid, flipped and padded)
-    from shelftote.heightmap import _grid_index
+    from shelftote.heightmap import grid_cell
 
     xy = G.hm_pixel_to_world(100, 150)
     hm = G.HM_FROM_WORLD @ np.array([xy[0], xy[1], 0.0, 1.0])
-    r, c, ok = _grid_index(hm[None, :3], spec)
+    r, c, ok = grid_cell(hm[None, :3], spec)
     assert ok[0] and (spec.ny - 1 - r[0] + spec.pad_rows, c[0] + spec.pad_cols) == (100, 150)
     # rotation 4 closes along the map's vertical; in the map rotated by 4 x 22.5 degrees that is horizontal
     assert abs(np.cos(G.rotation_angle_world(0) - G.rotation_angle_world(4))) < 1e-9

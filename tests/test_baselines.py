@@ -82,7 +82,7 @@ def test_pose_icp_gtseg_on_the_real_sample_scene(sample_scene, models_dir, tmp_p
     assert info["background_model"] == "models/bins/binB.ply" and (ds / "models" / "bins" / "binB.ply").is_file()
     out = tmp_path / "o"
     # the sample has no ground-truth poses, so eval has nothing to score: run the method through the harness
-    from eval.harness import run_pose_method
+    from eval.task_pose import run_pose_method
     from eval.methods import load
     from shelftote.bop import Dataset
 
@@ -159,7 +159,7 @@ def test_background_scan_removal_keeps_only_points_away_from_it():
 def test_harness_attaches_background_points_in_the_world_frame(tmp_path):
     import trimesh
 
-    from eval.harness import attach_background
+    from eval.task_pose import attach_background
     from shelftote.scene import Scene
     from shelftote.transforms import make
 

@@ -119,9 +119,9 @@ def test_masks_rendered_from_the_scans(converted):
         vis = images.read_uint8(d / "mask_visib" / f"{fr.im_id:06d}_000000.png") > 0
         assert np.array_equal(vis, full & (fr.label == 8))
         n_vis += vis.sum()
-        e = infos[str(fr.im_id)][0]
-        assert (e["px_count_all"], e["px_count_visib"]) == (full.sum(), vis.sum())
-        assert all(infos[str(fr.im_id)][g]["px_count_all"] == 0 for g in (1, 2, 3))
+        e = infos[str(fr.im_id)][0]  # BOP's definitions: the whole model, also where it leaves the image
+        assert e["px_count_all"] >= full.sum() and e["px_count_all"] > 0
+        assert all(infos[str(fr.im_id)][g]["px_count_all"] == 0 for g in (1, 2, 3))  # no scan: not rendered
         assert not (d / "mask" / f"{fr.im_id:06d}_000001.png").exists()
     assert n_vis > 15 * 3000  # the stems are seen in every view
 
@@ -169,11 +169,11 @@ def test_interrupted_conversion_resumes_scene_by_scene(bench, tmp_path, monkeypa
     calls = []
     real = bop.write_scene
 
-    def dies_on_second(scene_dir, scene, threads=2):
+    def dies_on_second(scene_dir, scene, threads=2, renderer=None):
         calls.append(scene.scene_id)
         if len(calls) == 2:
             raise KeyboardInterrupt
-        real(scene_dir, scene, threads)
+        real(scene_dir, scene, threads, renderer)
 
     monkeypatch.setattr(bop, "write_scene", dies_on_second)
     dest = tmp_path / "ds"

@@ -45,7 +45,6 @@ def test_bop_fields_as_the_bop_toolkit_reads_them(tmp_path):
     d = _write(tmp_path, [scene]) / "test" / "000000"
     cam = json.loads((d / "scene_camera.json").read_text())["1"]
     gt = json.loads((d / "scene_gt.json").read_text())["1"]
-    info = json.loads((d / "scene_gt_info.json").read_text())["1"]
     fr = scene.frames[1]
     w2c = np.linalg.inv(fr.cam_to_world)
     R_w2c, t_w2c = np.array(cam["cam_R_w2c"]).reshape(3, 3), np.array(cam["cam_t_w2c"])
@@ -55,10 +54,7 @@ def test_bop_fields_as_the_bop_toolkit_reads_them(tmp_path):
     assert gt[0]["obj_id"] == 22
     assert np.allclose(np.array(gt[0]["cam_R_m2c"]).reshape(3, 3), o2c[:3, :3])  # row-major
     assert np.allclose(gt[0]["cam_t_m2c"], o2c[:3, 3] * 1000)  # mm
-    # mask 0: full 10x20 = 200 px, visible 10x15 = 150 px, at x=5, y=5
-    assert info[0]["px_count_all"] == 200 and info[0]["px_count_visib"] == 150
-    assert info[0]["visib_fract"] == pytest.approx(0.75)
-    assert info[0]["bbox_obj"] == [5, 5, 20, 10] and info[0]["bbox_visib"] == [5, 5, 15, 10]
+    assert (d / "mask" / "000001_000000.png").is_file() and (d / "mask_visib" / "000001_000001.png").is_file()
     import cv2
 
     depth_raw = cv2.imread(str(d / "depth" / "000001.png"), cv2.IMREAD_UNCHANGED)
@@ -139,3 +135,41 @@ def test_deci_mm_encoding_is_exact_and_saturates():
     assert np.array_equal(images.encode_deci_mm(images.decode_deci_mm(raw)), raw)
     odd = np.array([np.nan, np.inf, -np.inf, -0.1, 7.0, 0.00004, 0.00005001], np.float32)
     assert images.encode_deci_mm(odd).tolist() == [0, 65535, 0, 0, 65535, 0, 1]
+
+
+def test_gt_info_by_bops_definitions():
+    """A 100 mm cube 1 m away whose lower 20 rows of pixels are hidden by something 10 cm nearer and whose
+    left 10 columns have no depth: bop_toolkit's calc_gt_info counts the hidden part not visible, the
+    depthless part visible (bop19), px_count_valid the rendered pixels with depth, boxes w = max - min."""
+    import trimesh
+
+    from shelftote.render import ModelRenderer
+
+    m = trimesh.creation.box([100.0] * 3)
+    r = ModelRenderer()
+    r.add(1, m.vertices, m.faces)
+    K = np.array([[600.0, 0, 319.5], [0, 600.0, 239.5], [0, 0, 1]])
+    t = np.array([0.0, 0, 1000.0])
+    depth = r.render(1, np.eye(3), t, K, 640, 480)
+    ys, xs = np.nonzero(depth)
+    n_all = len(ys)
+    y1 = ys.max()
+    depth[y1 - 19:y1 + 1][depth[y1 - 19:y1 + 1] > 0] -= 100.0  # hidden behind a nearer surface
+    depth[:, xs.min():xs.min() + 10] = 0  # no depth there
+    e = bop.gt_info([(1, np.eye(3), t)], K, depth, r)[0]
+    hidden = int(np.count_nonzero(depth[y1 - 19:y1 + 1, xs.min() + 10:]))
+    assert e["px_count_all"] == n_all
+    assert e["px_count_visib"] == n_all - hidden
+    assert e["px_count_valid"] == n_all - int(np.count_nonzero(r.render(1, np.eye(3), t, K, 640, 480)[:, xs.min():xs.min() + 10]))
+    assert e["visib_fract"] == pytest.approx((n_all - hidden) / n_all)
+    assert e["bbox_obj"] == [int(xs.min()), int(ys.min()), int(xs.max() - xs.min()), int(ys.max() - ys.min())]
+    # the depthless columns keep their lower rows visible: the visible box spans the whole height
+    assert e["bbox_visib"] == e["bbox_obj"]
+    # partly outside the image: all counts the whole model (bop renders on a canvas 3 times the image)
+    t2 = np.array([560.0, 0, 1000.0])
+    e = bop.gt_info([(1, np.eye(3), t2)], K, np.zeros((480, 640)), r)[0]
+    Kl = K + [[0, 0, 640], [0, 0, 480], [0, 0, 0]]
+    whole = int(np.count_nonzero(r.render(1, np.eye(3), t2, Kl, 1920, 1440)))
+    inside = int(np.count_nonzero(r.render(1, np.eye(3), t2, K, 640, 480)))
+    assert e["px_count_all"] == whole > inside == e["px_count_visib"]
+    assert e["bbox_obj"][0] + e["bbox_obj"][2] > 639

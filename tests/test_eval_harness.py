@@ -88,7 +88,7 @@ def test_pose_eval_with_a_method_file(tmp_path):
     # occlusion: obj 22 is 10 % occluded, obj 8 30 %
     assert t["occl_5_30"]["trans_acc"] == 100.0 and t["occl_gt30"]["trans_acc"] == 0.0
     assert r["per_object"]["22"]["trans_acc"] == 100.0
-    assert r["bop"]["mssd_ar"] > 0
+    assert r["bop"]["ar_mssd"] > 0
     # the written predictions re-score to the same numbers
     p2 = shelftote_cli("eval", "--task", "pose", "--dataset", ds, "--predictions", tmp_path / "o" / "predictions.csv", "--no-bop")
     assert p2.returncode == 0 and "predictions.csv (trans.)" in p2.stdout
@@ -196,7 +196,7 @@ def test_several_methods_share_one_table(tmp_path):
 
 
 def test_methods_see_no_ground_truth():
-    from eval.harness import without_ground_truth
+    from eval.task_pose import without_ground_truth
 
     sc = tiny_scene()
     sc.extra.update(workspace={"min": [0, 0, 0], "max": [1, 1, 1]}, object_visibility=[1, 2, 3])

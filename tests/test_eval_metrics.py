@@ -77,12 +77,21 @@ def test_bop_errors_by_hand():
     assert pose.mspd(I, [0.1, 0, 10], I, [0, 0, 10], K, pts, syms[:1]) == pytest.approx(1.0)
 
 
-def test_continuous_symmetry_discretisation():
+def test_symmetry_transformations_as_bop_toolkit():
+    # one continuous axis: ceil(pi / 0.01) = 315 steps of 2 pi / 315 (bop_toolkit misc.get_symmetry_transformations)
     info = {"diameter": 100.0, "symmetries_continuous": [{"axis": [0, 0, 1], "offset": [0, 0, 0]}]}
     syms = pose.symmetry_transformations(info)
-    assert len(syms) == 158  # bop_toolkit's step for max_sym_disc_step = 0.01
+    assert len(syms) == 315
     angles = sorted(np.rad2deg(np.arctan2(s["R"][1, 0], s["R"][0, 0])) % 360 for s in syms)
-    assert angles[1] - angles[0] == pytest.approx(360 / 158)
+    assert angles[1] - angles[0] == pytest.approx(360 / 315)
+    # every continuous axis (a sphere: 3 x 315), each combined with every discrete one (identity + 1 here)
+    sphere = {"diameter": 74.0, "symmetries_continuous": [{"axis": list(a), "offset": [0, 0, 0]} for a in np.eye(3)],
+              "symmetries_discrete": [np.diag([1, -1, -1, 1.0]).ravel().tolist()]}
+    assert len(pose.symmetry_transformations(sphere)) == 3 * 315 * 2
+    # an offset axis: t = -R o + o
+    off = {"symmetries_continuous": [{"axis": [0, 0, 1], "offset": [10.0, 0, 0]}]}
+    s = pose.symmetry_transformations(off)[315 // 2 + 1]  # close to a half turn
+    assert np.allclose(s["t"].ravel(), -s["R"] @ [10.0, 0, 0] + [10.0, 0, 0])
 
 
 def test_recall_at():
@@ -167,7 +176,7 @@ def test_recognition_by_hand():
 
 
 def test_fast_pair_errors_equal_reference_functions():
-    from eval.pose_scoring import _ModelCache
+    from eval.pose_scoring import _PoseCache
 
     rng = np.random.default_rng(3)
     pts = rng.normal(0, 40, (300, 3))
@@ -175,15 +184,14 @@ def test_fast_pair_errors_equal_reference_functions():
     for info in ({"diameter": 200.0, "symmetries_discrete": [np.diag([1, -1, -1, 1.0]).ravel().tolist()]},
                  {"diameter": 200.0, "symmetries_continuous": [{"axis": [0, 0, 1], "offset": [0, 0, 0]}]}):
         syms = pose.symmetry_transformations(info)
-        c = _ModelCache(pts, syms)
+        c = _PoseCache(pts, syms)
         for _ in range(5):
             Re, Rg = Rotation.random(2, random_state=rng.integers(1 << 30)).as_matrix()
             te_, tg = rng.normal(0, 20, 3) + [0, 0, 800], rng.normal(0, 20, 3) + [0, 0, 800]
-            add_, adi_, mssd_, mspd_ = c.errors(Re, te_, Rg, tg, K)
-            assert add_ == pytest.approx(pose.add(Re, te_, Rg, tg, pts))
-            assert adi_ == pytest.approx(pose.adi(Re, te_, Rg, tg, pts))
-            assert mssd_ == pytest.approx(pose.mssd(Re, te_, Rg, tg, pts, syms))
-            assert mspd_ == pytest.approx(pose.mspd(Re, te_, Rg, tg, K, pts, syms))
+            assert c.add(Re, te_, Rg, tg) == pytest.approx(pose.add(Re, te_, Rg, tg, pts))
+            assert c.adi(Re, te_, Rg, tg) == pytest.approx(pose.adi(Re, te_, Rg, tg, pts))
+            assert c.mssd(Re, te_, Rg, tg) == pytest.approx(pose.mssd(Re, te_, Rg, tg, pts, syms))
+            assert c.mspd(Re, te_, Rg, tg, K) == pytest.approx(pose.mspd(Re, te_, Rg, tg, K, pts, syms))
 
 
 def test_suction_clipping_as_evaluate_m():

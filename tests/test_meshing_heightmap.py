@@ -104,3 +104,63 @@ def test_bad_capture(tmp_path):
         arc2017.read_pose(tmp_path / "camera-0.pose.txt")
     with pytest.raises(InputError, match="no input-K.color.png"):
         arc2017.read_capture(tmp_path)
+
+
+def _getheightmap_port(views, bin_pos):
+    """getHeightmap.m line by line, one point at a time (MATLAB's column-major pixel order, 1-based pixel
+    coordinates, round half away from zero, later assignments overwrite earlier ones): an independent check of
+    shelftote.heightmap's vectorised default rule."""
+    from scipy import ndimage
+
+    def mround(x):
+        return np.sign(x) * np.floor(abs(x) + 0.5)
+
+    ox, oy, oz = bin_pos[0] - 0.3, bin_pos[1] - 0.2, bin_pos[2]
+    color = np.zeros((200, 300, 3), np.uint8)
+    maps, missing = [], []
+    for v in views:
+        c = v["color"].astype(np.float64) / 255
+        bgc = v["bg_color"].astype(np.float64) / 255
+        d, bgd = v["depth_m"].astype(np.float64), v["bg_depth_m"].astype(np.float64)
+        fg = ~((np.abs(c - bgc) < 0.3).sum(axis=2) == 3) | ((bgd != 0) & (np.abs(d - bgd) > 0.02))
+        K, T = v["intrinsics"], v["cam_to_world"]
+        hm = np.zeros((200, 300))
+        mhm = np.zeros((200, 300))
+        for col in range(640):  # column-major: rows fastest
+            for row in range(480):
+                for depth, is_bg in ((d[row, col], False), (bgd[row, col], True)):
+                    if is_bg and not (d[row, col] == 0 and bgd[row, col] > 0):
+                        continue
+                    p = T[:3, :3] @ [(col + 1 - K.cx) * depth / K.fx, (row + 1 - K.cy) * depth / K.fy, depth] + T[:3, 3]
+                    gx, gy, gz = mround((p[0] - ox) / 0.002), mround((p[1] - oy) / 0.002), p[2] - oz
+                    if not (0 < gx <= 300 and 0 < gy <= 200):
+                        continue
+                    if is_bg:
+                        mhm[int(gy) - 1, int(gx) - 1] = 1
+                        continue
+                    color[int(gy) - 1, int(gx) - 1] = v["color"][row, col]
+                    if gz > 0 and fg[row, col] and depth != 0:
+                        hm[int(gy) - 1, int(gx) - 1] = gz
+        for m in (hm, mhm):
+            lab, n = ndimage.label(m > 0, structure=np.ones((3, 3)))
+            small = np.bincount(lab.ravel()) < 50
+            small[0] = False
+            m[small[lab]] = 0
+        maps.append(hm)
+        missing.append(mhm)
+    h = np.minimum(np.maximum(maps[0], maps[1]), 0.3)
+    return np.pad(np.flipud(color), ((12, 12), (10, 10), (0, 0))), np.pad(np.flipud(h), ((12, 12), (10, 10)))
+
+
+def test_default_rule_is_getheightmap_m_exactly():
+    """On the real two-camera demo capture, the default heightmap equals the line-by-line port of the original
+    (heights to float32, colors exactly); the order-free variant differs where the original's rules matter."""
+    from tests.conftest import shared_path
+
+    views, bin_pos = arc2017.read_capture(shared_path("arc2017", "parallel-jaw-demo"))
+    want_c, want_h = _getheightmap_port(views, bin_pos)
+    color, h = heightmap(views, HeightmapSpec.arc2017(bin_pos))
+    assert np.array_equal(color, want_c)
+    assert np.array_equal(h, want_h.astype(np.float32))
+    c2, h2 = heightmap(views, HeightmapSpec.arc2017(bin_pos), rule="highest")
+    assert ((h2 > 0) != (h > 0)).sum() > 100 and (c2 != color).any()

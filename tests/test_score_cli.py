@@ -91,10 +91,12 @@ def test_bop_score(models, tmp_path):
              "--models-info", models / "models_info.json", "--metric", "bop", "--errors", tmp_path / "e.csv")
     assert p.returncode == 0, p.stderr
     r = json.loads(p.stdout)
-    assert r["mssd_ar"] == pytest.approx(0.5)
+    assert r["ar_mssd"] == pytest.approx(0.5)
     # ADD-S looks only at shape: both stand-ins (a box, a pillow-shaped bag) are flip-symmetric; ADD is not
     assert r["add_s_recall"] == pytest.approx(1.0) and r["add_recall"] == 0.0
-    assert r["ar"] == pytest.approx(0.5) and r["mspd_ar"] is None
+    # world-frame poses without images: MSSD only, so no AR; what is there says what it is of
+    assert r["ar"] is None and r["ar_mspd"] is None and r["ar_vsd"] is None
+    assert r["ar_of"] == ["mssd"] and r["ar_available"] == pytest.approx(0.5)
     assert "mssd_mm" in (tmp_path / "e.csv").read_text().splitlines()[0]
 
 

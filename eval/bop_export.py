@@ -1,0 +1,62 @@
+"""Pose estimates as bop_toolkit's evaluator reads them: one row per image (world-frame poses projected into every
+view with the view's camera pose from scene_camera.json), in a file named METHOD_DATASET-SPLIT.csv."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from shelftote.bop import Dataset
+from shelftote.errors import InputError
+from shelftote.predictions import PoseRows, pose_csv_text
+
+
+def bop_name(text: str) -> str:
+    """A method or dataset name as BOP result file names allow it: no underscores (they separate the parts)."""
+    return re.sub(r"[^A-Za-z0-9.-]+", "-", text).strip("-") or "method"
+
+
+def write_bop_results(out: Path, ds: Dataset, split: str, est: PoseRows, method: str,
+                      dataset_name: str | None = None) -> Path:
+    """Write `out/METHOD_DATASET-SPLIT.csv` (per-image poses, mm); returns its path."""
+    from shelftote.atomic import atomic_file
+
+    from .task_pose import per_view_estimates
+
+    rows = per_view_estimates(ds, split, est)
+    path = Path(out) / f"{bop_name(method)}_{bop_name(dataset_name or ds.name).lower()}-{split}.csv"
+    try:
+        with atomic_file(path) as f:
+            f.write(pose_csv_text(rows))
+    except OSError as e:
+        raise InputError(path, f"cannot write ({e.strerror or e})") from None
+    return path
+
+
+def main(argv: list[str]) -> int:
+    """`shelftote export-bop-results PRED.csv --dataset DS [--split test] [--method NAME] --out DIR`."""
+    import argparse
+
+    from shelftote.predictions import read_pose_csv
+
+    p = argparse.ArgumentParser(prog="shelftote export-bop-results",
+                                description="World-frame pose estimates -> per-image rows named as bop_toolkit "
+                                            "expects (METHOD_DATASET-SPLIT.csv)")
+    p.add_argument("pred", help="a pose CSV (world-frame rows im_id -1, or per-image rows)")
+    p.add_argument("--dataset", required=True, help="the canonical dataset the estimates are for")
+    p.add_argument("--split", default="test")
+    p.add_argument("--method", help="method name in the file name (default: the CSV's name)")
+    p.add_argument("--dataset-name", help="dataset name in the file name, as registered in bop_toolkit's "
+                                          "dataset_params (default: the dataset's name)")
+    p.add_argument("--out", required=True, help="output folder")
+    a = p.parse_args(argv)
+    ds = Dataset(a.dataset)
+    if a.split not in ds.splits():
+        raise InputError(a.dataset, f"no split {a.split!r} (have {', '.join(ds.splits()) or 'none'})")
+    est, _ = read_pose_csv(a.pred)
+    from .task_pose import check_predictions_against
+
+    check_predictions_against(ds, a.split, est, a.pred)
+    path = write_bop_results(Path(a.out), ds, a.split, est, a.method or Path(a.pred).stem, a.dataset_name)
+    print(path)
+    return 0

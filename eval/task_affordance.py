@@ -1,0 +1,142 @@
+"""The affordance tasks (Table 3.1): suction and parallel-jaw grasp affordance maps, scored by the ARC 2017
+evaluator (`evaluate.m`, eval/affordance.py: precision of the pixels above the Top-1 / 1 % / 5 % / 10 %
+thresholds, pooled over images). Sets labelled with grasp endpoints (the real ARC set) are scored on the original's
+40 x 40 grid per rotation; others per pixel (eval.affordance.grasp_rotation_pairs).
+
+Phases: read (shelftote.arc2017's one reader of the ARC layout: samples, labels, splits), match (per image or
+rotation: thresholds, TP / FP), accumulate (`pooled_precision`), summarize (`table`)."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from shelftote import arc2017
+from shelftote.errors import InputError
+from shelftote.predictions import read_affordance_pred
+
+from . import affordance, reference as ref
+
+
+class _AffordanceTask:
+    name = ""
+    kind = ""
+    dataset_help = "an ARC 2017-layout folder (real, or generators run affordance's suction/ or parallel-jaw/)"
+
+    def add_eval_arguments(self, p) -> None:
+        pass
+
+    def default_dataset(self, args) -> Path:
+        raise InputError(None, f"no embedded mini benchmark for task {self.name!r} yet; pass --dataset (an ARC "
+                               "layout folder: shelftote download arc2017-suction, or generators run affordance)")
+
+    def _pairs(self, samples, predict, protocol: list):
+        for name, sample, labels in samples:
+            pred = predict(name, sample)
+            if self.kind == "suction":
+                yield pred, labels()
+            else:
+                yield from affordance.grasp_rotation_pairs(pred, labels, protocol)
+
+    def _checked(self, method, name: str, sample) -> np.ndarray:
+        try:
+            pred = np.asarray(method.predict(sample), dtype=np.float64)
+        except (TypeError, ValueError) as e:
+            raise InputError(None, f"method {method.name!r}, image {name}: predict must return numbers ({e})") from None
+        want = sample["color"].shape[:2]
+        shape = want if self.kind == "suction" else (arc2017.N_ROTATIONS,) + want
+        if pred.shape != shape or not np.isfinite(pred).all() or (pred.size and (pred.min() < 0 or pred.max() > 1)):
+            raise InputError(None, f"method {method.name!r}, image {name}: predict must return finite values in "
+                                   f"[0, 1] of shape {shape}, got {pred.shape}")
+        return pred
+
+    def evaluate(self, args, method, out) -> dict:
+        root = Path(args.dataset)
+        samples = (arc2017.suction_samples if self.kind == "suction" else arc2017.grasp_samples)(root, args.split)
+        pred_dir = (out / "predictions") if out else None
+        if pred_dir:
+            pred_dir.mkdir(exist_ok=True)
+        ndim, n_rot = (2, None) if self.kind == "suction" else (3, arc2017.N_ROTATIONS)
+
+        def predict(name, sample):
+            if method:
+                pred = self._checked(method, name, sample)
+                if pred_dir:
+                    np.save(pred_dir / f"{name}.npy", pred.astype(np.float32))
+                return pred
+            return read_affordance_pred(Path(args.predictions) / f"{name}.npy", ndim, n_rot)
+
+        protocol: list = []
+        r = affordance.pooled_precision(self._pairs(samples, predict, protocol), smooth=self.kind == "suction")
+        r["task"] = self.name
+        if protocol:
+            r["protocol"] = protocol[0]
+        return r
+
+    def add_score_arguments(self, s) -> None:
+        s.add_argument("--labels", required=True, help="an ARC-layout folder (scored on --split) or a label folder")
+        s.add_argument("--pred", required=True, help="folder of NAME.npy predictions")
+        s.add_argument("--split", default="test")
+
+    def score(self, a) -> dict:
+        labels, pred_dir = Path(a.labels), Path(a.pred)
+        label_dir = labels / "label" if (labels / "label").is_dir() else labels
+        protocol: list = []
+
+        def pairs():
+            for name in arc2017.split_names(labels, self.kind, a.split):
+                if self.kind == "suction":
+                    from shelftote import images
+
+                    pred = read_affordance_pred(pred_dir / f"{name}.npy", 2)
+                    yield pred, images.read_affordance_label(label_dir / f"{name}.png", pred.shape)
+                else:
+                    pred = read_affordance_pred(pred_dir / f"{name}.npy", 3, arc2017.N_ROTATIONS)
+                    yield from affordance.grasp_rotation_pairs(
+                        pred, arc2017.GraspLabels(label_dir, name, pred.shape[1:]), protocol)
+
+        r = affordance.pooled_precision(pairs(), smooth=self.kind == "suction")
+        out = {k: r[k] for k in ("top1", "top1pct", "top5pct", "top10pct", "counts", "n_scored", "n_skipped")}
+        if self.kind == "grasp":
+            out["protocol"] = protocol[0] if protocol else None
+        return out
+
+    def table(self, result: dict, label: str):
+        cols = ref.AFFORDANCE_COLUMNS
+        rows = [(label, [result[c] for c in cols])]
+        rows += [(f"thesis: {k}", v) for k, v in ref.TABLE_3_1[self.kind].items()]
+        return [ref.AFFORDANCE_TITLES[c] for c in cols], rows
+
+    def plots(self, result: dict, label: str):
+        from .report import figure_png, plt
+
+        fig, ax = plt().subplots(figsize=(6, 3.6))
+        xs = [0, 1, 5, 10]
+        ax.plot(xs, [result[c] for c in ref.AFFORDANCE_COLUMNS], "o-", lw=2.5, label=label)
+        for k, v in ref.TABLE_3_1[self.kind].items():
+            ax.plot(xs, v, "--", alpha=0.6, label=f"thesis: {k}")
+        ax.set_xticks(xs, ["Top-1", "1%", "5%", "10%"])
+        ax.set_xlabel("confidence percentile")
+        ax.set_ylabel("precision (%)")
+        ax.set_ylim(0, 100)
+        ax.legend(fontsize=8)
+        return [("Precision vs confidence percentile", figure_png(fig))]
+
+    def html_extra(self, result: dict) -> str:
+        if result.get("protocol") == "arc2017-grid":
+            return "<p>Scored as evaluate.m scores the real set: on the 40 x 40 grid of each rotation.</p>"
+        return ""
+
+
+class SuctionTask(_AffordanceTask):
+    name = "suction"
+    kind = "suction"
+    title = "Table 3.1-shaped: suction precision (%)"
+
+
+class GraspTask(_AffordanceTask):
+    name = "grasp"
+    kind = "grasp"
+    title = "Table 3.1-shaped: grasping precision (%)"

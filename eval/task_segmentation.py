@@ -1,0 +1,232 @@
+"""The segmentation task (Table 2.1): per-object confidence maps of every view, thresholded per object, scored by
+the APC 2016 protocol (`runEval.m`, eval/segmentation.py: mean per-object precision and recall over frames,
+F-score from the means) by the thesis's breakdowns; plus pooled pixel P/R/F/IoU, and COCO mask AP (pycocotools,
+one mask per object and view: the label image's object, the thresholded prediction scored by its mean
+confidence).
+
+Phases: read (label images, the prediction folder), match (`segmentation.confusion_per_object` per frame),
+accumulate (`apc16_object_pr`, `apc16_summary` per breakdown; COCOeval), summarize (`table`)."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from shelftote import images
+from shelftote.bop import Dataset
+from shelftote.errors import InputError
+from shelftote.predictions import confidence_path, read_thresholds, write_thresholds
+from shelftote.progress import track
+
+from . import breakdowns, reference as ref, segmentation
+
+
+def gt_label(frame, scene) -> np.ndarray | None:
+    """The frame's label image (object ids), or one built from the posed instances' visible masks."""
+    label = frame.label
+    if label is not None:
+        return label
+    out = None
+    for g, inst in scene.posed_objects():
+        m = frame.mask(g)
+        if m is not None:
+            out = np.zeros(m.shape, np.uint8) if out is None else out
+            out[m] = inst.obj_id
+    return out
+
+
+def run_segmentation_method(ds: Dataset, split: str, method, out_dir: Path | None) -> Path:
+    """Run `method` and write its confidences in the segmentation prediction format; returns the folder."""
+    root = Path(out_dir) / "predictions" if out_dir else Path(tempfile.mkdtemp(prefix="shelftote-seg-"))
+    thresholds = {}
+    scene_ids = ds.scene_ids(split)
+    for sid in track(scene_ids, total=len(scene_ids), description=f"{method.name} segmentation", unit="scenes"):
+        sc = ds.scene(split, sid)
+        where = f"method {method.name!r}, scene {sid}"
+        try:
+            conf, thr = method.predict(sc)
+            thresholds[sid] = {int(k): float(v) for k, v in thr.items()}
+            items = [(int(im), int(oid), np.asarray(c, dtype=np.float64)) for im, per in conf.items()
+                     for oid, c in per.items()]
+        except (TypeError, ValueError, AttributeError) as e:
+            raise InputError(None, f"{where}: predict must return ({{im_id: {{obj_id: HxW confidences}}}}, "
+                                   f"{{obj_id: threshold}}) ({e})") from None
+        shape = (sc.frames[0].intrinsics.height, sc.frames[0].intrinsics.width) if sc.frames else None
+        for im_id, oid, c in items:
+            if c.shape != shape or not np.isfinite(c).all():
+                raise InputError(None, f"{where}, object {oid}, view {im_id}: confidences must be a finite "
+                                       f"{shape} array, got {c.shape}")
+            p = confidence_path(root, split, sid, im_id, oid)
+            p.parent.mkdir(parents=True, exist_ok=True)
+            images.write_png(p, np.round(np.clip(c, 0, 1) * 65535).astype(np.uint16))
+    write_thresholds(root, thresholds)
+    return root
+
+
+def evaluate_segmentation(ds: Dataset, split: str, pred_root: Path, with_coco: bool = True) -> dict:
+    """APC 2016 protocol per (scene, object), breakdowns over those pairs; pooled pixel P/R/F/IoU; COCO AP."""
+    from shelftote.coco import rle, segm_ap
+
+    thresholds = read_thresholds(pred_root)
+    items, pooled = [], np.zeros(3, np.int64)
+    coco_gt = {"images": [], "annotations": [], "categories": [{"id": i, "name": str(i)} for i in range(1, 256)]}
+    coco_dt = []
+    scene_ids = ds.scene_ids(split)
+    for sid in track(scene_ids, total=len(scene_ids), description="segmentation", unit="scenes"):
+        sc = ds.scene(split, sid)
+        if sid not in thresholds:
+            raise InputError(pred_root / "thresholds.json", f"no thresholds for scene {sid}")
+        oids = sorted({o.obj_id for o in sc.objects})
+        missing = [o for o in oids if o not in thresholds[sid]]
+        if missing:
+            raise InputError(pred_root / "thresholds.json", f"scene {sid}: no threshold for object {missing[0]}")
+        thr = np.array([thresholds[sid][o] for o in oids])
+        counts = []
+        for fr in sc.frames:
+            gt = gt_label(fr, sc)
+            if gt is None:
+                continue
+            conf = np.empty((len(oids),) + gt.shape, np.float64)
+            for j, oid in enumerate(oids):
+                p = confidence_path(pred_root, split, sid, fr.im_id, oid)
+                if not p.is_file():
+                    raise InputError(p, "file not found (every frame needs a confidence map per scene object)")
+                conf[j] = images.read_uint16(p, gt.shape) / 65535.0
+            pred = conf > thr[:, None, None]
+            counts.append(segmentation.confusion_per_object(pred, gt, oids))
+            if with_coco:
+                image_id = len(coco_gt["images"]) + 1
+                coco_gt["images"].append({"id": image_id, "width": gt.shape[1], "height": gt.shape[0],
+                                          "scene_id": sid, "im_id": fr.im_id})
+                for j, oid in enumerate(oids):
+                    m = gt == oid
+                    if m.any():
+                        coco_gt["annotations"].append({"id": len(coco_gt["annotations"]) + 1, "image_id": image_id,
+                                                       "category_id": oid, "iscrowd": 0, "area": int(m.sum()),
+                                                       "bbox": _bbox(m), "segmentation": rle(m)})
+                    if pred[j].any():
+                        coco_dt.append({"image_id": image_id, "category_id": oid, "segmentation": rle(pred[j]),
+                                        "score": float(conf[j][pred[j]].mean())})
+        if not counts:
+            continue
+        counts = np.stack(counts)  # frames x objects x (tp, fp, fn)
+        pooled += counts.sum(axis=(0, 1))
+        for j, oid in enumerate(oids):
+            P, R = segmentation.apc16_object_pr(counts[:, j, 0], counts[:, j, 1], counts[:, j, 2])
+            occ = [o.occlusion for o in sc.objects if o.obj_id == oid and o.occlusion is not None]
+            items.append({"scene_id": sid, "obj_id": oid, "P": P, "R": R, "venue": sc.venue,
+                          "env": sc.environment, "clutter": sc.clutter, "occ": float(np.mean(occ)) if occ else None})
+    if not items:
+        raise InputError(ds.root, f"split {split!r} has no segmentation labels to score")
+    fl = breakdowns.flags([it["obj_id"] for it in items], ds.models_info)
+    bm = breakdowns.masks([it["venue"] for it in items], [it["env"] for it in items],
+                          [it["clutter"] for it in items], [it["occ"] for it in items],
+                          fl["deformable"], fl["no_depth"], fl["thin"])
+    table = {}
+    for col in ref.BREAKDOWN_COLUMNS:
+        sel = [(it["P"], it["R"]) for it, m in zip(items, bm[col]) if m]
+        table[col] = segmentation.apc16_summary(sel) if sel else {"f_score": float("nan"), "n_objects": 0}
+    per_object = {}
+    for oid in sorted({it["obj_id"] for it in items}):
+        per_object[int(oid)] = segmentation.apc16_summary([(it["P"], it["R"]) for it in items if it["obj_id"] == oid])
+    out = {"task": "segmentation", "metric": "apc16", "table": table, "per_object": per_object,
+           "pixel": segmentation.pixel_prf(*(int(x) for x in pooled)), "n_pairs": len(items)}
+    if with_coco and coco_gt["annotations"]:
+        out["coco"] = segm_ap(coco_gt, coco_dt)
+    return out
+
+
+def _bbox(m: np.ndarray) -> list[float]:
+    from shelftote.coco import coco_bbox
+
+    return coco_bbox(m)
+
+
+def coco_results(ds: Dataset, split: str, pred_root: Path) -> list[dict]:
+    """A prediction folder as COCO segmentation results (bop_toolkit's BOP'22 layout: scene_id, image_id =
+    the view, category_id = the object, score = the mean confidence inside the mask, RLE), for COCO tools."""
+    from shelftote.coco import coco_bbox, rle
+
+    thresholds = read_thresholds(pred_root)
+    out = []
+    for sid in ds.scene_ids(split):
+        for fr in ds.scene(split, sid).frames:
+            for oid, t in sorted(thresholds.get(sid, {}).items()):
+                p = confidence_path(pred_root, split, sid, fr.im_id, oid)
+                if not p.is_file():
+                    continue
+                c = images.read_uint16(p) / 65535.0
+                m = c > t
+                if m.any():
+                    out.append({"scene_id": sid, "image_id": fr.im_id, "category_id": oid, "score": float(c[m].mean()),
+                                "bbox": coco_bbox(m), "segmentation": rle(m), "time": -1})
+    return out
+
+
+class SegmentationTask:
+    name = "segmentation"
+    title = "Table 2.1-shaped: segmentation, mean % F-score (APC 2016 protocol)"
+    dataset_help = "a canonical dataset with label images (default: the embedded mini benchmark)"
+
+    def add_eval_arguments(self, p) -> None:
+        p.add_argument("--no-coco", action="store_true", help="skip COCO mask AP (pycocotools)")
+
+    def default_dataset(self, args) -> Path:
+        from shelftote.minibench import mini_benchmark
+
+        return mini_benchmark("segmentation", regenerate=args.regenerate)
+
+    def evaluate(self, args, method, out) -> dict:
+        import json
+
+        ds = Dataset(args.dataset)
+        if args.split not in ds.splits():
+            raise InputError(args.dataset, f"no split {args.split!r} (have {', '.join(ds.splits()) or 'none'})")
+        root = run_segmentation_method(ds, args.split, method, out) if method else Path(args.predictions)
+        result = evaluate_segmentation(ds, args.split, root, with_coco=not args.no_coco)
+        result["dataset_sha256"] = ds.metadata_hash()
+        if out and not args.no_coco:
+            from shelftote.atomic import atomic_file
+
+            with atomic_file(out / "coco_results.json") as f:
+                json.dump(coco_results(ds, args.split, root), f)
+        return result
+
+    def add_score_arguments(self, s) -> None:
+        s.add_argument("--dataset", required=True, help="the canonical dataset with the label images")
+        s.add_argument("--pred", required=True, help="a segmentation prediction folder (thresholds.json, maps)")
+        s.add_argument("--split", default="test")
+        s.add_argument("--no-coco", action="store_true")
+
+    def score(self, a) -> dict:
+        ds = Dataset(a.dataset)
+        r = evaluate_segmentation(ds, a.split, Path(a.pred), with_coco=not a.no_coco)
+        return {"f_score": r["table"]["all"]["f_score"], "precision": r["table"]["all"].get("precision"),
+                "recall": r["table"]["all"].get("recall"), "pixel": r["pixel"], "coco": r.get("coco"),
+                "n_pairs": r["n_pairs"]}
+
+    def table(self, result: dict, label: str):
+        cols = ref.BREAKDOWN_COLUMNS
+        t = result["table"]
+        rows = [(f"{label} (F)", [t[c].get("f_score") for c in cols])]
+        rows += [(f"thesis: {k}", v) for k, v in ref.TABLE_2_1.items()]
+        return [ref.COLUMN_TITLES[c] for c in cols], rows
+
+    def plots(self, result: dict, label: str):
+        from .report import breakdown_plots
+
+        return breakdown_plots(result, "f_score", "F-score (%)", "F-score (%)")
+
+    def html_extra(self, result: dict) -> str:
+        from .report import fmt
+
+        p = result["pixel"]
+        out = (f"<p>Pooled pixels: precision {fmt(p['precision'])} %, recall {fmt(p['recall'])} %, "
+               f"F {fmt(p['f_score'])} %, IoU {fmt(p['iou'])} %.</p>")
+        if result.get("coco"):
+            c = result["coco"]
+            out += (f"<p>COCO mask AP (pycocotools, one mask per object and view): AP {fmt(c['ap'])}, "
+                    f"AP<sub>50</sub> {fmt(c['ap50'])}, AP<sub>75</sub> {fmt(c['ap75'])}.</p>")
+        return out

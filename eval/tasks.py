@@ -1,0 +1,57 @@
+"""The evaluation's tasks, one module each, found through one registry: the entry-point group `shelftote.tasks`
+(pyproject.toml), so that a new benchmark adds a module and a line there, not a branch in the CLI.
+
+A task is a class with:
+
+- `name`, `title` (its table's title), `dataset_help`;
+- `add_eval_arguments(parser)`: its own options of `shelftote eval`;
+- `default_dataset(args)`: the dataset when `--dataset` is not given (the embedded mini benchmark), or raise
+  InputError;
+- `evaluate(args, method, out)` -> result dict: run `method` (or read `args.predictions`), match, accumulate, in
+  the three phases of pycocotools' cocoeval; writes the raw predictions under `out` when given;
+- `add_score_arguments(parser)` and `score(args)` -> dict: `shelftote score TASK` on prediction files;
+- `table(result, label)` -> (column titles, [(row name, values)]): our rows, then the thesis's, named
+  "thesis: ...";
+- `plots(result, label)` -> [(caption, base64 PNG)] and `html_extra(result)` -> HTML for report.html.
+
+Methods name the task they are for (`task = "pose"`, eval/methods.py)."""
+
+from __future__ import annotations
+
+import importlib.metadata as md
+
+from shelftote.errors import InputError
+
+GROUP = "shelftote.tasks"
+
+
+def registered() -> dict[str, md.EntryPoint]:
+    return {ep.name: ep for ep in md.entry_points(group=GROUP)}
+
+
+def names() -> list[str]:
+    return sorted(registered())
+
+
+def get(name: str):
+    reg = registered()
+    if name not in reg:
+        raise InputError(None, f"unknown task {name!r}; tasks: {', '.join(sorted(reg)) or 'none'}")
+    try:
+        cls = reg[name].load()
+    except ImportError as e:
+        raise InputError(None, f"task {name!r} cannot be loaded ({e}); is its extra installed?") from None
+    return cls()
+
+
+def versions() -> dict:
+    """Versions of Python and the packages a result depends on, for results.json."""
+    import platform
+
+    out = {"python": platform.python_version()}
+    for p in ("shelftote", "numpy", "scipy", "opencv-python-headless", "open3d", "torch", "sapien", "pycocotools"):
+        try:
+            out[p] = md.version(p)
+        except md.PackageNotFoundError:
+            pass
+    return out

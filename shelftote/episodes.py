@@ -1,0 +1,91 @@
+"""The recognition set's files: `episodes.json` (1-vs-N episodes: a query image and candidate products), the
+images it names (paths relative to its folder), and recognition predictions (a CSV with one score per candidate
+and a novelty score). Real (`shelftote convert arc2017-image-matching`) and generated (`generators run
+products`) sets are read the same way."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import images
+from .errors import InputError
+
+
+def read_episodes(path) -> list[dict]:
+    """EPISODES.json: {"episodes": [{"id", "split" (val|test), "candidates": [obj ids], "answer_index",
+    "query_known"}]}."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    try:
+        eps = json.loads(path.read_text())["episodes"]
+    except (json.JSONDecodeError, KeyError, TypeError, UnicodeDecodeError) as e:
+        raise InputError(path, f"expected {{\"episodes\": [...]}} ({e})") from None
+    for i, e in enumerate(eps):
+        for k in ("id", "split", "candidates", "answer_index", "query_known"):
+            if k not in e:
+                raise InputError(path, f"episode {i} has no {k!r}")
+        if not 0 <= int(e["answer_index"]) < len(e["candidates"]):
+            raise InputError(path, f"episode {e['id']}: answer_index out of range")
+    return eps
+
+
+def read_recognition_pred(path, episodes: list[dict], lenient=False) -> tuple[dict, list[str]]:
+    """PRED.csv: episode_id,scores,novelty — scores = one number per candidate (space separated, higher =
+    more similar), novelty = higher means more likely a novel object."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    n_cand = {int(e["id"]): len(e["candidates"]) for e in episodes}
+    out, problems = {}, []
+    lines = path.read_text().splitlines()
+    if not lines or [h.strip() for h in lines[0].split(",")] != ["episode_id", "scores", "novelty"]:
+        raise InputError(path, "header must be episode_id,scores,novelty", row=1)
+    for lineno, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        try:
+            parts = line.split(",")
+            if len(parts) != 3:
+                raise ValueError(f"expected 3 columns, got {len(parts)}")
+            eid = int(parts[0])
+            if eid not in n_cand:
+                raise ValueError(f"unknown episode id {eid}")
+            scores = np.array([float(x) for x in parts[1].split()])
+            if len(scores) != n_cand[eid]:
+                raise ValueError(f"expected {n_cand[eid]} scores, got {len(scores)}")
+            nov = float(parts[2])
+            if not (np.isfinite(scores).all() and np.isfinite(nov)):
+                raise ValueError("scores and novelty must be finite")
+        except ValueError as e:
+            msg = str(e) if "could not convert" not in str(e) else "non-numeric value"
+            if not lenient:
+                raise InputError(path, msg, row=lineno) from None
+            problems.append(f"{path}, row {lineno}: {msg}")
+            continue
+        out[eid] = (scores, nov)
+    return out, problems
+
+
+def episode_inputs(root, splits=("val", "test")):
+    """(episode, method input) for each episode of `splits`, in file order. The input is what a recognition
+    method's `predict` receives: `query` (HxWx3), `candidate_ids`, and `candidates` (per candidate, the list of
+    its product images; a single path in the file counts as a one-view list). Each image is decoded once, as
+    product images recur across episodes."""
+    root = Path(root)
+    cache: dict = {}
+
+    def read(rel: str):
+        if rel not in cache:
+            cache[rel] = images.read_color(root / rel)
+        return cache[rel]
+
+    for e in read_episodes(root / "episodes.json"):
+        if e["split"] not in splits:
+            continue
+        yield e, {"query": read(e["query_image"]), "candidate_ids": list(e["candidates"]),
+                  "candidates": [[read(c)] if isinstance(c, str) else [read(x) for x in c]
+                                 for c in e["candidate_images"]]}
