@@ -146,21 +146,20 @@ class SceneStore:
         posed = [o for o in info["objects"] if o.get("obj_to_world") is not None]
         for g, o in enumerate(info["objects"]):
             o["gt_index"] = posed.index(o) if o.get("obj_to_world") is not None else None
+        from shelftote.bop import scene_gt_json
+
         cams = json.loads((d / "scene_camera.json").read_text())
         true = info.get("cam_to_world_true", {})
-        gts = {}
+        w2c_of = {}
         for key, c in cams.items():
             if key in true:
-                w2c = inv(np.asarray(true[key]))
+                w2c_of[key] = inv(np.asarray(true[key]))
             else:
                 w2c = np.eye(4)
                 w2c[:3, :3] = np.asarray(c["cam_R_w2c"]).reshape(3, 3)
                 w2c[:3, 3] = np.asarray(c["cam_t_w2c"]) / 1000.0
-            gts[key] = []
-            for o in posed:
-                o2c = w2c @ np.asarray(o["obj_to_world"])
-                gts[key].append({"obj_id": o["obj_id"], "cam_R_m2c": o2c[:3, :3].ravel().tolist(),
-                                 "cam_t_m2c": (o2c[:3, 3] * 1000.0).tolist()})
+                w2c_of[key] = w2c
+        gts = scene_gt_json(w2c_of, [(o["obj_id"], o["obj_to_world"]) for o in posed])
         _json_write(d / "scene_gt.json", gts)
         _json_write(d / "scene_info.json", info)
 

@@ -31,9 +31,9 @@ from shelftote.heightmap import rotations
 from .fcn_seg import fcn_net, prepare
 from .training import default_checkpoint, fit_pixelwise, load_checkpoint, save_checkpoint
 
-N_ROT = 16
+from shelftote.constants import N_ROTATIONS as N_ROT
 HEIGHT_UNIT_M = 0.3  # heightmaps are capped at 30 cm
-POSITIVE, NEGATIVE = 128, 0
+from shelftote.constants import AFFORDANCE_NEGATIVE as NEGATIVE, AFFORDANCE_POSITIVE as POSITIVE
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ import numpy as np
 from shelftote.geometry import depth_to_points
 from shelftote.heightmap import foreground_mask, rotate_point, rotation_of
 
-N_ROT = 16
+from shelftote.constants import N_ROTATIONS as N_ROT
 
 
 def suction_affordance(color, depth_m, bg_color, bg_depth_m, intrinsics, knn: int = 50, window: int = 25) -> np.ndarray:

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-POSITIVE, NEGATIVE, UNLABELED = 128, 0, 255
+from shelftote.constants import AFFORDANCE_NEGATIVE as NEGATIVE, AFFORDANCE_POSITIVE as POSITIVE
+from shelftote.constants import AFFORDANCE_UNLABELED as UNLABELED
 LEVELS = {"top1": None, "top1pct": 99.0, "top5pct": 95.0, "top10pct": 90.0}
 
 

@@ -205,12 +205,10 @@ def bop_errors(views: list[BopView], est: PoseRows, models: dict[int, np.ndarray
         c, diam = caches[oid], float(models_info[oid]["diameter"])
         depth = v.depth_mm() if ("vsd" in kinds and renderer is not None and v.depth_mm is not None
                                  and v.K is not None) else None
-        dist_test = pe.depth_to_distance(depth, v.K) if depth is not None else None
-        gt_dist: dict[int, np.ndarray] = {}
+        vsd_view = _VsdView(depth, v.K, renderer) if depth is not None else None
         for r in top:
             Re, te_ = est.R[r], est.t_m[r] * 1000.0
             errs = {k: {} for k in kinds}
-            est_dist = None
             for g, (g_oid, Rg, tg, _) in enumerate(v.gts):
                 if g_oid != oid:
                     continue
@@ -223,19 +221,57 @@ def bop_errors(views: list[BopView], est: PoseRows, models: dict[int, np.ndarray
                     errs["adi"][g] = [c.adi(Re, te_, Rg, tg) if near else float("inf")]
                 if "mspd" in kinds and v.K is not None:
                     errs["mspd"][g] = [c.mspd(Re, te_, Rg, tg, v.K)]
-                if dist_test is not None:
+                if vsd_view is not None:
                     if not pe.overlapping_sphere_projections(0.5 * diam, te_, tg):
                         errs["vsd"][g] = [1.0] * len(pe.VSD_TAUS)
                         continue
-                    if g not in gt_dist:
-                        gt_dist[g] = pe.depth_to_distance(renderer.render(oid, Rg, tg, v.K, v.width, depth.shape[0]), v.K)
-                    if est_dist is None:
-                        est_dist = pe.depth_to_distance(renderer.render(oid, Re, te_, v.K, v.width, depth.shape[0]), v.K)
-                    errs["vsd"][g] = pe.vsd_from_distances(est_dist, gt_dist[g], dist_test, pe.VSD_DELTA_MM,
-                                                           pe.VSD_TAUS, True, diam)
+                    errs["vsd"][g] = vsd_view.vsd(oid, (r, Re, te_), (("gt", g), Rg, tg), diam)
             records.append(BopRecord((sid, im), oid, float(est.score[r]), r,
                                      {k: e for k, e in errs.items() if e}))
     return records
+
+
+class _VsdView:
+    """VSD in one image, each pose rendered once (over its box only) and each pair's distance images made over
+    the union of its two boxes: outside it neither model is rendered, so no pixel there is in either visible
+    surface, and the value is the one `pe.vsd` gives on whole images."""
+
+    def __init__(self, depth_mm: np.ndarray, K: np.ndarray, renderer):
+        self.depth, self.K, self.renderer = depth_mm, K, renderer
+        H, W = depth_mm.shape
+        self.xs = (np.arange(W, dtype=np.float64) - K[0, 2]) / np.float64(K[0, 0])
+        self.ys = (np.arange(H, dtype=np.float64) - K[1, 2]) / np.float64(K[1, 1])
+        self.patches: dict = {}
+
+    def _patch(self, key, oid, R, t):
+        if key not in self.patches:
+            H, W = self.depth.shape
+            self.patches[key] = self.renderer.render_patch(oid, R, t, self.K, W, H)
+        return self.patches[key]
+
+    def _dist(self, d: np.ndarray, x0: int, y0: int) -> np.ndarray:
+        xs, ys = self.xs[x0:x0 + d.shape[1]], self.ys[y0:y0 + d.shape[0]]
+        return np.sqrt((xs[None, :] * d) ** 2 + (ys[:, None] * d) ** 2 + d ** 2)
+
+    def vsd(self, oid: int, est, gt, diameter: float) -> list[float]:
+        (ke, Re, te_), (kg, Rg, tg) = est, gt
+        be, pe_ = self._patch(ke, oid, Re, te_)
+        bg, pg = self._patch(kg, oid, Rg, tg)
+        boxes = [b for b in (be, bg) if b is not None]
+        if not boxes:
+            return [1.0] * len(pe.VSD_TAUS)
+        x0, y0 = min(b[0] for b in boxes), min(b[1] for b in boxes)
+        x1, y1 = max(b[2] for b in boxes), max(b[3] for b in boxes)
+
+        def place(b, patch):
+            out = np.zeros((y1 - y0, x1 - x0))
+            if b is not None:
+                out[b[1] - y0:b[3] - y0, b[0] - x0:b[2] - x0] = patch
+            return out
+
+        d_test = self.depth[y0:y1, x0:x1].astype(np.float64)
+        return pe.vsd_from_distances(self._dist(place(be, pe_), x0, y0), self._dist(place(bg, pg), x0, y0),
+                                     self._dist(d_test, x0, y0), pe.VSD_DELTA_MM, pe.VSD_TAUS, True, diameter)
 
 
 def _valid_gts(views: list[BopView], targets) -> dict[tuple[int, int], list[bool]]:

@@ -295,13 +295,13 @@ def write_splits(out: Path, scenes: int) -> None:
 
 def generate(cfg: AffordanceConfig, out, workers: int = 1, backend: str = "local", ray_address=None,
              overwrite: bool = False) -> dict:
-    from .shelftote_gen import _init_worker
+    from .shelftote_gen import init_worker
 
     out = Path(out)
     executor.prepare(out, {"generator": "affordance", "version": VERSION, "config": cfg.to_json()}, overwrite)
     todo = [i for i in range(cfg.scenes) if not executor.files_done(out, i)]
     wall = executor.run(functools.partial(generate_one, cfg, out), todo, workers, backend, ray_address,
-                        initializer=_init_worker, frames_per_scene=4)
+                        initializer=init_worker, frames_per_scene=4)
     write_splits(out, cfg.scenes)
     return {"scenes": cfg.scenes, "generated": len(todo), "wall_s": wall, "out": str(out)}
 

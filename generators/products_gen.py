@@ -268,7 +268,7 @@ def generate(cfg: ProductsConfig, out, workers: int = 1, backend: str = "local",
              overwrite: bool = False, objects: tuple[int, ...] = ()) -> dict:
     from shelftote.atomic import atomic_file
 
-    from .shelftote_gen import _init_worker
+    from .shelftote_gen import init_worker
 
     out = Path(out)
     catalog = Catalog()
@@ -277,7 +277,7 @@ def generate(cfg: ProductsConfig, out, workers: int = 1, backend: str = "local",
     ids = list(objects) or list(range(1, len(catalog) + 1))
     todo = [i for i in ids if not executor.files_done(out, i)]
     wall = executor.run(functools.partial(generate_one, cfg, out), todo, workers, backend, ray_address,
-                        initializer=_init_worker, frames_per_scene=cfg.views + cfg.observed)
+                        initializer=init_worker, frames_per_scene=cfg.views + cfg.observed)
     if all(executor.files_done(out, i) for i in range(1, len(catalog) + 1)):
         with atomic_file(out / "objects.json") as f:
             json.dump({**ep["objects"], "names": {i: catalog.by_id(i).name for i in range(1, len(catalog) + 1)}},

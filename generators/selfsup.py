@@ -22,6 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from shelftote.constants import N_OBJECTS
 from shelftote import bop, images
 from shelftote.catalog import Catalog
 from shelftote.geometry import depth_to_points, fuse_views
@@ -101,7 +102,7 @@ def auto_label(frame, bg_frame, bg_pcd, bg_tree) -> np.ndarray:
 
 def scene_kind(index: int, objects: tuple[int, ...] = ()) -> tuple[str, int]:
     """Shelf and tote alternate; the products (all 39, or `objects`) take turns."""
-    ids = objects or tuple(range(1, 40))
+    ids = objects or tuple(range(1, N_OBJECTS + 1))
     return ("shelf" if index % 2 == 0 else "tote"), ids[(index // 2) % len(ids)]
 
 
@@ -155,10 +156,10 @@ def generate(out, scenes: int, seed: int = 0, workers: int = 1, backend: str = "
     out = Path(out)
     sensor = SensorConfig()
     for oid in objects:
-        if not 1 <= oid <= 39:
+        if not 1 <= oid <= N_OBJECTS:
             from shelftote.errors import InputError
 
-            raise InputError(None, f"--objects: unknown object id {oid} (valid: 1-39)")
+            raise InputError(None, f"--objects: unknown object id {oid} (valid: 1-{N_OBJECTS})")
     executor.prepare(out, {"generator": "selfsup", "version": VERSION, "scenes": scenes, "seed": seed, "split": split,
                            "objects": list(objects)}, overwrite)
     catalog = Catalog()
@@ -169,10 +170,10 @@ def generate(out, scenes: int, seed: int = 0, workers: int = 1, backend: str = "
     write_backgrounds(out / "models" / "bins")
     bop.write_dataset_info(out, f"shelftote-selfsup-seed{seed}", [split], {"source": {"generator": "selfsup"}})
     todo = [i for i in range(scenes) if not executor.scene_done(out, split, i)]
-    from .shelftote_gen import _init_worker
+    from .shelftote_gen import init_worker
 
     wall = executor.run(functools.partial(generate_one, out, seed, sensor, split, tuple(objects)), todo, workers, backend,
-                        ray_address, initializer=_init_worker)
+                        ray_address, initializer=init_worker)
     # the automatic labels are binary: threshold 0.5 for each scene's one object
     write_thresholds(out / "predictions" / "selfsup", {i: {scene_kind(i, tuple(objects))[1]: 0.5} for i in range(scenes)})
     bop.write_bop_extras(out)

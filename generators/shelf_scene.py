@@ -13,6 +13,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from shelftote.catalog import Catalog
+from shelftote.constants import PHYSICS_STEP_S
 from shelftote.scene import Frame, ObjectInstance, Scene
 from shelftote.show import silhouette
 from shelftote.transforms import inv
@@ -125,7 +126,7 @@ def build_and_settle(layout: Layout, assets: dict[int, ObjectAsset], catalog: Ca
     import trimesh
 
     scene = sapien.Scene()
-    scene.set_timestep(1 / 240)
+    scene.set_timestep(PHYSICS_STEP_S)
     L = layout.light if lighting else {"ambient": 0.4, "dir": [0.3, 0.2, -1.0], "intensity": 0.8,
                                        "point": [-0.1, 0.0, 0.5]}
     scene.set_ambient_light([L["ambient"]] * 3)

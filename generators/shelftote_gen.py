@@ -112,7 +112,7 @@ def generate_one(cfg: GenConfig, out: Path, index: int) -> None:
     write_one(cfg, out, index, render_one(cfg, index))
 
 
-def _init_worker() -> None:
+def init_worker() -> None:
     from .warm import keep_warm
 
     keep_warm()
@@ -154,10 +154,10 @@ def generate(cfg: GenConfig, out: str | Path, workers: int = 1, backend: str = "
     if workers <= 1 and backend == "local":
         # in one process, scene k is written by a background thread while scene k+1 renders
         wall = executor.run_pipelined(functools.partial(render_one, cfg), functools.partial(write_one, cfg, out),
-                                      todo, initializer=_init_worker)
+                                      todo, initializer=init_worker)
     else:
         wall = executor.run(functools.partial(generate_one, cfg, out), todo, workers, backend, ray_address,
-                            initializer=_init_worker)
+                            initializer=init_worker)
     bop.write_bop_extras(out)
     return {"scenes": cfg.scenes, "generated": len(todo), "skipped": cfg.scenes - len(todo), "wall_s": wall,
             "out": str(out)}

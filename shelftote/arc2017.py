@@ -13,6 +13,8 @@ import numpy as np
 
 from . import images
 from .camera import Intrinsics
+from .constants import AFFORDANCE_NEGATIVE as LABEL_NEGATIVE, AFFORDANCE_POSITIVE as LABEL_POSITIVE
+from .constants import AFFORDANCE_UNLABELED as LABEL_UNLABELED, N_ROTATIONS
 from .errors import InputError
 from .transforms import rigid_problem
 
@@ -153,10 +155,8 @@ def class_folders(path: Path) -> list[str]:
 # One split rule for both: SPLIT-split.txt where it exists; without it, test is every labelled image and train
 # every labelled image not listed in test-split.txt.
 
-N_ROTATIONS = 16
 GRID_CELL = 8  # the ARC grasping network's output stride: labels and scores on a 40x40 grid of the padded map
 GRID_PAD_ROWS = 48  # processLabels.m pads the 224x320 heightmap to 320x320 (rows 49:272)
-LABEL_POSITIVE, LABEL_NEGATIVE, LABEL_UNLABELED = 128, 0, 255
 
 
 def _listed(path: Path) -> list[str]:

@@ -95,7 +95,7 @@ def write_scene(scene_dir: Path, scene: Scene, threads: int = 2, renderer=None) 
     with ThreadPoolExecutor(max(1, threads)) as pool:
         for job in [pool.submit(_write_frame, scene_dir, fr, posed) for fr in scene.frames]:
             job.result()
-    cams, gts, true_poses = {}, {}, {}
+    cams, true_poses = {}, {}
     for fr in scene.frames:
         key = str(fr.im_id)
         w2c_rec = inv(fr.cam_to_world)
@@ -103,12 +103,9 @@ def write_scene(scene_dir: Path, scene: Scene, threads: int = 2, renderer=None) 
                      "cam_R_w2c": _flat(w2c_rec[:3, :3]), "cam_t_w2c": _flat(w2c_rec[:3, 3] * 1000.0)}
         if fr.cam_to_world_true is not None:
             true_poses[key] = np.asarray(fr.cam_to_world_true).tolist()
-        w2c = inv(fr.true_cam_to_world)  # per-image ground truth is relative to where the image was taken
-        gts[key] = []
-        for _, inst in posed:
-            o2c = w2c @ inst.obj_to_world
-            gts[key].append({"obj_id": inst.obj_id, "cam_R_m2c": _flat(o2c[:3, :3]),
-                             "cam_t_m2c": _flat(o2c[:3, 3] * 1000.0)})
+    # per-image ground truth is relative to where the image was taken
+    gts = scene_gt_json({str(fr.im_id): inv(fr.true_cam_to_world) for fr in scene.frames},
+                        [(inst.obj_id, inst.obj_to_world) for _, inst in posed])
     _dump(scene_dir / "scene_camera.json", cams)
     _dump(scene_dir / "scene_gt.json", gts)
     gt_index_of = {id(inst): i for i, inst in posed}
@@ -127,6 +124,19 @@ def write_scene(scene_dir: Path, scene: Scene, threads: int = 2, renderer=None) 
     _dump(scene_dir / "scene_info.json", info)
     if renderer is not None:
         write_gt_info(scene_dir, renderer)
+
+
+def scene_gt_json(world_to_cam: dict[str, np.ndarray], posed: list[tuple[int, np.ndarray]]) -> dict:
+    """The content of `scene_gt.json`: per image (key -> world-to-camera 4x4, m), each posed instance (obj_id,
+    obj_to_world 4x4, m) as BOP writes it: obj_id, cam_R_m2c (row-major), cam_t_m2c (mm)."""
+    out = {}
+    for key, w2c in world_to_cam.items():
+        out[key] = []
+        for obj_id, T in posed:
+            o2c = np.asarray(w2c) @ np.asarray(T, dtype=np.float64)
+            out[key].append({"obj_id": int(obj_id), "cam_R_m2c": _flat(o2c[:3, :3]),
+                             "cam_t_m2c": _flat(o2c[:3, 3] * 1000.0)})
+    return out
 
 
 # scene_gt_info entry of an instance no mask was made for (no model to render it from): nothing rendered, as

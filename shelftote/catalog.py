@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .constants import N_OBJECTS
 from .errors import InputError
 
 SHAPES = ("box", "cylinder", "sphere", "bag", "flat", "irregular")
@@ -91,6 +92,7 @@ _TABLE = [
     ("woods_extension_cord", "irregular", (0.20, 0.13, 0.05), 0.30, (0, 0, 0), ""),
 ]
 
+assert len(_TABLE) == N_OBJECTS
 BIN_IDS = tuple("ABCDEFGHIJKL")
 
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .constants import N_ROTATIONS
 from .geometry import depth_to_points
 from .transforms import apply
 
@@ -186,14 +187,14 @@ def heightmap(views, spec: HeightmapSpec, fill_missing: bool = False, rule: str 
     return (np.pad(color, ((pr, pr), (pc, pc), (0, 0))), np.pad(height, ((pr, pr), (pc, pc))).astype(np.float32))
 
 
-def rotation_of(angle_deg: float, k: int = 16) -> int:
+def rotation_of(angle_deg: float, k: int = N_ROTATIONS) -> int:
     """The rotation index (0 to k/2 - 1; r + k/2 is equivalent, a parallel-jaw grasp being symmetric under a
     half turn) in whose map (`rotations`) a closing direction at visual angle `angle_deg` (counter-clockwise from
     the image's x axis) is horizontal: round(((-a) mod 180) / (360 / k))."""
     return int(round(((-angle_deg) % 180.0) / (360.0 / k))) % (k // 2)
 
 
-def rotate_point(x: float, y: float, r: int, shape: tuple[int, int], k: int = 16) -> tuple[float, float]:
+def rotate_point(x: float, y: float, r: int, shape: tuple[int, int], k: int = N_ROTATIONS) -> tuple[float, float]:
     """Where pixel (x, y) of a map of `shape` (rows, cols) lands in rotation r's map (`rotations`)."""
     import cv2
 
@@ -202,7 +203,7 @@ def rotate_point(x: float, y: float, r: int, shape: tuple[int, int], k: int = 16
     return float(u), float(v)
 
 
-def rotate(img: np.ndarray, r: int, k: int = 16) -> np.ndarray:
+def rotate(img: np.ndarray, r: int, k: int = N_ROTATIONS) -> np.ndarray:
     """`img` turned by r x 360/k degrees about its centre (counter-clockwise in the image), same size;
     nearest-neighbour for integer images (labels), bilinear for float images. r may be negative (back)."""
     import cv2
@@ -213,6 +214,6 @@ def rotate(img: np.ndarray, r: int, k: int = 16) -> np.ndarray:
     return cv2.warpAffine(img, M, (W, H), flags=interp, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
 
-def rotations(img: np.ndarray, k: int = 16) -> np.ndarray:
+def rotations(img: np.ndarray, k: int = N_ROTATIONS) -> np.ndarray:
     """`img` in all k rotations (`rotate`), k x H x W[xC]."""
     return np.stack([rotate(img, r, k) for r in range(k)])

@@ -169,7 +169,9 @@ def read_affordance_label(path: str | Path, shape: tuple[int, int] | None = None
     lab = read_uint8(path)
     if shape is not None and lab.shape != tuple(shape):
         raise InputError(path, f"label is {lab.shape[1]}x{lab.shape[0]}, expected {shape[1]}x{shape[0]}")
-    bad = ~np.isin(lab, (0, 128, 255))
+    from .constants import AFFORDANCE_NEGATIVE, AFFORDANCE_POSITIVE, AFFORDANCE_UNLABELED
+
+    bad = ~np.isin(lab, (AFFORDANCE_NEGATIVE, AFFORDANCE_POSITIVE, AFFORDANCE_UNLABELED))
     if bad.any():
         raise InputError(path, f"label value {int(lab[bad][0])} is not 0, 128 or 255")
     return lab

@@ -141,6 +141,17 @@ class ModelRenderer:
     def __contains__(self, obj_id: int) -> bool:
         return obj_id in self._scenes
 
+    def _directions(self, K, width: int, height: int) -> np.ndarray:
+        """H x W x 3 float32 camera-frame ray directions (z = 1) of a camera, made once per camera."""
+        key = (tuple(np.asarray(K, dtype=np.float64).ravel()), width, height)
+        cache = self.__dict__.setdefault("_dirs", {})
+        if key not in cache:
+            u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
+            cache.clear()  # one camera at a time is the common case; keep memory flat
+            cache[key] = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)],
+                                  axis=-1).astype(np.float32)
+        return cache[key]
+
     def box(self, obj_id: int, R, t, K, width: int, height: int) -> tuple[int, int, int, int] | None:
         """The image box (x0, y0, x1, y1), exclusive ends, the model can cover at pose (R, t); None if none."""
         R, t = np.asarray(R, dtype=np.float64).reshape(3, 3), np.asarray(t, dtype=np.float64).reshape(3)
@@ -157,17 +168,22 @@ class ModelRenderer:
 
     def render(self, obj_id: int, R, t, K, width: int, height: int) -> np.ndarray:
         depth = np.zeros((height, width), np.float64)
+        b, patch = self.render_patch(obj_id, R, t, K, width, height)
+        if b is not None:
+            depth[b[1]:b[3], b[0]:b[2]] = patch
+        return depth
+
+    def render_patch(self, obj_id: int, R, t, K, width: int, height: int):
+        """(box (x0, y0, x1, y1), depth over the box) of `render`; (None, None) where the model is not seen."""
         b = self.box(obj_id, R, t, K, width, height)
         if b is None:
-            return depth
+            return None, None
         x0, y0, x1, y1 = b
         R, t = np.asarray(R, dtype=np.float64).reshape(3, 3), np.asarray(t, dtype=np.float64).reshape(3)
-        u, v = np.meshgrid(np.arange(x0, x1, dtype=np.float64), np.arange(y0, y1, dtype=np.float64))
-        d_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], axis=-1)
+        d_cam = self._directions(K, width, height)[y0:y1, x0:x1]
         rays = np.empty(d_cam.shape[:2] + (6,), np.float32)
         rays[..., :3] = -R.T @ t  # the camera centre in the model's frame
-        rays[..., 3:] = d_cam @ R  # R^T d for each ray: z = 1 in the camera, so t_hit is the depth
+        np.matmul(d_cam, R.astype(np.float32), out=rays[..., 3:])  # R^T d per ray: z = 1 in the camera -> depth
         t_hit = self._scenes[obj_id].cast_rays(self._o3d.core.Tensor(rays.reshape(-1, 6)))["t_hit"].numpy()
         t_hit = t_hit.reshape(y1 - y0, x1 - x0)
-        depth[y0:y1, x0:x1] = np.where(np.isfinite(t_hit), t_hit, 0.0)
-        return depth
+        return b, np.where(np.isfinite(t_hit), t_hit, 0.0).astype(np.float64)

@@ -139,21 +139,65 @@ def test_pair_errors_equal_bop_toolkits():
             assert np.allclose(ours_vsd, their_vsd, rtol=1e-3, atol=1e-6)
 
 
-def test_ar_equals_bop_toolkit_procedure_on_a_generated_dataset(tmp_path):
-    """AR of `shelftote eval --task pose` (per view) against bop_toolkit's own matching and scoring
-    (pose_matching.match_poses_scene, score.calc_localization_scores) on errors from its error functions, the
-    procedure of eval_calc_errors.py / eval_calc_scores.py, on a generated dataset; within 0.005."""
-    misc, pose_error, pose_matching, score = _bop_toolkit()
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
     from tests.helpers import skip_without_vulkan
 
     skip_without_vulkan()
     import subprocess
 
-    out = tmp_path / "gen"
+    out = tmp_path_factory.mktemp("bopgen") / "gen"
     subprocess.run([sys.executable, "-m", "generators.cli", "run", "shelftote", "--scenes", "2", "--seed", "5",
                     "--out", str(out)], check=True, capture_output=True)
+    return out
+
+
+def test_ar_equals_bop_toolkit_procedure_on_a_generated_dataset(generated):
+    """AR of `shelftote eval --task pose` (per view) against bop_toolkit's own matching and scoring
+    (pose_matching.match_poses_scene, score.calc_localization_scores) on errors from its error functions, the
+    procedure of eval_calc_errors.py / eval_calc_scores.py, on a generated dataset; within 0.005."""
+    misc, pose_error, pose_matching, score = _bop_toolkit()
     from tests.bop_reference import reference_ar
 
-    ours, ref = reference_ar(out, misc, pose_error, pose_matching, score)
+    ours, ref = reference_ar(generated, misc, pose_error, pose_matching, score)
     for k in ("ar_vsd", "ar_mssd", "ar_mspd", "ar"):
         assert ours[k] == pytest.approx(ref[k], abs=0.005), (k, ours[k], ref[k])
+
+
+def test_scene_gt_info_equals_calc_gt_info(generated):
+    """The generated dataset's scene_gt_info.json against calc_gt_info.py's computation with bop_toolkit's own
+    functions (visibility, depth_im_to_dist_im_fast, calc_2d_bbox) on its rendering: boxes exactly, counts
+    within 1 %."""
+    misc, _, _, _ = _bop_toolkit()
+    from bop_toolkit_lib import inout, visibility
+
+    from shelftote.bop import model_renderer
+
+    ren = model_renderer(generated / "models")
+    d = generated / "test" / "000000"
+    scene_gt = inout.load_scene_gt(str(d / "scene_gt.json"))
+    scene_cam = inout.load_scene_camera(str(d / "scene_camera.json"))
+    ours = json.loads((d / "scene_gt_info.json").read_text())
+    for im_id in sorted(scene_gt)[:6]:
+        depth = inout.load_depth(str(d / "depth" / f"{im_id:06d}.png")) * scene_cam[im_id]["depth_scale"]
+        K = scene_cam[im_id]["cam_K"]
+        H, W = depth.shape
+        for gt_id, gt in enumerate(scene_gt[im_id]):
+            Kl = K.copy()
+            Kl[0, 2] += W
+            Kl[1, 2] += H
+            large = ren.render(gt["obj_id"], gt["cam_R_m2c"], gt["cam_t_m2c"].ravel(), Kl, 3 * W, 3 * H)
+            depth_gt = large[H:2 * H, W:2 * W]
+            dist_gt = misc.depth_im_to_dist_im_fast(depth_gt, K)
+            dist_im = misc.depth_im_to_dist_im_fast(depth, K)
+            visib = visibility.estimate_visib_mask_gt(dist_im, dist_gt, 15, visib_mode="bop19")
+            n_all, n_vis = int((large > 0).sum()), int(visib.sum())
+            e = ours[str(im_id)][gt_id]
+            assert e["px_count_all"] == pytest.approx(n_all, rel=0.01)
+            assert e["px_count_visib"] == pytest.approx(n_vis, rel=0.01, abs=2)
+            assert e["px_count_valid"] == pytest.approx(int((dist_im[dist_gt > 0] > 0).sum()), rel=0.01, abs=2)
+            if n_vis:
+                ys, xs = (large > 0).nonzero()
+                assert e["bbox_obj"] == [int(v) for v in misc.calc_2d_bbox(xs - W, ys - H, (W, H))]
+                ys, xs = visib.nonzero()
+                assert e["bbox_visib"] == [int(v) for v in misc.calc_2d_bbox(xs, ys, (W, H))]
