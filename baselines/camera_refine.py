@@ -8,12 +8,9 @@ every camera pose but the pivot's (frame 7 of a shelf bin, frame 0 of the tote, 
 which fixes the gauge, and the tracks that the pivot view sees with depth stay at that depth, which fixes the scale:
 like the original calibration, this corrects the views relative to the pivot, not an error shared by all of them.
 
-Measured (benchmarks/camera_refinement.py; 6 generated shelf scenes, 0.5 degree / 5 mm per-view pose error,
-pose-icp-gtseg): the mean camera position error went from 10.65 mm (recorded) to 24.76 mm (refined), and
-translation accuracy from 66.7 % (recorded; 70.4 % with the true poses) to 61.5 %. It helped on one scene
-(10.8 -> 2.9 mm) and not on the set: the procedural textures repeat and the matches stay ambiguous. On the real
-sample scene (real textures), starting from the recorded kinematic poses, it moved the views towards the original
-system's own calibration (cam.poses.B.txt): mean distance 9.5 -> 8.8 mm, the worst view 23.6 -> 19.6 mm. Experimental;
+How well it does is measured by benchmarks/camera_refinement.py (generated shelf scenes with perturbed camera
+poses, and the real sample scene against the original system's calibration; the README has the numbers): on
+generated scenes, whose procedural textures repeat, the matches stay ambiguous and it does not help. Experimental;
 off unless a method variant asks for it (`pose-icp-refined`, `pose-icp-gtseg-refined`); `refine_tote` stays off
 (on the tote, whose views look down at a nearly planar floor, it was worse still)."""
 

@@ -13,16 +13,15 @@ half the depth the cloud does not cover (the cameras see the near surface only);
 or the ICP fitness where the segmentation gives none (ground truth). Objects with too few points get no pose.
 
 The thesis's trimmed ICP (keeping the closest 90 %, then 45 %, of the pairs; `icp_trimmed`) is the registered
-variant `pose-icp-trimmed` / `pose-icp-gtseg-trimmed`. Measured on the mini benchmark: rot. / trans. 43.3 / 66.7
-against 40.0 / 66.7 on FCN segmentation, 50.0 / 86.7 against 35.7 / 92.9 on ground truth; on the real sample
-scene it flips the chenille-stems scan (113 degrees from the original system's estimate, against 6.5). The
-distance schedule stays the default. Objects without depth (transparent, black, mesh) get a pose
+variant `pose-icp-trimmed` / `pose-icp-gtseg-trimmed` (compare them with `shelftote eval --task pose --method
+pose-icp,pose-icp-trimmed`; the README has the measured table); the distance schedule stays the default, as the
+trimmed ICP flips the real sample scene's chenille-stems scan (tests/test_baselines.py). Objects without depth (transparent, black, mesh) get a pose
 from voxel carving: the visual hull of their masks over all views, its centre and principal axes.
 
 Background: where the scene names a pre-scanned background (real APC 2016 scenes converted with the bin scans,
 `shelftote convert apc2016 --models DIR`; generated scenes, with the empty bin's inner surfaces; the harness puts
-its world points in `extra["background_points"]`), denoising also drops points within 5 mm of it (on the real
-sample scene, 1 cm flipped the chenille stems). Real scenes get no workspace box from the scan (its extent cut
+its world points in `extra["background_points"]`), denoising also drops points within 5 mm of it (a 1 cm
+margin flips the real sample scene's chenille stems). Real scenes get no workspace box from the scan (its extent cut
 objects crossing the bin's open front); generated scenes record theirs."""
 
 from __future__ import annotations
@@ -142,8 +141,8 @@ def fit_model(cloud: np.ndarray, model_pts: np.ndarray, view_dir: np.ndarray,
     """4x4 object-to-world pose of `model_pts` (model frame, m) fitted to `cloud` (world, m), and its fitness.
 
     Each of the four PCA starts is refined through all ICP stages; the one explaining most of the cloud wins.
-    (Measured on the mini benchmark: seeding all 24 axis-aligned rotations, fully or with a coarse pre-selection,
-    did not beat this; the fitness that picks among starts is the weak part.)"""
+    (Seeding all 24 axis-aligned rotations, fully or with a coarse pre-selection, did not beat this on the mini
+    benchmark: the fitness that picks among starts is the weak part.)"""
     c_cloud, R_cloud = _pca(cloud)
     c_model, R_model = _pca(model_pts)
     target, source = _pcd(cloud), _pcd(model_pts)

@@ -25,9 +25,9 @@ Variants (registered methods):
   the novel candidates.
 
 Novelty score (every variant): the best novel candidate's similarity minus the best known candidate's (a
-system knows which products it was trained on; `candidate_ids`). Measured on a generated products set, this
-separates known from novel queries far better than 1 - the K-net classifier's top probability (K vs N 82.5
-against 68.5 %, the latter no better than calling every query known). Scores per candidate: the max over its
+system knows which products it was trained on; `candidate_ids`). On generated products sets this separates known
+from novel queries far better than 1 - the K-net classifier's top probability, which does no better than calling
+every query known (benchmarks/recognition_nets.py measures it). Scores per candidate: the max over its
 views (MP variants, and NN) or the similarity to the mean of its views' embeddings (the rest).
 `shelftote train recognition --data DIR` trains them all into one checkpoint."""
 

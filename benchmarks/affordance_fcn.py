@@ -97,12 +97,28 @@ def main() -> None:
     ap.add_argument("--data", required=True, help="a `generators run affordance` output (suction/, parallel-jaw/)")
     ap.add_argument("--shared", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"))
     ap.add_argument("--out", default="affordance-fcn-demo")
+    ap.add_argument("--readme", action="store_true", help="write the table into README.md")
     a = ap.parse_args()
     data = Path(a.data)
     result = {"suction": run("suction", ["suction-fcn", "suction-baseline"], data / "suction"),
               "grasp": run("grasp", ["grasp-fcn", "grasp-fcn-per-angle", "grasp-baseline"], data / "parallel-jaw")}
     result["overlays"] = demos(Path(a.shared), Path(a.out))
     print(json.dumps(result, indent=1))
+    if a.readme:
+        import sys
+
+        sys.path.insert(0, str(Path(__file__).parent))
+        import readme
+
+        rows = ["| method | Top-1 | Top 1% | Top 5% | Top 10% | s / input |", "|---|---|---|---|---|---|"]
+        for task in ("suction", "grasp"):
+            for name, r in result[task].items():
+                rows.append(f"| {name} | {r['top1']} | {r['top1pct']} | {r['top5pct']} | {r['top10pct']} | "
+                            f"{r['s_per_sample']} |")
+        readme.update("affordance-fcn", f"Affordance baselines on the test split of `{data.name}` (`python "
+                      "benchmarks/affordance_fcn.py --data DIR --readme`, after the training commands in its "
+                      "docstring; every method timed in one process; seconds per 640x480 image, per 16-rotation "
+                      "heightmap):\n\n" + "\n".join(rows))
 
 
 if __name__ == "__main__":

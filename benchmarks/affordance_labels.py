@@ -25,7 +25,15 @@ def main(n: int = 6) -> None:
             res[f"{sub}_outcomes"] = dict(collections.Counter(
                 (t.get("reason") if key == "seal" and t["seal"] == "sealed" else t[key]) for t in trials))
     print(json.dumps(res))
+    if "--readme" in sys.argv:
+        sys.path.insert(0, str(Path(__file__).parent))
+        import readme
+
+        readme.update("affordance-labels", f"Affordance labels (`python benchmarks/affordance_labels.py {n} --readme`, "
+                      f"default config): {res['s_per_scene']} s per scene of {res['suction_trials'] // n} suction and "
+                      f"{res['parallel-jaw_trials'] // n} grasp trials; {res['suction_success_pct']} % of suction and "
+                      f"{res['parallel-jaw_success_pct']} % of grasp trials succeeded.")
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 6)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 6)

@@ -46,13 +46,22 @@ def main(n: int = 20) -> None:
         return (time.perf_counter() - t0) / n
 
     b_s, b_g = bare(steps_s), bare(steps_g)
-    print(json.dumps({"objects": len(actors), "suction_trials_per_s": round(1 / t_s, 1),
-                      "suction_bare_loops_per_s": round(1 / b_s, 1), "suction_ratio": round(b_s / t_s, 3),
-                      "grasp_trials_per_s": round(1 / t_g, 1), "grasp_bare_loops_per_s": round(1 / b_g, 1),
-                      "grasp_ratio": round(b_g / t_g, 3)}))
+    r = {"objects": len(actors), "suction_trials_per_s": round(1 / t_s, 1),
+         "suction_bare_loops_per_s": round(1 / b_s, 1), "suction_ratio": round(b_s / t_s, 3),
+         "grasp_trials_per_s": round(1 / t_g, 1), "grasp_bare_loops_per_s": round(1 / b_g, 1),
+         "grasp_ratio": round(b_g / t_g, 3)}
+    print(json.dumps(r))
+    if "--readme" in sys.argv:
+        sys.path.insert(0, os.path.dirname(__file__))
+        import readme
+
+        readme.update("affordance-trials", f"Physics trials (`python benchmarks/affordance_trials.py {n} --readme`, a "
+                      f"settled tote of {r['objects']} products): {r['suction_trials_per_s']} suction and "
+                      f"{r['grasp_trials_per_s']} grasp trials/s, {r['suction_ratio']:.2f} and {r['grasp_ratio']:.2f} "
+                      "of the bare physics loop of the same steps.")
     sys.stdout.flush()
     os._exit(0)
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 20)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 20)

@@ -12,6 +12,7 @@ faster). The end-to-end run uses the latter; the ratio is reported against both.
 from __future__ import annotations
 
 import argparse
+import sys
 import os
 import shutil
 import statistics
@@ -73,6 +74,7 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=8)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--workers", type=int, nargs="+", default=[1])
+    ap.add_argument("--readme", action="store_true", help="write the numbers into README.md")
     a = ap.parse_args()
     from generators.shelftote_gen import GenConfig, generate
 
@@ -93,11 +95,23 @@ def main() -> None:
     med = {k: statistics.median(v) for k, v in rates.items()}
     print(f"bare SAPIEN render loop, default picture formats: {med['bare-default']:.1f} frames/s (median of {a.rounds})")
     print(f"bare SAPIEN render loop, the generators' formats: {med['bare-generators']:.1f} frames/s")
+    lines = []
     for w in a.workers:
         fps = med[f"end-to-end-{w}"]
-        print(f"end to end, {w} worker(s): {fps:.1f} labeled frames/s; ratio {fps / med['bare-default']:.2f} to the "
-              f"default bare loop, {fps / med['bare-generators']:.2f} to the generators' bare loop; "
-              f"136,575 frames would take {136575 / fps / 3600:.1f} h")
+        lines.append(f"end to end, {w} worker(s): {fps:.1f} labeled frames/s; ratio {fps / med['bare-default']:.2f} "
+                     f"to the default bare loop, {fps / med['bare-generators']:.2f} to the generators' bare loop; "
+                     f"136,575 frames would take {136575 / fps / 3600:.1f} h")
+        print(lines[-1])
+    if a.readme:
+        sys.path.insert(0, str(Path(__file__).parent))
+        import readme
+
+        readme.update("generator-throughput", f"Generator throughput (`python benchmarks/generator_throughput.py --scenes "
+                      f"{a.scenes} --rounds {a.rounds}`, medians of alternating rounds in one process): the bare SAPIEN "
+                      f"render loop of a shelf scene {med['bare-default']:.1f} frames/s with SAPIEN's default picture "
+                      f"formats and {med['bare-generators']:.1f} with the generators' narrower ones; " + "; ".join(lines)
+                      + ". Rendering, labelling and PNG writing share the 2 cores; use more workers where there are "
+                      "more cores.")
     os._exit(0)  # SAPIEN on lavapipe can crash in teardown
 
 

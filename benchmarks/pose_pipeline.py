@@ -23,6 +23,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--dataset")
     ap.add_argument("--method", default="pose-icp-gtseg")
+    ap.add_argument("--readme", action="store_true", help="write the numbers into README.md")
     a = ap.parse_args()
     ds = Dataset(a.dataset or mini_benchmark("pose"))
     method = load(a.method, "pose")
@@ -35,13 +36,24 @@ def main() -> None:
             attach_background(blind, ds.root)
             method.predict(blind, models)
             rows[sc.environment].append(method.last_timing)
+    lines = []
     for env, target in (("shelf", 2.0), ("tote", 5.0)):
         if not rows[env]:
             continue
         m = {k: float(np.mean([r[k] for r in rows[env]])) for k in rows[env][0]}
-        print(f"{a.method} per {env if env == 'tote' else 'shelf bin'} ({len(rows[env])} scenes): {m['total']:.2f} s "
-              f"(segmentation {m['segmentation']:.2f}, denoising {m['denoise']:.2f}, model fitting {m['fit']:.2f}); "
-              f"target <= {target:.0f} s")
+        lines.append(f"{a.method} per {env if env == 'tote' else 'shelf bin'} ({len(rows[env])} scenes): "
+                     f"{m['total']:.2f} s (segmentation {m['segmentation']:.2f}, denoising {m['denoise']:.2f}, model "
+                     f"fitting {m['fit']:.2f}); target <= {target:.0f} s")
+        print(lines[-1])
+    if a.readme:
+        import sys
+        from pathlib import Path
+
+        sys.path.insert(0, str(Path(__file__).parent))
+        import readme
+
+        readme.update(f"pose-pipeline-{a.method}", "Pose pipeline time on the mini benchmark (`python "
+                      f"benchmarks/pose_pipeline.py --method {a.method} --readme`): " + "; ".join(lines) + ".")
 
 
 if __name__ == "__main__":

@@ -43,9 +43,18 @@ def main() -> None:
         subprocess.run([sys.executable, "-m", "shelftote.cli", "eval", "--task", "recognition", "--method", __file__,
                         "--dataset", str(out), "--out", str(Path(d) / "r")], capture_output=True, check=True)
         r = json.loads((Path(d) / "r" / "results.json").read_text())["result"]
-    print(json.dumps({"objects": gen["objects"], "images": n_img, "generate_wall_s": round(gen["wall_s"], 1),
-                      "images_per_s": round(n_img / gen["wall_s"], 1),
-                      **{k: round(r[k], 1) for k in ("known", "novel", "mixed", "kvn")}}))
+    res = {"objects": gen["objects"], "images": n_img, "generate_wall_s": round(gen["wall_s"], 1),
+           "images_per_s": round(n_img / gen["wall_s"], 1),
+           **{k: round(r[k], 1) for k in ("known", "novel", "mixed", "kvn")}}
+    print(json.dumps(res))
+    if "--readme" in sys.argv:
+        sys.path.insert(0, str(Path(__file__).parent))
+        import readme
+
+        readme.update("recognition-histogram", f"Products set (`python benchmarks/recognition_histogram.py --readme`): "
+                      f"all {res['objects']} objects ({res['images']} images) generated in {res['generate_wall_s']} s "
+                      f"with 2 workers; a colour-histogram matcher scores {res['known']} / {res['novel']} / "
+                      f"{res['mixed']} % top-1 (known / novel / mixed), K vs N {res['kvn']}; chance is 5 %.")
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ VARIANTS = ["recog-nn", "recog-siamese", "recog-two-stream", "recog-two-stream-g
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", required=True)
+    ap.add_argument("--readme", action="store_true", help="write the table into README.md")
     a = ap.parse_args()
     inputs = dict(zip(("val", "test"), ([*episode_inputs(a.data, (sp,))] for sp in ("val", "test"))))  # read once
     out = {}
@@ -51,6 +52,21 @@ def main() -> None:
                      "kvn_optimistic": round(kvn_accuracy(N, K, choose_threshold(N, K)), 1),
                      "s_per_episode": round(t_all / max(n_all, 1), 4), "test_episodes": len(A)}
     print(json.dumps(out, indent=1))
+    if a.readme:
+        import sys
+        from pathlib import Path
+
+        sys.path.insert(0, str(Path(__file__).parent))
+        import readme
+
+        rows = ["| method | K vs N | K vs N (tuned on test, optimistic) | known | novel | mixed |",
+                "|---|---|---|---|---|---|"]
+        rows += [f"| {n} | {r['kvn']} | {r['kvn_optimistic']} | {r['known']} | {r['novel']} | {r['mixed']} |"
+                 for n, r in out.items()]
+        n_test = next(iter(out.values()))["test_episodes"]
+        readme.update("recognition-nets", f"Recognition networks on `{Path(a.data).name}`, {n_test} test episodes "
+                      "(`python benchmarks/recognition_nets.py --data DIR --readme`, after `shelftote train "
+                      "recognition --data DIR`):\n\n" + "\n".join(rows))
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 """The thesis's numbers (Zeng, "Learning Visual Affordances for Robotic Manipulation"), as data; reports print
-them beside ours. Transcribed in shared/docs/REFERENCE.md; None = not legible in our copy."""
+them beside ours. None = not legible in our copy of the thesis."""
 
 from __future__ import annotations
 

@@ -28,8 +28,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from shelftote.constants import PHYSICS_STEP_S as DT
-# PhysX caps a drive per solver step as an impulse (SAPIEN does not set eDRIVE_LIMITS_ARE_FORCES; measured: a
-# "force" cap of 0.7 held a 0.6 kg box): force and torque caps are passed as force x DT
+# PhysX caps a drive per solver step as an impulse (SAPIEN does not set eDRIVE_LIMITS_ARE_FORCES: a "force" cap
+# of 0.7 N holds a 0.6 kg box), so force and torque caps are passed as force x DT
 
 
 @dataclass(frozen=True)

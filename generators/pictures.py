@@ -5,8 +5,8 @@ Picture formats. SAPIEN's default camera pipeline stores every render target as 
 channel (16 bytes a pixel). On Mesa's lavapipe the renderer is memory-bound, so the generators narrow the
 targets that do not need the range: 8-bit color and material targets, 16-bit float lighting, one float
 channel of linear depth, 16-bit actor ids (normals stay 32-bit: converting half floats on the CPU costs more
-than it saves). Measured on a shelf scene: the bare render loop goes from 29.5 to 39.0 frames/s
-(benchmarks/generator_throughput.py). The pictures the labels are made from keep their meaning: color is the
+than it saves); benchmarks/generator_throughput.py times the bare render loop with both sets of formats. The
+pictures the labels are made from keep their meaning: color is the
 8-bit value of the float target within 3 levels (mean difference 0.1 level, from the half-float lighting),
 depth the same float32 camera-frame z. A camera
 takes the formats set when its first picture is taken, so `configure()` must run before that (`add_camera`

@@ -246,7 +246,8 @@ PLUGIN_HELP = {"score": "score prediction files (pose, suction, grasp, recogniti
                "eval": "run or score a method on a benchmark; tables, JSON, HTML report",
                "methods": "list the registered methods",
                "annotate": "local web tools: 6D pose annotator and affordance painter",
-               "train": "train a baseline (fcn-seg)"}
+               "train": "train a baseline: fcn-seg, suction-fcn, grasp-fcn, recognition",
+               "export-bop-results": "pose estimates as per-image rows named for bop_toolkit (METHOD_DATASET-SPLIT.csv)"}
 
 
 def _plugins():

@@ -91,9 +91,7 @@ def encode_png(img: np.ndarray, content: str | None = None) -> bytes:
 
 # zlib level 1 with one fixed row filter and zlib strategy per kind of content, so output is byte-identical.
 # libpng's default tries all five row filters on every row; a fixed pair, chosen per kind on generated 640x480
-# frames, takes about half the encoding time at about the same size (against level 1, RLE, adaptive filters:
-# color 3.5 ms / 96 KB against 7.8 / 94; sensor depth 4.7 / 269 against 8.1 / 266; clean depth 2.1 / 43
-# against 4.5 / 48; a mask 0.4 / 1 against 1.7 / 2)
+# frames, takes about half the encoding time at about the same size.
 PNG_MODES = {
     "color": (cv2.IMWRITE_PNG_FILTER_NONE, cv2.IMWRITE_PNG_STRATEGY_DEFAULT),
     "smooth": (cv2.IMWRITE_PNG_FILTER_UP, cv2.IMWRITE_PNG_STRATEGY_DEFAULT),
