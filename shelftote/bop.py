@@ -93,8 +93,8 @@ def write_scene(scene_dir: Path, scene: Scene, threads: int = 2, renderer=None) 
         (scene_dir / sub).mkdir(parents=True, exist_ok=True)
     posed = scene.posed_objects()
     with ThreadPoolExecutor(max(1, threads)) as pool:
-        for job in [pool.submit(_write_frame, scene_dir, fr, posed) for fr in scene.frames]:
-            job.result()
+        jobs = [pool.submit(_write_frame, scene_dir, fr, posed) for fr in scene.frames]
+        depths_mm = {fr.im_id: job.result() for fr, job in zip(scene.frames, jobs)}
     cams, true_poses = {}, {}
     for fr in scene.frames:
         key = str(fr.im_id)
@@ -123,7 +123,7 @@ def write_scene(scene_dir: Path, scene: Scene, threads: int = 2, renderer=None) 
     info.update(scene.extra)
     _dump(scene_dir / "scene_info.json", info)
     if renderer is not None:
-        write_gt_info(scene_dir, renderer)
+        write_gt_info(scene_dir, renderer, depths_mm)
 
 
 def scene_gt_json(world_to_cam: dict[str, np.ndarray], posed: list[tuple[int, np.ndarray]]) -> dict:
@@ -145,9 +145,9 @@ NOT_RENDERED = {"bbox_obj": [-1, -1, -1, -1], "bbox_visib": [-1, -1, -1, -1], "p
                 "px_count_valid": 0, "px_count_visib": 0, "visib_fract": 0.0}
 
 
-def _write_frame(scene_dir: Path, fr: Frame, posed) -> None:
+def _write_frame(scene_dir: Path, fr: Frame, posed) -> np.ndarray | None:
     """Write one frame's images: color, depth, clean depth, label, and each posed instance's full and visible
-    masks where the frame has them."""
+    masks where the frame has them. Returns the depth as written, in mm (None without depth)."""
     name = f"{fr.im_id:06d}.png"
     if fr.color_png is not None:  # already an 8-bit RGB PNG of the frame: kept byte for byte
         (scene_dir / "rgb" / name).write_bytes(Path(fr.color_png).read_bytes())
@@ -155,12 +155,17 @@ def _write_frame(scene_dir: Path, fr: Frame, posed) -> None:
         color = fr.color
         if color is not None:
             images.write_color(scene_dir / "rgb" / name, color)
+    depth_mm = None
     if fr.depth_deci_mm_source is not None:  # DEPTH_SCALE_MM = 0.1: the PNG holds deci-millimetres as they are
-        images.write_png(scene_dir / "depth" / name, fr.depth_deci_mm, "sparse")
+        raw = fr.depth_deci_mm
+        images.write_png(scene_dir / "depth" / name, raw, "sparse")
+        depth_mm = raw.astype(np.float64) * DEPTH_SCALE_MM
     else:
         depth = fr.depth
         if depth is not None:
-            _write_depth(scene_dir / "depth" / name, depth, "noisy")
+            raw = images.encode_deci_mm(depth)
+            images.write_png(scene_dir / "depth" / name, raw, "noisy")
+            depth_mm = raw.astype(np.float64) * DEPTH_SCALE_MM
     clean = fr.depth_clean
     if clean is not None:
         (scene_dir / "depth_clean").mkdir(exist_ok=True)
@@ -175,6 +180,7 @@ def _write_frame(scene_dir: Path, fr: Frame, posed) -> None:
         for sub, visible in (("mask", False), ("mask_visib", True)):
             (scene_dir / sub).mkdir(exist_ok=True)
             _write_mask(scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png", fr.mask(gt_index, visible=visible))
+    return depth_mm
 
 
 def write_models_info(models_dir: Path, entries: dict[int, dict]) -> None:
@@ -388,38 +394,56 @@ def gt_info(gts: list[tuple[int, np.ndarray, np.ndarray]], K: np.ndarray, depth_
     there (mode bop19); px_count_valid the in-image pixels of the rendering with depth; visib_fract = visible /
     all; boxes by `bbox` (bbox_obj from the whole rendering, possibly outside the image), [-1]*4 when nothing is
     visible. `gts`: (obj_id, R, t in mm); `depth_mm`: HxW (None: every rendered pixel counts as visible)."""
-    from .visibility import depth_to_distance, visib_mask_gt
+    from .visibility import visib_mask_gt
 
     H, W = depth_mm.shape
     Kl = np.asarray(K, dtype=np.float64).copy()
     Kl[0, 2] += W
     Kl[1, 2] += H
-    dist_im = depth_to_distance(depth_mm, K)
+    xs = (np.arange(W, dtype=np.float64) - K[0, 2]) / np.float64(K[0, 0])
+    ys = (np.arange(H, dtype=np.float64) - K[1, 2]) / np.float64(K[1, 1])
+
+    def dist(d, x0, y0):  # bop_toolkit's depth_im_to_dist_im_fast over a box of the image
+        xx, yy = xs[x0:x0 + d.shape[1]], ys[y0:y0 + d.shape[0]]
+        return np.sqrt((xx[None, :] * d) ** 2 + (yy[:, None] * d) ** 2 + d.astype(np.float64) ** 2)
+
     out = []
     for oid, R, t in gts:
         if oid not in renderer:
             out.append(dict(NOT_RENDERED))
             continue
-        large = renderer.render(oid, R, t, Kl, 3 * W, 3 * H)
-        depth_gt = large[H:2 * H, W:2 * W]
-        dist_gt = depth_to_distance(depth_gt, K)
-        visib = visib_mask_gt(dist_im, dist_gt, delta)
-        n_all = int(np.count_nonzero(large))
-        n_visib = int(np.count_nonzero(visib))
+        box, patch = renderer.render_patch(oid, R, t, Kl, 3 * W, 3 * H)
+        if box is None or not patch.any():
+            out.append(dict(NOT_RENDERED))
+            continue
+        n_all = int(np.count_nonzero(patch))
+        # the part inside the image: the canvas box [W, 2W) x [H, 2H), in image coordinates
+        x0, y0, x1, y1 = max(box[0], W) - W, max(box[1], H) - H, min(box[2], 2 * W) - W, min(box[3], 2 * H) - H
+        n_visib = n_valid = 0
+        visib = None
+        if x0 < x1 and y0 < y1:
+            d_gt = patch[y0 + H - box[1]:y1 + H - box[1], x0 + W - box[0]:x1 + W - box[0]]
+            d_im = dist(depth_mm[y0:y1, x0:x1], x0, y0)
+            d_g = dist(d_gt, x0, y0)
+            visib = visib_mask_gt(d_im, d_g, delta)
+            n_visib = int(np.count_nonzero(visib))
+            n_valid = int(np.count_nonzero(d_im[d_g > 0] > 0))
         entry = {"bbox_obj": [-1, -1, -1, -1], "bbox_visib": [-1, -1, -1, -1], "px_count_all": n_all,
-                 "px_count_valid": int(np.count_nonzero(dist_im[dist_gt > 0] > 0)), "px_count_visib": n_visib,
+                 "px_count_valid": n_valid, "px_count_visib": n_visib,
                  "visib_fract": float(n_visib / n_all) if n_all else 0.0}
         if n_visib > 0:
-            b = bbox(large > 0)
-            entry["bbox_obj"] = [b[0] - W, b[1] - H, b[2], b[3]]
-            entry["bbox_visib"] = bbox(visib)
+            b = bbox(patch > 0)
+            entry["bbox_obj"] = [b[0] + box[0] - W, b[1] + box[1] - H, b[2], b[3]]
+            b = bbox(visib)
+            entry["bbox_visib"] = [b[0] + x0, b[1] + y0, b[2], b[3]]
         out.append(entry)
     return out
 
 
-def write_gt_info(scene_dir: Path, renderer) -> None:
+def write_gt_info(scene_dir: Path, renderer, depths_mm: dict[int, np.ndarray | None] | None = None) -> None:
     """Write `scene_gt_info.json` of a written scene folder by BOP's definitions (`gt_info`), from its
-    scene_camera.json (K), scene_gt.json and depth/ images (all pixels visible where a view has no depth)."""
+    scene_camera.json (K), scene_gt.json and depth/ images (`depths_mm`: those images in mm where the caller
+    has them; all pixels visible where a view has no depth)."""
     scene_dir = Path(scene_dir)
     cams = load_json(scene_dir / "scene_camera.json")
     gts = read_scene_gt(scene_dir)
@@ -430,8 +454,10 @@ def write_gt_info(scene_dir: Path, renderer) -> None:
         im = int(key)
         K = np.asarray(cams[key]["cam_K"], dtype=np.float64).reshape(3, 3)
         p = scene_dir / "depth" / f"{im:06d}.png"
-        depth = (images.read_uint16(p).astype(np.float64) * float(cams[key].get("depth_scale", 1.0))
-                 if p.is_file() else np.zeros(shape))
+        depth = (depths_mm or {}).get(im)
+        if depth is None:
+            depth = (images.read_uint16(p).astype(np.float64) * float(cams[key].get("depth_scale", 1.0))
+                     if p.is_file() else np.zeros(shape))
         out[key] = gt_info([(g["obj_id"], g["obj_to_cam"][:3, :3], g["obj_to_cam"][:3, 3] * 1000.0)
                             for g in gts.get(im, [])], K, depth, renderer)
     _dump(scene_dir / "scene_gt_info.json", out)

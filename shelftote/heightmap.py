@@ -43,6 +43,7 @@ class HeightmapSpec:
     pad_cols: int = 10
     min_component_px: int = 50
     missing_fill_m: float = 0.03
+    flip: bool = True  # the ARC maps are flipped up-down; the pushing benchmark's (row = y) are not
 
     @classmethod
     def arc2017(cls, bin_middle_bottom) -> "HeightmapSpec":
@@ -120,7 +121,8 @@ def heightmap(views, spec: HeightmapSpec, fill_missing: bool = False, rule: str 
     """Fuse views into (rows x cols x 3 uint8 color, rows x cols float32 height in meters, 0 = no data).
 
     `views`: iterable of dicts with `color` (HxWx3 uint8), `depth_m`, `intrinsics`, `cam_to_world`, and
-    `bg_color`, `bg_depth_m` (the empty bin from the same camera). `rule`: "arc2017" or "highest" (above)."""
+    `bg_color`, `bg_depth_m` (the empty bin from the same camera; without them every point with depth counts as
+    foreground and nothing as missing). `rule`: "arc2017" or "highest" (above)."""
     if rule not in RULES:
         raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
     ny, nx = spec.ny, spec.nx
@@ -131,9 +133,15 @@ def heightmap(views, spec: HeightmapSpec, fill_missing: bool = False, rule: str 
     best_z = np.full(ny * nx, -np.inf)
     z0 = spec.origin[2]
     for v in views:
-        depth, bg_depth = v["depth_m"], v["bg_depth_m"]
+        depth = v["depth_m"]
+        bg_depth = v.get("bg_depth_m")
         img = v["color"].reshape(-1, 3)
-        fg = (foreground_mask(v["color"], depth, v["bg_color"], bg_depth) & (depth != 0)).ravel()
+        fg = depth != 0
+        if bg_depth is not None:
+            fg = fg & foreground_mask(v["color"], depth, v["bg_color"], bg_depth)
+        else:
+            bg_depth = np.zeros_like(depth)
+        fg = fg.ravel()
         if arc:
             pts, pix = _world_points(depth, v["intrinsics"], v["cam_to_world"], True, True)
             r, c, ok = grid_cell(pts, spec, rule)
@@ -164,7 +172,8 @@ def heightmap(views, spec: HeightmapSpec, fill_missing: bool = False, rule: str 
             keep = ok & fg2 & (h > 0)
             view_h = np.zeros(ny * nx, np.float64)
             np.maximum.at(view_h, r[keep] * nx + c[keep], h[keep])
-        view_h[~_remove_small((view_h > 0).reshape(ny, nx), spec.min_component_px).ravel()] = 0
+        if spec.min_component_px > 1:
+            view_h[~_remove_small((view_h > 0).reshape(ny, nx), spec.min_component_px).ravel()] = 0
         np.maximum(fused, view_h, out=fused)
         # where this view's depth is missing, seen through the background depth
         miss = (depth == 0) & (bg_depth > 0)
@@ -181,8 +190,9 @@ def heightmap(views, spec: HeightmapSpec, fill_missing: bool = False, rule: str 
     fused = np.minimum(fused, spec.max_height_m)
     if fill_missing:
         fused[(fused == 0) & missing_all] = spec.missing_fill_m
-    height = np.flipud(fused.reshape(ny, nx))
-    color = np.flipud(color.reshape(ny, nx, 3))
+    height, color = fused.reshape(ny, nx), color.reshape(ny, nx, 3)
+    if spec.flip:
+        height, color = np.flipud(height), np.flipud(color)
     pr, pc = spec.pad_rows, spec.pad_cols
     return (np.pad(color, ((pr, pr), (pc, pc), (0, 0))), np.pad(height, ((pr, pr), (pc, pc))).astype(np.float32))
 
