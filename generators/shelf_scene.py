@@ -107,16 +107,9 @@ def sample_layout(index: int, seed: int, environment: str, clutter: str, catalog
 
 def _collision_file(asset: ObjectAsset):
     """A convex-hull .obj beside the visual asset, for convex collision."""
-    import trimesh
+    from generators.collision import hull_file
 
-    path = asset.visual_path.with_suffix(".hull.obj")
-    if not path.is_file():
-        from shelftote.atomic import atomic_file
-
-        hull = trimesh.Trimesh(asset.vertices, asset.faces, process=False).convex_hull
-        with atomic_file(path, "w") as f:
-            f.write(hull.export(file_type="obj"))
-    return path
+    return hull_file(asset.vertices, asset.faces, asset.visual_path.with_suffix(".hull.obj"))
 
 
 def build_and_settle(layout: Layout, assets: dict[int, ObjectAsset], catalog: Catalog, settle_s: float = 2.5,
