@@ -1,4 +1,4 @@
-"""`shelftote train fcn-seg|suction-fcn|grasp-fcn|recognition ...` (registered through the entry-point group
+"""`shelftote train fcn-seg|suction-fcn|grasp-fcn|recognition|push-grasp ...` (registered through the entry-point group
 `shelftote.commands`). Each writes model.pt and manifest.json to --out, by default where the registered method
 looks ($SHELFTOTE_MODELS, else ~/.cache/shelftote/models/NAME/); prints one JSON line when done."""
 
@@ -56,7 +56,32 @@ def main(argv: list[str]) -> int:
     recognition_nets.add_train_args(s)
     s.add_argument("--out", help="checkpoint folder (default: where the registered methods look)")
 
+    s = sub.add_parser("push-grasp", help="pushing-for-grasping policies (Tables 4.1-4.2): self-supervised in "
+                                          "PushGrasp-v0; resumable (run again with the same --out)")
+    s.add_argument("--method", required=True, choices=["grasp-only", "pg-reactive", "vpg", "vpg-myopic", "vpg-noreward",
+                                                       "vpg-nodepth"])
+    s.add_argument("--steps", type=int, required=True, help="training actions in all (a resumed run trains up to it)")
+    s.add_argument("--objects", type=int, default=10, help="blocks per random training scene")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--save-every", type=int, default=50, help="checkpoint every N steps")
+    s.add_argument("--out", help="training folder (default: where the registered method looks)")
+
     a = p.parse_args(argv)
+    if a.what == "push-grasp":
+        from dataclasses import replace
+
+        from shelftote.errors import InputError
+
+        from . import vpg
+
+        if a.steps < 1 or a.objects < 1 or a.save_every < 1:
+            raise InputError(None, "--steps, --objects and --save-every must be at least 1")
+        cfg = replace(vpg.VARIANTS[a.method], n_objects=a.objects, seed=a.seed)
+        out = Path(a.out) if a.out else default_checkpoint(a.method).parent
+        m = vpg.train(a.method, out, a.steps, cfg, save_every=a.save_every, log=_log)
+        print(json.dumps({"out": str(out), "wall_s": m["wall_s"], "steps": m["steps"], "runs": m["runs"],
+                          "final_grasp_success": m["final_grasp_success"]}))
+        return 0
     if a.what == "fcn-seg":
         cfg = fcn_seg.TrainConfig(a.variant, a.epochs, a.batch, a.lr, a.fraction, a.seed,
                                   environment=a.environment, workers=a.workers)

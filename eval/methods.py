@@ -1,6 +1,7 @@
 """The method protocol and registry.
 
-A method is a class with a `task` attribute and a `predict` method; `name` is optional. One class per task:
+A method is a class with a `task` attribute and a `predict` method (`act` for push-grasp); `name` is optional.
+One class per task:
 
 - `task = "pose"`: `predict(scene: shelftote.scene.Scene, models: dict[int, (vertices_m, faces)])` ->
   list of `(obj_id, obj_to_world 4x4 in meters, score)`, one per object instance it finds (world frame).
@@ -16,6 +17,11 @@ A method is a class with a `task` attribute and a `predict` method; `name` is op
   `query` (HxWx3), `candidates` (per candidate, a list of its HxWx3 product images: several views) and
   `candidate_ids` (the candidates' object ids, as a picking system knows which products it was trained on).
   Only val and test episodes are run; train episodes are for `shelftote train recognition`.
+- `task = "push-grasp"` (a policy that acts, eval/task_push_grasp.py): `reset(case)` before each run (`case`:
+  {"name", "n_objects", "run", "seed"}); `act(obs)` -> `(primitive, rotation, y, x)`: primitive 0 push or 1 grasp,
+  rotation 0-15 (r x 22.5 degrees in the workspace's x-y plane), (y, x) a pixel of the 224 x 224 heightmap `obs`
+  ({"color": uint8 RGB, "depth": float32 heights in m}); `observe(transition)` after each action, with "obs",
+  "action", "reward", "next_obs", "done", "grasp_success", "changed" (so that a method can learn at test time).
 
 Methods are found by `--method` as: a name registered in the entry-point group `shelftote.methods`
 (`shelftote methods` lists them), `module:attr`, or `path/to/file.py` (the file's `METHOD`, or its only class
@@ -51,9 +57,9 @@ def _from_file(path: Path):
     if hasattr(mod, "METHOD"):
         return mod.METHOD
     classes = [c for _, c in inspect.getmembers(mod, inspect.isclass)
-               if c.__module__ == mod.__name__ and hasattr(c, "task") and hasattr(c, "predict")]
+               if c.__module__ == mod.__name__ and hasattr(c, "task") and (hasattr(c, "predict") or hasattr(c, "act"))]
     if len(classes) != 1:
-        raise InputError(path, f"expected METHOD or exactly one class with task and predict, found {len(classes)}")
+        raise InputError(path, f"expected METHOD or exactly one class with task and predict (or act), found {len(classes)}")
     return classes[0]
 
 

@@ -59,3 +59,18 @@ TABLE_3_3 = {
     "two-stream + GE + MP (N-net)": [69.2, 56.8, 82.1, 64.6], "N-net + AC (K-net)": [93.2, 99.7, 29.5, 78.1],
     "two-stage K-net + N-net": [93.2, 93.6, 77.5, 88.6],
 }
+
+# Tables 4.1-4.3: pushing for grasping, mean % completion / grasp success / action efficiency
+PUSH_GRASP_COLUMNS = ["completion", "grasp_success", "action_efficiency"]
+PUSH_GRASP_TITLES = {"completion": "completion", "grasp_success": "grasp success",
+                     "action_efficiency": "action efficiency"}
+TABLE_4_1 = {  # simulation, random arrangements of 30 objects
+    "grasping-only": [90.9, 55.8, 55.8], "P+G reactive": [54.5, 59.4, 47.7], "VPG": [100.0, 67.7, 60.9],
+}
+TABLE_4_2 = {  # simulation, the 11 challenging arrangements
+    "grasping-only": [40.6, 51.7, 51.7], "P+G reactive": [48.2, 59.0, 46.4], "VPG-myopic": [79.1, 74.3, 53.7],
+    "VPG": [82.7, 77.2, 60.1],
+}
+TABLE_4_3 = {  # real robot, 7 challenging arrangements
+    "grasping-only": [42.9, 43.5, 43.5], "VPG": [71.4, 83.3, 69.0],
+}

@@ -1,0 +1,89 @@
+"""Speed of the pushing-for-grasping benchmark, in one process.
+
+1. Seconds per primitive action end to end (physics, rendering, heightmap, change detection) in PushGrasp-v0 on a
+   random scene of 10 blocks, beside the bare physics loop of the same scene: scene.step() as many times as the
+   actions stepped, from the same state. Ratio = bare / end to end.
+2. One forward pass of both VPG networks over the 16 rotations (input preparation and output maps included).
+3. Training steps per hour of `vpg` (action, forward passes, the update and one replayed update), over a short
+   run from scratch.
+
+Run: python benchmarks/push_grasp_speed.py [N_ACTIONS] [--readme]  (needs SHELFTOTE_VPG_DATA or the vpg2018
+download)."""
+
+import json
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+
+def scripted(obs, k):
+    d = obs["depth"]
+    y, x = np.unravel_index(int(np.argmax(d)), d.shape)
+    return (0 if k % 2 else 1, k % 16, int(y), int(x))
+
+
+def main(n: int = 30) -> None:
+    import torch
+
+    from baselines import vpg as bv
+    from generators.envs.push_grasp import PushGraspEnv
+
+    torch.set_num_threads(os.cpu_count() or 1)
+    env = PushGraspEnv()
+    obs, _ = env.reset(seed=3, options={"n_objects": 10})
+    snap = env.snapshot()
+    obs, _ = env.restore(snap)
+    env.step(scripted(obs, 0))  # warm up (the gripper's first load)
+    obs, _ = env.restore(snap)
+    s0, t0 = env.physics_steps, time.perf_counter()
+    done_actions = 0
+    for k in range(n):
+        obs, _, done, _, _ = env.step(scripted(obs, k))
+        done_actions += 1
+        if done:
+            break
+    t_action = (time.perf_counter() - t0) / done_actions
+    steps = env.physics_steps - s0
+    env.restore(snap)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.scene.step()
+    t_bare = (time.perf_counter() - t0) / done_actions
+
+    agent = bv.Agent(bv.VARIANTS["vpg"])
+    agent.maps(obs)
+    t0 = time.perf_counter()
+    for _ in range(5):
+        agent.maps(obs)
+    t_fwd = (time.perf_counter() - t0) / 5
+
+    with tempfile.TemporaryDirectory() as tmp:
+        bv.train("vpg", tmp, 5, save_every=1000, log=lambda s: None)  # warm-up run (scene, gripper, networks)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        m = bv.train("vpg", tmp, 40, save_every=1000, log=lambda s: None)
+        t_train = (time.perf_counter() - t0) / m["steps"]
+    r = {"actions": done_actions, "physics_steps_per_action": round(steps / done_actions, 1),
+         "s_per_action": round(t_action, 3), "s_per_action_bare_physics": round(t_bare, 3),
+         "ratio": round(t_bare / t_action, 3), "forward_16_rotations_both_nets_s": round(t_fwd, 3),
+         "train_steps_per_hour": round(3600 / t_train), "threads": torch.get_num_threads()}
+    print(json.dumps(r))
+    if "--readme" in sys.argv:
+        sys.path.insert(0, os.path.dirname(__file__))
+        import readme
+
+        readme.update("push-grasp-speed", f"Speed (`python benchmarks/push_grasp_speed.py {n} --readme`, "
+                      f"{r['threads']} threads): {r['s_per_action']:.3f} s per primitive action end to end (physics, "
+                      f"rendering, heightmap; {r['physics_steps_per_action']:.0f} physics steps), the bare physics "
+                      f"loop of the same steps {r['s_per_action_bare_physics']:.3f} s (ratio {r['ratio']:.2f}); both "
+                      f"networks over 16 rotations {r['forward_16_rotations_both_nets_s']:.3f} s; `vpg` training "
+                      f"{r['train_steps_per_hour']} steps per hour.")
+    sys.stdout.flush()
+    os._exit(0)
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 30)

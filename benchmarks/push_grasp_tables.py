@@ -1,0 +1,97 @@
+"""Tables 4.1 and 4.2 of the thesis, measured: every push-grasp policy, trained by `shelftote train push-grasp`
+for the same number of steps, evaluated with `shelftote eval --task push-grasp` on the 11 challenging cases
+(RUNS runs each) and, for the three policies of Table 4.1, on random scenes of 30 blocks (RUNS30 runs); the
+learning curves of the training runs in one plot (benchmarks/figures/push-grasp-learning-curves.png).
+
+Run: python benchmarks/push_grasp_tables.py OUT [--runs 10] [--runs30 10] [--readme]
+(trained checkpoints where the methods look: $SHELFTOTE_MODELS/NAME/, each folder's training.csv beside it)."""
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ORDER = ["grasp-only", "pg-reactive", "vpg-myopic", "vpg", "vpg-noreward", "vpg-nodepth"]
+TABLE_4_1_METHODS = ["grasp-only", "pg-reactive", "vpg"]
+THESIS_NAMES = {"grasp-only": "grasping-only", "pg-reactive": "P+G reactive", "vpg-myopic": "VPG-myopic",
+                "vpg": "VPG"}
+
+
+def evaluate(method: str, cases: str, runs: int, out: Path) -> dict:
+    dest = out / f"{method}-{cases}"
+    if not (dest / "results.json").is_file():
+        cmd = [sys.executable, "-m", "shelftote.cli", "eval", "--task", "push-grasp", "--cases", cases, "--runs",
+               str(runs), "--method", method, "--out", str(dest)]
+        subprocess.run(cmd, check=True)
+    return json.loads((dest / "results.json").read_text())["result"]
+
+
+def fmt(v):
+    return "—" if v is None else f"{v:.1f}"
+
+
+def main() -> None:
+    sys.path.insert(0, str(ROOT))
+    from baselines import vpg as bv
+    from baselines.training import default_checkpoint
+    from eval import reference as ref
+    from eval.push_grasp import training_curves
+
+    p = argparse.ArgumentParser()
+    p.add_argument("out")
+    p.add_argument("--runs", type=int, default=10)
+    p.add_argument("--runs30", type=int, default=10)
+    p.add_argument("--readme", action="store_true")
+    a = p.parse_args()
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    steps, curves = {}, {}
+    for m in ORDER:
+        folder = default_checkpoint(m).parent
+        man = json.loads((folder / "manifest.json").read_text())
+        steps[m] = man["steps"]
+        with open(folder / "training.csv") as f:
+            rows = list(csv.DictReader(f))
+        curves[m] = training_curves([r["primitive"] for r in rows], [r["grasp_success"] == "1" for r in rows])
+    (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
+    bv.plot_learning_curve(ROOT / "benchmarks" / "figures" / "push-grasp-learning-curves.png", curves)
+    chall = {m: evaluate(m, "challenging", a.runs, out) for m in ORDER}
+    rand = {m: evaluate(m, "random-30", a.runs30, out) for m in TABLE_4_1_METHODS}
+    cols = ref.PUSH_GRASP_COLUMNS
+
+    def table(results, thesis):
+        lines = ["| method | " + " | ".join(ref.PUSH_GRASP_TITLES[c] for c in cols) + " | thesis |", "|---" * 5 + "|"]
+        for m, r in results.items():
+            th = thesis.get(THESIS_NAMES.get(m, ""))
+            lines.append(f"| {m} | " + " | ".join(fmt(r.get(c)) for c in cols) + " | "
+                         + (" / ".join(fmt(v) for v in th) if th else "—") + " |")
+        return "\n".join(lines)
+
+    n_steps = sorted(set(steps.values()))
+    summary = {"steps": steps, "challenging": {m: {c: chall[m].get(c) for c in cols} for m in ORDER},
+               "random-30": {m: {c: rand[m].get(c) for c in cols} for m in TABLE_4_1_METHODS}}
+    print(json.dumps(summary))
+    g = lambda m, c: chall[m].get(c) or 0.0  # noqa: E731
+    checks = [("VPG above grasp-only on completion", g("vpg", "completion") > g("grasp-only", "completion")),
+              ("VPG-myopic below VPG on action efficiency", g("vpg-myopic", "action_efficiency")
+               < g("vpg", "action_efficiency"))]
+    if a.readme:
+        sys.path.insert(0, os.path.dirname(__file__))
+        import readme
+
+        text = (f"Every policy trained {'/'.join(map(str, n_steps))} steps (random scenes of 10 blocks, seed 0), "
+                f"evaluated with test-time learning (`python benchmarks/push_grasp_tables.py OUT --runs {a.runs} "
+                f"--runs30 {a.runs30} --readme`). Thesis numbers: completion / grasp success / action efficiency.\n\n"
+                f"11 challenging arrangements, {a.runs} runs each (Table 4.2):\n\n{table(chall, ref.TABLE_4_2)}\n\n"
+                f"30 random blocks, {a.runs30} runs (Table 4.1):\n\n{table(rand, ref.TABLE_4_1)}\n\n"
+                "The thesis's directions: " + "; ".join(f"{name}: {'yes' if ok else 'no'}" for name, ok in checks)
+                + ".\n\nLearning curves: `benchmarks/figures/push-grasp-learning-curves.png`.")
+        readme.update("push-grasp-tables", text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,117 @@
+"""Metrics of the pushing-for-grasping benchmark (thesis Chapter 4), as the original evaluators define them.
+
+Test runs (`evaluate.py` of visual-pushing-grasping): a run is the actions between two resets of the scene. It is
+completed when its successful grasps number at least the objects of its case (`num_obj_complete`). Over a set of
+runs:
+- completion: completed runs / runs;
+- grasp success: per run, successful grasps / grasp attempts, averaged over the completed runs only;
+- action efficiency: per run, objects / actions executed, averaged over the completed runs only;
+- grasp-to-push ratio: per run, grasps / actions, averaged over the completed runs only.
+The original divides by zero (and stops) on a run without a grasp; here such a run has grasp success 0 (it
+cannot be completed, so the averages do not see it). Averages over no completed run are None.
+
+Training curves (`plot.py`), at each step s of a training log (one row per executed action, in order):
+- grasp success: the successful grasps among the last 200 grasp attempts before s, divided by
+  min(200, max(s, 1)), and, for s < 200, weighted by s / 200 (so a success rate over "the last 200 attempts"
+  that starts at 0 and does not jump on the first few grasps);
+- push-then-grasp success: the same over the grasps that directly follow a push.
+These are the original's formulas exactly; we compute them for every step of the log (the original plotter
+leaves out a log's last two rows, which it did not trust to be complete)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+INTERVAL = 200
+
+
+@dataclass(frozen=True)
+class RunStats:
+    case: str
+    run: int
+    objects: int
+    actions: int
+    grasps: int
+    successes: int
+
+    @property
+    def completed(self) -> bool:
+        return self.successes >= self.objects
+
+    @property
+    def grasp_success(self) -> float:
+        return self.successes / self.grasps if self.grasps else 0.0
+
+    @property
+    def action_efficiency(self) -> float:
+        return self.objects / self.actions if self.actions else 0.0
+
+    @property
+    def grasp_to_push(self) -> float:
+        return self.grasps / self.actions if self.actions else 0.0
+
+
+def run_stats(rows, objects: dict[str, int]) -> list[RunStats]:
+    """One RunStats per (case, run) of an action log (shelftote.vpg.ActionRow rows, any order), in the order the
+    runs first appear. `objects`: objects per case."""
+    runs: dict[tuple[str, int], list] = {}
+    for r in rows:
+        runs.setdefault((r.case, r.run), []).append(r)
+    out = []
+    for (case, run), rs in runs.items():
+        g = [r for r in rs if r.primitive == "grasp"]
+        out.append(RunStats(case, run, int(objects[case]), len(rs), len(g), sum(r.grasp_success for r in g)))
+    return out
+
+
+def _mean(values) -> float | None:
+    return float(np.mean(values)) if len(values) else None
+
+
+def summarize(stats: list[RunStats]) -> dict:
+    """Completion, grasp success, action efficiency and grasp-to-push ratio (%, the last three over completed
+    runs only) of a set of runs."""
+    done = [s for s in stats if s.completed]
+    pct = lambda v: None if v is None else 100.0 * v  # noqa: E731
+    return {"runs": len(stats), "completed_runs": len(done),
+            "completion": pct(len(done) / len(stats)) if stats else None,
+            "grasp_success": pct(_mean([s.grasp_success for s in done])),
+            "action_efficiency": pct(_mean([s.action_efficiency for s in done])),
+            "grasp_to_push": pct(_mean([s.grasp_to_push for s in done]))}
+
+
+def per_case(stats: list[RunStats]) -> dict[str, dict]:
+    cases: dict[str, list[RunStats]] = {}
+    for s in stats:
+        cases.setdefault(s.case, []).append(s)
+    return {c: summarize(v) for c, v in cases.items()}
+
+
+def _interval_curve(attempt_steps: np.ndarray, success: np.ndarray, n_steps: int, interval: int) -> np.ndarray:
+    out = np.zeros(n_steps)
+    csum = np.concatenate([[0], np.cumsum(success)])
+    # attempts strictly before step s: searchsorted(attempt_steps, s, 'left')
+    before = np.searchsorted(attempt_steps, np.arange(n_steps), side="left")
+    for s in range(n_steps):
+        k = before[s]
+        hits = csum[k] - csum[max(0, k - interval)]
+        v = hits / float(min(interval, max(s, 1)))
+        if s < interval:
+            v *= s / float(interval)
+        out[s] = v
+    return out
+
+
+def training_curves(primitives, grasp_success, interval: int = INTERVAL) -> dict[str, np.ndarray]:
+    """Per training step: grasp success over the last `interval` grasp attempts and push-then-grasp success
+    (the module doc). `primitives`: per step "push" or "grasp"; `grasp_success`: per step, bool."""
+    prim = np.array([p == "grasp" for p in primitives], bool)
+    ok = np.asarray(grasp_success, bool)
+    n = len(prim)
+    grasp_steps = np.flatnonzero(prim)
+    after_push = np.array([k for k in grasp_steps if k > 0 and not prim[k - 1]], np.int64)
+    return {"grasp_success": _interval_curve(grasp_steps, ok[grasp_steps].astype(np.int64), n, interval),
+            "push_then_grasp_success": _interval_curve(after_push, ok[after_push].astype(np.int64) if len(after_push)
+                                                       else np.zeros(0, np.int64), n, interval)}

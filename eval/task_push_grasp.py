@@ -1,0 +1,276 @@
+"""The pushing-for-grasping task (thesis Chapter 4, Tables 4.1-4.3): a method acts in `PushGrasp-v0`
+(generators/envs/push_grasp.py) on a set of cases, run after run; every executed action is logged
+(`actions.csv`, shelftote.vpg) and scored as the original evaluator (eval/push_grasp.py).
+
+Case sets (`--cases`):
+- `challenging`: the 11 hand-made arrangements of the original (`test-10-obj-00` ... `-10`, 3 to 6 blocks), read
+  from the vpg2018 data (`--dataset`, else $SHELFTOTE_VPG_DATA, else `shelftote download vpg2018`); 10 runs each by
+  default;
+- `random-30`, `random-10`: random drops of 30 / 10 blocks, one scene per run (30 runs by default).
+
+A run ends when the environment ends it (the workspace clear, or 10 actions in a row without a change) or after
+`--max-actions` actions (default 5 per object, at least 50; the original had no such cap).
+
+The method protocol (`task = "push-grasp"`): `reset(case)` before each run (`case`: {"name", "n_objects", "run",
+"seed"}), `act(obs)` -> (primitive 0 push | 1 grasp, rotation 0-15, y, x) on the heightmap `obs` ({"color":
+224x224x3 uint8, "depth": 224x224 float32 heights in m}), `observe(transition)` after each action (`transition`:
+{"obs", "action", "reward", "next_obs", "done", "grasp_success", "changed"}), so that a method can keep learning
+at test time."""
+
+from __future__ import annotations
+
+import base64
+import html
+from pathlib import Path
+
+import numpy as np
+
+from shelftote import vpg
+from shelftote.errors import InputError
+
+from . import push_grasp as metrics, reference as ref
+
+CASE_SETS = ("challenging", "random-30", "random-10")
+DEFAULT_RUNS = {"challenging": 10, "random-30": 30, "random-10": 30}
+THESIS_TABLES = {"random-30": ("Table 4.1-shaped: 30 random objects, simulation", ref.TABLE_4_1),
+                 "challenging": ("Table 4.2-shaped: the 11 challenging arrangements, simulation", ref.TABLE_4_2),
+                 "random-10": ("10 random objects, simulation (no thesis table: Table 4.1 is with 30)", {})}
+
+
+def case_name(k: int) -> str:
+    return f"test-10-obj-{k:02d}"
+
+
+def case_objects(cases: str) -> dict[str, int]:
+    """Objects per case name of a case set."""
+    if cases == "challenging":
+        return {case_name(k): n for k, n in enumerate(vpg.CASE_OBJECTS)}
+    if cases in CASE_SETS:
+        return {cases: int(cases.split("-")[1])}
+    raise InputError(None, f"--cases must be one of {', '.join(CASE_SETS)}, got {cases!r}")
+
+
+def case_list(cases: str, data: Path | None) -> list[dict]:
+    if cases == "challenging":
+        out = []
+        for k, n in enumerate(vpg.CASE_OBJECTS):
+            f = data / "test-cases" / f"{case_name(k)}.txt"
+            objs = vpg.read_test_case(f)
+            if len(objs) != n:
+                raise InputError(f, f"holds {len(objs)} objects in the workspace, the original case {n}")
+            out.append({"name": case_name(k), "n_objects": n, "file": str(f)})
+        return out
+    n = case_objects(cases)[cases]
+    return [{"name": cases, "n_objects": n, "file": None}]
+
+
+def run_seed(seed: int, case_index: int, run: int) -> int:
+    return int(np.random.SeedSequence([seed, case_index, run]).generate_state(1)[0])
+
+
+def _check_action(action, name: str, where: str) -> tuple[int, int, int, int]:
+    try:
+        a = tuple(int(v) for v in action)
+        ok = len(a) == 4 and a[0] in (0, 1) and 0 <= a[1] < 16 and 0 <= a[2] < vpg.HEIGHTMAP_SIZE \
+            and 0 <= a[3] < vpg.HEIGHTMAP_SIZE
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise InputError(None, f"method {name!r}, {where}: act must return (primitive 0 push | 1 grasp, rotation "
+                               f"0-15, y 0-223, x 0-223), got {action!r}")
+    return a
+
+
+def _call(method, what: str, where: str, *args):
+    try:
+        return getattr(method, what)(*args)
+    except InputError:
+        raise
+    except Exception as e:  # the user's method: one line, not a traceback
+        raise InputError(None, f"method {method.name!r}, {where}: {what} failed: {type(e).__name__}: {e}") from None
+
+
+def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int | None, env, pictures: dict | None,
+               log=None) -> list[vpg.ActionRow]:
+    """Every run of every case; returns the action log. `pictures` gets each case's first heightmap (run 0)."""
+    from shelftote.progress import track
+
+    rows: list[vpg.ActionRow] = []
+    jobs = [(ci, c, r) for ci, c in enumerate(cases) for r in range(runs)]
+    for ci, case, run in track(jobs, total=len(jobs), description=f"push-grasp {method.name}", unit="runs"):
+        s = run_seed(seed, ci, run)
+        opts = {"case": case["file"]} if case["file"] else {"n_objects": case["n_objects"]}
+        obs, _ = env.reset(seed=s, options=opts)
+        if pictures is not None and run == 0:
+            pictures[case["name"]] = {"color": obs["color"].copy(), "depth": obs["depth"].copy()}
+        where = f"case {case['name']} run {run}"
+        _call(method, "reset", where, {"name": case["name"], "n_objects": case["n_objects"], "run": run, "seed": s})
+        cap = max_actions or max(50, 5 * case["n_objects"])
+        for step in range(cap):
+            a = _check_action(_call(method, "act", f"{where} step {step}", obs), method.name, f"{where} step {step}")
+            next_obs, reward, done, _, info = env.step(a)
+            rows.append(vpg.ActionRow(case["name"], run, step, vpg.PRIMITIVES[a[0]], a[1], a[2], a[3],
+                                      bool(info["grasp_success"]), bool(info["changed"])))
+            _call(method, "observe", f"{where} step {step}",
+                  {"obs": obs, "action": a, "reward": float(reward), "next_obs": next_obs, "done": bool(done),
+                   "grasp_success": bool(info["grasp_success"]), "changed": bool(info["changed"])})
+            obs = next_obs
+            if done:
+                break
+        if log:
+            log(f"{where}: {sum(r.grasp_success for r in rows if r.case == case['name'] and r.run == run)} of "
+                f"{case['n_objects']} grasped in {step + 1} actions")
+    return rows
+
+
+def check_log(path, rows: list[vpg.ActionRow], objects: dict[str, int]) -> None:
+    """Case names known to the case set; steps of each run 0, 1, 2, ... in order."""
+    expected: dict[tuple[str, int], int] = {}
+    for r in rows:
+        if r.case not in objects:
+            raise InputError(path, f"case {r.case!r} is not in the case set ({', '.join(list(objects)[:3])} ...)",
+                             row=r.line or None)
+        k = (r.case, r.run)
+        if r.step != expected.get(k, 0):
+            raise InputError(path, f"case {r.case} run {r.run}: step {r.step} where step {expected.get(k, 0)} was "
+                                   "expected (each run's steps 0, 1, 2, ... in order)", row=r.line or None)
+        expected[k] = r.step + 1
+
+
+def score_log(rows: list[vpg.ActionRow], objects: dict[str, int]) -> dict:
+    stats = metrics.run_stats(rows, objects)
+    return {**metrics.summarize(stats), "per_case": metrics.per_case(stats),
+            "per_run": [{"case": s.case, "run": s.run, "objects": s.objects, "actions": s.actions, "grasps": s.grasps,
+                         "successes": s.successes, "completed": s.completed} for s in stats]}
+
+
+def _png_b64(img: np.ndarray) -> str:
+    import cv2
+
+    ok, buf = cv2.imencode(".png", img)
+    return base64.b64encode(buf.tobytes()).decode()
+
+
+def heightmap_picture(color: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """The color heightmap beside the heights (viridis, 0-10 cm), BGR for cv2."""
+    import cv2
+
+    d = (np.clip(depth / 0.1, 0, 1) * 255).astype(np.uint8)
+    return np.concatenate([color[:, :, ::-1], cv2.applyColorMap(d, cv2.COLORMAP_VIRIDIS)], 1)
+
+
+class PushGraspTask:
+    name = "push-grasp"
+    title = THESIS_TABLES["challenging"][0] + ", mean %"
+    dataset_help = "the vpg2018 data (blocks/, test-cases/)"
+
+    def add_eval_arguments(self, p) -> None:
+        p.add_argument("--cases", choices=CASE_SETS, default="challenging")
+        p.add_argument("--runs", type=int, help="runs per case (default: 10 for challenging, 30 for random-N)")
+        p.add_argument("--max-actions", type=int, help="cap on a run's actions (default: 5 per object, at least 50)")
+        p.add_argument("--seed", type=int, default=0)
+
+    def default_dataset(self, args) -> Path:
+        from generators.envs.push_grasp import data_dir
+
+        d = data_dir()
+        if not (d / "test-cases").is_dir() or not (d / "blocks").is_dir():
+            raise InputError(d, "no vpg2018 data here: run `shelftote download vpg2018` (or set SHELFTOTE_VPG_DATA, "
+                                "or pass --dataset)")
+        return d
+
+    def _set_title(self, cases: str) -> None:
+        self.title = THESIS_TABLES[cases][0] + ", mean %"
+
+    def evaluate(self, args, method, out) -> dict:
+        from generators.envs.push_grasp import PushGraspConfig, PushGraspEnv
+
+        cases = args.cases
+        self._set_title(cases)
+        objects = case_objects(cases)
+        if method is None:
+            rows = vpg.read_actions_csv(args.predictions)
+            check_log(args.predictions, rows, objects)
+            return {"task": self.name, "cases": cases, **score_log(rows, objects)}
+        for attr in ("reset", "act", "observe"):
+            if not callable(getattr(method, attr, None)):
+                raise InputError(None, f"method {method.name!r} has no {attr}(); a push-grasp method has reset(case), "
+                                       "act(obs) and observe(transition)")
+        data = Path(args.dataset)
+        runs = args.runs or DEFAULT_RUNS[cases]
+        if runs < 1:
+            raise InputError(None, f"--runs must be at least 1, got {runs}")
+        env = PushGraspEnv(PushGraspConfig(), blocks_dir=data / "blocks")
+        pictures: dict = {}
+        rows = run_method(method, case_list(cases, data), runs, args.seed, args.max_actions, env, pictures)
+        env.close()
+        self._pictures = {k: heightmap_picture(v["color"], v["depth"]) for k, v in pictures.items()}
+        if out:
+            vpg.write_actions_csv(out / "actions.csv", rows)
+            import cv2
+
+            (out / "first-heightmaps").mkdir(exist_ok=True)
+            for k, img in self._pictures.items():
+                cv2.imwrite(str(out / "first-heightmaps" / f"{k}.png"), img)
+        return {"task": self.name, "cases": cases, "runs_per_case": runs, "seed": args.seed,
+                "max_actions": args.max_actions, "environment": env.cfg.to_json(),
+                "change_threshold_px": env.cfg.change_px, **score_log(rows, objects)}
+
+    def add_score_arguments(self, s) -> None:
+        s.add_argument("--actions", required=True, help="actions.csv (shelftote eval --task push-grasp --out)")
+        s.add_argument("--cases", choices=CASE_SETS, default="challenging")
+
+    def score(self, a) -> dict:
+        objects = case_objects(a.cases)
+        rows = vpg.read_actions_csv(a.actions)
+        check_log(a.actions, rows, objects)
+        return {"cases": a.cases, **score_log(rows, objects)}
+
+    def table(self, result: dict, label: str):
+        cols = ref.PUSH_GRASP_COLUMNS
+        rows = [(label, [result.get(c) for c in cols])]
+        rows += [(f"thesis: {k}", v) for k, v in THESIS_TABLES[result.get("cases", "challenging")][1].items()]
+        return [ref.PUSH_GRASP_TITLES[c] for c in cols], rows
+
+    def plots(self, result: dict, label: str):
+        from .report import figure_png, nz, plt
+
+        per = result.get("per_case", {})
+        if len(per) < 2:
+            return []
+        fig, ax = plt().subplots(figsize=(7, 3.2))
+        names = list(per)
+        ax.bar(range(len(names)), [nz(per[n]["completion"]) for n in names], 0.6, color="#4e79a7")
+        ax.set_xticks(range(len(names)), [n.replace("test-10-obj-", "") for n in names])
+        ax.set_ylim(0, 100)
+        ax.set_xlabel("case")
+        ax.set_ylabel("completion %")
+        return [("Completion per case", figure_png(fig))]
+
+    def html_extra(self, result: dict) -> str:
+        from .report import fmt
+
+        parts = []
+        per = result.get("per_case", {})
+        if per:
+            body = "".join(f"<tr><th>{html.escape(n)}</th><td>{v['runs']}</td><td>{fmt(v['completion'])}</td>"
+                           f"<td>{fmt(v['grasp_success'])}</td><td>{fmt(v['action_efficiency'])}</td></tr>"
+                           for n, v in per.items())
+            parts.append("<h2>Per case</h2><table><tr><th>case</th><th>runs</th><th>completion</th><th>grasp "
+                         f"success</th><th>action efficiency</th></tr>{body}</table>")
+        if result.get("cases") == "challenging":
+            cols = ref.PUSH_GRASP_COLUMNS
+            ours = "".join(f"<td>{fmt(result.get(c))}</td>" for c in cols)
+            th = "".join(f'<tr class="thesis"><th>thesis (real robot, 7 cases): {html.escape(k)}</th>'
+                         + "".join(f"<td>{fmt(x)}</td>" for x in v) + "</tr>" for k, v in ref.TABLE_4_3.items())
+            parts.append("<h2>Table 4.3-shaped: challenging arrangements, the thesis's real robot beside our "
+                         "simulation</h2><table><tr><th></th>" + "".join(f"<th>{ref.PUSH_GRASP_TITLES[c]}</th>"
+                                                                          for c in cols)
+                         + f'</tr><tr class="ours"><th>ours (simulation, 11 cases)</th>{ours}</tr>{th}</table>')
+        pics = getattr(self, "_pictures", {})
+        if pics:
+            figs = "".join(f'<figure><img src="data:image/png;base64,{_png_b64(img)}" alt="{html.escape(k)}">'
+                           f"<figcaption>{html.escape(k)}</figcaption></figure>" for k, img in pics.items())
+            parts.append(f"<h2>First heightmap of each case (color, heights 0-10 cm)</h2>{figs}")
+        return "".join(parts)
+

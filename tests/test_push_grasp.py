@@ -1,0 +1,280 @@
+"""The pushing-for-grasping benchmark: the original test cases, the environment's primitives, the metrics on
+hand-written logs, determinism, the CLI's one-line errors, and the VPG learner's pieces."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from shelftote import vpg
+from shelftote.errors import InputError
+
+from conftest import shared_path
+from helpers import shelftote_cli
+
+from eval import push_grasp as m
+
+
+def rows_of(spec):
+    """[(case, run, [(primitive, success), ...])] -> ActionRows."""
+    out = []
+    for case, run, acts in spec:
+        for step, (p, ok) in enumerate(acts):
+            out.append(vpg.ActionRow(case, run, step, p, 0, 0, 0, ok, ok or p == "push"))
+    return out
+
+
+# --- metrics -------------------------------------------------------------------------------------------------
+
+def test_metrics_on_a_hand_written_log():
+    G, g, P = ("grasp", True), ("grasp", False), ("push", False)
+    log = rows_of([
+        ("a", 0, [G, g, G]),          # 2 objects: completed, 2/3 grasps, 2/3 efficiency, 3/3 grasps of actions
+        ("a", 1, [P, G, G]),          # completed, 2/2, 2/3, 2/3
+        ("a", 2, [g, g, P, g]),       # never completes
+        ("b", 0, [P, P, G, g, G, G]),  # 3 objects: completed, 3/4, 3/6, 4/6
+    ])
+    s = m.run_stats(log, {"a": 2, "b": 3})
+    assert [x.completed for x in s] == [True, True, False, True]
+    res = m.summarize(s)
+    assert res["runs"] == 4 and res["completed_runs"] == 3
+    assert res["completion"] == pytest.approx(75.0)
+    assert res["grasp_success"] == pytest.approx(100 * (2 / 3 + 1 + 3 / 4) / 3)
+    assert res["action_efficiency"] == pytest.approx(100 * (2 / 3 + 2 / 3 + 3 / 6) / 3)
+    assert res["grasp_to_push"] == pytest.approx(100 * (1 + 2 / 3 + 4 / 6) / 3)
+    per = m.per_case(s)
+    assert per["a"]["completion"] == pytest.approx(200 / 3) and per["b"]["completion"] == 100.0
+
+
+def test_metrics_when_nothing_completes():
+    s = m.run_stats(rows_of([("a", 0, [("grasp", False)] * 3), ("a", 1, [("push", False)])]), {"a": 1})
+    res = m.summarize(s)
+    assert res["completion"] == 0.0 and res["grasp_success"] is None and res["action_efficiency"] is None
+    assert s[1].grasp_success == 0.0  # no grasp at all: 0, where the original divides by zero
+
+
+def test_training_curves_follow_plot_py():
+    prims = ["grasp", "push", "grasp", "grasp", "push", "grasp", "grasp"]
+    ok = [True, False, False, True, False, True, True]
+    c = m.training_curves(prims, ok, interval=2)
+    # step s: successes among the last 2 grasps before s, / min(2, max(s, 1)), times s / 2 while s < 2
+    want = [0.0, 0.5 * 1 / 1, 1 / 2, 1 / 2, 1 / 2, 1 / 2, 2 / 2]
+    assert c["grasp_success"] == pytest.approx(want)
+    # push-then-grasp: the grasps at steps 2 (failed) and 5 (succeeded)
+    want_ptg = [0, 0, 0, 0, 0, 0, 1 / 2]
+    assert c["push_then_grasp_success"] == pytest.approx(want_ptg)
+
+
+# --- files ---------------------------------------------------------------------------------------------------
+
+def test_the_eleven_cases_read_with_their_object_counts():
+    d = shared_path("vpg2018", "test-cases")
+    counts = [len(vpg.read_test_case(d / f"test-10-obj-{k:02d}.txt")) for k in range(11)]
+    assert counts == [4, 5, 3, 5, 5, 6, 3, 6, 6, 5, 4] == list(vpg.CASE_OBJECTS)
+
+
+def test_malformed_case_line_names_file_and_line(tmp_path):
+    src = shared_path("vpg2018", "test-cases", "test-10-obj-02.txt").read_text().splitlines()
+    src[3] = src[3].replace("e-01", "e-0x", 1)
+    bad = tmp_path / "case.txt"
+    bad.write_text("\n".join(src) + "\n")
+    with pytest.raises(InputError) as e:
+        vpg.read_test_case(bad)
+    assert str(e.value).startswith(f"{bad}, row 4: non-numeric")
+
+
+def test_actions_csv_round_trip_and_bad_rows(tmp_path):
+    rows = rows_of([("test-10-obj-02", 0, [("push", False), ("grasp", True)])])
+    p = tmp_path / "actions.csv"
+    vpg.write_actions_csv(p, rows)
+    back = vpg.read_actions_csv(p)
+    assert [(r.case, r.run, r.step, r.primitive, r.grasp_success, r.changed) for r in back] == \
+        [(r.case, r.run, r.step, r.primitive, r.grasp_success, r.changed) for r in rows]
+    text = p.read_text().splitlines()
+    text[2] = text[2].replace(",grasp,", ",lift,")
+    p.write_text("\n".join(text) + "\n")
+    r = shelftote_cli("score", "push-grasp", "--actions", p, "--cases", "challenging")
+    assert r.returncode == 2, r.stderr
+    lines = [x for x in r.stderr.strip().splitlines() if x]
+    assert len(lines) == 1 and f"{p}, row 3: primitive must be push or grasp" in lines[0]
+
+
+def test_score_cli_rescoring_a_log(tmp_path):
+    rows = rows_of([("test-10-obj-02", 0, [("grasp", True)] * 3), ("test-10-obj-02", 1, [("grasp", False)] * 2),
+                    ("test-10-obj-06", 0, [("push", False), ("grasp", True), ("grasp", True), ("grasp", True)])])
+    p = tmp_path / "actions.csv"
+    vpg.write_actions_csv(p, rows)
+    r = shelftote_cli("score", "push-grasp", "--actions", p, "--cases", "challenging")
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout)
+    assert res["completion"] == pytest.approx(200 / 3)
+    assert res["action_efficiency"] == pytest.approx(100 * (1 + 3 / 4) / 2)
+    # a case that is not in the set: one line naming the row
+    vpg.write_actions_csv(p, rows_of([("random-30", 0, [("grasp", True)])]))
+    r = shelftote_cli("score", "push-grasp", "--actions", p, "--cases", "challenging")
+    assert r.returncode == 2 and "random-30" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+# --- the environment -----------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def env():
+    pytest.importorskip("sapien")
+    pytest.importorskip("coacd")
+    from generators.envs.push_grasp import PushGraspEnv
+
+    data = shared_path("vpg2018")
+    os.environ["SHELFTOTE_VPG_DATA"] = str(data)
+    return PushGraspEnv(blocks_dir=data / "blocks")
+
+
+def one_block(mesh, z, x=-0.5, y=0.0):
+    T = np.eye(4)
+    T[:3, 3] = [x, y, z]
+    return {"objects": [{"mesh": mesh, "pose": T.tolist()}]}
+
+
+def test_cases_settle_on_the_table(env):
+    import trimesh
+
+    d = shared_path("vpg2018")
+    for k, n in enumerate(vpg.CASE_OBJECTS):
+        obs, info = env.reset(seed=0, options={"case": d / "test-cases" / f"test-10-obj-{k:02d}.txt"})
+        assert info["objects_left"] == n
+        for e, placed, (mesh, _) in zip(env.objects, env.placed, env.kinds):
+            T = e.get_pose().to_transformation_matrix()
+            moved = np.linalg.norm(T[:3, 3] - placed[:3, 3])
+            assert moved <= 0.005, (k, mesh, moved)
+            v = trimesh.load(d / "blocks" / mesh, process=False, force="mesh").vertices
+            assert (v @ T[:3, :3].T + T[:3, 3])[:, 2].min() > -0.001, (k, mesh)
+        assert obs["depth"].shape == (224, 224) and obs["depth"].max() > 0.04
+
+
+def test_grasp_and_push_primitives(env):
+    from generators.envs.push_grasp import world_to_pixel
+
+    y, x = world_to_pixel(-0.5, 0.0)
+    # 3.obj lies flat, 100 mm along x, 50 mm along y: close along y (rotation 4 = 90 degrees) at its centre
+    env.reset(seed=0, options=one_block("3.obj", 0.0126))
+    _, reward, done, _, info = env.step((1, 4, y, x))
+    assert info["grasp_success"] and reward == 1.0 and info["objects_left"] == 0 and done
+    env.reset(seed=0, options=one_block("4.obj", 0.0251))
+    _, reward, _, _, info = env.step((1, 0, *world_to_pixel(-0.35, 0.12)))
+    assert not info["grasp_success"] and reward == 0.0 and info["objects_left"] == 1
+    for r in (0, 4, 12):
+        env.reset(seed=0, options=one_block("4.obj", 0.0251))
+        t = r * np.pi / 8
+        d = np.array([np.cos(t), np.sin(t)])
+        _, reward, _, _, info = env.step((0, r, *world_to_pixel(*(np.array([-0.5, 0.0]) - 0.045 * d))))
+        p = np.array(info["object_poses"][0])[:2, 3] - [-0.5, 0.0]
+        assert 0.07 < p @ d < 0.11 and abs(d[0] * p[1] - d[1] * p[0]) < 0.01, (r, p)
+        assert info["changed"] and reward == 0.5
+
+
+SCRIPTED = """
+import numpy as np
+
+
+class Scripted:
+    \"\"\"Grasp at the highest pixel, turning through the rotations; push there every third step.\"\"\"
+    task = "push-grasp"
+    name = "scripted"
+
+    def reset(self, case):
+        self.k = 0
+
+    def act(self, obs):
+        d = obs["depth"]
+        y, x = np.unravel_index(int(np.argmax(d)), d.shape)
+        self.k += 1
+        return (0 if self.k % 3 == 0 else 1, self.k % 16, int(y), int(x))
+
+    def observe(self, t):
+        pass
+"""
+_ns = {}
+exec(SCRIPTED, _ns)
+Scripted = _ns["Scripted"]
+
+
+def test_same_seed_same_actions_and_outcomes(env):
+    from eval.task_push_grasp import case_list, run_method
+
+    cases = case_list("challenging", shared_path("vpg2018"))[2:3]
+    a = run_method(Scripted(), cases, 1, 7, 6, env, None)
+    b = run_method(Scripted(), cases, 1, 7, 6, env, None)
+    assert a == b and len(a) >= 3
+
+
+def test_eval_cli_writes_the_log_results_and_report(tmp_path):
+    pytest.importorskip("sapien")
+    pytest.importorskip("coacd")
+    method = tmp_path / "scripted.py"
+    method.write_text(SCRIPTED)
+    env = {**os.environ, "SHELFTOTE_VPG_DATA": str(shared_path("vpg2018"))}
+    out = tmp_path / "out"
+    r = shelftote_cli("eval", "--task", "push-grasp", "--cases", "challenging", "--runs", "1", "--max-actions", "2",
+                      "--method", method, "--out", out, env=env)
+    assert r.returncode == 0, r.stderr
+    rows = vpg.read_actions_csv(out / "actions.csv")
+    assert {x.case for x in rows} == {f"test-10-obj-{k:02d}" for k in range(11)} and len(rows) <= 22
+    res = json.loads((out / "results.json").read_text())["result"]
+    assert res["runs"] == 11 and res["change_threshold_px"] == 300
+    page = (out / "report.html").read_text()
+    assert "Table 4.2" in page and "Table 4.3" in page and page.count("data:image/png") >= 12
+    again = shelftote_cli("score", "push-grasp", "--actions", out / "actions.csv", "--cases", "challenging")
+    assert json.loads(again.stdout)["completion"] == res["completion"]
+
+
+# --- the learner's pieces ------------------------------------------------------------------------------------
+
+def test_rotated_pixel_matches_the_rotated_maps():
+    pytest.importorskip("torch")
+    from baselines import vpg as bv
+
+    rng = np.random.default_rng(0)
+    for r in (0, 3, 8, 13):
+        y, x = (int(v) for v in rng.integers(40, 184, 2))
+        vals = np.zeros((16, bv.PADDED, bv.PADDED), np.float32)
+        i, j = bv.rotated_pixel(r, y, x)
+        vals[r, max(i - 1, 0):i + 2, max(j - 1, 0):j + 2] = 1.0
+        back = bv.output_maps(vals)[r]
+        yy, xx = np.unravel_index(int(np.argmax(back)), back.shape)
+        assert abs(yy - y) <= 3 and abs(xx - x) <= 3, (r, (y, x), (yy, xx))
+
+
+def test_q_targets_and_replay_choice():
+    pytest.importorskip("torch")
+    from baselines import vpg as bv
+
+    agent = bv.Agent(bv.VARIANTS["vpg"])
+    nxt = {"push": np.full((16, 4, 4), 0.4), "grasp": np.full((16, 4, 4), 0.8)}
+    assert agent.target(1, True, True, nxt) == (pytest.approx(1 + 0.5 * 0.8), 1.0)
+    assert agent.target(0, False, True, nxt) == (pytest.approx(0.5 + 0.5 * 0.8), 0.5)
+    assert agent.target(0, False, False, nxt) == (0.0, 0.0)  # nothing changed: no future value
+    assert agent.target(1, True, True, None) == (1.0, 1.0)  # end of the run
+    noreward = bv.Agent(bv.VARIANTS["vpg-noreward"])
+    assert noreward.target(0, False, True, nxt) == (pytest.approx(0.4), 0.5)
+    reactive = bv.Agent(bv.VARIANTS["pg-reactive"])
+    assert reactive.target(0, False, True, None) == (1.0, 1.0) and reactive.target(1, False, False, None) == (0.0, 0.0)
+    log = bv.TrainLog.empty()
+    for p, rew, pred, lab in [(1, 0.0, 0.9, 0.0), (1, 1.0, 0.2, 1.2), (1, 0.0, 0.1, 0.0), (0, 0.0, 0.5, 0.0),
+                              (1, 1.0, 0.0, 1.0)]:
+        for f, v in zip(("primitive", "reward", "predicted", "label"), (p, rew, pred, lab)):
+            getattr(log, f).append(v)
+    # after the grasp success at step 4: the failed grasps 0 (surprise 0.9) and 2 (0.1) are the candidates,
+    # drawn towards the more surprising
+    picks = [bv.replay_pick(log, 1, 1.0, False, np.random.default_rng(s)) for s in range(200)]
+    assert set(picks) == {0, 2} and picks.count(0) > picks.count(2)
+    assert bv.replay_pick(log, 0, 0.0, False, np.random.default_rng(0)) is None  # no push with reward 0.5
+
+
+def test_registered_with_gymnasium():
+    gymnasium = pytest.importorskip("gymnasium")
+    import generators.envs  # noqa: F401  (registers on import)
+    from generators.envs.push_grasp import PushGraspEnv
+
+    env = gymnasium.make("PushGrasp-v0")
+    assert isinstance(env.unwrapped, PushGraspEnv)
+    assert env.action_space.nvec.tolist() == [2, 16, 224, 224]
