@@ -28,6 +28,17 @@ def hull_file(vertices: np.ndarray, faces: np.ndarray, path: Path) -> Path:
     return path
 
 
+def mesh_file(vertices: np.ndarray, faces: np.ndarray, folder: Path) -> Path:
+    """The mesh as `folder/<hash>.obj` (written once): a visual for meshes made in code."""
+    v = np.ascontiguousarray(vertices, np.float64)
+    f = np.ascontiguousarray(faces, np.int64)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{hashlib.sha256(v.tobytes() + f.tobytes()).hexdigest()[:16]}.obj"
+    if not path.is_file():
+        _write_obj(path, v, f)
+    return path
+
+
 def convex_part_files(vertices: np.ndarray, faces: np.ndarray, folder: Path, threshold: float = 0.05) -> list[Path]:
     """CoACD's convex parts (concavity `threshold`, relative to the mesh's size; no remeshing, so the parts keep
     the mesh's surface; seed 0, so the same parts every time) as `folder/<hash>-<k>.obj`, the hash over the mesh

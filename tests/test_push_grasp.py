@@ -278,3 +278,49 @@ def test_registered_with_gymnasium():
     env = gymnasium.make("PushGrasp-v0")
     assert isinstance(env.unwrapped, PushGraspEnv)
     assert env.action_space.nvec.tolist() == [2, 16, 224, 224]
+
+
+def test_training_resumes_from_its_checkpoint(tmp_path):
+    pytest.importorskip("sapien")
+    pytest.importorskip("torch")
+    os.environ["SHELFTOTE_VPG_DATA"] = str(shared_path("vpg2018"))
+    from dataclasses import replace
+
+    from baselines import vpg as bv
+
+    cfg = replace(bv.VARIANTS["vpg"], n_objects=4, width=4)
+    said = []
+    bv.train("vpg", tmp_path / "a", 3, cfg, save_every=2, log=said.append)
+    ck = tmp_path / "a" / "checkpoint.pt"
+    assert ck.is_file() and (tmp_path / "a" / "model.pt").is_file()
+    first = (tmp_path / "a" / "training.csv").read_text().splitlines()
+    m = bv.train("vpg", tmp_path / "a", 5, cfg, save_every=2, log=said.append)
+    assert any("resuming vpg at step 3" in s for s in said)
+    rows = (tmp_path / "a" / "training.csv").read_text().splitlines()
+    # the same first steps (but for "predicted", which replay refreshes)
+    drop = lambda lines: [",".join(x.split(",")[:10]) for x in lines]  # noqa: E731
+    assert len(rows) == 1 + 5 and drop(rows[:4]) == drop(first) and m["steps"] == 5
+    assert (tmp_path / "a" / "learning-curve.png").stat().st_size > 1000
+    # the same seed from scratch: the same first steps
+    bv.train("vpg", tmp_path / "b", 3, cfg, save_every=2, log=said.append)
+    assert (tmp_path / "b" / "training.csv").read_text().splitlines() == first
+    with pytest.raises(InputError):  # another configuration in the same folder
+        bv.train("vpg", tmp_path / "a", 6, replace(cfg, gamma=0.2), log=said.append)
+
+
+def test_train_and_eval_cli_with_a_trained_policy(tmp_path):
+    pytest.importorskip("sapien")
+    pytest.importorskip("torch")
+    env = {**os.environ, "SHELFTOTE_VPG_DATA": str(shared_path("vpg2018")), "SHELFTOTE_MODELS": str(tmp_path / "m")}
+    r = shelftote_cli("train", "push-grasp", "--method", "grasp-only", "--steps", "2", "--objects", "3", env=env)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout.strip().splitlines()[-1])["steps"] == 2
+    out = tmp_path / "out"
+    r = shelftote_cli("eval", "--task", "push-grasp", "--cases", "random-10", "--runs", "1", "--max-actions", "2",
+                      "--method", "grasp-only", "--out", out, env=env)
+    assert r.returncode == 0, r.stderr
+    rows = vpg.read_actions_csv(out / "actions.csv")
+    assert len(rows) == 2 and all(x.primitive == "grasp" for x in rows)  # grasp-only never pushes
+    assert 'class="thesis"' not in (out / "report.html").read_text()  # random-10: no thesis table
+    r = shelftote_cli("eval", "--task", "push-grasp", "--method", "vpg", "--runs", "1", env=env)
+    assert r.returncode == 2 and "no trained model" in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -46,6 +46,9 @@ from shelftote.camera import Intrinsics
 from shelftote.constants import N_ROTATIONS, PHYSICS_STEP_S as DT
 from shelftote.errors import InputError
 
+from . import tabletop
+from .tabletop import Tabletop
+
 try:
     import gymnasium
     _Env = gymnasium.Env
@@ -94,30 +97,27 @@ def data_dir() -> Path:
 
 
 def heightmap_spec():
-    from shelftote.heightmap import HeightmapSpec
-
-    (x0, _), (y0, _), (z0, _) = vpg.WORKSPACE_M
-    return HeightmapSpec(origin=(x0, y0, z0), nx=vpg.HEIGHTMAP_SIZE, ny=vpg.HEIGHTMAP_SIZE, pixel_m=vpg.PIXEL_M,
-                         max_height_m=0.3, pad_rows=0, pad_cols=0, min_component_px=0, flip=False)
+    return tabletop.heightmap_spec(vpg.WORKSPACE_M, vpg.PIXEL_M)
 
 
 def pixel_to_world(y: float, x: float) -> tuple[float, float]:
-    """The workspace point at the centre of heightmap pixel (y, x) (the heightmap's cell j spans x0 + j * 2 mm
-    +- 1 mm, shelftote.heightmap's round rule)."""
-    (x0, _), (y0, _), _ = vpg.WORKSPACE_M
-    return x0 + (x + 1) * vpg.PIXEL_M, y0 + (y + 1) * vpg.PIXEL_M
+    return tabletop.pixel_to_world(vpg.WORKSPACE_M, vpg.PIXEL_M, y, x)
 
 
 def world_to_pixel(px: float, py: float) -> tuple[int, int]:
-    (x0, _), (y0, _), _ = vpg.WORKSPACE_M
-    return int(round((py - y0) / vpg.PIXEL_M)) - 1, int(round((px - x0) / vpg.PIXEL_M)) - 1
+    return tabletop.world_to_pixel(vpg.WORKSPACE_M, vpg.PIXEL_M, px, py)
 
 
-class PushGraspEnv(_Env):
+class PushGraspEnv(Tabletop, _Env):
     """See the module doc. `reset(seed, options={"case": path} | {"n_objects": N} | {"objects": [{"mesh", "pose",
     "color"}]})`, `step((primitive, rotation, y, x))`."""
 
     metadata = {"render_modes": []}
+    workspace = vpg.WORKSPACE_M
+    pixel_m = vpg.PIXEL_M
+    intrinsics = INTRINSICS
+    table_half = TABLE_HALF_M
+    collision_cache = "vpg-collision"
 
     def __init__(self, config: PushGraspConfig | None = None, blocks_dir: str | Path | None = None):
         self.cfg = config or PushGraspConfig()
@@ -149,66 +149,15 @@ class PushGraspEnv(_Env):
         return self._meshes[name]
 
     def _build(self):
-        import sapien
-
-        from generators.pictures import add_camera, set_view
-        from generators.warm import keep_warm
-
-        keep_warm()
-        scene = sapien.Scene()
-        scene.set_timestep(DT)
-        scene.set_ambient_light([0.45] * 3)
-        scene.add_directional_light([0.2, 0.3, -1.0], [0.7] * 3)
-        b = scene.create_actor_builder()
-        b.add_box_collision(half_size=TABLE_HALF_M)
-        b.add_box_visual(half_size=TABLE_HALF_M, material=sapien.render.RenderMaterial(base_color=[0.35, 0.35, 0.38, 1],
-                                                                                        roughness=0.9))
-        (x0, x1), (y0, y1), _ = vpg.WORKSPACE_M
-        b.build_static(name="table").set_pose(sapien.Pose([(x0 + x1) / 2, (y0 + y1) / 2, -TABLE_HALF_M[2]]))
-        cam = add_camera(scene, "top", INTRINSICS)
-        T = np.eye(4)
-        T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking down: camera z = world -z
-        T[:3, 3] = [(x0 + x1) / 2, (y0 + y1) / 2, self.cfg.camera_height_m]
-        set_view(cam, T)
-        self.scene, self.camera, self.cam_to_world = scene, cam, T
-        self._gripper = None
+        self._new_scene()
 
     def _add_block(self, mesh: str, pose: np.ndarray, color) -> None:
-        import sapien
-
-        from generators.collision import convex_part_files
-        from shelftote.paths import cache_dir
-
         v, f = self._mesh(mesh)
-        b = self.scene.create_actor_builder()
-        mat = sapien.render.RenderMaterial(base_color=[*color, 1.0], roughness=0.6)
-        for part in convex_part_files(v, f, cache_dir() / "vpg-collision"):
-            b.add_convex_collision_from_file(str(part), density=self.cfg.density_kg_m3)
-        b.add_visual_from_file(str(self.blocks_dir / mesh), material=mat)
-        e = b.build(name=f"block-{len(self.objects)}-{mesh}")
-        e.set_pose(sapien.Pose(pose))
+        e = self._build_object(f"block-{len(self.objects)}-{mesh}", v, f, str(self.blocks_dir / mesh), pose, color,
+                               self.cfg.density_kg_m3)
         self.objects.append(e)
         self.kinds.append((mesh, tuple(float(c) for c in color)))
         self.placed.append(np.asarray(pose, dtype=np.float64))
-
-    def _physics_step(self) -> None:
-        self.scene.step()
-        self.physics_steps += 1
-
-    def _settle(self, seconds: float) -> None:
-        import sapien
-
-        for k in range(int(seconds / DT)):
-            self._physics_step()
-            if k % 24 == 23 and k > 120:
-                still = True
-                for e in self.objects:
-                    rb = e.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
-                    if np.linalg.norm(rb.linear_velocity) > 2e-3 or np.linalg.norm(rb.angular_velocity) > 2e-2:
-                        still = False
-                        break
-                if still:
-                    return
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if gymnasium is not None:
@@ -271,94 +220,6 @@ class PushGraspEnv(_Env):
 
     # --- observation ------------------------------------------------------------------------------------------
 
-    def _observe(self) -> dict:
-        from shelftote.heightmap import heightmap
-
-        from generators.pictures import convert_pictures, fetch_pictures
-
-        self.scene.update_render()
-        self.camera.take_picture()
-        pic = convert_pictures(fetch_pictures(self.camera))
-        depth = pic["depth"]
-        if self.cfg.sensor:
-            from generators.sensor import SensorConfig, apply_depth_model
-
-            depth = apply_depth_model(depth, INTRINSICS, None, self.rng, SensorConfig(), None)
-        view = {"color": pic["color"], "depth_m": depth, "intrinsics": INTRINSICS, "cam_to_world": self.cam_to_world}
-        color, height = heightmap([view], heightmap_spec(), rule="highest")
-        return {"color": color, "depth": height}
-
-    # --- the gripper ------------------------------------------------------------------------------------------
-
-    def gripper(self):
-        if self._gripper is None:
-            import importlib.util
-
-            from generators.affordance_trials import GRIPPER_URDF
-
-            # the asset's place in the mani_skill wheel, without importing mani_skill (and torch with it)
-            pkg = os.path.dirname(importlib.util.find_spec("mani_skill").origin)
-            loader = self.scene.create_urdf_loader()
-            loader.fix_root_link = True
-            robot = loader.load(os.path.join(pkg, GRIPPER_URDF))
-            joints = robot.get_active_joints()
-            for j in joints[:6]:
-                j.set_drive_properties(2e4, 2e3, 300.0)
-            for j in joints[6:]:
-                j.set_limits(np.array([[0.0, self.cfg.max_opening_m / 2]]))
-                j.set_drive_properties(1e3, 1e2, self.cfg.grip_force_n)
-            self._gripper = (robot, joints)
-        return self._gripper
-
-    def _place_gripper(self, center_xy, direction, tip_z: float, opening: float):
-        """The hand above (center, tip_z) with fingers closing along `direction`, `opening` apart."""
-        import sapien
-
-        from generators.affordance_trials import TIP_M
-
-        robot, joints = self.gripper()
-        d = np.array([direction[0], direction[1], 0.0])
-        T = np.eye(4)  # panda_hand: z down towards the fingertips, y the closing direction
-        T[:3, 1], T[:3, 2] = d, [0, 0, -1]
-        T[:3, 0] = np.cross(T[:3, 1], T[:3, 2])
-        T[:3, 3] = [center_xy[0], center_xy[1], tip_z + TIP_M]
-        robot.set_root_pose(sapien.Pose(T))
-        q = np.zeros(len(joints))
-        q[6:] = opening / 2
-        robot.set_qpos(q)
-        robot.set_qvel(np.zeros(len(joints)))
-        for j, v in zip(joints, q):
-            j.set_drive_target(float(v))
-        return robot, joints, T
-
-    def _park(self) -> None:
-        import sapien
-
-        if self._gripper is not None:
-            self._gripper[0].set_root_pose(sapien.Pose([0.0, 2.0, 2.0]))
-            self._gripper[0].set_qvel(np.zeros(len(self._gripper[1])))
-
-    def _move(self, robot, joints, targets: np.ndarray, seconds: float, wait_s: float = 0.3) -> None:
-        """Drive the root's x, y, z (in the hand frame) linearly to `targets` over `seconds`, then until the hand
-        is within 1 mm of them (at most `wait_s` more: an obstacle may stop it)."""
-        start = np.array([float(np.asarray(joints[i].get_drive_target()).reshape(-1)[0]) for i in range(3)])
-        n = max(1, int(seconds / DT))
-        for k in range(n):
-            q = start + (targets - start) * (k + 1) / n
-            for i in range(3):
-                joints[i].set_drive_target(float(q[i]))
-            self._physics_step()
-        for _ in range(int(wait_s / DT)):
-            if np.abs(robot.get_qpos()[:3] - targets).max() < 0.001:
-                break
-            self._physics_step()
-
-    def _surface(self, y: int, x: int, half_px: int = 0) -> float:
-        d = self.obs["depth"]
-        r0, r1 = max(y - half_px, 0), min(y + half_px + 1, d.shape[0])
-        c0, c1 = max(x - half_px, 0), min(x + half_px + 1, d.shape[1])
-        return float(d[r0:r1, c0:c1].max()) + vpg.WORKSPACE_M[2][0]
-
     def push(self, rotation: int, y: int, x: int) -> None:
         cfg = self.cfg
         t = rotation * 2 * np.pi / N_ROTATIONS
@@ -379,26 +240,10 @@ class PushGraspEnv(_Env):
         self._park()
 
     def grasp(self, rotation: int, y: int, x: int) -> bool:
-        cfg = self.cfg
         t = rotation * 2 * np.pi / N_ROTATIONS
-        d = np.array([np.cos(t), np.sin(t)])
-        p = np.array(pixel_to_world(y, x))
-        tip_z = max(self._surface(y, x) - cfg.grasp_depth_m, 0.02)
-        z_before = [e.get_pose().p[2] for e in self.objects]
-        robot, joints, T = self._place_gripper(p, d, tip_z + 0.15, cfg.max_opening_m)
-        self._move(robot, joints, np.array([0.0, 0.0, 0.15]), 0.4)
-        for j in joints[6:]:
-            j.set_drive_target(0.0)
-        for _ in range(int(0.4 / DT)):
-            self._physics_step()
-        self._move(robot, joints, np.array([0.0, 0.0, 0.15 - cfg.lift_m - 0.15]), 0.5)
-        for _ in range(int(0.15 / DT)):
-            self._physics_step()
-        gap = float(robot.get_qpos()[6:].sum())
-        rose = [(e.get_pose().p[2] - z0, k) for k, (e, z0) in enumerate(zip(self.objects, z_before))]
-        success = gap > 0.002
-        if success:  # take out the object between the fingers (the one that rose most)
-            k = max(rose)[1]
+        tip_z = max(self._surface(y, x) - self.cfg.grasp_depth_m, 0.02)
+        success, k = self._top_down_grasp(np.array(pixel_to_world(y, x)), np.array([np.cos(t), np.sin(t)]), tip_z)
+        if k is not None:  # take out the object between the fingers (the one that rose most)
             self.scene.remove_entity(self.objects.pop(k))
             self.kinds.pop(k)
         self._park()

@@ -1,0 +1,237 @@
+"""What the tabletop environments share (`PushGrasp-v0`, `Toss-v0`): a SAPIEN scene with a static table under
+a rectangular workspace, a fixed RGB-D camera looking straight down at it, the heightmap observation
+(`shelftote.heightmap`, the order-free rule: each cell's highest point; row = y, column = x, not flipped),
+rigid objects from meshes (collision by their CoACD convex parts), and ManiSkill's floating Panda gripper with a
+top-down parallel-jaw grasp.
+
+A subclass sets `workspace` ((x0, x1), (y0, y1), (z0, z1)) in meters, `pixel_m`, `intrinsics`, `table_half`
+(the table's half size, its top at z = 0 centred under the workspace), `collision_cache` (a folder name under
+the shelftote cache) and `cfg` (with camera_height_m, sensor, max_opening_m, grip_force_n, lift_m)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from shelftote.constants import PHYSICS_STEP_S as DT
+
+
+def heightmap_spec(workspace, pixel_m: float):
+    from shelftote.heightmap import HeightmapSpec
+
+    (x0, x1), (y0, y1), (z0, z1) = workspace
+    return HeightmapSpec(origin=(x0, y0, z0), nx=int(round((x1 - x0) / pixel_m)), ny=int(round((y1 - y0) / pixel_m)),
+                         pixel_m=pixel_m, max_height_m=z1 - z0, pad_rows=0, pad_cols=0, min_component_px=0, flip=False)
+
+
+def pixel_to_world(workspace, pixel_m: float, y: float, x: float) -> tuple[float, float]:
+    """The workspace point at the centre of heightmap pixel (y, x) (cell j spans x0 + (j + 1) * pixel +- half a
+    pixel: shelftote.heightmap's round rule)."""
+    (x0, _), (y0, _), _ = workspace
+    return x0 + (x + 1) * pixel_m, y0 + (y + 1) * pixel_m
+
+
+def world_to_pixel(workspace, pixel_m: float, px: float, py: float) -> tuple[int, int]:
+    (x0, _), (y0, _), _ = workspace
+    return int(round((py - y0) / pixel_m)) - 1, int(round((px - x0) / pixel_m)) - 1
+
+
+class Tabletop:
+    workspace: tuple
+    pixel_m: float
+    intrinsics = None
+    table_half: tuple = (0.5, 0.5, 0.05)
+    collision_cache = "tabletop-collision"
+
+    # --- scene ------------------------------------------------------------------------------------------------
+
+    def _new_scene(self):
+        """A fresh scene: the table and the camera (`self.camera`, `self.cam_to_world`)."""
+        import sapien
+
+        from generators.pictures import add_camera, set_view
+        from generators.warm import keep_warm
+
+        keep_warm()
+        scene = sapien.Scene()
+        scene.set_timestep(DT)
+        scene.set_ambient_light([0.45] * 3)
+        scene.add_directional_light([0.2, 0.3, -1.0], [0.7] * 3)
+        b = scene.create_actor_builder()
+        b.add_box_collision(half_size=self.table_half)
+        b.add_box_visual(half_size=self.table_half,
+                         material=sapien.render.RenderMaterial(base_color=[0.35, 0.35, 0.38, 1], roughness=0.9))
+        (x0, x1), (y0, y1), _ = self.workspace
+        b.build_static(name="table").set_pose(sapien.Pose([(x0 + x1) / 2, (y0 + y1) / 2, -self.table_half[2]]))
+        cam = add_camera(scene, "top", self.intrinsics)
+        T = np.eye(4)
+        T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking down: camera z = world -z
+        T[:3, 3] = [(x0 + x1) / 2, (y0 + y1) / 2, self.cfg.camera_height_m]
+        set_view(cam, T)
+        self.scene, self.camera, self.cam_to_world = scene, cam, T
+        self._gripper = None
+        return scene
+
+    def _physics_step(self) -> None:
+        self.scene.step()
+        self.physics_steps += 1
+
+    def _settle(self, seconds: float) -> None:
+        """Step up to `seconds`, stopping early once every object is still."""
+        import sapien
+
+        for k in range(int(seconds / DT)):
+            self._physics_step()
+            if k % 24 == 23 and k > 120:
+                still = True
+                for e in self.objects:
+                    rb = e.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
+                    if np.linalg.norm(rb.linear_velocity) > 2e-3 or np.linalg.norm(rb.angular_velocity) > 2e-2:
+                        still = False
+                        break
+                if still:
+                    return
+
+    def _build_object(self, name: str, vertices: np.ndarray, faces: np.ndarray, visual_path: str | None, pose,
+                      color, density: float):
+        """A dynamic actor: collision from the mesh's convex parts, the visual from `visual_path` (else the mesh)."""
+        import sapien
+
+        from generators.collision import convex_part_files, mesh_file
+        from shelftote.paths import cache_dir
+
+        b = self.scene.create_actor_builder()
+        mat = sapien.render.RenderMaterial(base_color=[*color, 1.0], roughness=0.6)
+        for part in convex_part_files(vertices, faces, cache_dir() / self.collision_cache):
+            b.add_convex_collision_from_file(str(part), density=density)
+        if visual_path is None:
+            visual_path = str(mesh_file(vertices, faces, cache_dir() / self.collision_cache))
+        b.add_visual_from_file(str(visual_path), material=mat)
+        e = b.build(name=name)
+        e.set_pose(sapien.Pose(np.asarray(pose, np.float64)))
+        return e
+
+    # --- observation ------------------------------------------------------------------------------------------
+
+    def heightmap_spec(self):
+        return heightmap_spec(self.workspace, self.pixel_m)
+
+    def _observe(self) -> dict:
+        from shelftote.heightmap import heightmap
+
+        from generators.pictures import convert_pictures, fetch_pictures
+
+        self.scene.update_render()
+        self.camera.take_picture()
+        pic = convert_pictures(fetch_pictures(self.camera))
+        depth = pic["depth"]
+        if self.cfg.sensor:
+            from generators.sensor import SensorConfig, apply_depth_model
+
+            depth = apply_depth_model(depth, self.intrinsics, None, self.rng, SensorConfig(), None)
+        view = {"color": pic["color"], "depth_m": depth, "intrinsics": self.intrinsics, "cam_to_world": self.cam_to_world}
+        color, height = heightmap([view], self.heightmap_spec(), rule="highest")
+        return {"color": color, "depth": height}
+
+    def pixel_to_world(self, y: float, x: float) -> tuple[float, float]:
+        return pixel_to_world(self.workspace, self.pixel_m, y, x)
+
+    def world_to_pixel(self, px: float, py: float) -> tuple[int, int]:
+        return world_to_pixel(self.workspace, self.pixel_m, px, py)
+
+    def _surface(self, y: int, x: int, half_px: int = 0) -> float:
+        """The highest point of the last heightmap within `half_px` of (y, x), in world z."""
+        d = self.obs["depth"]
+        r0, r1 = max(y - half_px, 0), min(y + half_px + 1, d.shape[0])
+        c0, c1 = max(x - half_px, 0), min(x + half_px + 1, d.shape[1])
+        return float(d[r0:r1, c0:c1].max()) + self.workspace[2][0]
+
+    # --- the gripper ------------------------------------------------------------------------------------------
+
+    def gripper(self):
+        """ManiSkill's floating Panda gripper in this scene (loaded on first use): (articulation, its 8 active
+        joints: x, y, z, rx, ry, rz of the root in the hand's frame, then the two fingers)."""
+        if self._gripper is None:
+            import importlib.util
+
+            from generators.affordance_trials import GRIPPER_URDF
+
+            # the asset's place in the mani_skill wheel, without importing mani_skill (and torch with it)
+            pkg = os.path.dirname(importlib.util.find_spec("mani_skill").origin)
+            loader = self.scene.create_urdf_loader()
+            loader.fix_root_link = True
+            robot = loader.load(os.path.join(pkg, GRIPPER_URDF))
+            joints = robot.get_active_joints()
+            for j in joints[:6]:
+                j.set_drive_properties(2e4, 2e3, 300.0)
+            for j in joints[6:]:
+                j.set_limits(np.array([[0.0, self.cfg.max_opening_m / 2]]))
+                j.set_drive_properties(1e3, 1e2, self.cfg.grip_force_n)
+            self._gripper = (robot, joints)
+        return self._gripper
+
+    def _place_gripper(self, center_xy, direction, tip_z: float, opening: float):
+        """The hand above (center, tip_z) with fingers closing along `direction`, `opening` apart."""
+        import sapien
+
+        from generators.affordance_trials import TIP_M
+
+        robot, joints = self.gripper()
+        d = np.array([direction[0], direction[1], 0.0])
+        T = np.eye(4)  # panda_hand: z down towards the fingertips, y the closing direction
+        T[:3, 1], T[:3, 2] = d, [0, 0, -1]
+        T[:3, 0] = np.cross(T[:3, 1], T[:3, 2])
+        T[:3, 3] = [center_xy[0], center_xy[1], tip_z + TIP_M]
+        robot.set_root_pose(sapien.Pose(T))
+        q = np.zeros(len(joints))
+        q[6:] = opening / 2
+        robot.set_qpos(q)
+        robot.set_qvel(np.zeros(len(joints)))
+        for j, v in zip(joints, q):
+            j.set_drive_target(float(v))
+        return robot, joints, T
+
+    def _park(self) -> None:
+        import sapien
+
+        if self._gripper is not None:
+            self._gripper[0].set_root_pose(sapien.Pose([0.0, 2.0, 2.0]))
+            self._gripper[0].set_qvel(np.zeros(len(self._gripper[1])))
+
+    def _move(self, robot, joints, targets: np.ndarray, seconds: float, wait_s: float = 0.3) -> None:
+        """Drive the root's x, y, z (in the hand frame) linearly to `targets` over `seconds`, then until the hand
+        is within 1 mm of them (at most `wait_s` more: an obstacle may stop it)."""
+        start = np.array([float(np.asarray(joints[i].get_drive_target()).reshape(-1)[0]) for i in range(3)])
+        n = max(1, int(seconds / DT))
+        for k in range(n):
+            q = start + (targets - start) * (k + 1) / n
+            for i in range(3):
+                joints[i].set_drive_target(float(q[i]))
+            self._physics_step()
+        for _ in range(int(wait_s / DT)):
+            if np.abs(robot.get_qpos()[:3] - targets).max() < 0.001:
+                break
+            self._physics_step()
+
+    def _top_down_grasp(self, p_xy, direction, tip_z: float) -> tuple[bool, int | None]:
+        """Open gripper down onto (p_xy, tip_z) closing along `direction`, close, lift `cfg.lift_m`. Returns
+        (success: the fingers stopped more than 2 mm apart, the index of the object that rose most or None). The
+        gripper is left holding it (`_park` drops it)."""
+        cfg = self.cfg
+        z_before = [e.get_pose().p[2] for e in self.objects]
+        robot, joints, T = self._place_gripper(p_xy, direction, tip_z + 0.15, cfg.max_opening_m)
+        self._move(robot, joints, np.array([0.0, 0.0, 0.15]), 0.4)
+        for j in joints[6:]:
+            j.set_drive_target(0.0)
+        for _ in range(int(0.4 / DT)):
+            self._physics_step()
+        self._move(robot, joints, np.array([0.0, 0.0, 0.15 - cfg.lift_m]), 0.5)  # up: the root's z points down
+        for _ in range(int(0.15 / DT)):
+            self._physics_step()
+        gap = float(robot.get_qpos()[6:].sum())
+        success = gap > 0.002
+        if not self.objects:
+            return success, None
+        rose = [(e.get_pose().p[2] - z0, k) for k, (e, z0) in enumerate(zip(self.objects, z_before))]
+        return success, (max(rose)[1] if success else None)
