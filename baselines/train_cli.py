@@ -1,4 +1,4 @@
-"""`shelftote train fcn-seg|suction-fcn|grasp-fcn|recognition|push-grasp ...` (registered through the entry-point group
+"""`shelftote train fcn-seg|suction-fcn|grasp-fcn|recognition|push-grasp|throw ...` (registered through the entry-point group
 `shelftote.commands`). Each writes model.pt and manifest.json to --out, by default where the registered method
 looks ($SHELFTOTE_MODELS, else ~/.cache/shelftote/models/NAME/); prints one JSON line when done."""
 
@@ -66,7 +66,30 @@ def main(argv: list[str]) -> int:
     s.add_argument("--save-every", type=int, default=50, help="checkpoint every N steps")
     s.add_argument("--out", help="training folder (default: where the registered method looks)")
 
+    s = sub.add_parser("throw", help="throwing policies (Tables 5.1, 5.2, 5.5): trial and error in Toss-v0; resumable")
+    s.add_argument("--method", required=True, choices=["physics-only", "regression", "regression-pop",
+                                                       "residual-physics", "residual-physics-width"])
+    s.add_argument("--steps", type=int, required=True, help="grasp-and-throw steps in all (a resumed run trains up to it)")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--save-every", type=int, default=50, help="checkpoint every N steps")
+    s.add_argument("--out", help="training folder (default: where the registered method looks)")
+
     a = p.parse_args(argv)
+    if a.what == "throw":
+        from dataclasses import replace
+
+        from shelftote.errors import InputError
+
+        from . import tossing
+
+        if a.steps < 1 or a.save_every < 1:
+            raise InputError(None, "--steps and --save-every must be at least 1")
+        cfg = replace(tossing.VARIANTS[a.method], seed=a.seed)
+        out = Path(a.out) if a.out else default_checkpoint(a.method).parent
+        m = tossing.train(a.method, out, a.steps, cfg, save_every=a.save_every, log=_log)
+        print(json.dumps({"out": str(out), "wall_s": m["wall_s"], "steps": m["steps"],
+                          "final_throw_success": m["final_throw_success"]}))
+        return 0
     if a.what == "push-grasp":
         from dataclasses import replace
 

@@ -50,6 +50,7 @@ import numpy as np
 from shelftote.constants import N_ROTATIONS as N_ROT
 from shelftote.errors import InputError
 
+from .replay import HeightmapStore, rank_pick
 from .training import default_checkpoint, load_checkpoint
 
 HEIGHTMAP = 224
@@ -290,23 +291,6 @@ def _write_log_csv(path: Path, log: TrainLog) -> None:
         f.write("\n".join(lines) + "\n")
 
 
-def _save_heightmap(folder: Path, step: int, obs: dict) -> None:
-    import cv2
-
-    cv2.imwrite(str(folder / f"{step:06d}.color.png"), obs["color"][:, :, ::-1])
-    cv2.imwrite(str(folder / f"{step:06d}.depth.png"), np.round(obs["depth"] * 1e5).clip(0, 65535).astype(np.uint16))
-
-
-def _load_heightmap(folder: Path, step: int) -> dict:
-    import cv2
-
-    c = cv2.imread(str(folder / f"{step:06d}.color.png"), cv2.IMREAD_COLOR)
-    d = cv2.imread(str(folder / f"{step:06d}.depth.png"), cv2.IMREAD_UNCHANGED)
-    if c is None or d is None:
-        raise InputError(folder / f"{step:06d}.color.png", "replay heightmap missing or unreadable")
-    return {"color": c[:, :, ::-1].copy(), "depth": d.astype(np.float32) / 1e5}
-
-
 def replay_pick(log: TrainLog, primitive: int, reward: float, reactive: bool, rng: np.random.Generator) -> int | None:
     """The earlier step to replay after a step of `primitive` with `reward`: one of the same primitive with the
     other outcome, ranked by surprise |predicted - label| and drawn with rank ~ power law (exponent 2)."""
@@ -319,10 +303,7 @@ def replay_pick(log: TrainLog, primitive: int, reward: float, reactive: bool, rn
     idx = np.flatnonzero((prim == primitive) & (rew == other))
     if idx.size == 0:
         return None
-    surprise = np.abs(np.asarray(log.predicted)[idx] - np.asarray(log.label)[idx])
-    order = idx[np.argsort(surprise, kind="stable")]
-    k = int(np.round(rng.power(2) * (idx.size - 1)))
-    return int(order[k])
+    return rank_pick(idx, np.abs(np.asarray(log.predicted)[idx] - np.asarray(log.label)[idx]), rng)
 
 
 def explore_prob(cfg: VpgConfig, step: int) -> float:
@@ -348,8 +329,7 @@ def train(name: str, out: str | Path, steps: int, cfg: VpgConfig | None = None, 
         raise InputError(None, f"unknown push-grasp method {name!r}; one of {', '.join(VARIANTS)}")
     cfg = cfg or VARIANTS[name]
     out = Path(out)
-    hdir = out / "heightmaps"
-    hdir.mkdir(parents=True, exist_ok=True)
+    store = HeightmapStore(out / "heightmaps")
     ck_path = out / "checkpoint.pt"
     env = PushGraspEnv(env_config or PushGraspConfig(n_objects=cfg.n_objects, empty_px=300))
     agent = Agent(cfg)
@@ -388,7 +368,7 @@ def train(name: str, out: str | Path, steps: int, cfg: VpgConfig | None = None, 
     for step in track(range(start, steps), total=steps - start, description=f"train {name}", unit="steps"):
         eps = explore_prob(cfg, step)
         action, predicted, explored = agent.choose(maps, eps, rng, testing=False)
-        _save_heightmap(hdir, step, obs)
+        store.save(step, obs)
         next_obs, _, done, _, info = env.step(action)
         next_maps = None if done else agent.maps(next_obs)
         label, reward = agent.target(action[0], info["grasp_success"], info["changed"], next_maps)
@@ -402,7 +382,7 @@ def train(name: str, out: str | Path, steps: int, cfg: VpgConfig | None = None, 
             k = replay_pick(tlog, action[0], reward, cfg.learning == "reactive", rng)
             if k is not None:
                 prev = (tlog.primitive[k], tlog.rotation[k], tlog.y[k], tlog.x[k])
-                tlog.predicted[k] = agent.learn(_load_heightmap(hdir, k), prev, tlog.label[k])
+                tlog.predicted[k] = agent.learn(store.load(k), prev, tlog.label[k])
         if done:
             run += 1
             obs, _ = env.reset(seed=int(rng.integers(2**31)))

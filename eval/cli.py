@@ -85,7 +85,8 @@ def _evaluate_one(task, a, method, out):
             raise InputError(out, f"cannot create the output folder ({e.strerror or e})") from None
     label = method.name if method else Path(a.predictions).name
     t0 = time.perf_counter()
-    meta = {"task": a.task, "dataset": str(Path(a.dataset).resolve()), "split": a.split, "method": label,
+    dataset = a.dataset if getattr(task, "simulated", False) else str(Path(a.dataset).resolve())
+    meta = {"task": a.task, "dataset": dataset, "split": a.split, "method": label,
             "predictions": a.predictions}
     result = task.evaluate(a, method, out)
     if "dataset_sha256" in result:

@@ -1,6 +1,7 @@
 """The method protocol and registry.
 
-A method is a class with a `task` attribute and a `predict` method (`act` for push-grasp); `name` is optional.
+A method is a class with a `task` attribute and a `predict` method (`act` for push-grasp and throw); `name` is
+optional.
 One class per task:
 
 - `task = "pose"`: `predict(scene: shelftote.scene.Scene, models: dict[int, (vertices_m, faces)])` ->
@@ -22,6 +23,11 @@ One class per task:
   rotation 0-15 (r x 22.5 degrees in the workspace's x-y plane), (y, x) a pixel of the 224 x 224 heightmap `obs`
   ({"color": uint8 RGB, "depth": float32 heights in m}); `observe(transition)` after each action, with "obs",
   "action", "reward", "next_obs", "done", "grasp_success", "changed" (so that a method can learn at test time).
+- `task = "throw"` (eval/task_throw.py): `reset(info)` before each object set (`info`: {"objects", "boxes",
+  "seed"}); `act(obs)` -> `(rotation, y, x, release_speed)`: a top-down grasp at pixel (y, x) of the 140 x 180
+  heightmap at rotation r x 22.5 degrees, then a throw at `release_speed` m/s (45 degrees up, towards
+  `obs["target"]`, the target box's opening); `obs` has "color", "depth", "target_box", "target";
+  `observe(transition)` after each step ({"obs", "action", "next_obs", "info"}).
 
 Methods are found by `--method` as: a name registered in the entry-point group `shelftote.methods`
 (`shelftote methods` lists them), `module:attr`, or `path/to/file.py` (the file's `METHOD`, or its only class

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .curves import success_over_last
+
 INTERVAL = 200
 
 
@@ -89,21 +91,6 @@ def per_case(stats: list[RunStats]) -> dict[str, dict]:
     return {c: summarize(v) for c, v in cases.items()}
 
 
-def _interval_curve(attempt_steps: np.ndarray, success: np.ndarray, n_steps: int, interval: int) -> np.ndarray:
-    out = np.zeros(n_steps)
-    csum = np.concatenate([[0], np.cumsum(success)])
-    # attempts strictly before step s: searchsorted(attempt_steps, s, 'left')
-    before = np.searchsorted(attempt_steps, np.arange(n_steps), side="left")
-    for s in range(n_steps):
-        k = before[s]
-        hits = csum[k] - csum[max(0, k - interval)]
-        v = hits / float(min(interval, max(s, 1)))
-        if s < interval:
-            v *= s / float(interval)
-        out[s] = v
-    return out
-
-
 def training_curves(primitives, grasp_success, interval: int = INTERVAL) -> dict[str, np.ndarray]:
     """Per training step: grasp success over the last `interval` grasp attempts and push-then-grasp success
     (the module doc). `primitives`: per step "push" or "grasp"; `grasp_success`: per step, bool."""
@@ -112,6 +99,6 @@ def training_curves(primitives, grasp_success, interval: int = INTERVAL) -> dict
     n = len(prim)
     grasp_steps = np.flatnonzero(prim)
     after_push = np.array([k for k in grasp_steps if k > 0 and not prim[k - 1]], np.int64)
-    return {"grasp_success": _interval_curve(grasp_steps, ok[grasp_steps].astype(np.int64), n, interval),
-            "push_then_grasp_success": _interval_curve(after_push, ok[after_push].astype(np.int64) if len(after_push)
+    return {"grasp_success": success_over_last(grasp_steps, ok[grasp_steps].astype(np.int64), n, interval),
+            "push_then_grasp_success": success_over_last(after_push, ok[after_push].astype(np.int64) if len(after_push)
                                                        else np.zeros(0, np.int64), n, interval)}

@@ -74,3 +74,17 @@ TABLE_4_2 = {  # simulation, the 11 challenging arrangements
 TABLE_4_3 = {  # real robot, 7 challenging arrangements
     "grasping-only": [42.9, 43.5, 43.5], "VPG": [71.4, 83.3, 69.0],
 }
+
+# Tables 5.1, 5.2, 5.5: throwing (TossingBot), simulation, % per object set
+THROW_COLUMNS = ["balls", "cubes", "rods", "hammers", "seen", "unseen"]
+TABLE_5_1 = {  # throwing success
+    "regression": [70.9, 48.8, 37.5, 32.8, 41.8, 28.4], "regression-PoP": [96.1, 73.5, 52.8, 47.8, 56.2, 35.0],
+    "physics-only": [98.6, 83.5, 77.2, 70.4, 82.6, 50.0], "residual-physics": [99.6, 86.3, 86.4, 81.2, 88.6, 66.5],
+}
+TABLE_5_2 = {  # grasping success
+    "regression": [99.4, 99.2, 89.0, 87.8, 95.6, 69.4], "regression-PoP": [99.2, 98.0, 89.8, 87.0, 96.4, 70.6],
+    "physics-only": [99.4, 99.2, 87.6, 85.2, 96.6, 64.0], "residual-physics": [98.8, 99.2, 89.2, 84.8, 96.0, 74.6],
+}
+TABLE_5_5 = {  # throwing to unseen box locations: simulation, real
+    "regression-PoP": [26.5, 32.7], "physics-only": [79.6, 62.2], "residual-physics": [87.2, 83.9],
+}

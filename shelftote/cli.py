@@ -242,11 +242,11 @@ def build_parser() -> argparse.ArgumentParser:
 # Subcommands that live in other top-level packages (eval, baselines, annotate...) register as entry points of
 # this group; the core never imports them by name. Their parsers are built by the plugin itself.
 PLUGIN_GROUP = "shelftote.commands"
-PLUGIN_HELP = {"score": "score prediction files (pose, segmentation, suction, grasp, recognition, push-grasp)",
+PLUGIN_HELP = {"score": "score prediction files (pose, segmentation, suction, grasp, recognition, push-grasp, throw)",
                "eval": "run or score a method on a benchmark; tables, JSON, HTML report",
                "methods": "list the registered methods",
                "annotate": "local web tools: 6D pose annotator and affordance painter",
-               "train": "train a baseline: fcn-seg, suction-fcn, grasp-fcn, recognition, push-grasp",
+               "train": "train a baseline: fcn-seg, suction-fcn, grasp-fcn, recognition, push-grasp, throw",
                "export-bop-results": "pose estimates as per-image rows named for bop_toolkit (METHOD_DATASET-SPLIT.csv)"}
 
 

@@ -242,7 +242,7 @@ class PushGraspEnv(Tabletop, _Env):
     def grasp(self, rotation: int, y: int, x: int) -> bool:
         t = rotation * 2 * np.pi / N_ROTATIONS
         tip_z = max(self._surface(y, x) - self.cfg.grasp_depth_m, 0.02)
-        success, k = self._top_down_grasp(np.array(pixel_to_world(y, x)), np.array([np.cos(t), np.sin(t)]), tip_z)
+        success, k, _ = self._top_down_grasp(np.array(pixel_to_world(y, x)), np.array([np.cos(t), np.sin(t)]), tip_z)
         if k is not None:  # take out the object between the fingers (the one that rose most)
             self.scene.remove_entity(self.objects.pop(k))
             self.kinds.pop(k)

@@ -214,10 +214,10 @@ class Tabletop:
                 break
             self._physics_step()
 
-    def _top_down_grasp(self, p_xy, direction, tip_z: float) -> tuple[bool, int | None]:
+    def _top_down_grasp(self, p_xy, direction, tip_z: float) -> tuple[bool, int | None, float]:
         """Open gripper down onto (p_xy, tip_z) closing along `direction`, close, lift `cfg.lift_m`. Returns
-        (success: the fingers stopped more than 2 mm apart, the index of the object that rose most or None). The
-        gripper is left holding it (`_park` drops it)."""
+        (success: the fingers stopped more than 2 mm apart, the index of the object that rose most or None, how
+        far it rose). The gripper is left holding it (`_park` drops it)."""
         cfg = self.cfg
         z_before = [e.get_pose().p[2] for e in self.objects]
         robot, joints, T = self._place_gripper(p_xy, direction, tip_z + 0.15, cfg.max_opening_m)
@@ -231,7 +231,7 @@ class Tabletop:
             self._physics_step()
         gap = float(robot.get_qpos()[6:].sum())
         success = gap > 0.002
-        if not self.objects:
-            return success, None
-        rose = [(e.get_pose().p[2] - z0, k) for k, (e, z0) in enumerate(zip(self.objects, z_before))]
-        return success, (max(rose)[1] if success else None)
+        if not self.objects or not success:
+            return success, None, 0.0
+        rise, k = max((e.get_pose().p[2] - z0, k) for k, (e, z0) in enumerate(zip(self.objects, z_before)))
+        return success, k, float(rise)

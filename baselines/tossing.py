@@ -1,0 +1,462 @@
+"""Reference policies of the throwing benchmark (thesis Chapter 5, TossingBot), trained by trial and error in
+`Toss-v0` (generators/envs/toss.py).
+
+One network, as the thesis: a perception module (color and height of the heightmap, 16 rotations: each
+rotation's input is the heightmap turned so that the grasp closes horizontally), a grasping module (per pixel:
+the probability that grasping there leads to a throw into the target box) and a throwing module (per pixel: a
+release speed term), both on the perception module's features; the throwing module also sees the control
+parameter as a constant image: the ballistic release speed v_hat of the target (eq. 5.2; residual-physics) or
+the target's distance (regression). The grasp is the argmax over rotations and pixels; the release speed is
+- `physics-only`: v_hat (the throwing module is not used);
+- `regression`: the throwing module's value, a speed regressed from the target's distance;
+- `regression-pop`: the same, first pre-trained to output the ballistic speeds of random distances;
+- `residual-physics`: v_hat + delta, delta the throwing module's residual;
+- `residual-physics-width`: residual-physics with the grasp supervised by the grasp's own success (the finger
+  gap) instead of the throw's (the thesis's ablation, Fig. 5.8).
+
+Learning (thesis, Sec. 5.3): L = L_g + y L_t at the executed pixel and rotation only; L_g binary cross entropy
+of the grasp (label: the throw landed in the target box; for the ablation: the grasp held), L_t the Huber loss
+of the throw (y = 1 when an object was thrown). Throw labels by hindsight: the thrown object came down through
+the target plane at p; the speed that reaches p is the executed speed, so the training pass sees p's control
+parameter (v_hat(p), or p's distance) and the label is the executed speed (regression) or the executed speed
+minus v_hat(p) (residual). Exploration: epsilon-greedy grasps (a random rotation and a random pixel on an
+object), epsilon 0.5 x 0.9998^step down to 0.1; prioritized replay after each step (one earlier step with the
+other grasp label, ranked by surprise |predicted - label| of its grasp, drawn with a power law). SGD momentum
+0.9, learning rate 1e-4, weight decay 2e-5 (the thesis prints 2^-5). Training scenes: the seen objects mixed,
+the training boxes. Testing (`shelftote eval --task throw`): no exploration, no learning.
+
+The thesis's perception module is a 7-layer ResNet trained from scratch on a GPU; these networks are smaller,
+sized for 2 CPU cores."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from shelftote import tossing as T
+from shelftote.constants import N_ROTATIONS as N_ROT
+from shelftote.errors import InputError
+
+from .replay import HeightmapStore, rank_pick
+from .training import default_checkpoint, load_checkpoint
+
+H, W = T.HEIGHTMAP_SHAPE
+SCALE = 2
+h, w = H // SCALE, W // SCALE  # 70 x 90
+PADDED = int(math.ceil(math.hypot(h, w) / 16) * 16)  # 128
+PAD_Y, PAD_X = (PADDED - h) // 2, (PADDED - w) // 2
+COLOR_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
+COLOR_STD = np.array([0.229, 0.224, 0.225], np.float32)
+SPEED_UNIT = 3.0  # m/s: the control image and the network's speed outputs in these units
+DIST_UNIT = 1.0  # m
+
+
+@dataclass(frozen=True)
+class TossNetConfig:
+    throw: str = "residual"  # residual | regression | physics
+    pretrain: bool = False  # regression-pop
+    grasp_label: str = "throw"  # throw | width
+    width: int = 12
+    lr: float = 1e-4
+    momentum: float = 0.9
+    weight_decay: float = 2e-5
+    explore_start: float = 0.5
+    explore_decay: float = 0.9998
+    explore_min: float = 0.1
+    replay: bool = True
+    pretrain_steps: int = 300
+    objects: str = "seen"
+    boxes: str = "train"
+    seed: int = 0
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+VARIANTS = {
+    "physics-only": TossNetConfig(throw="physics"),
+    "regression": TossNetConfig(throw="regression"),
+    "regression-pop": TossNetConfig(throw="regression", pretrain=True),
+    "residual-physics": TossNetConfig(),
+    "residual-physics-width": TossNetConfig(grasp_label="width"),
+}
+
+
+def make_net(cfg: TossNetConfig):
+    import torch
+    from torch import nn
+
+    c = cfg.width
+
+    def block(i, o, stride):
+        return nn.Sequential(nn.Conv2d(i, o, 3, stride, 1, bias=False), nn.BatchNorm2d(o), nn.ReLU(inplace=True),
+                             nn.Conv2d(o, o, 3, 1, 1, bias=False), nn.BatchNorm2d(o), nn.ReLU(inplace=True))
+
+    class TossNet(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.perception = nn.Sequential(block(4, c, 1), block(c, 2 * c, 2), block(2 * c, 2 * c, 2))
+            self.grasp = nn.Sequential(nn.Conv2d(2 * c, c, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(c, 1, 1))
+            self.throw = nn.Sequential(nn.Conv2d(2 * c + 1, c, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(c, 1, 1))
+
+        def forward(self, x, control):
+            f = self.perception(x)
+            ctl = control.view(-1, 1, 1, 1).expand(f.shape[0], 1, f.shape[2], f.shape[3])
+            up = lambda t: nn.functional.interpolate(t, size=x.shape[-2:], mode="bilinear", align_corners=False)  # noqa: E731
+            return up(self.grasp(f))[:, 0], up(self.throw(torch.cat([f, ctl], 1)))[:, 0]
+
+    return TossNet()
+
+
+def network_inputs(color: np.ndarray, depth: np.ndarray):
+    """16 x 4 x S x S: the heightmap (color normalized as ImageNet, heights (h - 0.01) / 0.03) at half
+    resolution, padded to the rotations' diagonal, in the 16 rotations."""
+    import cv2
+    import torch
+
+    from shelftote.heightmap import rotate
+
+    c = cv2.resize(color, (w, h), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
+    d = cv2.resize(depth.astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST)
+    c = (np.pad(c, ((PAD_Y, PADDED - h - PAD_Y), (PAD_X, PADDED - w - PAD_X), (0, 0))) - COLOR_MEAN) / COLOR_STD
+    d = (np.pad(d, ((PAD_Y, PADDED - h - PAD_Y), (PAD_X, PADDED - w - PAD_X))) - 0.01) / 0.03
+    x = np.concatenate([c, d[:, :, None]], 2)
+    xs = np.stack([rotate(x, r) for r in range(N_ROT)]).transpose(0, 3, 1, 2)
+    return torch.from_numpy(np.ascontiguousarray(xs, np.float32))
+
+
+def output_maps(values: np.ndarray) -> np.ndarray:
+    """16 x S x S in the rotated frames -> 16 x 140 x 180 in the heightmap's frame."""
+    import cv2
+
+    from shelftote.heightmap import rotate
+
+    out = np.empty((N_ROT, H, W), np.float32)
+    for r in range(N_ROT):
+        back = rotate(values[r].astype(np.float32), -r)[PAD_Y:PAD_Y + h, PAD_X:PAD_X + w]
+        out[r] = cv2.resize(back, (W, H), interpolation=cv2.INTER_LINEAR)
+    return out
+
+
+def rotated_pixel(r: int, y: int, x: int) -> tuple[int, int]:
+    from shelftote.heightmap import rotate_point
+
+    u, v = (x + 0.5) / SCALE - 0.5 + PAD_X, (y + 0.5) / SCALE - 0.5 + PAD_Y
+    u, v = rotate_point(u, v, r, (PADDED, PADDED))
+    return int(np.clip(round(v), 0, PADDED - 1)), int(np.clip(round(u), 0, PADDED - 1))
+
+
+def control(cfg: TossNetConfig, release: np.ndarray, point: np.ndarray) -> float:
+    """The throwing module's control parameter for a throw from `release` to `point`, in network units."""
+    if cfg.throw == "regression":
+        return float(np.linalg.norm(np.asarray(point[:2]) - release[:2])) / DIST_UNIT
+    return T.ballistic_speed(release, point) / SPEED_UNIT
+
+
+class Agent:
+    """The network, its optimizer and the learning rule of one variant."""
+
+    def __init__(self, cfg: TossNetConfig):
+        import torch
+
+        self.cfg = cfg
+        torch.manual_seed(cfg.seed)
+        self.net = make_net(cfg)
+        self.net.train()  # batch statistics throughout, as the VPG learners
+        self.optimizer = torch.optim.SGD(self.net.parameters(), lr=cfg.lr, momentum=cfg.momentum,
+                                         weight_decay=cfg.weight_decay)
+
+    def maps(self, obs: dict) -> dict:
+        """{"grasp": 16xHxW probabilities, "speed": 16xHxW release speeds (m/s) for obs' target}."""
+        import torch
+
+        target = np.asarray(obs["target"], np.float64)
+        release = T.release_point(target)
+        x = network_inputs(obs["color"], obs["depth"])
+        with torch.no_grad():
+            g, t = self.net(x, torch.tensor([control(self.cfg, release, target)], dtype=torch.float32))
+        grasp = output_maps(torch.sigmoid(g).numpy())
+        v_hat = T.ballistic_speed(release, target)
+        if self.cfg.throw == "physics":
+            speed = np.full_like(grasp, v_hat)
+        elif self.cfg.throw == "regression":
+            speed = output_maps(t.numpy()) * SPEED_UNIT
+        else:
+            speed = v_hat + output_maps(t.numpy()) * SPEED_UNIT
+        return {"grasp": grasp, "speed": speed}
+
+    def choose(self, obs: dict, maps: dict, explore: float, rng: np.random.Generator | None):
+        """(rotation, y, x, release speed), the grasp's predicted value, explored?"""
+        explored = rng is not None and explore > 0 and rng.uniform() < explore
+        if explored:
+            ys, xs = np.nonzero(obs["depth"] > 0.01)
+            if len(ys):
+                i = int(rng.integers(len(ys)))
+                r, y, x = int(rng.integers(N_ROT)), int(ys[i]), int(xs[i])
+            else:
+                r, y, x = (int(v) for v in np.unravel_index(int(np.argmax(maps["grasp"])), maps["grasp"].shape))
+        else:
+            r, y, x = (int(v) for v in np.unravel_index(int(np.argmax(maps["grasp"])), maps["grasp"].shape))
+        speed = float(np.clip(maps["speed"][r, y, x], 0.3, 10.0))
+        return (r, y, x, speed), float(maps["grasp"][r, y, x]), explored
+
+    def labels(self, action, info: dict) -> dict:
+        """Grasp label, throw label and the control parameter of the throw's training pass (hindsight)."""
+        g = float(info["throw_success"] if self.cfg.grasp_label == "throw" else info["grasp_success"])
+        out = {"grasp": g, "throw": None, "control": None}
+        land = info.get("landing")
+        if info["grasp_success"] and land is not None and self.cfg.throw != "physics":
+            target = np.asarray(info["target"], np.float64)
+            release = T.release_point(target)
+            p = np.array([land[0], land[1], target[2]])
+            try:
+                v_hat = T.ballistic_speed(release, p)
+            except ValueError:
+                return out
+            v = float(info["release_speed"])
+            out["throw"] = (v if self.cfg.throw == "regression" else v - v_hat) / SPEED_UNIT
+            out["control"] = control(self.cfg, release, p)
+        return out
+
+    def learn(self, obs: dict, action, lab: dict) -> float:
+        """One gradient step at the executed pixel; returns the grasp's predicted probability there before it."""
+        import torch
+
+        r, y, x = action[:3]
+        i, j = rotated_pixel(r, y, x)
+        X = network_inputs(obs["color"], obs["depth"])[r:r + 1]
+        ctl = lab["control"] if lab["control"] is not None else 0.0
+        self.optimizer.zero_grad()
+        g, t = self.net(X, torch.tensor([ctl], dtype=torch.float32))
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(g[0, i, j], torch.tensor(lab["grasp"]))
+        if lab["throw"] is not None:
+            loss = loss + torch.nn.functional.smooth_l1_loss(t[0, i, j], torch.tensor(float(lab["throw"])))
+        loss.backward()
+        self.optimizer.step()
+        return float(torch.sigmoid(g[0, i, j].detach()))
+
+    def pretrain_ballistics(self, obs: dict, steps: int, rng: np.random.Generator) -> None:
+        """regression-pop: the throwing module fitted to the ballistic speeds of random distances (0.25-1.4 m) at
+        random pixels and rotations of `obs`."""
+        import torch
+
+        X = network_inputs(obs["color"], obs["depth"])
+        for _ in range(steps):
+            r = int(rng.integers(N_ROT))
+            i, j = (int(v) for v in rng.integers(0, PADDED, 2))
+            d = float(rng.uniform(0.25, 1.4))
+            release = np.array([0.0, 0.0, T.RELEASE_HEIGHT_M])
+            point = np.array([d, 0.0, T.FLOOR_Z + T.BOX_HEIGHT_M])
+            self.optimizer.zero_grad()
+            _, t = self.net(X[r:r + 1], torch.tensor([d / DIST_UNIT], dtype=torch.float32))
+            loss = torch.nn.functional.smooth_l1_loss(t[0, i, j], torch.tensor(T.ballistic_speed(release, point) / SPEED_UNIT))
+            loss.backward()
+            self.optimizer.step()
+
+
+# --- training ----------------------------------------------------------------------------------------------------
+
+LOG_FIELDS = ("rotation", "y", "x", "release_speed", "ballistic_speed", "object", "grasp_success", "target_box",
+              "landed_box", "throw_success", "grasp_label", "throw_label", "control", "predicted", "explored",
+              "grasp_point")
+
+
+def explore_prob(cfg: TossNetConfig, step: int) -> float:
+    return max(cfg.explore_start * cfg.explore_decay ** step, cfg.explore_min)
+
+
+def _row(action, info: dict, lab: dict, predicted: float, explored: bool) -> dict:
+    return {"rotation": action[0], "y": action[1], "x": action[2], "release_speed": info["release_speed"],
+            "ballistic_speed": info["ballistic_speed"], "object": info["object"],
+            "grasp_success": bool(info["grasp_success"]), "target_box": info["target_box"],
+            "landed_box": info["landed_box"], "throw_success": bool(info["throw_success"]),
+            "grasp_label": lab["grasp"], "throw_label": lab["throw"], "control": lab["control"],
+            "predicted": predicted, "explored": bool(explored), "grasp_point": info.get("grasp_point")}
+
+
+def train(name: str, out: str | Path, steps: int, cfg: TossNetConfig | None = None, save_every: int = 50,
+          env_config=None, log=print) -> dict:
+    """Trial-and-error training of variant `name` for `steps` grasp-and-throw steps in Toss-v0, in `out`:
+    checkpoint.pt (network, optimizer, log, random states, the scene; every `save_every` steps: resumable),
+    training.json (the log), heightmaps/, model.pt and manifest.json, learning-curve.png. Running it again on
+    the same `out` resumes from the last checkpoint and trains up to `steps`."""
+    import torch
+
+    from generators.envs.toss import TossConfig, TossEnv
+    from shelftote.atomic import atomic_file
+    from shelftote.progress import track
+
+    from .training import save_checkpoint
+
+    if name not in VARIANTS:
+        raise InputError(None, f"unknown throw method {name!r}; one of {', '.join(VARIANTS)}")
+    cfg = cfg or VARIANTS[name]
+    out = Path(out)
+    store = HeightmapStore(out / "heightmaps")
+    ck_path = out / "checkpoint.pt"
+    env = TossEnv(env_config or TossConfig(objects=cfg.objects, boxes=cfg.boxes))
+    agent = Agent(cfg)
+    rng = np.random.default_rng(cfg.seed)
+    rows: list[dict] = []
+    wall0 = 0.0
+    if ck_path.is_file():
+        ck = torch.load(ck_path, map_location="cpu", weights_only=False)
+        if ck["name"] != name or ck["config"] != cfg.to_json():
+            raise InputError(ck_path, f"checkpoint is of {ck['name']} with another configuration; use a new --out")
+        agent.net.load_state_dict(ck["state"])
+        agent.optimizer.load_state_dict(ck["optimizer"])
+        rng.bit_generator.state = ck["rng"]
+        torch.set_rng_state(ck["torch_rng"])
+        rows, wall0 = ck["log"], ck["wall_s"]
+        obs, _ = env.restore(ck["scene"])
+        log(f"resuming {name} at step {len(rows)} from {ck_path}")
+    else:
+        obs, _ = env.reset(seed=int(rng.integers(2**31)))
+        if cfg.pretrain:
+            agent.pretrain_ballistics(obs, cfg.pretrain_steps, rng)
+    start = len(rows)
+    t0 = time.perf_counter()
+
+    def save():
+        import json
+
+        state = {"name": name, "config": cfg.to_json(), "state": agent.net.state_dict(),
+                 "optimizer": agent.optimizer.state_dict(), "rng": rng.bit_generator.state,
+                 "torch_rng": torch.get_rng_state(), "log": rows, "scene": env.snapshot(),
+                 "wall_s": wall0 + time.perf_counter() - t0}
+        with atomic_file(ck_path, "wb") as f:
+            torch.save(state, f)
+        with atomic_file(out / "training.json") as f:
+            json.dump({"fields": LOG_FIELDS, "rows": [[r[k] for k in LOG_FIELDS] for r in rows]}, f)
+
+    for step in track(range(start, steps), total=steps - start, description=f"train {name}", unit="steps"):
+        maps = agent.maps(obs)
+        action, predicted, explored = agent.choose(obs, maps, explore_prob(cfg, step), rng)
+        store.save(step, obs)
+        next_obs, _, _, _, info = env.step(action)
+        lab = agent.labels(action, info)
+        rows.append(_row(action, info, lab, predicted, explored))
+        agent.learn(obs, action, lab)
+        if cfg.replay:
+            k = replay_pick(rows, rng)
+            if k is not None:
+                r = rows[k]
+                rows[k]["predicted"] = agent.learn(store.load(k), (r["rotation"], r["y"], r["x"]),
+                                                   {"grasp": r["grasp_label"], "throw": r["throw_label"],
+                                                    "control": r["control"]})
+        obs = next_obs
+        if (step + 1) % save_every == 0 or step + 1 == steps:
+            save()
+    if not ck_path.is_file():
+        save()
+    from eval.throw import training_curves
+
+    curves = training_curves(rows)
+    plot_learning_curve(out / "learning-curve.png", {name: curves})
+    n = len(rows)
+    manifest = {"steps": n, "wall_s": round(wall0 + time.perf_counter() - t0, 1),
+                "steps_per_hour": round(3600 * (n - start) / max(time.perf_counter() - t0, 1e-9), 1) if n > start else None,
+                "final_grasp_success": float(curves["grasp_success"][-1]) if n else None,
+                "final_throw_success": float(curves["throw_success"][-1]) if n else None,
+                "seed": cfg.seed, "environment": env.cfg.to_json()}
+    save_checkpoint(out, name, cfg.to_json(), agent.net.state_dict(), manifest)
+    return manifest
+
+
+def replay_pick(rows: list[dict], rng: np.random.Generator) -> int | None:
+    """After a step, an earlier one with the other grasp label, by surprise of its grasp prediction."""
+    last = rows[-1]["grasp_label"]
+    lab = np.array([r["grasp_label"] for r in rows[:-1]], np.float64)
+    idx = np.flatnonzero(lab != last)
+    if idx.size == 0:
+        return None
+    pred = np.array([rows[k]["predicted"] for k in idx], np.float64)
+    return rank_pick(idx, np.abs(pred - lab[idx]), rng)
+
+
+def plot_learning_curve(path: Path, curves: dict[str, dict]) -> None:
+    """Throw success (solid) and grasp success (dashed) over the last 1,000 attempts, per training step."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from shelftote.atomic import atomic_file
+
+    fig, ax = plt.subplots(figsize=(6.4, 4))
+    colors = [np.array(c) / 255 for c in ((78, 121, 167), (255, 87, 89), (89, 169, 79), (237, 201, 72),
+                                           (242, 142, 43), (176, 122, 161))]
+    for k, (name, c) in enumerate(curves.items()):
+        col = colors[k % len(colors)]
+        ax.plot(c["throw_success"], color=col, lw=2, label=f"{name}: throw success")
+        ax.plot(c["grasp_success"], color=col, lw=2, ls="--", label=f"{name}: grasp success")
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("training step")
+    ax.set_ylabel("success rate (last 1,000 attempts)")
+    ax.grid(True, color="0.85")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    with atomic_file(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
+
+
+# --- the eval methods --------------------------------------------------------------------------------------------
+
+class _ThrowPolicy:
+    """A trained variant as a `throw` method (eval/methods.py): greedy grasps, its release speeds, no learning."""
+
+    task = "throw"
+    name = ""
+
+    def __init__(self, checkpoint: str | Path | None = None):
+        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(self.name)
+        self._agent = None
+
+    def _load(self) -> Agent:
+        if self._agent is None:
+            ck = load_checkpoint(self.checkpoint, f"throw --method {self.name} --steps 2000")
+            self._agent = Agent(TossNetConfig(**ck["config"]))
+            self._agent.net.load_state_dict(ck["state"])
+        return self._agent
+
+    def reset(self, info: dict) -> None:
+        self._load()
+
+    def act(self, obs: dict):
+        agent = self._load()
+        action, _, _ = agent.choose(obs, agent.maps(obs), 0.0, None)
+        return action
+
+    def observe(self, transition: dict) -> None:
+        pass
+
+
+class PhysicsOnly(_ThrowPolicy):
+    """Grasping network + the ballistic release speed (eq. 5.2)."""
+    name = "physics-only"
+
+
+class Regression(_ThrowPolicy):
+    """Throwing network regresses the release speed from the target's distance."""
+    name = "regression"
+
+
+class RegressionPop(_ThrowPolicy):
+    """Regression pre-trained on the ballistic speeds."""
+    name = "regression-pop"
+
+
+class ResidualPhysics(_ThrowPolicy):
+    """Ballistic release speed plus a learned residual (TossingBot)."""
+    name = "residual-physics"
+
+
+class ResidualPhysicsWidth(_ThrowPolicy):
+    """Residual physics, grasps supervised by the grasp's success instead of the throw's (ablation)."""
+    name = "residual-physics-width"
+

@@ -1,0 +1,207 @@
+"""The throwing task (thesis Chapter 5, Tables 5.1, 5.2 and 5.5): a method grasps from the bin of `Toss-v0`
+(generators/envs/toss.py) and throws at the target box, `--steps` steps per object set (`--objects`: any of
+balls, cubes, rods, hammers, seen, unseen, comma separated; all six by default), at the training box
+locations or the unseen ones (`--boxes`), with or without air drag (`--drag`). Every step is logged
+(`throws.csv`, shelftote.tossing) and scored by eval/throw.py.
+
+The method protocol (`task = "throw"`): `reset(info)` before each object set (`info`: {"objects", "boxes",
+"seed"}), `act(obs)` -> (rotation 0-15, y, x, release speed in m/s) on the heightmap `obs` ({"color":
+140x180x3 uint8, "depth": 140x180 float32 heights in m, "target_box", "target": the target point}),
+`observe(transition)` after each step ({"obs", "action", "next_obs", "info"})."""
+
+from __future__ import annotations
+
+import html
+
+import numpy as np
+
+from shelftote import tossing as T
+from shelftote.errors import InputError
+
+from . import reference as ref
+from . import throw as metrics
+
+SETS = tuple(T.OBJECT_SETS)
+SET_TITLES = {"balls": "balls", "cubes": "cubes", "rods": "rods", "hammers": "hammers", "seen": "seen",
+              "unseen": "unseen"}
+
+
+def parse_sets(text: str) -> list[str]:
+    sets = [s.strip() for s in text.split(",") if s.strip()]
+    bad = [s for s in sets if s not in SETS]
+    if not sets or bad:
+        raise InputError(None, f"--objects takes {', '.join(SETS)} (comma separated), got {text!r}")
+    return sets
+
+
+def _check_action(action, name: str, where: str):
+    try:
+        r, y, x = (int(v) for v in action[:3])
+        v = float(action[3])
+        ok = len(action) == 4 and 0 <= r < 16 and 0 <= y < T.HEIGHTMAP_SHAPE[0] and 0 <= x < T.HEIGHTMAP_SHAPE[1] \
+            and np.isfinite(v) and 0 < v < 20
+    except (TypeError, ValueError, IndexError):
+        ok = False
+    if not ok:
+        raise InputError(None, f"method {name!r}, {where}: act must return (rotation 0-15, y 0-139, x 0-179, "
+                               f"release speed 0-20 m/s), got {action!r}")
+    return (r, y, x, v)
+
+
+def _call(method, what: str, where: str, *args):
+    try:
+        return getattr(method, what)(*args)
+    except InputError:
+        raise
+    except Exception as e:  # the user's method: one line, not a traceback
+        raise InputError(None, f"method {method.name!r}, {where}: {what} failed: {type(e).__name__}: {e}") from None
+
+
+def run_method(method, sets: list[str], boxes: str, steps: int, seed: int, drag: bool) -> tuple[list, dict]:
+    """Every step of every set; returns (throw rows, successful grasp points per object in its frame)."""
+    from generators.envs.toss import TossConfig, TossEnv
+    from shelftote.progress import track
+
+    rows: list[T.ThrowRow] = []
+    points: dict[str, list] = {}
+    for k, s in enumerate(sets):
+        env = TossEnv(TossConfig(objects=s, boxes=boxes, drag=drag))
+        set_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
+        obs, _ = env.reset(seed=set_seed)
+        _call(method, "reset", f"set {s}", {"objects": s, "boxes": boxes, "seed": set_seed})
+        for step in track(range(steps), total=steps, description=f"throw {method.name} {s}", unit="steps"):
+            where = f"set {s} step {step}"
+            a = _check_action(_call(method, "act", where, obs), method.name, where)
+            next_obs, _, _, _, info = env.step(a)
+            rows.append(T.ThrowRow(s, step, info["object"], bool(info["grasp_success"]), int(info["target_box"]),
+                                   int(info["landed_box"]), float(info["release_speed"]),
+                                   float(info["ballistic_speed"])))
+            if info["grasp_success"] and info.get("grasp_point") is not None:
+                points.setdefault(info["object"], []).append([round(float(v), 4) for v in info["grasp_point"]])
+            _call(method, "observe", where, {"obs": obs, "action": a, "next_obs": next_obs, "info": info})
+            obs = next_obs
+        env.close()
+    return rows, points
+
+
+def check_log(path, rows) -> None:
+    expected: dict[str, int] = {}
+    for r in rows:
+        if r.step != expected.get(r.set, 0):
+            raise InputError(path, f"set {r.set}: step {r.step} where step {expected.get(r.set, 0)} was expected "
+                                   "(each set's steps 0, 1, 2, ... in order)", row=r.line or None)
+        expected[r.set] = r.step + 1
+
+
+def score_log(rows) -> dict:
+    per = metrics.by_set(rows)
+    return {"per_set": per, **{f"{k}_{s}": v[k] for s, v in per.items() for k in ("grasp_success", "throw_success")},
+            "overall": metrics.summarize(rows)}
+
+
+class ThrowTask:
+    name = "throw"
+    title = "Table 5.1-shaped: throwing success, simulation, %"
+    dataset_help = "none (the throwing benchmark is simulated: Toss-v0)"
+    simulated = True
+
+    def add_eval_arguments(self, p) -> None:
+        p.add_argument("--objects", default=",".join(SETS), help="object sets, comma separated")
+        p.add_argument("--boxes", choices=tuple(T.BOXES), default="train")
+        p.add_argument("--steps", type=int, default=1000, help="steps per object set")
+        p.add_argument("--drag", action="store_true", help="quadratic air drag on the objects")
+        p.add_argument("--seed", type=int, default=0)
+
+    def default_dataset(self, args):
+        return "Toss-v0"
+
+    def _title(self, boxes: str, drag: bool) -> str:
+        if boxes == "unseen":
+            t = "Table 5.5-shaped: throwing to unseen box locations, simulation, %"
+        else:
+            t = self.title.split(",")[0] + ", simulation, %"
+        return t + (" (with air drag)" if drag else "")
+
+    def evaluate(self, args, method, out) -> dict:
+        if method is None:
+            rows = T.read_throws_csv(args.predictions)
+            check_log(args.predictions, rows)
+            self.title = self._title(args.boxes, args.drag)
+            return {"task": self.name, "boxes": args.boxes, "drag": args.drag, **score_log(rows)}
+        for attr in ("reset", "act", "observe"):
+            if not callable(getattr(method, attr, None)):
+                raise InputError(None, f"method {method.name!r} has no {attr}(); a throw method has reset(info), "
+                                       "act(obs) and observe(transition)")
+        if args.steps < 1:
+            raise InputError(None, f"--steps must be at least 1, got {args.steps}")
+        sets = parse_sets(args.objects)
+        rows, points = run_method(method, sets, args.boxes, args.steps, args.seed, args.drag)
+        if out:
+            T.write_throws_csv(out / "throws.csv", rows)
+        self.title = self._title(args.boxes, args.drag)
+        from generators.envs.toss import TossConfig
+
+        return {"task": self.name, "boxes": args.boxes, "drag": args.drag, "steps_per_set": args.steps,
+                "seed": args.seed, "environment": TossConfig(boxes=args.boxes, drag=args.drag).to_json(),
+                "durations_s": {"grasp": metrics.GRASP_S, "throw": metrics.THROW_S}, "grasp_points": points,
+                **score_log(rows)}
+
+    def add_score_arguments(self, s) -> None:
+        s.add_argument("--throws", required=True, help="throws.csv (shelftote eval --task throw --out)")
+
+    def score(self, a) -> dict:
+        rows = T.read_throws_csv(a.throws)
+        check_log(a.throws, rows)
+        return score_log(rows)
+
+    def table(self, result: dict, label: str):
+        cols = ref.THROW_COLUMNS
+        per = result.get("per_set", {})
+        if result.get("boxes") == "unseen":
+            rows = [(label, [per.get(c, {}).get("throw_success") for c in cols] + [result["overall"]["throw_success"]])]
+            rows += [(f"thesis: {k} (all objects)", [None] * len(cols) + [v[0]]) for k, v in ref.TABLE_5_5.items()]
+            return [SET_TITLES[c] for c in cols] + ["all"], rows
+        rows = [(label, [per.get(c, {}).get("throw_success") for c in cols])]
+        rows += [(f"thesis: {k}", v) for k, v in ref.TABLE_5_1.items()]
+        return [SET_TITLES[c] for c in cols], rows
+
+    def plots(self, result: dict, label: str):
+        from .report import figure_png, plt
+
+        out = []
+        pts = np.array(result.get("grasp_points", {}).get("hammer", []), np.float64).reshape(-1, 3)
+        if len(pts):
+            _, com = T.mass_properties("hammer")
+            fig, ax = plt().subplots(figsize=(5, 3))
+            ax.hist2d(pts[:, 0], pts[:, 1], bins=[32, 20], range=[[-0.09, 0.09], [-0.06, 0.06]], cmap="viridis")
+            for p in T.OBJECTS["hammer"]:
+                if p.kind == "box":
+                    x0, y0 = p.offset[0] - p.size[0], p.offset[1] - p.size[1]
+                    ax.add_patch(plt().Rectangle((x0, y0), 2 * p.size[0], 2 * p.size[1], fill=False, color="w"))
+                else:
+                    ax.add_patch(plt().Rectangle((p.offset[0] - p.size[1], -p.size[0]), 2 * p.size[1], 2 * p.size[0],
+                                                 fill=False, color="w"))
+            ax.plot([com[0]], [com[1]], "r+", ms=14, mew=2)
+            ax.set_aspect("equal")
+            ax.set_xlabel("x in the hammer's frame (m)")
+            ax.set_ylabel("y (m)")
+            out.append((f"Successful grasps on the hammer ({len(pts)}), centre of mass +", figure_png(fig)))
+        return out
+
+    def html_extra(self, result: dict) -> str:
+        from .report import fmt
+
+        per = result.get("per_set", {})
+        cols = ref.THROW_COLUMNS
+        head = "".join(f"<th>{SET_TITLES[c]}</th>" for c in cols)
+        ours = "".join(f"<td>{fmt(per.get(c, {}).get('grasp_success'))}</td>" for c in cols)
+        th = "".join(f'<tr class="thesis"><th>thesis: {html.escape(k)}</th>' + "".join(f"<td>{fmt(x)}</td>" for x in v)
+                     + "</tr>" for k, v in ref.TABLE_5_2.items())
+        parts = [f"<h2>Table 5.2-shaped: grasping success, simulation, %</h2><table><tr><th></th>{head}</tr>"
+                 f'<tr class="ours"><th>ours</th>{ours}</tr>{th}</table>']
+        mp = "".join(f"<td>{fmt(per.get(c, {}).get('mpph'), 0)}</td>" for c in cols)
+        parts.append(f"<h2>Picks per hour (simulated; grasp {result.get('durations_s', {}).get('grasp', metrics.GRASP_S)}"
+                     f" s, throw {result.get('durations_s', {}).get('throw', metrics.THROW_S)} s)</h2><table><tr><th></th>"
+                     f"{head}</tr><tr class=\"ours\"><th>ours</th>{mp}</tr></table><p>The thesis's real system: 514 "
+                     "mean picks per hour.</p>")
+        return "".join(parts)

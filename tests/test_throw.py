@@ -1,0 +1,237 @@
+"""The throwing benchmark: ballistics against the simulator, the off-centre grasp and drag effects, landing
+detection, the metrics on hand-written logs, determinism, the CLI's one-line errors, training and eval."""
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from shelftote import tossing as T
+from shelftote.errors import InputError
+
+from helpers import shelftote_cli
+
+from eval import throw as m
+
+DOWN = np.diag([1.0, -1.0, -1.0])  # a grasp frame: fingers down
+
+
+def test_ballistic_speed_passes_a_point_through_the_target():
+    for boxes in ("train", "unseen"):
+        for k in range(12):
+            tgt = T.target_point(boxes, k)
+            r = T.release_point(tgt)
+            assert math.hypot(*r[:2]) == pytest.approx(T.RELEASE_DISTANCE_M) and r[2] == T.RELEASE_HEIGHT_M
+            v = T.release_velocity(r, tgt, T.ballistic_speed(r, tgt))
+            d = np.linalg.norm(tgt[:2] - r[:2])
+            t = d / np.linalg.norm(v[:2])
+            z = r[2] + v[2] * t - T.GRAVITY * t * t / 2
+            assert z == pytest.approx(tgt[2], abs=1e-9)
+            assert v[2] - T.GRAVITY * t < 0  # coming down into the box
+
+
+def test_box_of():
+    for k, (x, y) in enumerate(T.BOXES["train"]):
+        assert T.box_of(np.array([x, y, T.FLOOR_Z + 0.02]), "train") == k
+        assert T.box_of(np.array([x + 0.075 + 0.0075, y, T.FLOOR_Z + 0.2]), "train") == -1  # on the rim
+    assert T.box_of(np.array([1.125, 0.15, T.FLOOR_Z + 0.02]), "train") == -1  # the floor between boxes
+    assert T.box_of(np.array([1.125, 0.15, T.FLOOR_Z + 0.02]), "unseen") == 1  # x 1.125 (first), y 0.15 (second)
+
+
+def test_objects_mass_properties():
+    mass, com = T.mass_properties("hammer")
+    # a 2 x 12 cm rod (600 kg/m^3) and a 10 x 4 x 2.5 cm head (2400 kg/m^3) at its end
+    rod = math.pi * 0.01 ** 2 * 0.12 * 600
+    head = 0.1 * 0.04 * 0.025 * 2400
+    assert mass == pytest.approx(rod + head)
+    assert com[0] == pytest.approx((rod * -0.02 + head * 0.06) / (rod + head))
+    for name in T.UNSEEN:
+        _, c = T.mass_properties(name)
+        assert np.linalg.norm(c) > 0.015  # off the centre
+
+
+# --- metrics -------------------------------------------------------------------------------------------------
+
+def rows_of(spec):
+    out = []
+    for s, outcomes in spec:
+        for step, (g, target, landed) in enumerate(outcomes):
+            out.append(T.ThrowRow(s, step, "ball" if g else "", g, target, landed if g else -1,
+                                  2.0 if g else float("nan"), 2.0))
+    return out
+
+
+def test_metrics_on_a_hand_written_log():
+    log = rows_of([("balls", [(True, 3, 3), (True, 4, 5), (False, 1, -1), (True, 0, 0)]),
+                   ("hammers", [(False, 2, -1), (True, 7, -1)])])
+    per = m.by_set(log)
+    assert per["balls"]["grasp_success"] == pytest.approx(75.0)
+    assert per["balls"]["throw_success"] == pytest.approx(200 / 3)
+    seconds = 4 * m.GRASP_S + 3 * m.THROW_S
+    assert per["balls"]["mpph"] == pytest.approx(3600 * 2 / seconds)
+    assert per["hammers"]["grasp_success"] == 50.0 and per["hammers"]["throw_success"] == 0.0
+    none = m.summarize(rows_of([("rods", [(False, 0, -1)] * 3)]))
+    assert none["grasp_success"] == 0.0 and none["throw_success"] is None and none["mpph"] == 0.0
+    c = m.training_curves(log[:4], interval=2)
+    # grasp success over the last 2 attempts before step s, / min(2, max(s, 1)), x s/2 while s < 2
+    assert c["grasp_success"] == pytest.approx([0, 0.5, 1.0, 0.5])
+    # throws at steps 0, 1, 3: successes 1, 0, (1)
+    assert c["throw_success"] == pytest.approx([0, 0.5, 0.5, 0.5])
+
+
+def test_throws_csv_round_trip_and_bad_rows(tmp_path):
+    p = tmp_path / "throws.csv"
+    rows = rows_of([("balls", [(True, 3, 3), (False, 1, -1)])])
+    T.write_throws_csv(p, rows)
+    back = T.read_throws_csv(p)
+    assert [(r.set, r.step, r.grasp_success, r.target_box, r.landed_box) for r in back] == \
+        [(r.set, r.step, r.grasp_success, r.target_box, r.landed_box) for r in rows]
+    r = shelftote_cli("score", "throw", "--throws", p)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["per_set"]["balls"]["throw_success"] == 100.0
+    lines = p.read_text().splitlines()
+    lines[2] = lines[2].replace(",1,-1,", ",1,13,")
+    p.write_text("\n".join(lines) + "\n")
+    r = shelftote_cli("score", "throw", "--throws", p)
+    assert r.returncode == 2
+    err = r.stderr.strip().splitlines()
+    assert len(err) == 1 and f"{p}, row 3: " in err[0] and "landed_box" in err[0]
+
+
+# --- the environment -----------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def env():
+    pytest.importorskip("sapien")
+    from generators.envs.toss import TossConfig, TossEnv
+
+    e = TossEnv(TossConfig(objects="balls"))
+    e.reset(seed=0)
+    return e
+
+
+def test_ballistic_release_lands_a_centred_ball_on_the_target(env):
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        env.target_box = int(rng.integers(12))
+        tgt = T.target_point("train", env.target_box)
+        out = env.launch("ball", DOWN, np.eye(4), T.ballistic_speed(T.release_point(tgt), tgt))
+        assert np.linalg.norm(np.array(out["landing"][:2]) - tgt[:2]) < 0.03
+        assert out["landed_box"] == env.target_box
+
+
+def test_off_centre_hammer_and_drag_change_the_flight(env):
+    env.target_box = 4
+    tgt = T.target_point("train", 4)
+    v = T.ballistic_speed(T.release_point(tgt), tgt)
+    _, com = T.mass_properties("hammer")
+    err = {}
+    for off in (0.0, 0.1):
+        rel = np.eye(4)
+        rel[:3, 3] = [-com[0] + off, 0.0, 0.0]  # the grasp point `off` from the centre of mass along the handle
+        out = env.launch("hammer", DOWN, rel, v)
+        err[off] = np.linalg.norm(np.array(out["landing"][:2]) - tgt[:2])
+    assert err[0.0] < 0.03 and err[0.1] > 0.08
+    free = env.launch("ball", DOWN, np.eye(4), v)
+    drag = env.launch("ball", DOWN, np.eye(4), v, drag=True)
+    u = (tgt[:2] - T.release_point(tgt)[:2]) / np.linalg.norm(tgt[:2] - T.release_point(tgt)[:2])
+    assert (np.array(free["landing"][:2]) - np.array(drag["landing"][:2])) @ u > 0.005  # short of it
+
+
+def test_scripted_drops_land_in_their_boxes_and_on_the_floor(env):
+    import sapien
+
+    for k in (0, 5, 11):
+        x, y = T.BOXES["train"][k]
+        e = env._object_builder("cube", (0.5, 0.5, 0.5)).build(name="drop")
+        e.set_pose(sapien.Pose([x, y, T.FLOOR_Z + 0.3]))
+        out = env.fly(e, "cube", T.FLOOR_Z + T.BOX_HEIGHT_M)
+        env.scene.remove_entity(e)
+        assert out["landed_box"] == k and out["landing"] is not None
+    e = env._object_builder("cube", (0.5, 0.5, 0.5)).build(name="drop")
+    e.set_pose(sapien.Pose([1.125, 0.15, T.FLOOR_Z + 0.3]))
+    out = env.fly(e, "cube", T.FLOOR_Z + T.BOX_HEIGHT_M)
+    env.scene.remove_entity(e)
+    assert out["landed_box"] == -1 and out["rest"][2] < T.FLOOR_Z + 0.03
+
+
+SCRIPTED = '''
+import numpy as np
+from shelftote import tossing as T
+
+
+class Scripted:
+    """Grasp at the highest pixel, throw at the ballistic speed."""
+    task = "throw"
+    name = "scripted"
+
+    def reset(self, info):
+        self.k = 0
+
+    def act(self, obs):
+        d = obs["depth"]
+        y, x = np.unravel_index(int(np.argmax(d)), d.shape)
+        self.k += 1
+        tgt = np.asarray(obs["target"])
+        return (self.k % 16, int(y), int(x), T.ballistic_speed(T.release_point(tgt), tgt))
+
+    def observe(self, t):
+        pass
+'''
+
+
+def test_same_seed_same_outcomes():
+    pytest.importorskip("sapien")
+    from eval.task_throw import run_method
+
+    ns = {}
+    exec(SCRIPTED, ns)
+    a, _ = run_method(ns["Scripted"](), ["cubes"], "train", 4, 3, False)
+    b, _ = run_method(ns["Scripted"](), ["cubes"], "train", 4, 3, False)
+    key = lambda rows: [tuple(None if isinstance(v, float) and math.isnan(v) else v for v in vars(r).values())  # noqa: E731
+                        for r in rows]
+    assert key(a) == key(b) and len(a) == 4 and any(r.grasp_success for r in a)
+
+
+def test_train_and_eval_cli(tmp_path):
+    pytest.importorskip("sapien")
+    pytest.importorskip("torch")
+    env = {**os.environ, "SHELFTOTE_MODELS": str(tmp_path / "m")}
+    r = shelftote_cli("train", "throw", "--method", "residual-physics", "--steps", "3", "--save-every", "2", env=env)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout.strip().splitlines()[-1])["steps"] == 3
+    assert (tmp_path / "m" / "residual-physics" / "learning-curve.png").is_file()
+    out = tmp_path / "out"
+    r = shelftote_cli("eval", "--task", "throw", "--objects", "hammers", "--steps", "3", "--method",
+                      "residual-physics", "--out", out, env=env)
+    assert r.returncode == 0, r.stderr
+    rows = T.read_throws_csv(out / "throws.csv")
+    assert len(rows) == 3 and {x.set for x in rows} == {"hammers"}
+    res = json.loads((out / "results.json").read_text())["result"]
+    assert res["per_set"]["hammers"]["steps"] == 3
+    page = (out / "report.html").read_text()
+    assert "Table 5.1" in page and "Table 5.2" in page
+    method = tmp_path / "scripted.py"
+    method.write_text(SCRIPTED)
+    r = shelftote_cli("eval", "--task", "throw", "--objects", "balls,bad", "--method", method, env=env)
+    assert r.returncode == 2 and "--objects" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_training_resumes(tmp_path):
+    pytest.importorskip("sapien")
+    pytest.importorskip("torch")
+    from dataclasses import replace
+
+    from baselines import tossing
+
+    cfg = replace(tossing.VARIANTS["regression-pop"], width=4, pretrain_steps=5)
+    said = []
+    tossing.train("regression-pop", tmp_path, 2, cfg, save_every=1, log=said.append)
+    m2 = tossing.train("regression-pop", tmp_path, 4, cfg, save_every=1, log=said.append)
+    assert any("resuming regression-pop at step 2" in s for s in said) and m2["steps"] == 4
+    log = json.loads((tmp_path / "training.json").read_text())
+    assert len(log["rows"]) == 4
+    with pytest.raises(InputError):
+        tossing.train("regression-pop", tmp_path, 5, replace(cfg, width=8), log=said.append)
