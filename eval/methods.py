@@ -1,8 +1,7 @@
 """The method protocol and registry.
 
 A method is a class with a `task` attribute and a `predict` method (`act` for push-grasp and throw); `name` is
-optional.
-One class per task:
+optional. One class per task:
 
 - `task = "pose"`: `predict(scene: shelftote.scene.Scene, models: dict[int, (vertices_m, faces)])` ->
   list of `(obj_id, obj_to_world 4x4 in meters, score)`, one per object instance it finds (world frame).

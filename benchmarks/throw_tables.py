@@ -1,0 +1,96 @@
+"""Tables 5.1, 5.2 and 5.5 of the thesis, measured: the throwing policies, each trained by `shelftote train
+throw` for the same number of steps, evaluated with `shelftote eval --task throw` on every object set (STEPS
+steps each) at the training box locations, and (Table 5.5) on the seen objects at the unseen locations; their
+learning curves in one plot (benchmarks/figures/throw-learning-curves.png).
+
+Run: python benchmarks/throw_tables.py OUT [--steps 200] [--readme]"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ORDER = ["regression", "regression-pop", "physics-only", "residual-physics", "residual-physics-width"]
+UNSEEN_BOXES = ["regression-pop", "physics-only", "residual-physics"]
+
+
+def evaluate(method: str, out: Path, steps: int, extra: list[str], tag: str) -> dict:
+    dest = out / f"{method}-{tag}"
+    if not (dest / "results.json").is_file():
+        subprocess.run([sys.executable, "-m", "shelftote.cli", "eval", "--task", "throw", "--steps", str(steps),
+                        "--method", method, "--out", str(dest), *extra], check=True)
+    return json.loads((dest / "results.json").read_text())["result"]
+
+
+def fmt(v):
+    return "—" if v is None else f"{v:.1f}"
+
+
+def main() -> None:
+    sys.path.insert(0, str(ROOT))
+    from baselines import tossing
+    from baselines.training import default_checkpoint
+    from eval import reference as ref
+    from eval.throw import training_curves
+
+    p = argparse.ArgumentParser()
+    p.add_argument("out")
+    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--readme", action="store_true")
+    a = p.parse_args()
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    trained, curves = {}, {}
+    for m in ORDER:
+        folder = default_checkpoint(m).parent
+        trained[m] = json.loads((folder / "manifest.json").read_text())["steps"]
+        log = json.loads((folder / "training.json").read_text())
+        rows = [dict(zip(log["fields"], r)) for r in log["rows"]]
+        curves[m] = training_curves(rows)
+    (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
+    tossing.plot_learning_curve(ROOT / "benchmarks" / "figures" / "throw-learning-curves.png", curves)
+    res = {m: evaluate(m, out, a.steps, [], "train") for m in ORDER}
+    uns = {m: evaluate(m, out, a.steps, ["--objects", "seen", "--boxes", "unseen"], "unseen-boxes") for m in UNSEEN_BOXES}
+    cols = ref.THROW_COLUMNS
+    names = {"regression-pop": "regression-PoP"}
+
+    def table(key, thesis):
+        lines = ["| method | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+        for m, r in res.items():
+            lines.append(f"| {m} | " + " | ".join(fmt(r["per_set"].get(c, {}).get(key)) for c in cols) + " |")
+            th = thesis.get(names.get(m, m))
+            if th:
+                lines.append(f"| thesis: {names.get(m, m)} | " + " | ".join(fmt(v) for v in th) + " |")
+        return "\n".join(lines)
+
+    g = lambda m, c: res[m]["per_set"][c]["throw_success"] or 0.0  # noqa: E731
+    checks = [("residual-physics above physics-only on rods", g("residual-physics", "rods") > g("physics-only", "rods")),
+              ("... and on hammers", g("residual-physics", "hammers") > g("physics-only", "hammers")),
+              ("regression-PoP above regression (seen)", g("regression-pop", "seen") > g("regression", "seen"))]
+    summary = {"trained_steps": trained, "throw": {m: {c: r["per_set"][c]["throw_success"] for c in cols}
+                                                   for m, r in res.items()},
+               "unseen_boxes": {m: r["overall"]["throw_success"] for m, r in uns.items()}}
+    print(json.dumps(summary))
+    if a.readme:
+        sys.path.insert(0, os.path.dirname(__file__))
+        import readme
+
+        un = "\n".join(["| method | ours (sim) | thesis (sim / real) |", "|---|---|---|"]
+                       + [f"| {m} | {fmt(r['overall']['throw_success'])} | "
+                          + " / ".join(fmt(v) for v in ref.TABLE_5_5[names.get(m, m)]) + " |" for m, r in uns.items()])
+        text = (f"Every policy trained {'/'.join(sorted(set(map(str, trained.values()))))} steps (the seen objects "
+                f"mixed, the training boxes, seed 0; the thesis trained 15,000), then {a.steps} test steps per object "
+                f"set (`python benchmarks/throw_tables.py OUT --steps {a.steps} --readme`).\n\nThrowing success, % "
+                f"(Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\nGrasping success, % (Table 5.2):\n\n"
+                f"{table('grasp_success', ref.TABLE_5_2)}\n\nThrowing to the unseen box locations, seen objects, % "
+                f"(Table 5.5):\n\n{un}\n\nThe thesis's directions: "
+                + "; ".join(f"{n}: {'yes' if ok else 'no'}" for n, ok in checks)
+                + ".\n\nLearning curves: `benchmarks/figures/throw-learning-curves.png`.")
+        readme.update("throw-tables", text)
+
+
+if __name__ == "__main__":
+    main()
