@@ -1,12 +1,18 @@
 """The local web server of `shelftote annotate`: static front-end (three.js from npm, served from
 annotate/web/node_modules), dataset files read-only, a JSON API over `store.py`. Loopback by default; a bad
-request gets a 4xx with a JSON message; nothing outside the dataset folder is read or written."""
+request gets a 4xx with a JSON message; nothing outside the dataset folder is read or written.
+
+Writes are for the page this server served only: every request must name this server in its Host header (no
+DNS rebinding), and a POST must carry `Content-Type: application/json`, no foreign Origin, and the per-session
+token that `/api/info` gives the page (`X-Shelftote-Token`; a cross-site page can neither read it nor send a
+custom header without a CORS preflight, which this server never grants)."""
 
 from __future__ import annotations
 
 import json
 import mimetypes
 import re
+import secrets
 import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
@@ -31,6 +37,8 @@ def front_end_problem() -> str | None:
 class App:
     def __init__(self, root: Path):
         self.root = Path(root).resolve()
+        self.token = secrets.token_urlsafe(24)
+        self.hosts: set[str] = set()  # the Host headers that name this server (set by `serve`)
         self.scenes = SceneStore(self.root) if (self.root / "dataset_info.json").is_file() else None
         has_arc = (self.root / "color-input").is_dir() or (self.root / "heightmap-color").is_dir()
         self.affordance = AffordanceStore(self.root) if has_arc else None
@@ -77,8 +85,23 @@ def make_handler(app: App):
                 ctype = "text/javascript"
             self._send(200, path.read_bytes(), ctype)
 
+        def _check_host(self) -> None:
+            host = self.headers.get("Host")  # browsers always send it; a rebinding page's names another host
+            if app.hosts and host is not None and host not in app.hosts:
+                raise BadRequest("unknown Host (the annotator answers only to its own address)", 403)
+
+        def _check_write(self) -> None:
+            origin = self.headers.get("Origin")
+            if origin is not None and origin not in {f"http://{h}" for h in app.hosts}:
+                raise BadRequest(f"cross-site request from {origin!r} refused", 403)
+            if self.headers.get("Content-Type", "").split(";")[0].strip().lower() != "application/json":
+                raise BadRequest("writes need Content-Type: application/json", 415)
+            if not secrets.compare_digest(self.headers.get("X-Shelftote-Token", ""), app.token):
+                raise BadRequest("missing or wrong X-Shelftote-Token (reload the page)", 403)
+
         def do_GET(self):
             try:
+                self._check_host()
                 self._get()
             except BadRequest as e:
                 self._error(e.status, str(e))
@@ -87,7 +110,14 @@ def make_handler(app: App):
 
         def do_POST(self):
             try:
-                n = int(self.headers.get("Content-Length", "0"))
+                self._check_host()
+                self._check_write()
+                try:
+                    n = int(self.headers.get("Content-Length", "0"))
+                except ValueError:
+                    raise BadRequest("Content-Length is not a number") from None
+                if n < 0:
+                    raise BadRequest("Content-Length is negative")
                 if n > MAX_BODY:
                     raise BadRequest("request body too large", 413)
                 try:
@@ -117,7 +147,7 @@ def make_handler(app: App):
                 return self._file(app.file_path(path[len("/files/"):]))
             if path == "/api/info":
                 return self._json({"scenes": app.scenes is not None, "affordance": app.affordance is not None,
-                                   "root": str(app.root)})
+                                   "root": str(app.root), "token": app.token})
             m = re.fullmatch(r"/api/scene/(\w+)/(\d+)(/cloud)?", path)
             if path == "/api/scenes":
                 return self._json(self._scenes().scenes())
@@ -141,7 +171,7 @@ def make_handler(app: App):
                 split, sid, action = m.group(1), int(m.group(2)), m.group(3)
                 if action == "undo":
                     return self._json(self._scenes().undo(split, sid))
-                if not isinstance(body.get("index"), int):
+                if not isinstance(body.get("index"), int) or isinstance(body.get("index"), bool):
                     raise BadRequest("pose needs an integer 'index'")
                 return self._json(self._scenes().set_pose(split, sid, body["index"], body.get("obj_to_world")))
             m = re.fullmatch(r"/api/affordance/(suction|grasp)/([\w.-]+)", path)
@@ -166,6 +196,9 @@ def serve(root: Path, host: str = "127.0.0.1", port: int = 8765) -> ThreadingHTT
     """A started server (in a daemon thread); `.server_address` tells the port when `port` = 0."""
     app = App(root)
     httpd = ThreadingHTTPServer((host, port), make_handler(app))
+    port = httpd.server_address[1]
+    names = {host, "localhost", "127.0.0.1"} if host in ("127.0.0.1", "localhost", "::1") else {host}
+    app.hosts = {f"{h}:{port}" for h in names} | ({f"[::1]:{port}"} if host == "::1" else set())
     httpd.daemon_threads = True
     threading.Thread(target=httpd.serve_forever, daemon=True).start()
     return httpd

@@ -42,8 +42,18 @@ def _lock(key: str) -> threading.Lock:
         return _locks.setdefault(key, threading.Lock())
 
 
-def _json_write(path: Path, obj) -> None:
-    with atomic_file(path) as f:
+def confined(root: Path, path: Path) -> Path:
+    """`path` if it and the folder it is written in resolve inside `root` (no symlink leads out), else a 403."""
+    real = path.parent.resolve() / path.name
+    if path.is_symlink() or path.exists():
+        real = path.resolve()
+    if not real.is_relative_to(root.resolve()):
+        raise BadRequest(f"refusing to write {path.name} outside the dataset (a symlink leads to {real.parent})", 403)
+    return path
+
+
+def _json_write(root: Path, path: Path, obj) -> None:
+    with atomic_file(confined(root, path)) as f:
         json.dump(obj, f, indent=1)
         f.write("\n")
 
@@ -117,6 +127,8 @@ class SceneStore:
             if not 0 <= index < len(info["objects"]):
                 raise BadRequest(f"object index {index} out of range (scene has {len(info['objects'])})")
             before = info["objects"][index].get("obj_to_world")
+            for name in ("annotations/history.jsonl", "scene_gt.json", "scene_info.json"):  # all or nothing
+                confined(self.root, d / name)
             self._apply(d, info, index, T.tolist())
             self._append_history(d, {"time": time.time(), "index": index, "before": before, "after": T.tolist()})
         return {"ok": True, "history": len(self._history(d))}
@@ -130,14 +142,15 @@ class SceneStore:
             last = hist.pop()
             info = json.loads((d / "scene_info.json").read_text())
             self._apply(d, info, last["index"], last["before"])
-            with atomic_file(d / "annotations" / "history.jsonl") as f:
+            with atomic_file(confined(self.root, d / "annotations" / "history.jsonl")) as f:
                 f.write("".join(json.dumps(h) + "\n" for h in hist))
         return {"ok": True, "history": len(hist)}
 
     def _append_history(self, d: Path, entry: dict) -> None:
         hist = self._history(d) + [entry]
+        confined(self.root, d / "annotations" / "history.jsonl")
         (d / "annotations").mkdir(exist_ok=True)
-        with atomic_file(d / "annotations" / "history.jsonl") as f:
+        with atomic_file(confined(self.root, d / "annotations" / "history.jsonl")) as f:
             f.write("".join(json.dumps(h) + "\n" for h in hist))
 
     def _apply(self, d: Path, info: dict, index: int, T) -> None:
@@ -160,8 +173,8 @@ class SceneStore:
                 w2c[:3, 3] = np.asarray(c["cam_t_w2c"]) / 1000.0
                 w2c_of[key] = w2c
         gts = scene_gt_json(w2c_of, [(o["obj_id"], o["obj_to_world"]) for o in posed])
-        _json_write(d / "scene_gt.json", gts)
-        _json_write(d / "scene_info.json", info)
+        _json_write(self.root, d / "scene_gt.json", gts)
+        _json_write(self.root, d / "scene_info.json", info)
 
 
 class AffordanceStore:
@@ -201,7 +214,7 @@ class AffordanceStore:
                 for s in strokes:
                     x, y, r, value = _stroke(s, ("x", "y", "radius"))
                     cv2.circle(lab, (int(round(x)), int(round(y))), max(1, int(round(r))), int(value), -1)
-                _write_png_atomic(p, lab)
+                _write_png_atomic(self.root, p, lab)
                 return {"ok": True, "labelled_px": int((lab < UNLABELED).sum())}
             labs = []
             for r in range(N_ROT):
@@ -220,7 +233,7 @@ class AffordanceStore:
                     cv2.rectangle(labs[rr], (int(round(cx - length / 2)), int(round(cy - width / 2))),
                                   (int(round(cx + length / 2)), int(round(cy + width / 2))), int(value), -1)
             for r, lab in enumerate(labs):
-                _write_png_atomic(self.root / "label" / f"{name}-{r:02d}.png", lab)
+                _write_png_atomic(self.root, self.root / "label" / f"{name}-{r:02d}.png", lab)
             return {"ok": True, "labelled_px": int(sum((l < UNLABELED).sum() for l in labs))}
 
 
@@ -239,7 +252,7 @@ def _stroke(s: dict, keys) -> tuple:
     return (*vals, {"positive": POSITIVE, "negative": NEGATIVE, "erase": UNLABELED}[label])
 
 
-def _write_png_atomic(path: Path, img: np.ndarray) -> None:
+def _write_png_atomic(root: Path, path: Path, img: np.ndarray) -> None:
     data = images.encode_png(img)
-    with atomic_file(path, "wb") as f:
+    with atomic_file(confined(root, path), "wb") as f:
         f.write(data)

@@ -7,6 +7,7 @@ import argparse
 import dataclasses
 import functools
 import json
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,6 +66,18 @@ def config_from(path: str | None, overrides: dict) -> GenConfig:
     for lv in raw.get("clutter", LEVELS):
         if lv not in LEVELS:
             raise InputError(path, f"clutter level {lv!r} is not one of {', '.join(LEVELS)}")
+    defaults = GenConfig()
+    for k, v in raw.items():  # YAML values of the type the key takes
+        d = getattr(defaults, k)
+        ok = (isinstance(v, bool) if isinstance(d, bool) else
+              (isinstance(v, int) and not isinstance(v, bool)) if isinstance(d, int) else
+              (isinstance(v, (int, float)) and not isinstance(v, bool)) if isinstance(d, float) else
+              isinstance(v, str) if isinstance(d, str) else
+              isinstance(v, (list, tuple)) if isinstance(d, tuple) else True)
+        if not ok:
+            raise InputError(path, f"{k}: expected {type(d).__name__}, got {type(v).__name__} {v!r}")
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", raw.get("split", defaults.split)):
+        raise InputError(path, f"split must be a plain name (letters, digits, - and _), got {raw['split']!r}")
     if "plan" in raw:
         raw["plan"] = tuple(tuple(p) for p in raw["plan"])
     if "clutter" in raw:

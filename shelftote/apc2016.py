@@ -57,9 +57,12 @@ def _numeric_rows(path: Path) -> list[tuple[int, list[float]]]:
         if not s or s.startswith("#"):
             continue
         try:
-            rows.append((lineno, [float(v) for v in s.split()]))
+            vals = [float(v) for v in s.split()]
         except ValueError:
             raise InputError(path, f"non-numeric value in {s[:60]!r}", row=lineno) from None
+        if not all(np.isfinite(vals)):
+            raise InputError(path, "values must be finite (found nan or inf)", row=lineno)
+        rows.append((lineno, vals))
     return rows
 
 
@@ -219,6 +222,10 @@ def read_scene(scene_dir: str | Path, scene_id: int, catalog: Catalog, *, venue:
         if hdr is not None and hdr[2:] != (16, 0):  # checked now: a color image here would convert "fine"
             raise InputError(depth_p, f"expected a single-channel 16-bit PNG (APC 2016 depth), got a "
                                       f"{hdr[2]}-bit PNG of color type {hdr[3]}")
+        hdr = images.png_header(color_p)
+        if hdr is not None and (hdr[2] != 8 or hdr[3] not in (2, 6)):  # and a depth image here as color
+            raise InputError(color_p, f"expected an 8-bit RGB PNG (APC 2016 color), got a {hdr[2]}-bit PNG of "
+                                      f"color type {hdr[3]}")
         frames.append(Frame(
             im_id=k, intrinsics=intr, cam_to_world=T,
             color_source=(lambda p=color_p: images.read_color(p, (HEIGHT, WIDTH))),

@@ -36,11 +36,16 @@ def read_matrix(path: str | Path, shape: tuple[int, ...]) -> np.ndarray:
     n = int(np.prod(shape))
     if len(flat) != n:
         raise InputError(path, f"expected {n} numbers ({'x'.join(map(str, shape))}), got {len(flat)}")
+    if not all(np.isfinite(flat)):
+        raise InputError(path, "values must be finite (found nan or inf)")
     return np.array(flat, dtype=np.float64).reshape(shape)
 
 
 def read_intrinsics(path: str | Path, width: int = 640, height: int = 480) -> Intrinsics:
-    return Intrinsics.from_K(read_matrix(path, (3, 3)), width, height)
+    K = read_matrix(path, (3, 3))
+    if K[0, 0] <= 0 or K[1, 1] <= 0 or K[0, 1] != 0 or K[1, 0] != 0 or list(K[2]) != [0, 0, 1]:
+        raise InputError(path, "not a camera matrix [[fx 0 cx] [0 fy cy] [0 0 1]] with fx, fy > 0")
+    return Intrinsics.from_K(K, width, height)
 
 
 def read_pose(path: str | Path) -> np.ndarray:

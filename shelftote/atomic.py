@@ -10,6 +10,21 @@ from pathlib import Path
 from typing import Iterator
 
 
+def _umask() -> int:
+    m = os.umask(0)
+    os.umask(m)
+    return m
+
+
+def _publish_mode(tmp: Path, dest: Path, is_dir: bool) -> None:
+    """mkstemp / mkdtemp make 0600 files and 0700 folders; give the output the mode the user's umask gives a
+    new file or folder (or, for a file replacing another, the old file's mode)."""
+    if not is_dir and dest.exists():
+        os.chmod(tmp, dest.stat().st_mode & 0o7777)
+    else:
+        os.chmod(tmp, (0o777 if is_dir else 0o666) & ~_umask())
+
+
 @contextlib.contextmanager
 def atomic_dir(dest: str | Path, overwrite: bool = False) -> Iterator[Path]:
     """Yield a temporary folder beside `dest`; on success it is renamed to `dest`, on error removed."""
@@ -23,6 +38,7 @@ def atomic_dir(dest: str | Path, overwrite: bool = False) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    _publish_mode(tmp, dest, True)
     if dest.exists():
         old = dest.with_name(f".{dest.name}.old-{os.getpid()}")
         os.replace(dest, old)
@@ -41,6 +57,7 @@ def atomic_file(dest: str | Path, mode: str = "w") -> Iterator:
     try:
         with os.fdopen(fd, mode) as f:
             yield f
+        _publish_mode(Path(tmp), dest, False)
         os.replace(tmp, dest)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

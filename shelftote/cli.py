@@ -66,9 +66,16 @@ def _cmd_heightmap(a) -> int:
     from .atomic import atomic_dir
     from .heightmap import HeightmapSpec, heightmap
 
+    from .errors import InputError
+
+    out, capture = Path(a.out), Path(a.capture)
+    o, c = out.resolve(), capture.resolve()
+    if o == c or o in c.parents or c in o.parents:
+        raise InputError(out, f"the output folder must not be, hold or lie inside the capture {capture}")
+    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not a.overwrite:
+        raise InputError(out, "exists and is not empty; pass --overwrite to replace it")
     views, bin_pos = arc2017.read_capture(a.capture)
     color, height = heightmap(views, HeightmapSpec.arc2017(bin_pos), fill_missing=a.fill_missing)
-    out = Path(a.out)
     with atomic_dir(out, overwrite=True) as tmp:
         images.write_color(tmp / "heightmap.color.png", color)
         images.write_png(tmp / "heightmap.depth.png", images.encode_deci_mm(height))
@@ -202,6 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("capture", help="folder with input-K.*, background-K.*, camera-K.*, bin-position.txt")
     s.add_argument("out", help="output folder (heightmap.color.png, heightmap.depth.png in 1e-4 m)")
     s.add_argument("--fill-missing", action="store_true", help="fill holes seen by no camera at 3 cm")
+    s.add_argument("--overwrite", action="store_true", help="replace an existing, non-empty output folder")
     s.set_defaults(fn=_cmd_heightmap)
 
     s = sub.add_parser("show", help="draw a frame with masks, model outlines and axes")

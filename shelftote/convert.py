@@ -75,9 +75,9 @@ def convert_apc2016(src: str | Path, dest: str | Path, *, models_dir: str | Path
     the same source and options (`overwrite` starts afresh).
     """
     src, dest = Path(src), Path(dest)
-    catalog = Catalog(models_dir)
     if models_dir is not None and not Path(models_dir).is_dir():
         raise InputError(models_dir, "models folder not found (it should hold objects/NAME.ply scans)")
+    catalog = Catalog(models_dir)
     scene_dirs = apc2016.find_scene_dirs(src)
     root = src if len(scene_dirs) > 1 or scene_dirs[0] != src else src.parent
     labels_p = Path(labels) if labels else find_ground_truth(scene_dirs, src, "labels.mat")

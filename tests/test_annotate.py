@@ -57,10 +57,17 @@ def server(tmp_path):
         h.server_close()
 
 
-def _req(url, body=None, raw=None):
+def _token(base):
+    with urllib.request.urlopen(f"{base}/api/info", timeout=10) as r:
+        return json.loads(r.read())["token"]
+
+
+def _req(url, body=None, raw=None, headers=None):
     data = raw if raw is not None else (None if body is None else json.dumps(body).encode())
+    base = "/".join(url.split("/")[:3])
+    h = {"Content-Type": "application/json", "X-Shelftote-Token": _token(base)} if data is not None else {}
     req = urllib.request.Request(url, data=data, method="POST" if data is not None else "GET",
-                                 headers={"Content-Type": "application/json"})
+                                 headers={**h, **(headers or {})})
     try:
         with urllib.request.urlopen(req, timeout=10) as r:
             return r.status, r.read()
@@ -91,6 +98,55 @@ def test_bad_requests_get_4xx(tmp_path, server):
     resp = s.recv(4096).decode()
     s.close()
     assert resp.startswith("HTTP/1.0 404") and "root:" not in resp
+
+
+def test_cross_site_writes_are_refused(tmp_path, server):
+    root = _dataset(tmp_path)
+    base = server(root)
+    before = (root / "test" / "000000" / "scene_gt.json").read_bytes()
+    url = f"{base}/api/scene/test/0/pose"
+    body = json.dumps({"index": 0, "obj_to_world": np.eye(4).tolist()}).encode()
+    port = base.rsplit(":", 1)[1]
+    cases = [({"Origin": "http://evil.example"}, 403, "cross-site"),
+             ({"Content-Type": "text/plain"}, 415, "application/json"),
+             ({"X-Shelftote-Token": "guess"}, 403, "X-Shelftote-Token"),
+             ({"Host": f"evil.example:{port}"}, 403, "unknown Host")]
+    for headers, status, msg in cases:
+        code, out = _req(url, raw=body, headers=headers)
+        assert code == status and msg in json.loads(out)["error"], (headers, code, out)
+    code, out = _req(url, {"index": True, "obj_to_world": np.eye(4).tolist()})  # true is not index 1
+    assert code == 400 and "integer 'index'" in json.loads(out)["error"]
+    assert (root / "test" / "000000" / "scene_gt.json").read_bytes() == before
+    # a negative Content-Length gets an answer, not a hang
+    s = socket.create_connection(("127.0.0.1", int(port)), timeout=10)
+    s.sendall(f"POST /api/scene/test/0/undo HTTP/1.0\r\nHost: 127.0.0.1:{port}\r\nContent-Type: application/json\r\n"
+              f"X-Shelftote-Token: {_token(base)}\r\nContent-Length: -1\r\n\r\n".encode())
+    resp = s.recv(4096).decode()
+    s.close()
+    assert resp.startswith("HTTP/1.0 400") and "negative" in resp
+    # the page's own requests still work
+    code, out = _req(url, {"index": 0, "obj_to_world": np.eye(4).tolist()}, headers={"Origin": base})
+    assert code == 200, out
+
+
+def test_symlinks_never_lead_writes_out_of_the_dataset(tmp_path, server):
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    root = _dataset(tmp_path / "ds")
+    scene = root / "test" / "000000"
+    (scene / "annotations").symlink_to(outside, target_is_directory=True)
+    before = (scene / "scene_info.json").read_bytes()
+    base = server(root)
+    code, out = _req(f"{base}/api/scene/test/0/pose", {"index": 0, "obj_to_world": np.eye(4).tolist()})
+    assert code == 403 and "outside the dataset" in json.loads(out)["error"]
+    assert (scene / "scene_info.json").read_bytes() == before  # nothing half-saved
+    arc = _arc_folder(tmp_path / "a")
+    (arc / "label").symlink_to(outside, target_is_directory=True)
+    base = server(arc)
+    code, out = _req(f"{base}/api/affordance/suction/s0", {"strokes": [{"x": 5, "y": 5, "radius": 3,
+                                                                         "label": "positive"}]})
+    assert code == 403 and "outside the dataset" in json.loads(out)["error"]
+    assert list(outside.iterdir()) == []
 
 
 def test_two_clients_saving_at_once_never_corrupt(tmp_path, server):

@@ -10,7 +10,8 @@ const api = async (url, opts) => {
   if (!r.ok) throw new Error(body.error || `HTTP ${r.status}`);
   return body;
 };
-const post = (url, obj) => api(url, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(obj) });
+let token = "";  // the server's per-session write token (from /api/info)
+const post = (url, obj) => api(url, { method: "POST", headers: { "Content-Type": "application/json", "X-Shelftote-Token": token }, body: JSON.stringify(obj) });
 const setStatus = (el, msg, err = false) => { el.textContent = msg; el.classList.toggle("error", err); };
 
 // ---------------------------------------------------------------------------------------------- matrices
@@ -270,6 +271,7 @@ function showTab(which) {
 
 async function main() {
   const info = await api("/api/info");
+  token = info.token;
   $("root").textContent = info.root;
   $("tab-pose").onclick = () => showTab("pose");
   $("tab-paint").onclick = () => showTab("paint");
