@@ -221,9 +221,20 @@ def _safe_name(name: str) -> bool:
     return not (p.is_absolute() or ".." in p.parts or (p.parts and ":" in p.parts[0]))
 
 
+def _check_unpacked_size(archive: Path, total: int) -> None:
+    """An archive whose entries add up to more than SHELFTOTE_MAX_EXTRACT_RATIO (default 100) times its own
+    size, and more than 64 MiB, is refused (a decompression bomb; image datasets compress about 1:1)."""
+    ratio = float(os.environ.get("SHELFTOTE_MAX_EXTRACT_RATIO", "100"))
+    limit = max(ratio * archive.stat().st_size, 64 * 2**20)
+    if total > limit:
+        raise DownloadError(f"{archive}: unpacks to {total / 2**20:.0f} MiB, more than {ratio:g} times its size "
+                            "(a decompression bomb?); set SHELFTOTE_MAX_EXTRACT_RATIO to allow it")
+
+
 def extract(archive: Path, dest: Path) -> None:
     """Extract a zip or tar archive into `dest` (via a temporary folder), refusing absolute paths, `..`
-    components and links that point outside; a truncated archive is an error."""
+    components, links that point outside and decompression bombs (`_check_unpacked_size`); a truncated
+    archive is an error."""
     tmp = dest.with_name(dest.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -235,6 +246,7 @@ def extract(archive: Path, dest: Path) -> None:
                         raise DownloadError(f"{archive}: refusing entry {info.filename!r} (outside the target)")
                     if (info.external_attr >> 16) & 0o170000 == 0o120000:
                         raise DownloadError(f"{archive}: refusing symbolic link {info.filename!r}")
+                _check_unpacked_size(archive, sum(i.file_size for i in z.infolist()))
                 bad = z.testzip()
                 if bad is not None:
                     raise DownloadError(f"{archive}: entry {bad!r} is corrupted")
@@ -251,6 +263,7 @@ def extract(archive: Path, dest: Path) -> None:
                             raise DownloadError(f"{archive}: refusing link {m.name!r} -> {m.linkname!r}")
                     if m.isdev():
                         raise DownloadError(f"{archive}: refusing device entry {m.name!r}")
+                _check_unpacked_size(archive, sum(m.size for m in members))
                 t.extractall(tmp, filter="data") if hasattr(tarfile, "data_filter") else t.extractall(tmp)
         else:
             raise DownloadError(f"{archive}: neither a zip nor a tar archive (truncated?)")

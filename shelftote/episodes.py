@@ -35,13 +35,17 @@ def read_episodes(path) -> list[dict]:
 
 def read_recognition_pred(path, episodes: list[dict], lenient=False) -> tuple[dict, list[str]]:
     """PRED.csv: episode_id,scores,novelty — scores = one number per candidate (space separated, higher =
-    more similar), novelty = higher means more likely a novel object."""
+    more similar), novelty = higher means more likely a novel object. One row per episode: a repeated episode is
+    an error (the original evaluator has one answer per query)."""
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "file not found")
     n_cand = {int(e["id"]): len(e["candidates"]) for e in episodes}
-    out, problems = {}, []
-    lines = path.read_text().splitlines()
+    out, problems, seen = {}, [], {}
+    try:
+        lines = path.read_text().splitlines()
+    except UnicodeDecodeError as e:
+        raise InputError(path, f"not a text file ({e.reason} at byte {e.start})") from None
     if not lines or [h.strip() for h in lines[0].split(",")] != ["episode_id", "scores", "novelty"]:
         raise InputError(path, "header must be episode_id,scores,novelty", row=1)
     for lineno, line in enumerate(lines[1:], start=2):
@@ -54,6 +58,8 @@ def read_recognition_pred(path, episodes: list[dict], lenient=False) -> tuple[di
             eid = int(parts[0])
             if eid not in n_cand:
                 raise ValueError(f"unknown episode id {eid}")
+            if eid in seen:  # the original scores one answer per episode; a second one is ambiguous
+                raise ValueError(f"episode {eid} has a second row (its first is row {seen[eid]})")
             scores = np.array([float(x) for x in parts[1].split()])
             if len(scores) != n_cand[eid]:
                 raise ValueError(f"expected {n_cand[eid]} scores, got {len(scores)}")
@@ -67,6 +73,7 @@ def read_recognition_pred(path, episodes: list[dict], lenient=False) -> tuple[di
             problems.append(f"{path}, row {lineno}: {msg}")
             continue
         out[eid] = (scores, nov)
+        seen[eid] = lineno
     return out, problems
 
 

@@ -270,6 +270,19 @@ def test_archives_safe_and_truncated(tmp_path, monkeypatch):
         srv.close()
 
 
+def test_decompression_bomb_refused(tmp_path, monkeypatch):
+    bomb = tmp_path / "bomb.zip"
+    with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("zeros.bin", b"\0" * (100 * 2**20))
+    assert bomb.stat().st_size < 2**20
+    with pytest.raises(dl.DownloadError, match="decompression bomb"):
+        dl.extract(bomb, tmp_path / "out")
+    assert not (tmp_path / "out").exists() and not (tmp_path / "out.partial").exists()
+    monkeypatch.setenv("SHELFTOTE_MAX_EXTRACT_RATIO", "1e9")  # allowed on purpose
+    dl.extract(bomb, tmp_path / "out")
+    assert (tmp_path / "out" / "zeros.bin").stat().st_size == 100 * 2**20
+
+
 def test_file_mirror_from_shared_and_verify(tmp_path):
     from tests.conftest import shared_path
 

@@ -190,3 +190,7 @@ def test_score_recognition(tmp_path):
     (tmp_path / "p.csv").write_text("episode_id,scores,novelty\n4,1 2,0\n")
     p = shelftote_cli("score", "recognition", "--episodes", tmp_path / "ep.json", "--pred", tmp_path / "p.csv")
     assert p.returncode == 2 and "row 2" in p.stderr and "expected 20 scores" in p.stderr
+    # a repeated episode is refused, not silently replacing the first answer
+    (tmp_path / "p.csv").write_text("\n".join(lines + [lines[6]]) + "\n")
+    p = shelftote_cli("score", "recognition", "--episodes", tmp_path / "ep.json", "--pred", tmp_path / "p.csv")
+    assert p.returncode == 2 and f"row {len(lines) + 1}" in p.stderr and "second row" in p.stderr, p.stderr

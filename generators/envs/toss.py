@@ -5,7 +5,8 @@ Scene: the picking bin (0.9 m x 0.7 m, walls 12 cm) on a platform whose top is z
 it, 12 target boxes on the floor (`boxes`: "train" or "unseen" locations), a fixed 640x480 RGB-D camera 1.2 m
 above the bin's centre looking straight down (no noise model by default). The bin holds 12 randomly colored
 copies of the objects of `objects` (one of shelftote.tossing.OBJECT_SETS: a set of several draws each copy's
-kind at random), dropped from 10-25 cm; when the bin is empty it is refilled the same way.
+kind at random), dropped from 10-25 cm; when the bin is empty, or after `max_failed_grasps` failed grasps in a
+row (objects caught in a corner), it is emptied and refilled the same way.
 
 Observation: {"color": 140x180x3 uint8, "depth": 140x180 float32 heights (m) above the bin's floor} (the
 heightmap at 5 mm, row = y, column = x), "target_box" (0-11, drawn uniformly before each step) and "target"
@@ -68,6 +69,7 @@ class TossConfig:
     camera_height_m: float = 1.2
     sensor: bool = False
     max_flight_s: float = 3.0
+    max_failed_grasps: int = 10  # in a row: the bin is dumped and refilled (objects stuck in corners)
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -201,7 +203,7 @@ class TossEnv(Tabletop, _Env):
         self.objects, self.kinds = [], []
         self._build()
         self._fill()
-        self.steps = 0
+        self.steps = self.failed = 0
         self._new_target()
         self.obs = self._observation()
         return self.obs, {}
@@ -216,7 +218,7 @@ class TossEnv(Tabletop, _Env):
         """The scene between two steps as plain data (for resuming training): objects, target, random state."""
         return {"objects": [{"name": n, "color": list(c), "pose": e.get_pose().to_transformation_matrix().tolist()}
                             for e, (n, c) in zip(self.objects, self.kinds)], "target_box": self.target_box,
-                "steps": self.steps, "objects_set": self.cfg_objects, "boxes": self.cfg_boxes,
+                "steps": self.steps, "failed": self.failed, "objects_set": self.cfg_objects, "boxes": self.cfg_boxes,
                 "rng": self.rng.bit_generator.state}
 
     def restore(self, snap: dict):
@@ -227,7 +229,7 @@ class TossEnv(Tabletop, _Env):
         self._build()
         for o in snap["objects"]:
             self._add_object(o["name"], np.asarray(o["pose"]), o["color"])
-        self.target_box, self.steps = int(snap["target_box"]), int(snap["steps"])
+        self.target_box, self.steps, self.failed = int(snap["target_box"]), int(snap["steps"]), int(snap["failed"])
         self.obs = self._observation()
         return self.obs, {}
 
@@ -355,7 +357,11 @@ class TossEnv(Tabletop, _Env):
         for i in reversed(gone):  # what left the bin (pushed over a wall) does not come back
             self.scene.remove_entity(self.objects.pop(i))
             self.kinds.pop(i)
-        if not self.objects:
+        self.failed = 0 if success else self.failed + 1
+        if not self.objects or self.failed >= self.cfg.max_failed_grasps:
+            for e in self.objects:
+                self.scene.remove_entity(e)
+            self.objects, self.kinds, self.failed = [], [], 0
             self._fill()
             info["refilled"] = True
         reward = 1.0 if info["grasp_success"] and info["landed_box"] == self.target_box else 0.0
