@@ -235,3 +235,19 @@ def test_training_resumes(tmp_path):
     assert len(log["rows"]) == 4
     with pytest.raises(InputError):
         tossing.train("regression-pop", tmp_path, 5, replace(cfg, width=8), log=said.append)
+
+
+def test_bin_refilled_after_failed_grasps_in_a_row(env):
+    from dataclasses import replace
+
+    cfg = env.cfg
+    env.cfg = replace(cfg, max_failed_grasps=2)
+    env.failed = 0
+    try:
+        env.obs["depth"][:] = 0.0  # the grasp goes to the empty corner pixel
+        _, _, _, _, a = env.step((0, 0, 0, 2.0))
+        _, _, _, _, b = env.step((0, 0, 0, 2.0))
+        assert not a["grasp_success"] and not a["refilled"] and not b["grasp_success"] and b["refilled"]
+        assert len(env.objects) == T.N_COPIES
+    finally:
+        env.cfg = cfg
