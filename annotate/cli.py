@@ -8,6 +8,16 @@ import time
 from pathlib import Path
 
 
+def _port(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"must be 0-65535, got {v}")
+    return v
+
+
 def main(argv: list[str]) -> int:
     from shelftote.errors import InputError
 
@@ -16,7 +26,7 @@ def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="shelftote annotate", description="Local web tools: a 6D pose annotator for "
                                 "canonical datasets and an affordance painter for ARC 2017 layout folders.")
     p.add_argument("dataset")
-    p.add_argument("--port", type=int, default=8765)
+    p.add_argument("--port", type=_port, default=8765, help="TCP port, 0-65535 (0: any free one)")
     p.add_argument("--host", default="127.0.0.1", help="listen address (loopback by default)")
     a = p.parse_args(argv)
     problem = front_end_problem()

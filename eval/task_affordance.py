@@ -91,7 +91,11 @@ class _AffordanceTask:
                     from shelftote import images
 
                     pred = read_affordance_pred(pred_dir / f"{name}.npy", 2)
-                    yield pred, images.read_affordance_label(label_dir / f"{name}.png", pred.shape)
+                    lab = images.read_affordance_label(label_dir / f"{name}.png")
+                    if lab.shape != pred.shape:  # the prediction is the file at fault
+                        raise InputError(pred_dir / f"{name}.npy", f"prediction is {pred.shape[1]}x{pred.shape[0]}, "
+                                                                   f"its label {lab.shape[1]}x{lab.shape[0]}")
+                    yield pred, lab
                 else:
                     pred = read_affordance_pred(pred_dir / f"{name}.npy", 3, arc2017.N_ROTATIONS)
                     yield from affordance.grasp_rotation_pairs(

@@ -61,6 +61,14 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as e:
         print(f"generators: {e.line()}", file=sys.stderr)
         return 2
+    except FileExistsError as e:
+        print(f"generators: {e}: already exists", file=sys.stderr)
+        return 2
+    except OSError as e:  # an unusable --out (a file where a folder should be, no permission ...)
+        if e.filename is None:
+            raise
+        print(f"generators: {e.filename}: {e.strerror or e}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("generators: interrupted", file=sys.stderr)
         return 130

@@ -17,6 +17,7 @@ Layout (a BOP tool reads it unchanged)::
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 from typing import Iterator
@@ -38,16 +39,35 @@ def _dump(path: Path, obj) -> None:
     path.write_text(json.dumps(obj, indent=1, sort_keys=False) + "\n")
 
 
-def load_json(path: Path):
-    """A JSON file; one clear line (file, line, what) when it is not JSON."""
+def load_json(path: Path, kind: type | None = dict):
+    """A JSON file (a `kind` at the top, unless None); one clear line (file, line, what) when it is not."""
     if not path.is_file():
         raise InputError(path, "file not found")
     try:
-        return json.loads(path.read_text())
+        out = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise InputError(path, f"invalid JSON at line {e.lineno}: {e.msg}") from None
     except UnicodeDecodeError as e:
         raise InputError(path, f"not UTF-8 text ({e.reason} at byte {e.start})") from None
+    except RecursionError:
+        raise InputError(path, "JSON nested too deeply") from None
+    if kind is not None and not isinstance(out, kind):
+        raise InputError(path, f"expected a JSON {'object' if kind is dict else kind.__name__} at the top, got "
+                               f"{type(out).__name__}")
+    return out
+
+
+@contextlib.contextmanager
+def reading(path: Path):
+    """Turn a malformed file's KeyError / TypeError / ValueError ... while its content is used into one line
+    naming the file."""
+    try:
+        yield
+    except InputError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
+        what = f"missing key {e}" if isinstance(e, KeyError) else f"{type(e).__name__}: {e}"
+        raise InputError(path, f"unexpected content ({what})") from None
 
 
 def _flat(a) -> list[float]:
@@ -208,8 +228,12 @@ class Dataset:
         self.info = load_json(info_path)
         if self.info.get("format") != FORMAT:
             raise InputError(info_path, f"format is {self.info.get('format')!r}, expected {FORMAT!r}")
+        sp = self.info.get("splits", [])
+        if not isinstance(sp, list) or not all(isinstance(x, str) and x and "/" not in x and x != ".." for x in sp):
+            raise InputError(info_path, f"splits must be a list of folder names, got {sp!r}")
         mi = self.root / "models" / "models_info.json"
-        self.models_info = {int(k): v for k, v in load_json(mi).items()} if mi.is_file() else {}
+        with reading(mi):
+            self.models_info = {int(k): v for k, v in load_json(mi).items()} if mi.is_file() else {}
 
     @property
     def name(self) -> str:
@@ -270,11 +294,12 @@ class Dataset:
                 cams = load_json(d / "scene_camera.json")
                 n_sc += 1
                 n_fr += len(cams)
-                out["environments"][info["environment"]] = out["environments"].get(info["environment"], 0) + 1
-                out["venues"][info["venue"]] = out["venues"].get(info["venue"], 0) + 1
-                obj_ids.update(o["obj_id"] for o in info["objects"])
-                out["objects"] += len(info["objects"])
-                out["posed"] += sum(o.get("obj_to_world") is not None for o in info["objects"])
+                with reading(d / "scene_info.json"):
+                    out["environments"][info["environment"]] = out["environments"].get(info["environment"], 0) + 1
+                    out["venues"][info["venue"]] = out["venues"].get(info["venue"], 0) + 1
+                    obj_ids.update(int(o["obj_id"]) for o in info["objects"])
+                    out["objects"] += len(info["objects"])
+                    out["posed"] += sum(o.get("obj_to_world") is not None for o in info["objects"])
             out["splits"][s] = {"scenes": n_sc, "frames": n_fr}
             out["scenes"] += n_sc
             out["frames"] += n_fr

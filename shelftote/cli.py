@@ -227,8 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--list", action="store_true", help="names, sizes, licenses and what is present")
     s.add_argument("--dest", help="data folder (default $SHELFTOTE_DATA or ~/.local/share/shelftote)")
     s.add_argument("--mirror", help="fetch BASE/NAME/<file> instead (file:// or http(s)://); or SHELFTOTE_MIRROR")
-    s.add_argument("--timeout", type=float, default=30.0, help="seconds without data before a retry")
-    s.add_argument("--retries", type=int, default=4)
+    s.add_argument("--timeout", type=_positive(float), default=30.0, help="seconds without data before a retry")
+    s.add_argument("--retries", type=_positive(int, zero=True), default=4)
     s.set_defaults(fn=_cmd_download)
 
     s = sub.add_parser("verify", help="re-check a downloaded dataset")
@@ -264,6 +264,22 @@ def _plugins():
     return sorted(md.entry_points(group=PLUGIN_GROUP), key=lambda ep: ep.name)
 
 
+def _positive(kind, zero: bool = False):
+    """An argparse type: a number > 0 (>= 0 with `zero`)."""
+    import argparse
+
+    def parse(text: str):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not (v >= 0 if zero else v > 0) or v != v:
+            raise argparse.ArgumentTypeError(f"must be {'>= 0' if zero else '> 0'}, got {text}")
+        return v
+
+    return parse
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
@@ -277,6 +293,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except FileExistsError as e:
         print(f"shelftote: {e}: already exists", file=sys.stderr)
+        return 2
+    except OSError as e:  # an unusable path the user gave (a file where a folder should be, no permission ...)
+        if e.filename is None:
+            raise
+        print(f"shelftote: {e.filename}: {e.strerror or e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("shelftote: interrupted", file=sys.stderr)

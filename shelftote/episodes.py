@@ -14,6 +14,10 @@ from . import images
 from .errors import InputError
 
 
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
 def read_episodes(path) -> list[dict]:
     """EPISODES.json: {"episodes": [{"id", "split" (val|test), "candidates": [obj ids], "answer_index",
     "query_known"}]}."""
@@ -24,12 +28,27 @@ def read_episodes(path) -> list[dict]:
         eps = json.loads(path.read_text())["episodes"]
     except (json.JSONDecodeError, KeyError, TypeError, UnicodeDecodeError) as e:
         raise InputError(path, f"expected {{\"episodes\": [...]}} ({e})") from None
+    if not isinstance(eps, list):
+        raise InputError(path, f"\"episodes\" must be a list, got {type(eps).__name__}")
+    ids = set()
     for i, e in enumerate(eps):
+        if not isinstance(e, dict):
+            raise InputError(path, f"episode {i} is a {type(e).__name__}, not an object")
         for k in ("id", "split", "candidates", "answer_index", "query_known"):
             if k not in e:
                 raise InputError(path, f"episode {i} has no {k!r}")
-        if not 0 <= int(e["answer_index"]) < len(e["candidates"]):
-            raise InputError(path, f"episode {e['id']}: answer_index out of range")
+        if not _is_int(e["id"]) or not 0 <= e["id"] < 2**62 or e["id"] in ids:
+            raise InputError(path, f"episode {i}: id must be a distinct integer in 0..2^62, got {e['id']!r}")
+        ids.add(e["id"])
+        if e["split"] not in ("train", "val", "test"):
+            raise InputError(path, f"episode {e['id']}: split must be train, val or test, got {e['split']!r}")
+        c = e["candidates"]
+        if not isinstance(c, list) or not c or not all(_is_int(x) and 0 <= x < 2**31 for x in c):
+            raise InputError(path, f"episode {e['id']}: candidates must be a non-empty list of object ids")
+        if not _is_int(e["answer_index"]) or not 0 <= e["answer_index"] < len(c):
+            raise InputError(path, f"episode {e['id']}: answer_index must be an index into candidates")
+        if not isinstance(e["query_known"], bool):
+            raise InputError(path, f"episode {e['id']}: query_known must be true or false")
     return eps
 
 

@@ -126,9 +126,12 @@ def read_pose_csv(path: str | Path, lenient: bool = False, allow_nan: bool = Tru
 
 def _int(s: str, what: str) -> int:
     try:
-        return int(s)
+        v = int(s)
     except ValueError:
         raise ValueError(f"{what} must be an integer, got {s.strip()!r}") from None
+    if not -2**62 < v < 2**62:
+        raise ValueError(f"{what} {s.strip()[:24]!r} is out of range")
+    return v
 
 
 def _floats(s: str, n: int, what: str) -> list[float]:
@@ -164,6 +167,8 @@ def _parse_pose_line(line: str, allow_nan: bool, rot_tol: float):
             raise ValueError("R or t has an infinite value")
         if not allow_nan:
             raise ValueError("R or t has NaN values")
+        if not (np.isnan(R).all() and np.isnan(t).all()):
+            raise ValueError("R and t must be all NaN (no pose) or all finite, not partly NaN")
     else:
         problem = rotation_problem(R, tol=rot_tol)
         if problem:

@@ -163,7 +163,7 @@ def test_score_suction_and_grasp(tmp_path):
     # bad shapes / values: one line, exit 2
     np.save(pred / "a.npy", np.zeros((10, 10)))
     q = shelftote_cli("score", "suction", "--labels", lab, "--pred", pred)
-    assert q.returncode == 2 and "a.png" in q.stderr and "Traceback" not in q.stderr
+    assert q.returncode == 2 and "a.npy" in q.stderr and "its label 80x60" in q.stderr and "Traceback" not in q.stderr
     np.save(pred / "a.npy", np.full((60, 80), 2.0))
     q = shelftote_cli("score", "suction", "--labels", lab, "--pred", pred)
     assert q.returncode == 2 and "[0, 1]" in q.stderr
