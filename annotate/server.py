@@ -107,6 +107,8 @@ def make_handler(app: App):
                 self._error(e.status, str(e))
             except (BrokenPipeError, ConnectionResetError):
                 pass
+            except Exception as e:  # never drop the connection: the client gets the reason
+                self._error(500, f"{type(e).__name__}: {e}")
 
         def do_POST(self):
             try:
@@ -131,6 +133,8 @@ def make_handler(app: App):
                 self._error(e.status, str(e))
             except (BrokenPipeError, ConnectionResetError):
                 pass
+            except Exception as e:  # never drop the connection: the client gets the reason
+                self._error(500, f"{type(e).__name__}: {e}")
 
         def _get(self):
             url = urlparse(self.path)

@@ -52,18 +52,60 @@ def confined(root: Path, path: Path) -> Path:
     return path
 
 
-def _json_write(root: Path, path: Path, obj) -> None:
-    with atomic_file(confined(root, path)) as f:
-        json.dump(obj, f, indent=1)
-        f.write("\n")
+def _jsonl(rows: list[dict]) -> str:
+    return "".join(json.dumps(h) + "\n" for h in rows)
+
+
+JOURNAL = "annotations/journal.json"
+SAVED = ("scene_gt.json", "scene_info.json", "annotations/history.jsonl")
+
+
+def commit(root: Path, d: Path, files: dict[str, str]) -> None:
+    """Write `files` ({name relative to d: text}) all or nothing: first the journal (one atomic file holding all
+    of them), then each file (atomically), then the journal goes. A save cut off before the journal is complete
+    changed nothing; one cut off after it is finished by `recover`."""
+    for name in [JOURNAL, *files]:
+        confined(root, d / name)
+    (d / "annotations").mkdir(exist_ok=True)
+    with atomic_file(d / JOURNAL) as f:
+        json.dump(files, f)
+    _apply_journal(root, d, files)
+
+
+def _apply_journal(root: Path, d: Path, files: dict[str, str]) -> None:
+    for name, text in files.items():
+        with atomic_file(confined(root, d / name)) as f:
+            f.write(text)
+    (d / JOURNAL).unlink()
+
+
+def recover(root: Path, d: Path) -> bool:
+    """Finish a save a kill interrupted (its journal is there) and remove stale temporary files; True if a save
+    was finished."""
+    for sub in (d, d / "annotations"):
+        for tmp in sub.glob(".*.partial"):
+            tmp.unlink(missing_ok=True)
+    j = d / JOURNAL
+    if not j.is_file():
+        return False
+    files = json.loads(j.read_text())
+    if set(files) - set(SAVED):
+        raise BadRequest(f"{j}: a journal naming files a save never writes", 500)
+    _apply_journal(root, d, files)
+    return True
 
 
 class SceneStore:
-    """Pose annotation of one canonical dataset."""
+    """Pose annotation of one canonical dataset. Each save changes scene_gt.json, scene_info.json and
+    annotations/history.jsonl together (`commit`); a save a kill interrupted is finished or undone before the
+    scene is next read (`recover`)."""
 
     def __init__(self, root: Path):
         self.ds = Dataset(root)
         self.root = self.ds.root.resolve()
+        for split in self.ds.splits():
+            for sid in self.ds.scene_ids(split):
+                recover(self.root, self.ds.scene_dir(split, sid))
 
     def scene_dir(self, split: str, scene_id: int) -> Path:
         if split not in self.ds.splits() or scene_id not in self.ds.scene_ids(split):
@@ -115,7 +157,10 @@ class SceneStore:
         return [json.loads(l) for l in h.read_text().splitlines() if l.strip()] if h.is_file() else []
 
     def set_pose(self, split: str, scene_id: int, index: int, obj_to_world) -> dict:
-        T = np.asarray(obj_to_world, dtype=np.float64)
+        try:
+            T = np.asarray(obj_to_world, dtype=np.float64)
+        except (ValueError, TypeError):
+            raise BadRequest("obj_to_world must be a 4x4 array of numbers") from None
         if T.shape != (4, 4):
             raise BadRequest(f"obj_to_world must be 4x4, got shape {T.shape}")
         problem = rigid_problem(T, tol=1e-4)
@@ -127,10 +172,8 @@ class SceneStore:
             if not 0 <= index < len(info["objects"]):
                 raise BadRequest(f"object index {index} out of range (scene has {len(info['objects'])})")
             before = info["objects"][index].get("obj_to_world")
-            for name in ("annotations/history.jsonl", "scene_gt.json", "scene_info.json"):  # all or nothing
-                confined(self.root, d / name)
-            self._apply(d, info, index, T.tolist())
-            self._append_history(d, {"time": time.time(), "index": index, "before": before, "after": T.tolist()})
+            hist = self._history(d) + [{"time": time.time(), "index": index, "before": before, "after": T.tolist()}]
+            commit(self.root, d, self._apply(d, info, index, T.tolist()) | {SAVED[2]: _jsonl(hist)})
         return {"ok": True, "history": len(self._history(d))}
 
     def undo(self, split: str, scene_id: int) -> dict:
@@ -141,20 +184,12 @@ class SceneStore:
                 raise BadRequest("nothing to undo", 409)
             last = hist.pop()
             info = json.loads((d / "scene_info.json").read_text())
-            self._apply(d, info, last["index"], last["before"])
-            with atomic_file(confined(self.root, d / "annotations" / "history.jsonl")) as f:
-                f.write("".join(json.dumps(h) + "\n" for h in hist))
+            commit(self.root, d, self._apply(d, info, last["index"], last["before"]) | {SAVED[2]: _jsonl(hist)})
         return {"ok": True, "history": len(hist)}
 
-    def _append_history(self, d: Path, entry: dict) -> None:
-        hist = self._history(d) + [entry]
-        confined(self.root, d / "annotations" / "history.jsonl")
-        (d / "annotations").mkdir(exist_ok=True)
-        with atomic_file(confined(self.root, d / "annotations" / "history.jsonl")) as f:
-            f.write("".join(json.dumps(h) + "\n" for h in hist))
-
-    def _apply(self, d: Path, info: dict, index: int, T) -> None:
-        """Write the object's pose into scene_info.json and rebuild scene_gt.json from the posed objects."""
+    def _apply(self, d: Path, info: dict, index: int, T) -> dict[str, str]:
+        """The object's pose in scene_info.json and scene_gt.json rebuilt from the posed objects: the two files'
+        new texts."""
         info["objects"][index]["obj_to_world"] = T
         posed = [o for o in info["objects"] if o.get("obj_to_world") is not None]
         for g, o in enumerate(info["objects"]):
@@ -173,8 +208,7 @@ class SceneStore:
                 w2c[:3, 3] = np.asarray(c["cam_t_w2c"]) / 1000.0
                 w2c_of[key] = w2c
         gts = scene_gt_json(w2c_of, [(o["obj_id"], o["obj_to_world"]) for o in posed])
-        _json_write(self.root, d / "scene_gt.json", gts)
-        _json_write(self.root, d / "scene_info.json", info)
+        return {SAVED[0]: json.dumps(gts, indent=1) + "\n", SAVED[1]: json.dumps(info, indent=1) + "\n"}
 
 
 class AffordanceStore:

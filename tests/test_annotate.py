@@ -149,6 +149,46 @@ def test_symlinks_never_lead_writes_out_of_the_dataset(tmp_path, server):
     assert list(outside.iterdir()) == []
 
 
+def test_a_save_cut_off_is_finished_at_start_up_and_partials_cleaned(tmp_path):
+    from annotate import store
+
+    root = _dataset(tmp_path)
+    st = store.SceneStore(root)
+    d = root / "test" / "000000"
+    T = np.eye(4)
+    T[:3, 3] = [0.1, 0.2, 0.3]
+    st.set_pose("test", 0, 0, T.tolist())
+    # a second save killed after its journal was written and one of its files renamed
+    info = json.loads((d / "scene_info.json").read_text())
+    T2 = T.copy()
+    T2[0, 3] = 0.5
+    files = st._apply(d, info, 1, T2.tolist()) | {store.SAVED[2]: (d / store.SAVED[2]).read_text() + "{}\n"}
+    with open(d / store.JOURNAL, "w") as f:
+        json.dump(files, f)
+    (d / "scene_gt.json").write_text(files["scene_gt.json"])
+    (d / ".scene_info.json.123.partial").write_text("half")
+    store.SceneStore(root)  # start-up: the journal is replayed
+    assert not (d / store.JOURNAL).exists() and not list(d.glob(".*.partial"))
+    info = json.loads((d / "scene_info.json").read_text())
+    assert info["objects"][1]["obj_to_world"] == T2.tolist()
+    gt = json.loads((d / "scene_gt.json").read_text())
+    assert all(len(v) == sum(o.get("obj_to_world") is not None for o in info["objects"]) for v in gt.values())
+    assert len((d / store.SAVED[2]).read_text().splitlines()) == 2
+
+
+def test_malformed_bodies_get_an_answer(tmp_path, server):
+    base = server(_dataset(tmp_path))
+    url = f"{base}/api/scene/test/0/pose"
+    for body in ({"index": 0, "obj_to_world": "x"}, {"index": 0, "obj_to_world": [[1, 2], [3]]},
+                 {"index": 0, "obj_to_world": None}, {"index": 0, "obj_to_world": {"a": 1}}, {"index": 0},
+                 {"index": -1, "obj_to_world": np.eye(4).tolist()}, {"index": 2 ** 70, "obj_to_world": np.eye(4).tolist()}):
+        code, out = _req(url, body)
+        assert 400 <= code < 500 and "error" in json.loads(out), (body, code, out)
+    for raw in (b"[1, 2]", b"null", b"\xff\xfe", b"{" * 100000):
+        code, out = _req(url, raw=raw)
+        assert 400 <= code < 500 and "error" in json.loads(out), (raw[:10], code, out)
+
+
 def test_two_clients_saving_at_once_never_corrupt(tmp_path, server):
     root = _dataset(tmp_path)
     base = server(root)
