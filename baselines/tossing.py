@@ -12,7 +12,9 @@ the target's distance (regression). The grasp is the argmax over rotations and p
 - `regression-pop`: the same, first pre-trained to output the ballistic speeds of random distances;
 - `residual-physics`: v_hat + delta, delta the throwing module's residual;
 - `residual-physics-width`: residual-physics with the grasp supervised by the grasp's own success (the finger
-  gap) instead of the throw's (the thesis's ablation, Fig. 5.8).
+  gap) instead of the throw's (the thesis's ablation, Fig. 5.8);
+- `residual-physics-drag`: residual-physics trained with the environment's air drag on (for the table with
+  drag, where the ballistic speed falls short and the residual has something to learn, as in the real world).
 
 Learning (thesis, Sec. 5.3): L = L_g + y L_t at the executed pixel and rotation only; L_g binary cross entropy
 of the grasp (label: the throw landed in the target box; for the ablation: the grasp held), L_t the Huber loss
@@ -71,6 +73,7 @@ class TossNetConfig:
     pretrain_steps: int = 300
     objects: str = "seen"
     boxes: str = "train"
+    drag: bool = False  # train with the environment's air drag on
     seed: int = 0
 
     def to_json(self) -> dict:
@@ -83,6 +86,7 @@ VARIANTS = {
     "regression-pop": TossNetConfig(throw="regression", pretrain=True),
     "residual-physics": TossNetConfig(),
     "residual-physics-width": TossNetConfig(grasp_label="width"),
+    "residual-physics-drag": TossNetConfig(drag=True),
 }
 
 
@@ -298,7 +302,7 @@ def train(name: str, out: str | Path, steps: int, cfg: TossNetConfig | None = No
     out = Path(out)
     store = HeightmapStore(out / "heightmaps")
     ck_path = out / "checkpoint.pt"
-    env = TossEnv(env_config or TossConfig(objects=cfg.objects, boxes=cfg.boxes))
+    env = TossEnv(env_config or TossConfig(objects=cfg.objects, boxes=cfg.boxes, drag=cfg.drag))
     agent = Agent(cfg)
     rng = np.random.default_rng(cfg.seed)
     rows: list[dict] = []
@@ -459,4 +463,9 @@ class ResidualPhysics(_ThrowPolicy):
 class ResidualPhysicsWidth(_ThrowPolicy):
     """Residual physics, grasps supervised by the grasp's success instead of the throw's (ablation)."""
     name = "residual-physics-width"
+
+
+class ResidualPhysicsDrag(_ThrowPolicy):
+    """Residual physics trained with air drag on."""
+    name = "residual-physics-drag"
 

@@ -68,7 +68,8 @@ def main(argv: list[str]) -> int:
 
     s = sub.add_parser("throw", help="throwing policies (Tables 5.1, 5.2, 5.5): trial and error in Toss-v0; resumable")
     s.add_argument("--method", required=True, choices=["physics-only", "regression", "regression-pop",
-                                                       "residual-physics", "residual-physics-width"])
+                                                       "residual-physics", "residual-physics-width",
+                                                       "residual-physics-drag"])
     s.add_argument("--steps", type=int, required=True, help="grasp-and-throw steps in all (a resumed run trains up to it)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--save-every", type=int, default=50, help="checkpoint every N steps")

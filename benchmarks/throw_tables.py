@@ -15,6 +15,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 ORDER = ["regression", "regression-pop", "physics-only", "residual-physics", "residual-physics-width"]
 UNSEEN_BOXES = ["regression-pop", "physics-only", "residual-physics"]
+DRAG = ["physics-only", "residual-physics", "residual-physics-drag"]  # evaluated with air drag on
 
 
 def evaluate(method: str, out: Path, steps: int, extra: list[str], tag: str) -> dict:
@@ -44,7 +45,7 @@ def main() -> None:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     trained, curves = {}, {}
-    for m in ORDER:
+    for m in ORDER + ["residual-physics-drag"]:
         folder = default_checkpoint(m).parent
         trained[m] = json.loads((folder / "manifest.json").read_text())["steps"]
         log = json.loads((folder / "training.json").read_text())
@@ -54,6 +55,7 @@ def main() -> None:
     tossing.plot_learning_curve(ROOT / "benchmarks" / "figures" / "throw-learning-curves.png", curves)
     res = {m: evaluate(m, out, a.steps, [], "train") for m in ORDER}
     uns = {m: evaluate(m, out, a.steps, ["--objects", "seen", "--boxes", "unseen"], "unseen-boxes") for m in UNSEEN_BOXES}
+    drag = {m: evaluate(m, out, a.steps, ["--objects", "balls,seen", "--drag"], "drag") for m in DRAG}
     cols = ref.THROW_COLUMNS
     names = {"regression-pop": "regression-PoP"}
 
@@ -72,7 +74,8 @@ def main() -> None:
               ("regression-PoP above regression (seen)", g("regression-pop", "seen") > g("regression", "seen"))]
     summary = {"trained_steps": trained, "throw": {m: {c: r["per_set"][c]["throw_success"] for c in cols}
                                                    for m, r in res.items()},
-               "unseen_boxes": {m: r["overall"]["throw_success"] for m, r in uns.items()}}
+               "unseen_boxes": {m: r["overall"]["throw_success"] for m, r in uns.items()},
+               "drag": {m: {c: r["per_set"][c]["throw_success"] for c in ("balls", "seen")} for m, r in drag.items()}}
     print(json.dumps(summary))
     if a.readme:
         sys.path.insert(0, os.path.dirname(__file__))
@@ -86,7 +89,11 @@ def main() -> None:
                 f"set (`python benchmarks/throw_tables.py OUT --steps {a.steps} --readme`).\n\nThrowing success, % "
                 f"(Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\nGrasping success, % (Table 5.2):\n\n"
                 f"{table('grasp_success', ref.TABLE_5_2)}\n\nThrowing to the unseen box locations, seen objects, % "
-                f"(Table 5.5):\n\n{un}\n\nThe thesis's directions: "
+                f"(Table 5.5):\n\n{un}\n\nWith air drag (beyond the original simulation; throwing success, %):\n\n"
+                + "\n".join(["| method | balls | seen |", "|---|---|---|"]
+                            + [f"| {m} | {fmt(r['per_set']['balls']['throw_success'])} | "
+                               f"{fmt(r['per_set']['seen']['throw_success'])} |" for m, r in drag.items()])
+                + "\n\nThe thesis's directions: "
                 + "; ".join(f"{n}: {'yes' if ok else 'no'}" for n, ok in checks)
                 + ".\n\nLearning curves: `benchmarks/figures/throw-learning-curves.png`.")
         readme.update("throw-tables", text)
