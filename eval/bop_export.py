@@ -51,8 +51,7 @@ def main(argv: list[str]) -> int:
     p.add_argument("--out", required=True, help="output folder")
     a = p.parse_args(argv)
     ds = Dataset(a.dataset)
-    if a.split not in ds.splits():
-        raise InputError(a.dataset, f"no split {a.split!r} (have {', '.join(ds.splits()) or 'none'})")
+    ds.require_split(a.split)
     est, _ = read_pose_csv(a.pred)
     from .task_pose import check_predictions_against
 

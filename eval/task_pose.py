@@ -323,8 +323,7 @@ def score_pose(gt_src, pred_csv, models_info_path, metric: str, errors_csv=None,
     ds = None
     if Path(gt_src).is_dir():
         ds = Dataset(gt_src)
-        if split not in ds.splits():
-            raise InputError(gt_src, f"no split {split!r} (have {', '.join(ds.splits()) or 'none'})")
+        ds.require_split(split)
         gt, _ = pose_ground_truth(ds, split)
         models_info_path = models_info_path or ds.root / "models" / "models_info.json"
     else:
@@ -410,8 +409,7 @@ class PoseTask:
 
     def evaluate(self, args, method, out) -> dict:
         ds = Dataset(args.dataset)
-        if args.split not in ds.splits():
-            raise InputError(args.dataset, f"no split {args.split!r} (have {', '.join(ds.splits()) or 'none'})")
+        ds.require_split(args.split)
         if method:
             est = run_pose_method(ds, args.split, method)
         else:

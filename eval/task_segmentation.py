@@ -182,8 +182,7 @@ class SegmentationTask:
         import json
 
         ds = Dataset(args.dataset)
-        if args.split not in ds.splits():
-            raise InputError(args.dataset, f"no split {args.split!r} (have {', '.join(ds.splits()) or 'none'})")
+        ds.require_split(args.split)
         root = run_segmentation_method(ds, args.split, method, out) if method else Path(args.predictions)
         result = evaluate_segmentation(ds, args.split, root, with_coco=not args.no_coco)
         result["dataset_sha256"] = ds.metadata_hash()

@@ -218,6 +218,8 @@ class Dataset:
         self.root = Path(root)
         if not self.root.is_dir():
             raise InputError(self.root, "dataset folder not found")
+        if not (self.root / "dataset_info.json").is_file() and (self.root / "canonical" / "dataset_info.json").is_file():
+            self.root = self.root / "canonical"  # a download's root: its converted dataset
         info_path = self.root / "dataset_info.json"
         if not info_path.is_file():
             if (self.root / ".convert.json").is_file():
@@ -241,6 +243,15 @@ class Dataset:
 
     def splits(self) -> list[str]:
         return [s for s in self.info.get("splits", []) if (self.root / s).is_dir()]
+
+    def require_split(self, split: str) -> list[int]:
+        """The scene ids of `split`; one line naming the dataset when it has no such split or no scene in it."""
+        if split not in self.splits():
+            raise InputError(self.root, f"no split {split!r} (have {', '.join(self.splits()) or 'none'})")
+        ids = self.scene_ids(split)
+        if not ids:
+            raise InputError(self.root, f"split {split!r} has no scenes (nothing to evaluate)")
+        return ids
 
     def scene_ids(self, split: str) -> list[int]:
         d = self.root / split

@@ -59,6 +59,16 @@ def _cmd_convert(a) -> int:
     return 0
 
 
+def heightmap_preview(color, height):
+    """The color heightmap beside its heights (viridis, 0 to the 99th percentile of the objects' heights)."""
+    import cv2
+    import numpy as np
+
+    top = float(np.percentile(height[height > 0], 99)) if (height > 0).any() else 0.1
+    h = (np.clip(height / max(top, 1e-3), 0, 1) * 255).astype(np.uint8)
+    return np.concatenate([color, cv2.applyColorMap(h, cv2.COLORMAP_VIRIDIS)[:, :, ::-1]], 1)
+
+
 def _cmd_heightmap(a) -> int:
     import numpy as np
 
@@ -79,6 +89,7 @@ def _cmd_heightmap(a) -> int:
     with atomic_dir(out, overwrite=True) as tmp:
         images.write_color(tmp / "heightmap.color.png", color)
         images.write_png(tmp / "heightmap.depth.png", images.encode_deci_mm(height))
+        images.write_color(tmp / "heightmap.preview.png", heightmap_preview(color, height))
     h = height[height > 0]
     print(f"{out}: heightmap {height.shape[1]}x{height.shape[0]} at 2 mm, {len(h)} pixels above the bin floor"
           + (f", heights {np.percentile(h, 5) * 100:.1f}-{np.percentile(h, 95) * 100:.1f} cm (5-95 %)" if len(h) else ""))
@@ -156,7 +167,11 @@ def _cmd_download(a) -> int:
     except dl.DownloadError as e:
         print(f"shelftote: {e}", file=sys.stderr)
         return 1
-    print(root)
+    # the path to use: the converted dataset where the record converts, else the files as they came
+    for sub in ("canonical", "extracted", "raw"):
+        if (root / sub).is_dir():
+            print(root / sub)
+            break
     return 0
 
 
@@ -207,7 +222,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("heightmap", help="ARC 2017 heightmap from a capture folder")
     s.add_argument("capture", help="folder with input-K.*, background-K.*, camera-K.*, bin-position.txt")
-    s.add_argument("out", help="output folder (heightmap.color.png, heightmap.depth.png in 1e-4 m)")
+    s.add_argument("out", help="output folder (heightmap.color.png, heightmap.depth.png in 1e-4 m, "
+                               "heightmap.preview.png to look at)")
     s.add_argument("--fill-missing", action="store_true", help="fill holes seen by no camera at 3 cm")
     s.add_argument("--overwrite", action="store_true", help="replace an existing, non-empty output folder")
     s.set_defaults(fn=_cmd_heightmap)

@@ -9,9 +9,10 @@ import subprocess
 import sys
 
 PACKAGES = [("numpy", "core"), ("scipy", "core"), ("opencv-python-headless", "core"), ("open3d", "core"),
-            ("trimesh", "core"), ("pillow", "core"), ("rich", "core"), ("scikit-image", "core"),
-            ("sapien", "sim"), ("mani-skill", "sim"), ("torch", "models"), ("ray", "dist"),
-            ("pytest", "dev")]
+            ("trimesh", "core"), ("pillow", "core"), ("rich", "core"), ("pyyaml", "core"), ("scikit-image", "core"),
+            ("matplotlib", "core"), ("pycocotools", "core"), ("sapien", "sim"), ("mani-skill", "sim"),
+            ("gymnasium", "sim"), ("coacd", "sim"), ("torch", "models"), ("pycolmap", "models"), ("ray", "dist"),
+            ("pytest", "dev"), ("selenium", "dev")]
 
 VULKAN_HELP = ("install Mesa's lavapipe Vulkan driver (Mesa >= 24.3): on Debian 12 add the bookworm-backports "
                "suite to /etc/apt/sources.list.d/debian.sources and run `apt-get install -t bookworm-backports "
@@ -61,6 +62,13 @@ def report(check_vulkan: bool = True) -> tuple[list[tuple[str, str, str]], bool]
     except OSError as e:
         rows.append(("open3d import", "fails", f"{e}; on Debian: apt-get install libusb-1.0-0"))
         core_ok = False
+    try:
+        from annotate.server import front_end_problem
+
+        problem = front_end_problem()
+        rows.append(("annotation front end", "missing" if problem else "ok", problem or "three.js"))
+    except ImportError:
+        rows.append(("annotation front end", "missing", "the annotate package is not installed"))
     if check_vulkan:
         ok, detail = vulkan_status()
         rows.append(("vulkan (SAPIEN)", "ok" if ok else "unusable", detail if ok else f"{detail}; {VULKAN_HELP}"))

@@ -293,9 +293,12 @@ def test_file_mirror_from_shared_and_verify(tmp_path):
     p = subprocess.run([sys.executable, "-m", "shelftote.cli", "download", "apc2016-sample", "--dest", str(tmp_path / "d"),
                         "--mirror", mirror.as_uri()], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
-    p = subprocess.run([sys.executable, "-m", "shelftote.cli", "info", str(tmp_path / "d" / "apc2016-sample" / "canonical"),
-                        "--json"], capture_output=True, text=True)
-    assert json.loads(p.stdout)["frames"] == 15
+    # the printed path is the converted dataset; info takes it, and the download's root too
+    assert p.stdout.strip() == str(tmp_path / "d" / "apc2016-sample" / "canonical")
+    for where in (p.stdout.strip(), tmp_path / "d" / "apc2016-sample"):
+        q = subprocess.run([sys.executable, "-m", "shelftote.cli", "info", str(where), "--json"], capture_output=True,
+                           text=True)
+        assert json.loads(q.stdout)["frames"] == 15, q.stderr
     p = subprocess.run([sys.executable, "-m", "shelftote.cli", "verify", "apc2016-sample", "--dest", str(tmp_path / "d")],
                        capture_output=True, text=True)
     assert p.returncode == 0 and "all files verified" in p.stdout

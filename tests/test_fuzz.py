@@ -210,3 +210,13 @@ def test_generator_out_that_is_a_file(tmp_path, capsys):
         err = capsys.readouterr().err
         assert rc == 2 and one_line(err, str(a_file)), (argv, err)
     assert a_file.read_text() == "x"
+
+
+def test_eval_on_an_empty_split_says_so(dataset, tmp_path, capsys):
+    import shutil
+
+    root = tmp_path / "ds"
+    shutil.copytree(dataset, root)
+    shutil.rmtree(root / "test" / "000000")
+    rc, _, err = run(["eval", "--task", "pose", "--dataset", root, "--method", "pose-icp-gtseg"], capsys)
+    assert rc == 2 and one_line(err, str(root)) and "no scenes" in err, err

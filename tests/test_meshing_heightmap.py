@@ -93,6 +93,8 @@ def test_real_capture_heightmap(tmp_path):
 
     dep = cv2.imread(str(out / "heightmap.depth.png"), cv2.IMREAD_UNCHANGED)
     assert dep.dtype == np.uint16 and dep.shape == (224, 320)
+    prev = cv2.imread(str(out / "heightmap.preview.png"))
+    assert prev.shape == (224, 640, 3) and prev[:, 320:].std() > 5
     assert np.allclose(dep / 10000.0, h, atol=6e-5)
 
 
