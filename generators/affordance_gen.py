@@ -313,11 +313,13 @@ def config_from(path: str | None, overrides: dict) -> AffordanceConfig:
     for k in sorted(raw):
         if k not in known:
             raise InputError(path, f"unknown config key {k!r} (known: {', '.join(sorted(known))})")
+    executor.check_types(path, AffordanceConfig(), {k: v for k, v in raw.items() if k not in sub})
     for k, cls in sub.items():
         val = raw.get(k) or {}
         names = {f.name for f in dataclasses.fields(cls)}
         if not isinstance(val, dict) or set(val) - names:
             raise InputError(path, f"{k}: unknown keys {sorted(set(val) - names)} (known: {', '.join(sorted(names))})")
+        executor.check_types(path, cls(), val, f"{k}.")
         raw[k] = cls(**val)
     cfg = AffordanceConfig(**raw)
     if cfg.scenes < 0 or cfg.suction_trials < 0 or cfg.grasp_trials < 0:
@@ -334,9 +336,9 @@ class AffordanceGenerator:
     @staticmethod
     def describe() -> str:
         return (__doc__ or "").strip() + ("\n\nOptions: --scenes N --seed S --out DIR [--suction-trials N] "
-                                          "[--grasp-trials N] [--workers K] [--backend local|ray] [--config FILE.yaml] "
-                                          "(keys: suction_trials, grasp_trials, suction: {...}, gripper: {...}, "
-                                          "sensor: {...})")
+                                          "[--grasp-trials N] [--workers K] [--backend local|ray] [--config FILE.yaml]"
+                                          "\n\nThe config (YAML for --config; these are the defaults):\n\n"
+                                          + executor.config_yaml(AffordanceConfig()))
 
     @staticmethod
     def main(argv: list[str]) -> int:

@@ -75,6 +75,43 @@ def read_config(path: str | None, overrides: dict) -> dict:
     return raw
 
 
+def check_types(path, defaults, raw: dict, prefix: str = "") -> None:
+    """Each value of a YAML config mapping of the type its key's default has in the dataclass instance
+    `defaults` (bool, int, float, str, a list for tuples; nested dataclasses as mappings, checked the same way)."""
+    import dataclasses
+
+    for k, v in raw.items():
+        d = getattr(defaults, k)
+        if dataclasses.is_dataclass(d):
+            if not isinstance(v, dict):
+                raise InputError(path, f"{prefix}{k}: expected a mapping, got {type(v).__name__} {v!r}")
+            check_types(path, d, v, f"{prefix}{k}.")
+            continue
+        ok = (isinstance(v, bool) if isinstance(d, bool) else
+              (isinstance(v, int) and not isinstance(v, bool)) if isinstance(d, int) else
+              (isinstance(v, (int, float)) and not isinstance(v, bool)) if isinstance(d, float) else
+              isinstance(v, str) if isinstance(d, str) else
+              isinstance(v, (list, tuple)) if isinstance(d, tuple) else True)
+        if not ok:
+            raise InputError(path, f"{prefix}{k}: expected {type(d).__name__}, got {type(v).__name__} {v!r}")
+
+
+def config_yaml(cfg) -> str:
+    """A dataclass config as the YAML `--config` takes (tuples as lists, None as null)."""
+    import dataclasses
+
+    import yaml
+
+    def plain(o):
+        if isinstance(o, dict):
+            return {k: plain(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [plain(v) for v in o]
+        return o
+
+    return yaml.safe_dump(plain(dataclasses.asdict(cfg)), sort_keys=False, default_flow_style=None)
+
+
 def _manifest_files(out: Path, index: int) -> dict | None:
     m = out / "manifest" / f"{index:06d}.json"
     if not m.is_file():

@@ -67,15 +67,8 @@ def config_from(path: str | None, overrides: dict) -> GenConfig:
         if lv not in LEVELS:
             raise InputError(path, f"clutter level {lv!r} is not one of {', '.join(LEVELS)}")
     defaults = GenConfig()
-    for k, v in raw.items():  # YAML values of the type the key takes
-        d = getattr(defaults, k)
-        ok = (isinstance(v, bool) if isinstance(d, bool) else
-              (isinstance(v, int) and not isinstance(v, bool)) if isinstance(d, int) else
-              (isinstance(v, (int, float)) and not isinstance(v, bool)) if isinstance(d, float) else
-              isinstance(v, str) if isinstance(d, str) else
-              isinstance(v, (list, tuple)) if isinstance(d, tuple) else True)
-        if not ok:
-            raise InputError(path, f"{k}: expected {type(d).__name__}, got {type(v).__name__} {v!r}")
+    executor.check_types(path, defaults, {k: v for k, v in raw.items() if k != "sensor"})
+    executor.check_types(path, SensorConfig(), sensor, "sensor.")
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", raw.get("split", defaults.split)):
         raise InputError(path, f"split must be a plain name (letters, digits, - and _), got {raw['split']!r}")
     if "plan" in raw:
@@ -190,12 +183,10 @@ class ShelfToteGenerator:
 
     @staticmethod
     def describe() -> str:
-        fields = "\n".join(f"  {f.name}: {f.default if f.default is not dataclasses.MISSING else '(see sensor)'}"
-                           for f in dataclasses.fields(GenConfig) if f.name != "sensor")
-        sensor = "\n".join(f"    {f.name}: {f.default}" for f in dataclasses.fields(SensorConfig))
-        return (f"shelftote: {ShelfToteGenerator.summary}.\n\nConfig keys (YAML, --config) and defaults:\n{fields}\n"
-                f"  sensor:\n{sensor}\n\nOutput: a canonical dataset (BOP scenewise + scene_info.json), one folder per "
-                "scene index, manifest/ with file hashes; re-running the same command resumes.")
+        return (f"shelftote: {ShelfToteGenerator.summary}.\n\nThe config (YAML for --config; these are the defaults):"
+                f"\n\n{executor.config_yaml(GenConfig())}\nOutput: a canonical dataset (BOP scenewise + "
+                "scene_info.json), one folder per scene index, manifest/ with file hashes; re-running the same command "
+                "resumes.")
 
     @staticmethod
     def main(argv: list[str]) -> int:

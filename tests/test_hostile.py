@@ -55,16 +55,24 @@ def test_atomic_writers_respect_the_umask(tmp_path):
 
 
 def test_generator_config_cannot_escape_out_or_take_wrong_types(tmp_path):
-    for text, msg in (("split: ../escaped\n", "split must be a plain name"),
-                      ("split: a/b\n", "split must be a plain name"),
+    import pytest
+
+    from generators import shelftote_gen
+    from shelftote.errors import InputError
+
+    cfg = tmp_path / "c.yaml"
+    for text, msg in (("split: a/b\n", "split must be a plain name"),
                       ("scenes: many\n", "scenes: expected int"),
                       ("use_scans: 3\n", "use_scans: expected bool"),
-                      ("shelf_fraction: [1]\n", "shelf_fraction: expected float")):
-        cfg = tmp_path / "c.yaml"
+                      ("shelf_fraction: [1]\n", "shelf_fraction: expected float"),
+                      ("sensor:\n  speckle: lots\n", "sensor.speckle: expected float")):
         cfg.write_text(text)
-        r = _generators("run", "shelftote", "--out", tmp_path / "out", "--config", cfg)
-        assert r.returncode == 2 and msg in r.stderr and len(r.stderr.strip().splitlines()) == 1, (text, r.stderr)
-        assert not (tmp_path / "escaped").exists() and not (tmp_path / "out").exists()
+        with pytest.raises(InputError, match=msg.replace("[", r"\[")):
+            shelftote_gen.config_from(str(cfg), {})
+    cfg.write_text("split: ../escaped\n")  # end to end: one line, exit 2, nothing written
+    r = _generators("run", "shelftote", "--out", tmp_path / "out", "--config", cfg)
+    assert r.returncode == 2 and "split must be a plain name" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "escaped").exists() and not (tmp_path / "out").exists()
 
 
 def _generators(*args):
@@ -110,3 +118,20 @@ def test_heightmap_refuses_bad_intrinsics_and_bin_position(tmp_path):
         r = shelftote_cli("heightmap", cap, tmp_path / f"out-{cap.name}")
         assert r.returncode == 2 and name in r.stderr and msg in r.stderr, r.stderr
         assert not (tmp_path / f"out-{cap.name}").exists()
+
+
+def test_describe_prints_a_config_that_config_accepts(tmp_path):
+    from generators import affordance_gen, executor, shelftote_gen
+
+    for mod, cls in ((shelftote_gen, shelftote_gen.GenConfig), (affordance_gen, affordance_gen.AffordanceConfig)):
+        p = tmp_path / f"{mod.__name__}.yaml"
+        p.write_text(executor.config_yaml(cls()))
+        assert mod.config_from(str(p), {}) == cls()
+    p = tmp_path / "bad.yaml"
+    p.write_text("suction:\n  cup_radius_m: wide\n")
+    import pytest
+
+    from shelftote.errors import InputError
+
+    with pytest.raises(InputError, match="suction.cup_radius_m: expected float"):
+        affordance_gen.config_from(str(p), {})
