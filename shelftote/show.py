@@ -54,14 +54,16 @@ def silhouette(vertices_m: np.ndarray, faces: np.ndarray, obj_to_cam: np.ndarray
 def draw_frame(scene: Scene, frame: Frame, models: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
                alpha: float = 0.45) -> np.ndarray:
     """HxWx3 RGB picture: the color image, labels or visible masks tinted, model outlines, object axes, legend."""
+    from .constants import N_OBJECTS
+
     img = frame.color.copy()
-    colors = palette(max(len(scene.objects), 1))
+    colors = palette(N_OBJECTS + 1)  # by object id: the same object the same color in every picture
     label = frame.label
     tint = np.zeros_like(img)
     covered = np.zeros(img.shape[:2], bool)
     obj_color = {}
-    for k, inst in enumerate(scene.objects):
-        obj_color.setdefault(inst.obj_id, colors[k])
+    for inst in scene.objects:
+        obj_color.setdefault(inst.obj_id, colors[inst.obj_id % len(colors)])
     if label is not None:
         for oid, c in obj_color.items():
             m = label == oid

@@ -25,3 +25,18 @@ def test_generators_cli_lists():
     assert p.returncode == 0
     p = subprocess.run(["generators", "run", "no-such-generator"], capture_output=True, text=True)
     assert p.returncode == 2 and "unknown generator" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_show_gives_an_object_one_color_whatever_the_order():
+    import numpy as np
+
+    from shelftote.show import draw_frame
+    from tests.helpers import tiny_scene
+
+    sc = tiny_scene(0)
+    a = draw_frame(sc, sc.frames[0])
+    sc2 = tiny_scene(0)
+    sc2.objects = list(reversed(sc2.objects))  # as predictions sorted by score would reorder them
+    b = draw_frame(sc2, sc2.frames[0])
+    m = sc.frames[0].label == 22
+    assert np.array_equal(a[m], b[m])
