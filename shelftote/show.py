@@ -51,19 +51,23 @@ def silhouette(vertices_m: np.ndarray, faces: np.ndarray, obj_to_cam: np.ndarray
     return mask.view(bool)
 
 
+def object_colors(scene: Scene) -> dict[int, np.ndarray]:
+    """{obj_id: RGB} for the scene's objects, by object id: the same object has the same color in every picture
+    (ground truth and predictions alike), in the scene's object order."""
+    from .constants import N_OBJECTS
+
+    colors = palette(N_OBJECTS + 1)
+    return {inst.obj_id: colors[inst.obj_id % len(colors)] for inst in scene.objects}
+
+
 def draw_frame(scene: Scene, frame: Frame, models: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
                alpha: float = 0.45) -> np.ndarray:
     """HxWx3 RGB picture: the color image, labels or visible masks tinted, model outlines, object axes, legend."""
-    from .constants import N_OBJECTS
-
     img = frame.color.copy()
-    colors = palette(N_OBJECTS + 1)  # by object id: the same object the same color in every picture
     label = frame.label
     tint = np.zeros_like(img)
     covered = np.zeros(img.shape[:2], bool)
-    obj_color = {}
-    for inst in scene.objects:
-        obj_color.setdefault(inst.obj_id, colors[inst.obj_id % len(colors)])
+    obj_color = object_colors(scene)
     if label is not None:
         for oid, c in obj_color.items():
             m = label == oid

@@ -28,15 +28,11 @@ def test_generators_cli_lists():
 
 
 def test_show_gives_an_object_one_color_whatever_the_order():
-    import numpy as np
-
-    from shelftote.show import draw_frame
+    from shelftote.show import object_colors
     from tests.helpers import tiny_scene
 
     sc = tiny_scene(0)
-    a = draw_frame(sc, sc.frames[0])
-    sc2 = tiny_scene(0)
-    sc2.objects = list(reversed(sc2.objects))  # as predictions sorted by score would reorder them
-    b = draw_frame(sc2, sc2.frames[0])
-    m = sc.frames[0].label == 22
-    assert np.array_equal(a[m], b[m])
+    a = {k: tuple(v) for k, v in object_colors(sc).items()}
+    sc.objects = list(reversed(sc.objects))  # as predictions sorted by score would order them
+    b = {k: tuple(v) for k, v in object_colors(sc).items()}
+    assert a == b and len(set(a.values())) == len(a)
