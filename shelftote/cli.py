@@ -271,7 +271,8 @@ PLUGIN_HELP = {"score": "score prediction files (pose, segmentation, suction, gr
                "methods": "list the registered methods",
                "annotate": "local web tools: 6D pose annotator and affordance painter",
                "train": "train a baseline: fcn-seg, suction-fcn, grasp-fcn, recognition, push-grasp, throw",
-               "export-bop-results": "pose estimates as per-image rows named for bop_toolkit (METHOD_DATASET-SPLIT.csv)"}
+               "export-bop-results": "pose estimates as per-image rows named for bop_toolkit (METHOD_DATASET-SPLIT.csv)",
+               "predict": "run a suction, grasp or recognition method on your own images"}
 
 
 def _plugins():
