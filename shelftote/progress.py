@@ -1,4 +1,4 @@
-"""Progress display for long work: items/s and ETA on a terminal, quiet otherwise."""
+"""Progress display for long work: a bar with items/s and ETA on a terminal, a plain line a minute otherwise."""
 
 from __future__ import annotations
 
@@ -8,10 +8,31 @@ from typing import Iterable, Iterator, TypeVar
 T = TypeVar("T")
 
 
+QUIET_EVERY_S = 60.0
+
+
+def _plain(items, total, description, unit):
+    import time
+
+    t0 = last = time.perf_counter()
+    k = 0
+    for x in items:
+        yield x
+        k += 1
+        now = time.perf_counter()
+        if now - last >= QUIET_EVERY_S:
+            last = now
+            rate = k / (now - t0)
+            eta = f", ETA {(total - k) / rate / 60:.1f} min" if total and rate > 0 else ""
+            print(f"{description}: {k}{f'/{total}' if total else ''} {unit}, {rate:.2f} {unit}/s{eta}", file=sys.stderr,
+                  flush=True)
+
+
 def track(items: Iterable[T], total: int | None = None, description: str = "", unit: str = "items") -> Iterator[T]:
-    """Iterate with a rich progress bar (rate and ETA) on stderr when it is a terminal."""
+    """Iterate with a rich progress bar (rate and ETA) on stderr when it is a terminal; otherwise (a log file, a
+    CI job) a plain line every `QUIET_EVERY_S` seconds of work, none for work shorter than that."""
     if not sys.stderr.isatty():
-        yield from items
+        yield from _plain(items, total, description, unit)
         return
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
                                TimeRemainingColumn)

@@ -99,7 +99,7 @@ class TossEnv(Tabletop, _Env):
             H, W = T.HEIGHTMAP_SHAPE
             self.observation_space = spaces.Dict({"color": spaces.Box(0, 255, (H, W, 3), np.uint8),
                                                   "depth": spaces.Box(0.0, 0.3, (H, W), np.float32)})
-            self.action_space = spaces.Box(np.array([0, 0, 0, 0.0]), np.array([15, H - 1, W - 1, 10.0]))
+            self.action_space = spaces.Box(np.array([0, 0, 0, 0], np.float32), np.array([15, H - 1, W - 1, 10], np.float32))
 
     @staticmethod
     def _check(objects: str, boxes: str) -> None:
