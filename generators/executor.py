@@ -123,14 +123,22 @@ def _manifest_files(out: Path, index: int) -> dict | None:
 
 
 def _listed_files_present(root: Path, files: dict | None) -> bool:
-    """A manifest's files (relative to `root`) all exist with their sizes."""
-    return files is not None and all((root / rel).is_file() and (root / rel).stat().st_size == f["size"]
-                                     for rel, f in files.items())
+    """A manifest's files (relative to `root`) all exist with their sizes and sha256 (a file changed after it was
+    written, even by a flipped byte, is made again)."""
+    if files is None:
+        return False
+    for rel, f in files.items():
+        p = root / rel
+        if not p.is_file() or p.stat().st_size != f["size"]:
+            return False
+        if "sha256" in f and hashlib.sha256(p.read_bytes()).hexdigest() != f["sha256"]:
+            return False
+    return True
 
 
 def files_done(out: Path, index: int) -> bool:
     """For flat layouts (one file per index in several folders, as the ARC sets): the manifest of `index`
-    exists and every file it lists has its size."""
+    exists and every file it lists has its size and hash."""
     return _listed_files_present(out, _manifest_files(out, index))
 
 

@@ -57,7 +57,15 @@ def read_pose(path: str | Path) -> np.ndarray:
 
 
 def camera_ids(capture_dir: Path) -> list[int]:
-    ids = sorted(int(p.name.split("-")[1].split(".")[0]) for p in Path(capture_dir).glob("input-*.color.png"))
+    import re
+
+    ids = []
+    for p in Path(capture_dir).glob("input-*.color.png"):
+        m = re.fullmatch(r"input-(\d{1,4})\.color\.png", p.name)
+        if m is None:
+            raise InputError(p, "capture images are named input-<camera number>.color.png")
+        ids.append(int(m.group(1)))
+    ids.sort()
     if not ids:
         raise InputError(capture_dir, "no input-K.color.png files (not an ARC 2017 capture folder)")
     return ids

@@ -8,8 +8,8 @@ Layout under DEST/NAME/: `raw/<relative name>` (the downloaded files; `.part` wh
 Transfers stream in chunks with a progress bar; a partial file resumes with an HTTP Range request (a server that
 ignores Range sends the whole file again, and we start over); size and sha256 are checked before a file gets its
 final name; failed attempts are retried with exponential backoff; a stalled connection times out. `--mirror BASE`
-(or SHELFTOTE_MIRROR) fetches `BASE/NAME/<relative name>` instead of the canonical URL; file:// and http(s)://
-both work."""
+(or SHELFTOTE_MIRROR) fetches `BASE/NAME/<relative name>` instead of the canonical URL; file://, http(s):// and a
+plain folder path all work."""
 
 from __future__ import annotations
 
@@ -65,9 +65,21 @@ def _sha256_of(path: Path) -> str:
     return h.hexdigest()
 
 
+def mirror_base(mirror: str) -> str:
+    """A mirror as a URL: http(s):// and file:// as given; a plain folder path becomes a file:// URL."""
+    if "://" in mirror:
+        if not mirror.startswith(("http://", "https://", "file://")):
+            raise InputError(None, f"--mirror {mirror!r}: only http://, https:// and file:// mirrors (or a folder)")
+        return mirror
+    p = Path(mirror).expanduser()
+    if not p.is_dir():
+        raise InputError(p, "mirror folder not found (--mirror takes a URL or a folder holding <dataset>/<files>)")
+    return p.resolve().as_uri()
+
+
 def _url_for(rec: DatasetRecord, fr: FileRecord, mirror: str | None) -> str:
     if mirror:
-        return f"{mirror.rstrip('/')}/{rec.name}/{fr.name}"
+        return f"{mirror_base(mirror).rstrip('/')}/{rec.name}/{fr.name}"
     return fr.urls[0]
 
 

@@ -220,3 +220,33 @@ def test_eval_on_an_empty_split_says_so(dataset, tmp_path, capsys):
     shutil.rmtree(root / "test" / "000000")
     rc, _, err = run(["eval", "--task", "pose", "--dataset", root, "--method", "pose-icp-gtseg"], capsys)
     assert rc == 2 and one_line(err, str(root)) and "no scenes" in err, err
+
+
+def test_capture_files_misnamed_and_plain_folder_mirror(tmp_path, capsys):
+    import shutil
+
+    cap = tmp_path / "cap"
+    shutil.copytree(shared_path("arc2017", "parallel-jaw-demo"), cap)
+    shutil.copy(cap / "input-0.color.png", cap / "input-x.color.png")
+    rc, _, err = run(["heightmap", cap, tmp_path / "hm"], capsys)
+    assert rc == 2 and one_line(err, "input-x.color.png"), err
+    for mirror, msg in ((tmp_path / "nowhere", "mirror folder not found"), ("ftp://host/x", "only http")):
+        rc, _, err = run(["download", "apc2016-sample", "--dest", tmp_path / "d", "--mirror", mirror], capsys)
+        assert rc == 2 and msg in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_plain_folder_mirror_downloads(tmp_path, capsys):
+    mirror = tmp_path / "mirror"
+    (mirror / "vpg2018").mkdir(parents=True)
+    import shutil
+
+    src = shared_path("vpg2018")
+    for p in src.rglob("*"):
+        if p.is_file():
+            q = mirror / "vpg2018" / p.relative_to(src)
+            q.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy(p, q)
+    rc, out, err = run(["download", "vpg2018", "--dest", tmp_path / "d", "--mirror", mirror], capsys)
+    assert rc == 0, err
+    assert Path(out.strip()) == tmp_path / "d" / "vpg2018" / "raw"
+    assert len(list((tmp_path / "d" / "vpg2018" / "raw" / "test-cases").glob("*.txt"))) == 11

@@ -205,6 +205,15 @@ def test_same_seed_same_bytes_and_resume(two_scenes, tmp_path):
     assert r["skipped"] == 1 and r["generated"] == 1
     assert not list(out.glob(".tmp-*"))
     assert _tree_bytes(out) == _tree_bytes(two_scenes)
+    # a flipped byte in a finished scene: that scene is made again, not kept
+    f = sorted((out / "test" / "000000" / "rgb").glob("*.png"))[0]
+    b = bytearray(f.read_bytes())
+    b[len(b) // 2] ^= 1
+    f.write_bytes(bytes(b))
+    p = _gen(out, "--scenes", 2, "--seed", 5)
+    r = json.loads(p.stdout.strip().splitlines()[-1])
+    assert r["skipped"] == 1 and r["generated"] == 1
+    assert _tree_bytes(out) == _tree_bytes(two_scenes)
     # a different config in the same folder is refused
     p = _gen(out, "--scenes", 2, "--seed", 6)
     assert p.returncode == 2 and "another config" in p.stderr
