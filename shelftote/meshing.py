@@ -9,6 +9,8 @@ scan point. Meshes are cached under `cache_dir()/meshes`, keyed by the scan's sh
 
 from __future__ import annotations
 
+import contextlib
+
 import hashlib
 import json
 from pathlib import Path
@@ -23,6 +25,67 @@ from .paths import cache_dir
 PARAMS = {"voxel_m": 0.002, "closing": 2, "sigma_vox": 1.0, "level": 0.35, "taubin": 10, "faces": 20000, "v": 1}
 
 
+_PLY_SIZES = {b"char": 1, b"uchar": 1, b"int8": 1, b"uint8": 1, b"short": 2, b"ushort": 2, b"int16": 2,
+              b"uint16": 2, b"int": 4, b"uint": 4, b"int32": 4, b"uint32": 4, b"float": 4, b"float32": 4,
+              b"double": 8, b"float64": 8}
+
+
+def _ply_vertex_count(path: Path) -> int:
+    """The vertex count a PLY header declares, after checking that the file holds them all (binary: its size;
+    ASCII: its lines); one line naming the file otherwise."""
+    with open(path, "rb") as f:
+        head = f.read(4096)
+    if not head.startswith(b"ply") or b"end_header" not in head:
+        raise InputError(path, "not a PLY file (no PLY header)")
+    header, _, _ = head.partition(b"end_header")
+    header_len = len(header) + len(b"end_header") + (2 if head[len(header) + 10:len(header) + 12] == b"\r\n" else 1)
+    n, stride, fmt, in_vertex, sized = None, 0, b"", False, True
+    for line in header.splitlines():
+        parts = line.split()
+        if parts[:1] == [b"format"] and len(parts) > 1:
+            fmt = parts[1]
+        elif parts[:1] == [b"element"] and len(parts) == 3:
+            in_vertex = parts[1] == b"vertex"
+            if in_vertex and parts[2].isdigit():
+                n = int(parts[2])
+        elif parts[:1] == [b"property"] and in_vertex:
+            if len(parts) == 3 and parts[1] in _PLY_SIZES:
+                stride += _PLY_SIZES[parts[1]]
+            else:
+                sized = False  # list properties on vertices: no fixed size
+    if n is None:
+        raise InputError(path, "PLY header declares no vertices")
+    size = path.stat().st_size
+    if fmt.startswith(b"binary") and sized and size < header_len + n * stride:
+        raise InputError(path, f"holds {(size - header_len) // max(stride, 1)} of the {n} points its header declares "
+                               "(truncated?)")
+    if fmt == b"ascii":
+        with open(path, "rb") as f:
+            lines = sum(1 for _ in f) - header.count(b"\n") - 1
+        if lines < n:
+            raise InputError(path, f"holds {lines} of the {n} points its header declares (truncated?)")
+    return n
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Silence what C libraries print straight to file descriptor 2 (RPly's "Invalid file format"): the error
+    the caller raises is the one line the user sees."""
+    import os
+    import sys
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
 def read_scan(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     """(Nx3 float64 points in meters, Nx3 uint8 colors or None) from a PLY point cloud."""
     import open3d as o3d
@@ -30,10 +93,16 @@ def read_scan(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "file not found")
-    pc = o3d.io.read_point_cloud(str(path))
+    declared = _ply_vertex_count(path)
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error), _quiet_stderr():
+        pc = o3d.io.read_point_cloud(str(path), format="ply")  # its parse messages: ours below
     pts = np.asarray(pc.points, dtype=np.float64)
     if len(pts) == 0:
-        raise InputError(path, "no points (not a PLY point cloud?)")
+        raise InputError(path, "no points (not a PLY point cloud, or a damaged one)")
+    if len(pts) != declared:
+        raise InputError(path, f"holds {len(pts)} of the {declared} points its header declares (truncated?)")
+    if not np.isfinite(pts).all():
+        raise InputError(path, "points with NaN or infinite coordinates")
     cols = (np.asarray(pc.colors) * 255).round().astype(np.uint8) if pc.has_colors() else None
     return pts, cols
 

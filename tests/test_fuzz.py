@@ -250,3 +250,20 @@ def test_plain_folder_mirror_downloads(tmp_path, capsys):
     assert rc == 0, err
     assert Path(out.strip()) == tmp_path / "d" / "vpg2018" / "raw"
     assert len(list((tmp_path / "d" / "vpg2018" / "raw" / "test-cases").glob("*.txt"))) == 11
+
+
+@pytest.mark.parametrize("case", ["garbage", "truncated"])
+def test_convert_with_damaged_scans(case, tmp_path, capsys):
+    import shutil
+
+    models = tmp_path / "models"
+    shutil.copytree(shared_path("apc2016", "models"), models)
+    for p in (models / "objects").glob("*.ply"):
+        data = p.read_bytes()
+        p.write_bytes(b"ply\ngarbage\x00\x01" if case == "garbage" else data[: len(data) // 50])
+    src = tmp_path / "src"
+    shutil.copytree(shared_path("apc2016", "sample", "scene-0000"), src / "scene-0000")
+    rc, _, err = run(["convert", "apc2016", src, tmp_path / "out", "--models", models, "--venue", "competition"],
+                     capsys)
+    assert rc == 2 and one_line(err, ".ply"), err
+    assert not (tmp_path / "out" / "dataset_info.json").exists()
