@@ -49,7 +49,8 @@ def versions() -> dict:
     import platform
 
     out = {"python": platform.python_version()}
-    for p in ("shelftote", "numpy", "scipy", "opencv-python-headless", "open3d", "torch", "sapien", "pycocotools"):
+    for p in ("shelftote", "numpy", "scipy", "opencv-python-headless", "open3d", "torch", "sapien", "mani-skill",
+              "gymnasium", "coacd", "pycocotools"):
         try:
             out[p] = md.version(p)
         except md.PackageNotFoundError:
