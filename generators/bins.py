@@ -23,12 +23,15 @@ SLAB_M = 0.06  # floor and walls extend this far outwards: thin static boxes let
 
 @dataclass(frozen=True)
 class Box:
-    """A static box: centre (bin frame), half extents, colour (RGBA), name."""
+    """A static box: centre (bin frame), half extents, colour (RGBA), name, and its surface as the depth
+    sensor sees it ("metal": specular, returns depth only near its normal; "foam": black, returns none; see
+    generators/sensor.py)."""
 
     center: tuple[float, float, float]
     half: tuple[float, float, float]
     color: tuple[float, float, float, float]
     name: str
+    surface: str = "matte"
 
 
 def shelf_bin_boxes(bin_id: str) -> list[Box]:
@@ -36,14 +39,20 @@ def shelf_bin_boxes(bin_id: str) -> list[Box]:
     t = WALL_M
     card = (0.75, 0.6, 0.45, 1.0)  # cardboard-coloured divider walls
     metal = (0.55, 0.57, 0.6, 1.0)  # the shelf's metal floor
+    foam = (0.08, 0.08, 0.09, 1.0)
     s = SLAB_M
     return [
-        Box((d / 2, 0, -s / 2), (d / 2 + t, w / 2 + t, s / 2), metal, "floor"),
+        Box((d / 2, 0, -s / 2), (d / 2 + t, w / 2 + t, s / 2), metal, "floor", "metal"),
         Box((d + s / 2, 0, h / 2), (s / 2, w / 2 + s, h / 2 + t), card, "back"),
         Box((d / 2, -w / 2 - s / 2, h / 2), (d / 2 + t, s / 2, h / 2 + t), card, "left"),
         Box((d / 2, w / 2 + s / 2, h / 2), (d / 2 + t, s / 2, h / 2 + t), card, "right"),
         Box((d / 2, 0, h + s / 2), (d / 2 + t, w / 2 + s, s / 2), card, "top"),
-        Box((-t / 2, 0, -0.02), (t / 2, w / 2 + t, 0.02), metal, "lip"),
+        Box((-t / 2, 0, -0.02), (t / 2, w / 2 + t, 0.02), metal, "lip", "metal"),
+        # as the sample scene's frames show the shelf: the lip of the bin above across the top of the opening
+        # (metal), and black foam pads on the front edges of the dividers' upper half (they return no depth)
+        Box((-t / 2, 0, h + 0.02), (t / 2, w / 2 + s, 0.02), metal, "top-lip", "metal"),
+        Box((-t, -w / 2, 0.75 * h), (t, 0.06, 0.25 * h), foam, "pad-left", "foam"),
+        Box((-t, w / 2, 0.75 * h), (t, 0.06, 0.25 * h), foam, "pad-right", "foam"),
     ]
 
 

@@ -14,6 +14,17 @@ from shelftote.camera import Intrinsics
 
 REALSENSE = Intrinsics(615.0, 615.0, 319.5, 239.5, 640, 480)
 
+# The RealSense's own depth camera as the APC 2016 system recorded it (the sample scene's cam.info.txt, "Depth
+# camera intrinsic matrix" and "Depth-to-color camera extrinsic matrix"): the APC depth PNGs are this camera's
+# image re-projected into the color camera (sensor.register_depth). DEPTH_TO_COLOR maps depth-camera points
+# (m, OpenCV axes) into the color camera's frame, so the depth camera sits at cam_to_world @ DEPTH_TO_COLOR.
+REALSENSE_DEPTH = Intrinsics(477.584259, 477.584167, 314.188080, 245.884354, 640, 480)
+DEPTH_TO_COLOR = np.array([
+    [9.99997556e-01, 1.12038769e-03, -1.88242714e-03, 2.57000010e-02],
+    [-1.10958668e-03, 9.99982953e-01, 5.72911976e-03, -7.33263500e-04],
+    [1.88881392e-03, -5.72701730e-03, 9.99981821e-01, 4.27287677e-03],
+    [0.0, 0.0, 0.0, 1.0]])
+
 
 def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     """4x4 camera-to-frame pose (OpenCV axes) at `eye` looking at `target`."""

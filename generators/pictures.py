@@ -48,10 +48,19 @@ def sapien_pose(T):
     return sapien.Pose(np.asarray(T, dtype=np.float64))
 
 
-def add_camera(scene, name: str, intr, near: float = 0.02, far: float = 5.0):
-    """A SAPIEN camera with these pinhole intrinsics (OpenCV convention)."""
+def add_camera(scene, name: str, intr, near: float = 0.02, far: float = 5.0, shader: str = "default"):
+    """A SAPIEN camera with these pinhole intrinsics (OpenCV convention). `shader`: SAPIEN's shader pack for
+    it ("trivial": positions and actor ids only, for a depth-only camera; see fetch_depth_picture)."""
+    import sapien
+
     configure()
-    cam = scene.add_camera(name, intr.width, intr.height, 1.0, near, far)
+    if shader != "default":
+        sapien.render.set_camera_shader_dir(shader)
+    try:
+        cam = scene.add_camera(name, intr.width, intr.height, 1.0, near, far)
+    finally:
+        if shader != "default":
+            sapien.render.set_camera_shader_dir("default")
     cam.set_focal_lengths(intr.fx, intr.fy)
     cam.set_principal_point(intr.cx + 0.5, intr.cy + 0.5)  # SAPIEN's pixel centres sit at +0.5
     return cam
@@ -65,6 +74,14 @@ def set_view(cam, cam_to_world: np.ndarray) -> None:
 def fetch_pictures(cam) -> dict:
     """The renderer's pictures of the camera's last take_picture (waits for them)."""
     return {k: cam.get_picture(k) for k in FETCHED}
+
+
+def fetch_depth_picture(cam) -> dict:
+    """A "trivial"-shader camera's last picture: depth (HxW float32 m, camera-frame z, 0 where nothing was
+    hit), points (HxWx3 float32, OpenGL camera axes) and seg (actor per_scene_id per pixel)."""
+    pos = cam.get_picture("Position")
+    return {"depth": np.subtract(np.float32(0), pos[..., 2]), "points": pos[..., :3],
+            "seg": cam.get_picture("Segmentation")[..., 1]}
 
 
 _FLIP = np.array([[1, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 0]], np.float32)  # OpenGL camera axes -> OpenCV

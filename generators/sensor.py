@@ -1,5 +1,17 @@
 """A depth-sensor model and robot camera-pose error, switchable (pure numpy, seeded).
 
+Registered depth (`registered`, the default): as the APC 2016 system's RealSense made its depth images, the
+depth is rendered from the sensor's own depth camera (`cameras.REALSENSE_DEPTH`, at `cameras.DEPTH_TO_COLOR`
+from the color camera), the noise and dropout below are applied there, and the result is re-projected into the
+color camera (`register_depth`: each depth pixel to its nearest color pixel, the nearest surface winning, no
+hole filling). The coarser depth camera leaves a fine grid of color pixels no depth point lands on, and the
+2.6 cm baseline between the cameras leaves occlusion shadows beside near objects, as in the real frames. The
+sensor sees only to `max_range_m` (with `missing_depth`). Off, depth is the color camera's own (the earlier model).
+
+Surfaces drop out by material (`register_depth`'s callers pass the masks): `no_depth` products and black foam
+return nothing; specular metal (the shelf's floor and lips) returns the projector's light only when seen
+within `metal_deg` of its normal.
+
 Depth: axial noise growing with distance, sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m (Nguyen, Izadi, Lovell,
 "Modeling Kinect Sensor Noise", 3DIMPVT 2012); missing depth where the surface is seen at a grazing angle
 (> 75 degrees from the viewing ray), along depth discontinuities (> 2 cm, each pixel dropped with p = 0.5),
@@ -31,6 +43,9 @@ class SensorConfig:
     calib_trans_m: float = 0.003
     view_rot_deg: float = 0.1
     view_trans_m: float = 0.001
+    registered: bool = True
+    max_range_m: float = 1.5
+    metal_deg: float = 10.0
 
 
 def sigma_z(z: np.ndarray) -> np.ndarray:
@@ -47,6 +62,30 @@ def surface_normals(points: np.ndarray) -> np.ndarray:
     norm = np.linalg.norm(n, axis=2, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(norm > 0, n / norm, 0.0)
+
+
+def points_view_cosine(points: np.ndarray) -> np.ndarray:
+    """HxW |cos| of the angle between each pixel's surface normal (central differences of the organised HxWx3
+    camera-frame point image, any axes with the camera at the origin) and its viewing ray (the point itself);
+    0 at the border and where the normal or the point is undefined. float32 passes, component by component."""
+    p = np.asarray(points)
+    h, w = p.shape[:2]
+    X, Y, Z = (np.ascontiguousarray(p[..., k], dtype=np.float32) for k in range(3))
+    ax, ay, az = (P[1:-1, 2:] - P[1:-1, :-2] for P in (X, Y, Z))  # d/dx
+    bx, by, bz = (P[2:, 1:-1] - P[:-2, 1:-1] for P in (X, Y, Z))  # d/dy
+    cx, cy, cz = X[1:-1, 1:-1], Y[1:-1, 1:-1], Z[1:-1, 1:-1]
+    nx = ay * bz
+    nx -= az * by
+    ny = az * bx
+    ny -= ax * bz
+    nz = ax * by
+    nz -= ay * bx
+    dot = np.abs(nx * cx + ny * cy + nz * cz)
+    norm = np.sqrt((nx * nx + ny * ny + nz * nz) * (cx * cx + cy * cy + cz * cz))
+    out = np.zeros((h, w), np.float32)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out[1:-1, 1:-1] = np.where(norm > 0, dot / norm, np.float32(0))
+    return out
 
 
 def _rays(intr: Intrinsics) -> np.ndarray:
@@ -93,10 +132,12 @@ def standard_normal(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndar
 
 
 def apply_depth_model(depth_m: np.ndarray, intr: Intrinsics, no_depth_mask: np.ndarray | None,
-                      rng: np.random.Generator, cfg: SensorConfig, view_cos: np.ndarray | None = None) -> np.ndarray:
+                      rng: np.random.Generator, cfg: SensorConfig, view_cos: np.ndarray | None = None,
+                      metal_mask: np.ndarray | None = None) -> np.ndarray:
     """Clean HxW depth (meters, 0 = nothing) -> sensor depth. `view_cos`: HxW `view_cosine` of the renderer's
-    normals where it gives them; otherwise it is computed from normals estimated on the depth. Whole-image
-    float32 passes: one normal and one uniform draw per pixel, no gathers."""
+    normals where it gives them; otherwise it is computed from normals estimated on the depth. `metal_mask`:
+    HxW pixels of specular metal, kept only within `cfg.metal_deg` of their normal (with `missing_depth`).
+    Whole-image float32 passes: one normal and one uniform draw per pixel, no gathers."""
     import cv2
 
     clean = np.asarray(depth_m, dtype=np.float32)
@@ -122,11 +163,36 @@ def apply_depth_model(depth_m: np.ndarray, intr: Intrinsics, no_depth_mask: np.n
         edge &= u < 0.5
         keep &= ~edge
         keep &= u <= 1.0 - cfg.speckle
+        keep &= clean <= np.float32(cfg.max_range_m)
+        if metal_mask is not None:
+            keep &= ~metal_mask | (view_cos >= np.float32(np.cos(np.deg2rad(cfg.metal_deg))))
     if cfg.no_depth_objects and no_depth_mask is not None:
         keep &= ~no_depth_mask
     d *= keep
     np.maximum(d, 0.0, out=d)
     return d
+
+
+def register_depth(depth_d: np.ndarray, intr_d: Intrinsics, depth_to_color: np.ndarray,
+                   intr_c: Intrinsics) -> np.ndarray:
+    """The depth camera's HxW depth (m, 0 = none) as the color camera sees it (`intr_c`'s size): every valid
+    depth pixel back-projected, moved into the color frame by `depth_to_color` (4x4, depth-camera points to
+    color-camera points), projected to its nearest color pixel; where several land on one pixel the nearest
+    wins; pixels no point lands on stay 0 (no hole filling)."""
+    flat = np.flatnonzero(depth_d > 0)
+    v, u = np.divmod(flat, depth_d.shape[1])
+    z = depth_d.ravel()[flat].astype(np.float64)
+    p = np.stack([(u - intr_d.cx) * (z / intr_d.fx), (v - intr_d.cy) * (z / intr_d.fy), z])
+    T = np.asarray(depth_to_color, dtype=np.float64)
+    q = T[:3, :3] @ p + T[:3, 3:4]
+    q = q[:, q[2] > 1e-6]
+    uc = np.rint(intr_c.fx * q[0] / q[2] + intr_c.cx).astype(np.int64)
+    vc = np.rint(intr_c.fy * q[1] / q[2] + intr_c.cy).astype(np.int64)
+    inside = (uc >= 0) & (uc < intr_c.width) & (vc >= 0) & (vc < intr_c.height)
+    out = np.full(intr_c.height * intr_c.width, np.inf, np.float32)
+    np.minimum.at(out, vc[inside] * intr_c.width + uc[inside], q[2, inside].astype(np.float32))
+    out[np.isinf(out)] = 0.0
+    return out.reshape(intr_c.height, intr_c.width)
 
 
 def _perturb(rng, rot_deg, trans_m) -> np.ndarray:

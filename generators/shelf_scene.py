@@ -20,9 +20,11 @@ from shelftote.transforms import inv
 
 from . import bins
 from .assets import ObjectAsset, object_asset
-from .cameras import REALSENSE, shelf_views, tote_views
-from .pictures import add_camera, convert_pictures, fetch_pictures, instance_map, sapien_pose, set_view
-from .sensor import SensorConfig, apply_depth_model, recorded_poses, view_cosine
+from .cameras import DEPTH_TO_COLOR, REALSENSE, REALSENSE_DEPTH, shelf_views, tote_views
+from .pictures import (add_camera, convert_pictures, fetch_depth_picture, fetch_pictures, instance_map, sapien_pose,
+                       set_view)
+from .sensor import (SensorConfig, apply_depth_model, points_view_cosine, recorded_poses, register_depth,
+                     view_cosine)
 
 CLUTTER_LEVELS = {"1-3": (1, 3), "4-5": (4, 5), "6+": (6, 8)}
 
@@ -61,16 +63,21 @@ def _face_down_rotation(rng, shape: str) -> np.ndarray:
 
 
 def sample_layout(index: int, seed: int, environment: str, clutter: str, catalog: Catalog,
-                  duplicate_p: float = 0.25, lean_p: float = 0.5) -> Layout:
-    """Objects, their drop poses and the lighting of scene `index` (a pure function of its arguments)."""
+                  duplicate_p: float = 0.25, lean_p: float = 0.5, bin_id: str | None = None,
+                  obj_ids: tuple[int, ...] | None = None) -> Layout:
+    """Objects, their drop poses and the lighting of scene `index` (a pure function of its arguments).
+    `bin_id` and `obj_ids` fix the bin and the products (a real scene's, say) instead of drawing them."""
     rng = np.random.default_rng(np.random.SeedSequence([seed, index, 7]))
-    bin_id = "tote" if environment == "tote" else str(rng.choice(list(bins.BIN_SIZE_M)))
+    drawn_bin = "tote" if environment == "tote" else str(rng.choice(list(bins.BIN_SIZE_M)))
+    bin_id = bin_id or drawn_bin
     lo, hi = CLUTTER_LEVELS[clutter]
     n = int(rng.integers(lo, hi + 1))
     (x0, x1), (y0, y1), h = bins.interior(environment, bin_id)
     ids = [int(i) for i in rng.choice(np.arange(1, len(catalog) + 1), size=n, replace=False)]
     if n >= 2 and rng.random() < duplicate_p:
         ids[-1] = ids[0]  # two of the same product
+    if obj_ids is not None:
+        ids = [int(i) for i in obj_ids]
     placements = []
     for k, oid in enumerate(ids):
         obj = catalog.by_id(oid)
@@ -196,8 +203,10 @@ def _inside(T: np.ndarray, environment: str, bin_id: str) -> bool:
 
 
 def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, assets: dict[int, ObjectAsset],
-                 sensor: SensorConfig, venue: str = "synthetic", split: str = "test") -> Scene:
-    """Everything for one scene: physics, rendering, labels, sensor model."""
+                 sensor: SensorConfig, venue: str = "synthetic", split: str = "test",
+                 views: list[np.ndarray] | None = None) -> Scene:
+    """Everything for one scene: physics, rendering, labels, sensor model. `views`: true camera-to-bin poses
+    (OpenCV axes) instead of the system's grid (cameras.shelf_views / tote_views)."""
     from .warm import keep_warm
 
     keep_warm()
@@ -215,12 +224,21 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     cams = []
     for c in range(2):
         cams.append(add_camera(scene, f"cam{c}", intr))
-    views = tote_views() if layout.environment == "tote" else shelf_views()
+    # and, for registered depth, the sensor's own depth camera beside each: geometry only (SAPIEN's "trivial"
+    # shader: positions and actor ids, no lighting), a small fraction of a color render
+    dcams = [add_camera(scene, f"depthcam{c}", REALSENSE_DEPTH, shader="trivial") for c in range(2)] \
+        if sensor.registered else []
+    if views is None:
+        views = tote_views() if layout.environment == "tote" else shelf_views()
 
     def submit(k: int) -> None:
         set_view(cams[k % 2], views[k])
+        if dcams:
+            set_view(dcams[k % 2], views[k] @ DEPTH_TO_COLOR)
         scene.update_render()
         cams[k % 2].take_picture()
+        if dcams:
+            dcams[k % 2].take_picture()
 
     submit(0)
     rng = np.random.default_rng(np.random.SeedSequence([seed, layout.index, 11]))
@@ -229,12 +247,20 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     # instance index (-1 = none) + 1 -> object id, for the label image in one lookup
     label_of = np.array([0] + [oid for _, oid, _ in kept], np.uint8)
     no_depth = np.array([catalog.by_id(oid).is_("no_depth") for _, oid, _ in kept], bool)
+    boxes = bins.tote_boxes() if layout.environment == "tote" else bins.shelf_bin_boxes(layout.bin_id)
+    surface = {f"bin-{bx.name}": bx.surface for bx in boxes}
+    # per_scene_id -> 1 no depth (a no_depth product, black foam), 2 specular metal, 0 anything else
+    surface_of = np.zeros(max([e.per_scene_id for e in scene.entities], default=0) + 1, np.uint8)
+    surface_of[[e.per_scene_id for (e, _, _), nd_ in zip(kept, no_depth) if nd_]] = 1
+    for e in scene.entities:
+        surface_of[e.per_scene_id] = {"foam": 1, "metal": 2}.get(surface.get(e.name), surface_of[e.per_scene_id])
     frames = []
     full_px = np.zeros((len(views), len(kept)))
     vis_px = np.zeros((len(views), len(kept)))
     for k, (T_true, T_rec) in enumerate(zip(views, recorded)):
         cam = cams[k % 2]
         raw = fetch_pictures(cam)
+        dpic = fetch_depth_picture(dcams[k % 2]) if dcams else None
         if k + 1 < len(views):
             submit(k + 1)  # converting view k overlaps rendering view k + 1
         pic = convert_pictures(raw)
@@ -249,8 +275,11 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
             masks[i] = (full, vis)
             full_px[k, i], vis_px[k, i] = np.count_nonzero(full), np.count_nonzero(vis)
         label = np.take(label_of, inst + 1)
-        nd = np.isin(inst, np.flatnonzero(no_depth)) if no_depth.any() else None
-        depth = apply_depth_model(depth_clean, intr, nd, rng, sensor, view_cosine(raw["Normal"], intr, opengl=True))
+        if dpic is not None:
+            depth = sensor_depth(dpic, surface_of, rng, sensor)
+        else:
+            nd = np.isin(inst, np.flatnonzero(no_depth)) if no_depth.any() else None
+            depth = apply_depth_model(depth_clean, intr, nd, rng, sensor, view_cosine(raw["Normal"], intr, opengl=True))
         frames.append(Frame(k, intr, T_rec, color, depth, label, masks, cam_to_world_true=T_true,
                             depth_clean_source=depth_clean))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -273,6 +302,18 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
              "dropped_out_of_bin": dropped, "camera_poses": "recorded (perturbed)" if sensor.pose_error else "true"}
     return Scene(scene_id, layout.environment, layout.bin_id if layout.environment == "shelf" else "tote", venue,
                  objects, frames, name=f"synthetic/{layout.environment}/scene-{scene_id:06d}", split=split, extra=extra)
+
+
+def sensor_depth(pic: dict, surface_of: np.ndarray, rng: np.random.Generator, sensor: SensorConfig) -> np.ndarray:
+    """Registered sensor depth (color camera, m) from the depth camera's picture (`fetch_depth_picture`):
+    the depth model applied in the depth camera, surfaces dropping out by material (`surface_of`: per actor
+    id, 1 no depth, 2 specular metal), then re-projected into the color camera."""
+    surf = np.take(surface_of, np.minimum(pic["seg"], len(surface_of) - 1))
+    nd, metal = surf == 1, surf == 2
+    cos = points_view_cosine(pic["points"])
+    d = apply_depth_model(pic["depth"], REALSENSE_DEPTH, nd if nd.any() else None, rng, sensor, cos,
+                          metal if metal.any() else None)
+    return register_depth(d, REALSENSE_DEPTH, DEPTH_TO_COLOR, REALSENSE)
 
 
 def load_assets(obj_ids, catalog: Catalog, use_scans: bool) -> dict[int, ObjectAsset]:

@@ -1,0 +1,115 @@
+"""The registered RealSense depth (generators/sensor.register_depth) and the realism statistics."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from generators.cameras import DEPTH_TO_COLOR, REALSENSE, REALSENSE_DEPTH
+from generators.realism import color_distance, edge_dropout, missing_fraction, valid_runs
+from generators.sensor import SensorConfig, apply_depth_model, register_depth, sigma_z
+
+SAMPLE = Path(__file__).resolve().parents[2] / "shared" / "data" / "apc2016" / "sample" / "scene-0000"
+
+
+def plane_depth(intr, n, d):
+    """Depth image of the plane n . p = d (camera frame, OpenCV axes) seen by a camera with `intr`."""
+    v, u = np.mgrid[0:intr.height, 0:intr.width].astype(np.float64)
+    ray = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u)], axis=2)
+    return d / (ray @ n)
+
+
+def test_a_depth_pixel_lands_where_the_depth_to_color_transform_puts_it():
+    depth = np.zeros((480, 640), np.float32)
+    u, v, z = 400, 100, 0.6
+    depth[v, u] = z
+    out = register_depth(depth, REALSENSE_DEPTH, DEPTH_TO_COLOR, REALSENSE)
+    p = np.array([(u - REALSENSE_DEPTH.cx) / REALSENSE_DEPTH.fx * z, (v - REALSENSE_DEPTH.cy) / REALSENSE_DEPTH.fy * z, z, 1])
+    q = DEPTH_TO_COLOR @ p
+    uc, vc = (REALSENSE.K @ q[:3])[:2] / q[2]
+    assert np.count_nonzero(out) == 1
+    assert out[int(round(vc)), int(round(uc))] == pytest.approx(q[2], abs=1e-6)
+    # the 2.6 cm baseline moves a point at 0.6 m by about 615 * 0.0257 / 0.6 = 26 px
+    assert abs(uc - (REALSENSE.cx + (u - REALSENSE_DEPTH.cx) * REALSENSE.fx / REALSENSE_DEPTH.fx) - 26) < 3
+
+
+def test_a_registered_plane_matches_the_analytic_plane_within_the_noise():
+    n = np.array([0.2, -0.1, 1.0])
+    n /= np.linalg.norm(n)
+    d = 0.7
+    depth_d = plane_depth(REALSENSE_DEPTH, n, d).astype(np.float32)
+    # the same plane in the color camera's frame: points p_c = R p_d + t, so n_c = R n, d_c = d + n_c . t
+    R, t = DEPTH_TO_COLOR[:3, :3], DEPTH_TO_COLOR[:3, 3]
+    truth = plane_depth(REALSENSE, R @ n, d + (R @ n) @ t)
+    clean = register_depth(depth_d, REALSENSE_DEPTH, DEPTH_TO_COLOR, REALSENSE)
+    valid = clean > 0
+    # the coarser depth camera leaves a grid of holes: about 1 - (478 / 615)^2 of the pixels, none filled
+    assert 0.3 < 1 - valid.mean() < 0.5
+    assert np.abs(clean[valid] - truth[valid]).max() < 1e-3  # a point lands within half a pixel of its own
+    rng = np.random.default_rng(0)
+    noisy_d = apply_depth_model(depth_d, REALSENSE_DEPTH, None, rng, SensorConfig(missing_depth=False))
+    noisy = register_depth(noisy_d, REALSENSE_DEPTH, DEPTH_TO_COLOR, REALSENSE)
+    ok = noisy > 0
+    err = (noisy[ok] - truth[ok]) / sigma_z(truth[ok])
+    assert abs(err.mean()) < 0.1 and 0.85 < err.std() < 1.15  # the noise model's sigma, unchanged
+
+
+def test_nearest_surface_wins_and_no_hole_is_filled():
+    depth = np.zeros((480, 640), np.float32)
+    depth[200:260, 300:340] = 0.5  # a near patch in front of ...
+    far = np.zeros_like(depth)
+    far[:, :] = 1.0  # ... a far wall
+    both = np.where(depth > 0, depth, far)
+    out = register_depth(both, REALSENSE_DEPTH, DEPTH_TO_COLOR, REALSENSE)
+    near_only = register_depth(depth, REALSENSE_DEPTH, DEPTH_TO_COLOR, REALSENSE)
+    m = near_only > 0
+    assert np.all(out[m] == near_only[m])  # where the patch lands, the patch wins over the wall
+    assert np.all(np.abs(out[(out > 0) & ~m] - 1.0) < 0.01)  # the wall elsewhere
+    # no hole filling: each of the 2,400 patch pixels lands on one color pixel, more of which lie between them
+    assert np.count_nonzero(m) <= 2400
+    ys, xs = np.nonzero(m)
+    assert (np.ptp(ys) + 1) * (np.ptp(xs) + 1) > 1.4 * np.count_nonzero(m)
+
+
+def test_realism_statistics_on_hand_made_images():
+    d = np.zeros((2, 10), np.float32)
+    d[0, [0, 1, 2, 5, 6, 9]] = 1.0
+    d[1, 3:8] = 1.0
+    assert sorted(valid_runs(d).tolist()) == [1, 2, 3, 5]
+    assert missing_fraction(d) == pytest.approx(9 / 20)
+    step = np.ones((50, 50), np.float32)
+    step[:, 25:] = 2.0
+    assert edge_dropout(step) == 0.0
+    holed = step.copy()
+    holed[:, 24:26] = 0.0
+    # band: the columns c whose window [c - 3, c + 3] holds a valid 1 (c - 3 <= 23) and a valid 2 (c + 3 >= 26),
+    # 23..26; columns 24 and 25 of them are empty
+    assert edge_dropout(holed) == 0.5
+    assert np.isnan(edge_dropout(np.ones((20, 20), np.float32)))
+    a = np.full((10, 10, 3), 100, np.uint8)
+    m = np.ones((10, 10), bool)
+    assert color_distance(a, m, a, m) == 0.0
+    assert color_distance(a, m, a + 10, m) == pytest.approx(10.0)
+
+
+def test_the_sample_bin_generated_from_the_sample_viewpoint_misses_as_much_depth_as_the_real_frame():
+    from tests.helpers import skip_without_vulkan
+
+    skip_without_vulkan()
+    if not SAMPLE.is_dir():
+        pytest.skip("no shared sample scene")
+    from shelftote.apc2016 import parse_cam_info
+    from shelftote.catalog import Catalog
+    from shelftote.images import read_depth_apc2016
+    from generators.shelf_scene import load_assets, render_scene, sample_layout
+
+    info = parse_cam_info(SAMPLE / "cam.info.txt")
+    cat = Catalog()
+    ids = tuple(cat.id_of(n) for n in info.objects)
+    for view in (0, 7):
+        pose = np.linalg.inv(info.bin_to_world) @ info.cam_to_world[view]
+        layout = sample_layout(0, 21, "shelf", "4-5", cat, bin_id=info.bin_id, obj_ids=ids)
+        sc = render_scene(layout, 0, 21, cat, load_assets(list(ids), cat, False), SensorConfig(), views=[pose])
+        real = read_depth_apc2016(SAMPLE / f"frame-{view:06d}.depth.png")
+        assert abs(missing_fraction(sc.frames[0].depth) - missing_fraction(real)) < 0.05, view
+        assert abs(np.median(valid_runs(sc.frames[0].depth)) - np.median(valid_runs(real))) <= 1
