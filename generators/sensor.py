@@ -181,16 +181,20 @@ def register_depth(depth_d: np.ndarray, intr_d: Intrinsics, depth_to_color: np.n
     wins; pixels no point lands on stay 0 (no hole filling)."""
     flat = np.flatnonzero(depth_d > 0)
     v, u = np.divmod(flat, depth_d.shape[1])
-    z = depth_d.ravel()[flat].astype(np.float64)
-    p = np.stack([(u - intr_d.cx) * (z / intr_d.fx), (v - intr_d.cy) * (z / intr_d.fy), z])
-    T = np.asarray(depth_to_color, dtype=np.float64)
-    q = T[:3, :3] @ p + T[:3, 3:4]
-    q = q[:, q[2] > 1e-6]
-    uc = np.rint(intr_c.fx * q[0] / q[2] + intr_c.cx).astype(np.int64)
-    vc = np.rint(intr_c.fy * q[1] / q[2] + intr_c.cy).astype(np.int64)
+    z = depth_d.ravel()[flat].astype(np.float32)
+    x = (u.astype(np.float32) - np.float32(intr_d.cx)) * (z / np.float32(intr_d.fx))
+    y = (v.astype(np.float32) - np.float32(intr_d.cy)) * (z / np.float32(intr_d.fy))
+    # component by component in float32 (sub-micrometre here): a BLAS product would start threads that
+    # fight the renderer's for the cores
+    T = np.asarray(depth_to_color, dtype=np.float32)
+    qx, qy, qz = (T[i, 0] * x + T[i, 1] * y + T[i, 2] * z + T[i, 3] for i in range(3))
+    front = qz > np.float32(1e-6)
+    qx, qy, qz = qx[front], qy[front], qz[front]
+    uc = np.rint(np.float32(intr_c.fx) * qx / qz + np.float32(intr_c.cx)).astype(np.int64)
+    vc = np.rint(np.float32(intr_c.fy) * qy / qz + np.float32(intr_c.cy)).astype(np.int64)
     inside = (uc >= 0) & (uc < intr_c.width) & (vc >= 0) & (vc < intr_c.height)
     out = np.full(intr_c.height * intr_c.width, np.inf, np.float32)
-    np.minimum.at(out, vc[inside] * intr_c.width + uc[inside], q[2, inside].astype(np.float32))
+    np.minimum.at(out, vc[inside] * intr_c.width + uc[inside], qz[inside])
     out[np.isinf(out)] = 0.0
     return out.reshape(intr_c.height, intr_c.width)
 
