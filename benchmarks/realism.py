@@ -64,12 +64,15 @@ def main() -> None:
     ap.add_argument("--shared", default=str(ROOT.parent / "shared" / "data"))
     ap.add_argument("--layouts", type=int, default=2)
     ap.add_argument("--scenes", type=int, default=2)
+    ap.add_argument("--models", help="models folder with objects/ and bins/ scans (default: SHARED/apc2016/models)")
     ap.add_argument("--readme", action="store_true")
     a = ap.parse_args()
 
     real, poses = real_frames(Path(a.shared) / "apc2016" / "sample" / "scene-0000")
-    catalog = Catalog()
+    models = Path(a.models) if a.models else Path(a.shared) / "apc2016" / "models"
+    catalog = Catalog(models)
     ids = tuple(catalog.id_of(o.name) for o in real.objects)
+    scanned = sum(catalog.by_name(o.name).model_path is not None for o in real.objects)
     _, width, height = bins.BIN_SIZE_M[real.bin_id]
     masks = [bin_opening_mask(REALSENSE, T, width, height) for T in poses]
     real_depth = [fr.depth for fr in real.frames]
@@ -80,7 +83,7 @@ def main() -> None:
         depths, colors, emd = [], [], []
         for k in range(a.layouts):
             layout = sample_layout(k, 21, "shelf", "4-5", catalog, bin_id=real.bin_id, obj_ids=ids)
-            assets = load_assets(list(ids), catalog, False)
+            assets = load_assets(list(ids), catalog, True)
             sc = render_scene(layout, k, 21, catalog, assets, sensor, views=poses)
             for v, fr in enumerate(sc.frames):
                 depths.append(fr.depth)
@@ -141,7 +144,8 @@ def main() -> None:
     text = "\n".join([
         f"Generated frames against the real sample scene (`python benchmarks/realism.py --layouts {a.layouts} "
         f"--scenes {a.scenes}`): bin {real.bin_id} with the sample's {len(ids)} products dropped {a.layouts} ways, "
-        f"rendered from the sample's 15 camera poses (procedural products; colors are not yet the scans'):",
+        f"rendered from the sample's 15 camera poses ({scanned} of the products scanned, the rest procedural stand-ins; "
+        f"bin walls colored from the bin's scan):",
         "", *table, "",
         f"Targets with the registered depth: missing fraction within 5 points of the real frames' "
         f"({'met' if miss_ok else 'missed'}: {abs(new_s['missing'] - real_s['missing']) * 100:.1f} points), median "

@@ -7,7 +7,9 @@ occlusion (1 - visible / full pixels, averaged over the views whose full mask is
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -119,6 +121,25 @@ def _collision_file(asset: ObjectAsset):
     return hull_file(asset.vertices, asset.faces, asset.visual_path.with_suffix(".hull.obj"))
 
 
+def scene_boxes(layout: Layout, catalog: Catalog) -> list:
+    """The bin's or tote's static boxes, colored from its colored scan where the catalogue's models folder
+    holds one (bins.scan_colors)."""
+    boxes = bins.tote_boxes() if layout.environment == "tote" else bins.shelf_bin_boxes(layout.bin_id)
+    scan = catalog.bin_model_path(layout.bin_id if layout.environment == "shelf" else "tote")
+    if scan is None or not Path(scan).is_file():
+        return boxes
+    points, colors = _bin_scan(str(scan))
+    return bins.scan_colors(boxes, points, colors, layout.environment, layout.bin_id)
+
+
+@functools.lru_cache(maxsize=16)
+def _bin_scan(path: str):
+    from shelftote.meshing import read_scan
+
+    points, colors = read_scan(path)
+    return np.asarray(points), np.asarray(colors)
+
+
 def build_and_settle(layout: Layout, assets: dict[int, ObjectAsset], catalog: Catalog, settle_s: float = 2.5,
                      lighting: bool = True):
     """Build the SAPIEN scene, drop the objects, step until still. Returns (sapien scene, [(entity, obj_id)])."""
@@ -132,7 +153,7 @@ def build_and_settle(layout: Layout, assets: dict[int, ObjectAsset], catalog: Ca
     scene.set_ambient_light([L["ambient"]] * 3)
     scene.add_directional_light(L["dir"], [L["intensity"]] * 3)
     scene.add_point_light(L["point"], [0.6, 0.6, 0.6])
-    boxes = bins.tote_boxes() if layout.environment == "tote" else bins.shelf_bin_boxes(layout.bin_id)
+    boxes = scene_boxes(layout, catalog)
     for bx in boxes:
         b = scene.create_actor_builder()
         b.add_box_collision(half_size=bx.half)
@@ -247,7 +268,7 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     # instance index (-1 = none) + 1 -> object id, for the label image in one lookup
     label_of = np.array([0] + [oid for _, oid, _ in kept], np.uint8)
     no_depth = np.array([catalog.by_id(oid).is_("no_depth") for _, oid, _ in kept], bool)
-    boxes = bins.tote_boxes() if layout.environment == "tote" else bins.shelf_bin_boxes(layout.bin_id)
+    boxes = scene_boxes(layout, catalog)
     surface = {f"bin-{bx.name}": bx.surface for bx in boxes}
     # per_scene_id -> 1 no depth (a no_depth product, black foam), 2 specular metal, 0 anything else
     surface_of = np.zeros(max([e.per_scene_id for e in scene.entities], default=0) + 1, np.uint8)

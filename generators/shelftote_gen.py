@@ -8,6 +8,7 @@ import dataclasses
 import functools
 import json
 import re
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,7 +25,7 @@ VERSION = 6  # 2: scene_info.json records the workspace box; 3: and the backgrou
 # 4: full masks fixed (shelftote.show.silhouette), 8-bit color and linear-depth pictures, new noise sampling;
 # 5: scene_gt_info.json by BOP's definitions, camera.json, models_eval/, test_targets_bop19.json; 6: registered
 # RealSense depth (a second, depth camera re-projected into the color camera), metal and foam surfaces, the
-# shelf's top lip and foam pads
+# shelf's top lip and foam pads; the scanned products by default, bins colored from their scans
 LEVELS = ("1-3", "4-5", "6+")
 
 
@@ -37,8 +38,8 @@ class GenConfig:
     clutter: tuple[str, ...] = LEVELS  # cycled by scene index
     duplicate_p: float = 0.25
     lean_p: float = 0.5
-    use_scans: bool = False
-    models_dir: str | None = None
+    use_scans: bool = True  # the scanned products where the models folder has them, stand-ins for the rest
+    models_dir: str | None = None  # None: the `apc2016-models` download, if there (models_folder)
     sensor: SensorConfig = field(default_factory=SensorConfig)
     plan: tuple[tuple[str, str], ...] = ()  # explicit (environment, clutter) per index, overrides the above
 
@@ -83,8 +84,21 @@ def config_from(path: str | None, overrides: dict) -> GenConfig:
     return cfg
 
 
+def models_folder(cfg: GenConfig) -> Path | None:
+    """The models folder the scans (objects/NAME.ply) and bin scans (bins/) come from: `models_dir`, else the
+    `apc2016-models` download in shelftote's data folder, if there; None without scans."""
+    if not cfg.use_scans:
+        return None
+    if cfg.models_dir is not None:
+        return Path(cfg.models_dir)
+    from shelftote.paths import data_dir
+
+    d = data_dir() / "apc2016-models"
+    return d if (d / "objects").is_dir() else None
+
+
 def _catalog(cfg: GenConfig) -> Catalog:
-    return Catalog(cfg.models_dir if cfg.use_scans else None)
+    return Catalog(models_folder(cfg))
 
 
 def render_one(cfg: GenConfig, index: int):
@@ -150,7 +164,14 @@ def generate(cfg: GenConfig, out: str | Path, workers: int = 1, backend: str = "
     out = Path(out)
     from shelftote.convert import write_models
 
-    run_info = {"generator": "shelftote", "version": VERSION, "config": cfg.to_json()}
+    models = models_folder(cfg)
+    if cfg.use_scans and models is None:
+        print("generators run shelftote: no scans found (`shelftote download apc2016-models`, or models_dir in "
+              "the config): every product is a procedural stand-in", file=sys.stderr)
+    if models is not None and not (models / "objects").is_dir():
+        raise InputError(models, "models_dir holds no objects/ folder of scans (NAME.ply)")
+    run_info = {"generator": "shelftote", "version": VERSION, "config": cfg.to_json(),
+                "models": None if models is None else str(models.resolve())}
     executor.prepare(out, run_info, overwrite)
     catalog = _catalog(cfg)
     if not (out / "models" / "models_info.json").is_file():
@@ -171,7 +192,8 @@ def generate(cfg: GenConfig, out: str | Path, workers: int = 1, backend: str = "
             "out": str(out)}
 
 
-MINIBENCH = GenConfig(scenes=6, seed=2016, split="test",
+# the mini benchmark is the same on every machine: procedural products (no download needed)
+MINIBENCH = GenConfig(scenes=6, seed=2016, split="test", use_scans=False,
                       plan=(("shelf", "1-3"), ("shelf", "4-5"), ("shelf", "6+"),
                             ("tote", "1-3"), ("tote", "4-5"), ("tote", "6+")))
 
