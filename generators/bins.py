@@ -72,23 +72,28 @@ def tote_boxes() -> list[Box]:
 
 def scan_colors(boxes: list[Box], points: np.ndarray, colors: np.ndarray, environment: str, bin_id: str,
                 band_m: float = 0.015, min_points: int = 50) -> list[Box]:
-    """`boxes` with each inner surface colored by the mean color of the bin's (or tote's) colored scan within
-    `band_m` of it (scan in the bin / tote frame, colors 0-255); surfaces the scan holds fewer than `min_points`
-    of (a shelf bin's ceiling, the lips and pads) keep their colors."""
+    """`boxes` with each inner surface colored by the mean color of the bin's (or tote's) colored scan points
+    nearest to it and within `band_m` of it (scan in the bin / tote frame, colors 0-255); surfaces the scan
+    holds fewer than `min_points` of (a shelf bin's ceiling, the lips and pads) keep their colors."""
     (x0, x1), (y0, y1), h = interior(environment, bin_id)
     p = np.asarray(points, dtype=np.float64)
     inside = (p[:, 0] > x0 - band_m) & (p[:, 0] < x1 + band_m) & (p[:, 1] > y0 - band_m) & (p[:, 1] < y1 + band_m)
-    near = {"floor": np.abs(p[:, 2]) < band_m, "top": np.abs(p[:, 2] - h) < band_m,
-            "back": np.abs(p[:, 0] - x1) < band_m, "wall-x0": np.abs(p[:, 0] - x0) < band_m,
-            "wall-x1": np.abs(p[:, 0] - x1) < band_m, "left": np.abs(p[:, 1] - y0) < band_m,
-            "right": np.abs(p[:, 1] - y1) < band_m, "wall-y0": np.abs(p[:, 1] - y0) < band_m,
-            "wall-y1": np.abs(p[:, 1] - y1) < band_m}
+    dist = {"floor": np.abs(p[:, 2]), "top": np.abs(p[:, 2] - h), "back": np.abs(p[:, 0] - x1),
+            "wall-x0": np.abs(p[:, 0] - x0), "wall-x1": np.abs(p[:, 0] - x1), "left": np.abs(p[:, 1] - y0),
+            "right": np.abs(p[:, 1] - y1), "wall-y0": np.abs(p[:, 1] - y0), "wall-y1": np.abs(p[:, 1] - y1)}
+    names = [bx.name for bx in boxes if bx.name in dist]
+    if not names:
+        return list(boxes)
+    d = np.stack([dist[n] for n in names])
+    nearest = np.argmin(d, axis=0)
     out = []
     for bx in boxes:
-        m = near.get(bx.name)
-        if m is not None and np.count_nonzero(m & inside) >= min_points:
-            rgb = np.asarray(colors, dtype=np.float64)[m & inside, :3].mean(axis=0) / 255.0
-            bx = Box(bx.center, bx.half, (float(rgb[0]), float(rgb[1]), float(rgb[2]), 1.0), bx.name, bx.surface)
+        if bx.name in names:
+            k = names.index(bx.name)
+            m = inside & (nearest == k) & (d[k] < band_m)
+            if np.count_nonzero(m) >= min_points:
+                rgb = np.asarray(colors, dtype=np.float64)[m, :3].mean(axis=0) / 255.0
+                bx = Box(bx.center, bx.half, (float(rgb[0]), float(rgb[1]), float(rgb[2]), 1.0), bx.name, bx.surface)
         out.append(bx)
     return out
 

@@ -113,3 +113,77 @@ def test_the_sample_bin_generated_from_the_sample_viewpoint_misses_as_much_depth
         real = read_depth_apc2016(SAMPLE / f"frame-{view:06d}.depth.png")
         assert abs(missing_fraction(sc.frames[0].depth) - missing_fraction(real)) < 0.05, view
         assert abs(np.median(valid_runs(sc.frames[0].depth)) - np.median(valid_runs(real))) <= 1
+
+
+def test_bin_walls_take_their_scans_colors():
+    from generators import bins
+
+    d, w, h = bins.BIN_SIZE_M["B"]
+    rng = np.random.default_rng(0)
+    floor = np.c_[rng.uniform(0, d, 500), rng.uniform(-w / 2, w / 2, 500), np.zeros(500)]
+    left = np.c_[rng.uniform(0, d, 500), np.full(500, -w / 2), rng.uniform(0.02, h, 500)]
+    cols = np.r_[np.tile([130, 116, 104], (500, 1)), np.tile([105, 85, 65], (500, 1))]
+    out = {b.name: b for b in bins.scan_colors(bins.shelf_bin_boxes("B"), np.r_[floor, left], cols, "shelf", "B")}
+    assert np.allclose(np.array(out["floor"].color[:3]) * 255, [130, 116, 104])
+    assert np.allclose(np.array(out["left"].color[:3]) * 255, [105, 85, 65])
+    default = {b.name: b for b in bins.shelf_bin_boxes("B")}
+    assert out["top"].color == default["top"].color and out["pad-left"].surface == "foam"  # no scan points there
+
+
+def test_scans_are_the_default_where_they_are(tmp_path, monkeypatch):
+    from generators.shelftote_gen import MINIBENCH, GenConfig, models_folder
+
+    monkeypatch.setenv("SHELFTOTE_DATA", str(tmp_path))
+    assert models_folder(GenConfig()) is None  # nothing downloaded: stand-ins
+    (tmp_path / "apc2016-models" / "objects").mkdir(parents=True)
+    assert models_folder(GenConfig()) == tmp_path / "apc2016-models"
+    assert models_folder(GenConfig(models_dir="/x")) == Path("/x")
+    assert models_folder(GenConfig(use_scans=False)) is None and models_folder(MINIBENCH) is None
+
+
+def test_scanned_objects_render_with_their_scans_colors():
+    """Under neutral light (ambient 1, no other light), the rendered pixels of a scanned product are within 10
+    levels of the colors of the scan points nearest to the surface they show."""
+    from tests.helpers import skip_without_vulkan
+
+    skip_without_vulkan()
+    models = SAMPLE.parents[1] / "models"
+    if not (models / "objects").is_dir():
+        pytest.skip("no shared scans")
+    import sapien
+    from scipy.spatial import cKDTree
+
+    from generators.assets import object_asset
+    from generators.cameras import look_at
+    from generators.pictures import add_camera, convert_pictures, fetch_pictures, set_view
+    from shelftote.catalog import Catalog
+    from shelftote.meshing import read_scan
+
+    cat = Catalog(models)
+    for name in ("crayola_24_ct", "fiskars_scissors_red", "womens_knit_gloves"):
+        obj = cat.by_name(name)
+        asset = object_asset(obj, use_scan=True)
+        assert asset.source == "scan"
+        scene = sapien.Scene()
+        scene.set_ambient_light([1, 1, 1])
+        b = scene.create_actor_builder()
+        b.add_visual_from_file(str(asset.visual_path))
+        e = b.build_static(name="o")
+        cam = add_camera(scene, "c", REALSENSE)
+        pts, cols = read_scan(obj.model_path)
+        tree, cols = cKDTree(pts), np.asarray(cols)[:, :3].astype(np.float64)
+        centre = asset.vertices.mean(axis=0)
+        for eye in ([0.4, 0, 0.25], [-0.4, 0.1, 0.25]):
+            T = look_at(centre + np.array(eye), centre)
+            set_view(cam, T)
+            scene.update_render()
+            cam.take_picture()
+            pic = convert_pictures(fetch_pictures(cam))
+            v, u = np.nonzero((pic["seg"] == e.per_scene_id) & (pic["depth"] > 0))
+            z = pic["depth"][v, u]
+            P = np.stack([(u - REALSENSE.cx) / REALSENSE.fx * z, (v - REALSENSE.cy) / REALSENSE.fy * z, z, np.ones_like(z)])
+            dist, idx = tree.query((T @ P)[:3].T, distance_upper_bound=0.005)
+            ok = np.isfinite(dist)
+            assert ok.mean() > 0.9
+            rendered, scanned = pic["color"][v, u][ok].mean(axis=0), cols[idx[ok]].mean(axis=0)
+            assert np.abs(rendered - scanned).max() < 10, (name, rendered, scanned)
