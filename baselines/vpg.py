@@ -451,6 +451,12 @@ class _PushGraspPolicy:
         self._trained = None
         self._maps = None
 
+    def fingerprint(self) -> str | None:
+        """sha256 of the trained weights (a resumed evaluation checks it is scoring the same policy)."""
+        import hashlib
+
+        return hashlib.sha256(self.checkpoint.read_bytes()).hexdigest() if self.checkpoint.is_file() else None
+
     def _load(self) -> Agent:
         if self._agent is None:
             ck = load_checkpoint(self.checkpoint, f"push-grasp --method {self.name} --steps 2500")

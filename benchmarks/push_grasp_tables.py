@@ -3,8 +3,10 @@ for the same number of steps, evaluated with `shelftote eval --task push-grasp` 
 (RUNS runs each) and, for the three policies of Table 4.1, on random scenes of 30 blocks (RUNS30 runs); the
 learning curves of the training runs in one plot (benchmarks/figures/push-grasp-learning-curves.png).
 
-Run: python benchmarks/push_grasp_tables.py OUT [--runs 10] [--runs30 10] [--readme]
-(trained checkpoints where the methods look: $SHELFTOTE_MODELS/NAME/, each folder's training.csv beside it)."""
+Run: python benchmarks/push_grasp_tables.py OUT [--runs 10] [--runs30 10] [--no-eval] [--readme]
+(trained checkpoints where the methods look: $SHELFTOTE_MODELS/NAME/, each folder's training.csv beside it).
+A policy whose training has not finished (no manifest.json) is listed with the steps it has; with --no-eval, a
+table has the policies whose evaluation in OUT has finished, and names the others."""
 
 import argparse
 import csv
@@ -21,9 +23,11 @@ THESIS_NAMES = {"grasp-only": "grasping-only", "pg-reactive": "P+G reactive", "v
                 "vpg": "VPG"}
 
 
-def evaluate(method: str, cases: str, runs: int, out: Path) -> dict:
+def evaluate(method: str, cases: str, runs: int, out: Path, run_it: bool = True) -> dict | None:
     dest = out / f"{method}-{cases}"
     if not (dest / "results.json").is_file():
+        if not run_it:
+            return None
         cmd = [sys.executable, "-m", "shelftote.cli", "eval", "--task", "push-grasp", "--cases", cases, "--runs",
                str(runs), "--method", method, "--out", str(dest)]
         subprocess.run(cmd, check=True)
@@ -45,22 +49,32 @@ def main() -> None:
     p.add_argument("out")
     p.add_argument("--runs", type=int, default=10)
     p.add_argument("--runs30", type=int, default=10)
+    p.add_argument("--no-eval", action="store_true", help="use the evaluations already in OUT only")
     p.add_argument("--readme", action="store_true")
     a = p.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    steps, curves = {}, {}
+    steps, curves, unfinished = {}, {}, {}
     for m in ORDER:
         folder = default_checkpoint(m).parent
-        man = json.loads((folder / "manifest.json").read_text())
-        steps[m] = man["steps"]
-        with open(folder / "training.csv") as f:
-            rows = list(csv.DictReader(f))
+        rows = []
+        if (folder / "training.csv").is_file():
+            with open(folder / "training.csv") as f:
+                rows = list(csv.DictReader(f))
+        if not (folder / "manifest.json").is_file():
+            unfinished[m] = len(rows)
+            continue
+        steps[m] = json.loads((folder / "manifest.json").read_text())["steps"]
         curves[m] = training_curves([r["primitive"] for r in rows], [r["grasp_success"] == "1" for r in rows])
+    trained = [m for m in ORDER if m in steps]
     (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
     bv.plot_learning_curve(ROOT / "benchmarks" / "figures" / "push-grasp-learning-curves.png", curves)
-    chall = {m: evaluate(m, "challenging", a.runs, out) for m in ORDER}
-    rand = {m: evaluate(m, "random-30", a.runs30, out) for m in TABLE_4_1_METHODS}
+    chall = {m: evaluate(m, "challenging", a.runs, out, not a.no_eval) for m in trained}
+    rand = {m: evaluate(m, "random-30", a.runs30, out, not a.no_eval) for m in TABLE_4_1_METHODS if m in steps}
+    missing = [f"{m} on {c}" for c, d in (("the challenging cases", chall), ("random-30", rand)) for m, r in d.items()
+               if r is None]
+    chall = {m: r for m, r in chall.items() if r is not None}
+    rand = {m: r for m, r in rand.items() if r is not None}
     cols = ref.PUSH_GRASP_COLUMNS
 
     def table(results, thesis):
@@ -72,13 +86,23 @@ def main() -> None:
         return "\n".join(lines)
 
     n_steps = sorted(set(steps.values()))
-    summary = {"steps": steps, "challenging": {m: {c: chall[m].get(c) for c in cols} for m in ORDER},
-               "random-30": {m: {c: rand[m].get(c) for c in cols} for m in TABLE_4_1_METHODS}}
+    summary = {"steps": steps, "unfinished_training": unfinished, "not_evaluated": missing,
+               "challenging": {m: {c: r.get(c) for c in cols} for m, r in chall.items()},
+               "random-30": {m: {c: r.get(c) for c in cols} for m, r in rand.items()}}
     print(json.dumps(summary))
     g = lambda m, c: chall[m].get(c) or 0.0  # noqa: E731
-    checks = [("VPG above grasp-only on completion", g("vpg", "completion") > g("grasp-only", "completion")),
-              ("VPG-myopic below VPG on action efficiency", g("vpg-myopic", "action_efficiency")
-               < g("vpg", "action_efficiency"))]
+    checks = []
+    if {"vpg", "grasp-only"} <= set(chall):
+        checks.append(("VPG above grasp-only on completion", g("vpg", "completion") > g("grasp-only", "completion")))
+    if {"vpg", "vpg-myopic"} <= set(chall):
+        checks.append(("VPG-myopic below VPG on action efficiency", g("vpg-myopic", "action_efficiency")
+                       < g("vpg", "action_efficiency")))
+    notes = []
+    if unfinished:
+        notes.append("Not trained to the end yet (steps so far): "
+                     + ", ".join(f"{m} ({n})" for m, n in unfinished.items()) + ".")
+    if missing:
+        notes.append("Not evaluated yet: " + ", ".join(missing) + ".")
     if a.readme:
         sys.path.insert(0, os.path.dirname(__file__))
         import readme
@@ -89,7 +113,8 @@ def main() -> None:
                 f"11 challenging arrangements, {a.runs} runs each (Table 4.2):\n\n{table(chall, ref.TABLE_4_2)}\n\n"
                 f"30 random blocks, {a.runs30} runs (Table 4.1):\n\n{table(rand, ref.TABLE_4_1)}\n\n"
                 "The thesis's directions: " + "; ".join(f"{name}: {'yes' if ok else 'no'}" for name, ok in checks)
-                + ".\n\nLearning curves: `benchmarks/figures/push-grasp-learning-curves.png`.")
+                + ".\n\n" + "".join(n + "\n\n" for n in notes)
+                + "Learning curves: `benchmarks/figures/push-grasp-learning-curves.png`.")
         readme.update("push-grasp-tables", text)
 
 

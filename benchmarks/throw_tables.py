@@ -3,7 +3,9 @@ throw` for the same number of steps, evaluated with `shelftote eval --task throw
 steps each) at the training box locations, and (Table 5.5) on the seen objects at the unseen locations; their
 learning curves in one plot (benchmarks/figures/throw-learning-curves.png).
 
-Run: python benchmarks/throw_tables.py OUT [--steps 200] [--readme]"""
+Run: python benchmarks/throw_tables.py OUT [--steps 200] [--no-eval] [--readme]
+A policy whose training has not finished (no manifest.json) is named with the steps it has; with --no-eval the
+tables hold the evaluations already in OUT and name the others."""
 
 import argparse
 import json
@@ -18,9 +20,11 @@ UNSEEN_BOXES = ["regression-pop", "physics-only", "residual-physics"]
 DRAG = ["physics-only", "residual-physics", "residual-physics-drag"]  # evaluated with air drag on
 
 
-def evaluate(method: str, out: Path, steps: int, extra: list[str], tag: str) -> dict:
+def evaluate(method: str, out: Path, steps: int, extra: list[str], tag: str, run_it: bool = True) -> dict | None:
     dest = out / f"{method}-{tag}"
     if not (dest / "results.json").is_file():
+        if not run_it:
+            return None
         subprocess.run([sys.executable, "-m", "shelftote.cli", "eval", "--task", "throw", "--steps", str(steps),
                         "--method", method, "--out", str(dest), *extra], check=True)
     return json.loads((dest / "results.json").read_text())["result"]
@@ -40,22 +44,33 @@ def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("out")
     p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--no-eval", action="store_true", help="use the evaluations already in OUT only")
     p.add_argument("--readme", action="store_true")
     a = p.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    trained, curves = {}, {}
+    trained, curves, unfinished = {}, {}, {}
     for m in ORDER + ["residual-physics-drag"]:
         folder = default_checkpoint(m).parent
+        if not (folder / "manifest.json").is_file():
+            ck = folder / "training.json"
+            unfinished[m] = len(json.loads(ck.read_text())["rows"]) if ck.is_file() else 0
+            continue
         trained[m] = json.loads((folder / "manifest.json").read_text())["steps"]
         log = json.loads((folder / "training.json").read_text())
         rows = [dict(zip(log["fields"], r)) for r in log["rows"]]
         curves[m] = training_curves(rows)
     (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
     tossing.plot_learning_curve(ROOT / "benchmarks" / "figures" / "throw-learning-curves.png", curves)
-    res = {m: evaluate(m, out, a.steps, [], "train") for m in ORDER}
-    uns = {m: evaluate(m, out, a.steps, ["--objects", "seen", "--boxes", "unseen"], "unseen-boxes") for m in UNSEEN_BOXES}
-    drag = {m: evaluate(m, out, a.steps, ["--objects", "balls,seen", "--drag"], "drag") for m in DRAG}
+    run_it = not a.no_eval
+    res = {m: evaluate(m, out, a.steps, [], "train", run_it) for m in ORDER if m in trained}
+    uns = {m: evaluate(m, out, a.steps, ["--objects", "seen", "--boxes", "unseen"], "unseen-boxes", run_it)
+           for m in UNSEEN_BOXES if m in trained}
+    drag = {m: evaluate(m, out, a.steps, ["--objects", "balls,seen", "--drag"], "drag", run_it)
+            for m in DRAG if m in trained}
+    missing = [f"{m} ({what})" for what, d in (("training boxes", res), ("unseen boxes", uns), ("drag", drag))
+               for m, r in d.items() if r is None]
+    res, uns, drag = ({m: r for m, r in d.items() if r is not None} for d in (res, uns, drag))
     cols = ref.THROW_COLUMNS
     names = {"regression-pop": "regression-PoP"}
 
@@ -69,10 +84,19 @@ def main() -> None:
         return "\n".join(lines)
 
     g = lambda m, c: res[m]["per_set"][c]["throw_success"] or 0.0  # noqa: E731
-    checks = [("residual-physics above physics-only on rods", g("residual-physics", "rods") > g("physics-only", "rods")),
-              ("... and on hammers", g("residual-physics", "hammers") > g("physics-only", "hammers")),
-              ("regression-PoP above regression (seen)", g("regression-pop", "seen") > g("regression", "seen"))]
-    summary = {"trained_steps": trained, "throw": {m: {c: r["per_set"][c]["throw_success"] for c in cols}
+    checks = []
+    if {"residual-physics", "physics-only"} <= set(res):
+        checks += [("residual-physics above physics-only on rods", g("residual-physics", "rods") > g("physics-only", "rods")),
+                   ("... and on hammers", g("residual-physics", "hammers") > g("physics-only", "hammers"))]
+    if {"regression-pop", "regression"} <= set(res):
+        checks.append(("regression-PoP above regression (seen)", g("regression-pop", "seen") > g("regression", "seen")))
+    notes = []
+    if unfinished:
+        notes.append("Not trained to the end yet (steps so far): "
+                     + ", ".join(f"{m} ({n})" for m, n in unfinished.items()) + ".")
+    if missing:
+        notes.append("Not evaluated yet: " + ", ".join(missing) + ".")
+    summary = {"trained_steps": trained, "unfinished_training": unfinished, "not_evaluated": missing, "throw": {m: {c: r["per_set"][c]["throw_success"] for c in cols}
                                                    for m, r in res.items()},
                "unseen_boxes": {m: r["overall"]["throw_success"] for m, r in uns.items()},
                "drag": {m: {c: r["per_set"][c]["throw_success"] for c in ("balls", "seen")} for m, r in drag.items()}}
@@ -95,7 +119,8 @@ def main() -> None:
                                f"{fmt(r['per_set']['seen']['throw_success'])} |" for m, r in drag.items()])
                 + "\n\nThe thesis's directions: "
                 + "; ".join(f"{n}: {'yes' if ok else 'no'}" for n, ok in checks)
-                + ".\n\nLearning curves: `benchmarks/figures/throw-learning-curves.png`.")
+                + ".\n\n" + "".join(n + "\n\n" for n in notes)
+                + "Learning curves: `benchmarks/figures/throw-learning-curves.png`.")
         readme.update("throw-tables", text)
 
 

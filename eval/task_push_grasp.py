@@ -91,16 +91,29 @@ def _call(method, what: str, where: str, *args):
 
 
 def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int | None, env, pictures: dict | None,
-               log=None) -> list[vpg.ActionRow]:
-    """Every run of every case; returns the action log. `pictures` gets each case's first heightmap (run 0)."""
+               log=None, journal: Path | None = None) -> list[vpg.ActionRow]:
+    """Every run of every case; returns the action log. `pictures` gets each case's first heightmap (run 0).
+    With `journal` (a folder), each finished run's actions are written there as it ends and runs found there
+    are not run again: an interrupted evaluation resumes where it stopped, with the same result (each run
+    starts from its own seed and, for the reference policies, from the trained weights)."""
     from shelftote.progress import track
 
-    rows: list[vpg.ActionRow] = []
+    per_job: dict[tuple[int, int], list[vpg.ActionRow]] = {}
     jobs = [(ci, c, r) for ci, c in enumerate(cases) for r in range(runs)]
-    for ci, case, run in track(jobs, total=len(jobs), description=f"push-grasp {method.name}", unit="runs"):
+    if journal is not None:
+        for ci, case, run in jobs:
+            f = journal / f"{ci:03d}-{run:04d}.csv"
+            if f.is_file():
+                per_job[(ci, run)] = vpg.read_actions_csv(f)
+                if pictures is not None and run == 0:  # the first heightmap of a case whose run 0 is done
+                    obs, _ = env.reset(seed=run_seed(seed, ci, 0), options=_reset_options(case))
+                    pictures[case["name"]] = {"color": obs["color"].copy(), "depth": obs["depth"].copy()}
+    todo = [j for j in jobs if (j[0], j[2]) not in per_job]
+    for ci, case, run in track(todo, total=len(todo), description=f"push-grasp {method.name}", unit="runs"):
+        rows: list[vpg.ActionRow] = []
+        per_job[(ci, run)] = rows
         s = run_seed(seed, ci, run)
-        opts = {"case": case["file"]} if case["file"] else {"n_objects": case["n_objects"]}
-        obs, _ = env.reset(seed=s, options=opts)
+        obs, _ = env.reset(seed=s, options=_reset_options(case))
         if pictures is not None and run == 0:
             pictures[case["name"]] = {"color": obs["color"].copy(), "depth": obs["depth"].copy()}
         where = f"case {case['name']} run {run}"
@@ -117,10 +130,34 @@ def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int
             obs = next_obs
             if done:
                 break
+        if journal is not None:
+            vpg.write_actions_csv(journal / f"{ci:03d}-{run:04d}.csv", rows)
         if log:
-            log(f"{where}: {sum(r.grasp_success for r in rows if r.case == case['name'] and r.run == run)} of "
-                f"{case['n_objects']} grasped in {step + 1} actions")
-    return rows
+            log(f"{where}: {sum(r.grasp_success for r in rows)} of {case['n_objects']} grasped in {step + 1} actions")
+    return [r for ci, _, run in jobs for r in per_job[(ci, run)]]
+
+
+def _reset_options(case: dict) -> dict:
+    return {"case": case["file"]} if case["file"] else {"n_objects": case["n_objects"]}
+
+
+def open_journal(out: Path, key: dict) -> Path:
+    """OUT/runs.partial: the finished runs of an evaluation under way, kept while `key` (method, its weights,
+    cases, seed, cap, environment) is the same; emptied when it is not."""
+    import json
+    import shutil
+
+    from shelftote.atomic import atomic_file
+
+    d = out / "runs.partial"
+    cfg = d / "key.json"
+    if d.is_dir() and (not cfg.is_file() or json.loads(cfg.read_text() or "null") != key):
+        shutil.rmtree(d)
+    d.mkdir(parents=True, exist_ok=True)
+    if not cfg.is_file():
+        with atomic_file(cfg) as f:
+            f.write(json.dumps(key, sort_keys=True))
+    return d
 
 
 def check_log(path, rows: list[vpg.ActionRow], objects: dict[str, int]) -> None:
@@ -202,11 +239,21 @@ class PushGraspTask:
             raise InputError(None, f"--runs must be at least 1, got {runs}")
         env = PushGraspEnv(PushGraspConfig(), blocks_dir=data / "blocks")
         pictures: dict = {}
-        rows = run_method(method, case_list(cases, data), runs, args.seed, args.max_actions, env, pictures)
+        journal = None
+        if out:
+            fp = getattr(method, "fingerprint", None)
+            journal = open_journal(out, {"method": method.name, "weights": fp() if callable(fp) else None,
+                                         "cases": cases, "seed": args.seed, "max_actions": args.max_actions,
+                                         "environment": env.cfg.to_json()})
+        rows = run_method(method, case_list(cases, data), runs, args.seed, args.max_actions, env, pictures,
+                          journal=journal)
         env.close()
         self._pictures = {k: heightmap_picture(v["color"], v["depth"]) for k, v in pictures.items()}
         if out:
             vpg.write_actions_csv(out / "actions.csv", rows)
+            import shutil
+
+            shutil.rmtree(journal)
             import cv2
 
             (out / "first-heightmaps").mkdir(exist_ok=True)

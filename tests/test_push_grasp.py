@@ -207,6 +207,40 @@ def test_same_seed_same_actions_and_outcomes(env):
     assert a == b and len(a) >= 3
 
 
+def test_an_interrupted_evaluation_resumes_with_the_same_log(env, tmp_path):
+    from eval.task_push_grasp import case_list, open_journal, run_method
+
+    cases = case_list("challenging", shared_path("vpg2018"))[2:4]
+    whole = run_method(Scripted(), cases, 2, 7, 3, env, None)
+
+    class Interrupted(Scripted):
+        calls = 0
+
+        def reset(self, case):
+            Interrupted.calls += 1
+            if Interrupted.calls == 3:  # killed as the third run starts
+                raise KeyboardInterrupt
+            super().reset(case)
+
+    journal = open_journal(tmp_path, {"method": "scripted"})
+    with pytest.raises(KeyboardInterrupt):
+        run_method(Interrupted(), cases, 2, 7, 3, env, None, journal=journal)
+    assert len(list(journal.glob("*.csv"))) == 2
+    seen = []
+
+    class Counting(Scripted):
+        def reset(self, case):
+            seen.append((case["name"], case["run"]))
+            super().reset(case)
+
+    resumed = run_method(Counting(), cases, 2, 7, 3, env, None, journal=open_journal(tmp_path, {"method": "scripted"}))
+    assert [(r.case, r.run, r.step, r.primitive, r.rotation, r.y, r.x, r.grasp_success, r.changed) for r in resumed] \
+        == [(r.case, r.run, r.step, r.primitive, r.rotation, r.y, r.x, r.grasp_success, r.changed) for r in whole]
+    assert seen == [(cases[1]["name"], 0), (cases[1]["name"], 1)]  # only the runs not yet done
+    # another method (or other weights): the journal starts again
+    assert not list(open_journal(tmp_path, {"method": "other"}).glob("*.csv"))
+
+
 def test_eval_cli_writes_the_log_results_and_report(tmp_path):
     pytest.importorskip("sapien")
     pytest.importorskip("coacd")
@@ -221,6 +255,7 @@ def test_eval_cli_writes_the_log_results_and_report(tmp_path):
     assert {x.case for x in rows} == {f"test-10-obj-{k:02d}" for k in range(11)} and len(rows) <= 22
     res = json.loads((out / "results.json").read_text())["result"]
     assert res["runs"] == 11 and res["change_threshold_px"] == 300
+    assert not (out / "runs.partial").exists()  # the journal goes once the log is written
     page = (out / "report.html").read_text()
     assert "Table 4.2" in page and "Table 4.3" in page and page.count("data:image/png") >= 12
     again = shelftote_cli("score", "push-grasp", "--actions", out / "actions.csv", "--cases", "challenging")
