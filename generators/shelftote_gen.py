@@ -165,14 +165,14 @@ def generate(cfg: GenConfig, out: str | Path, workers: int = 1, backend: str = "
     from shelftote.convert import write_models
 
     models = models_folder(cfg)
-    if cfg.use_scans and models is None:
-        print("generators run shelftote: no scans found (`shelftote download apc2016-models`, or models_dir in "
-              "the config): every product is a procedural stand-in", file=sys.stderr)
     if models is not None and not (models / "objects").is_dir():
         raise InputError(models, "models_dir holds no objects/ folder of scans (NAME.ply)")
     run_info = {"generator": "shelftote", "version": VERSION, "config": cfg.to_json(),
                 "models": None if models is None else str(models.resolve())}
     executor.prepare(out, run_info, overwrite)
+    if cfg.use_scans and models is None:
+        print("generators run shelftote: no scans found (`shelftote download apc2016-models`, or models_dir in "
+              "the config): every product is a procedural stand-in", file=sys.stderr)
     catalog = _catalog(cfg)
     if not (out / "models" / "models_info.json").is_file():
         write_models(out / "models", catalog, list(range(1, len(catalog) + 1)))

@@ -121,8 +121,11 @@ def test_cross_site_writes_are_refused(tmp_path, server):
     s = socket.create_connection(("127.0.0.1", int(port)), timeout=10)
     s.sendall(f"POST /api/scene/test/0/undo HTTP/1.0\r\nHost: 127.0.0.1:{port}\r\nContent-Type: application/json\r\n"
               f"X-Shelftote-Token: {_token(base)}\r\nContent-Length: -1\r\n\r\n".encode())
-    resp = s.recv(4096).decode()
+    resp = b""
+    while chunk := s.recv(4096):  # headers and body may come in separate packets: read until the server closes
+        resp += chunk
     s.close()
+    resp = resp.decode()
     assert resp.startswith("HTTP/1.0 400") and "negative" in resp
     # the page's own requests still work
     code, out = _req(url, {"index": 0, "obj_to_world": np.eye(4).tolist()}, headers={"Origin": base})
