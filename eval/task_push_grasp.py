@@ -174,9 +174,23 @@ def check_log(path, rows: list[vpg.ActionRow], objects: dict[str, int]) -> None:
         expected[k] = r.step + 1
 
 
+def repeated_runs(rows: list[vpg.ActionRow]) -> bool | None:
+    """Whether every case's runs executed exactly the same actions with the same outcomes (a deterministic
+    policy in the deterministic simulator: more runs of a case then add nothing); None with one run a case."""
+    by_run: dict[tuple[str, int], list] = {}
+    for r in rows:
+        by_run.setdefault((r.case, r.run), []).append((r.primitive, r.rotation, r.y, r.x, r.grasp_success, r.changed))
+    per_case: dict[str, list] = {}
+    for (case, _), acts in by_run.items():
+        per_case.setdefault(case, []).append(acts)
+    if all(len(v) < 2 for v in per_case.values()):
+        return None
+    return all(all(a == v[0] for a in v) for v in per_case.values())
+
+
 def score_log(rows: list[vpg.ActionRow], objects: dict[str, int]) -> dict:
     stats = metrics.run_stats(rows, objects)
-    return {**metrics.summarize(stats), "per_case": metrics.per_case(stats),
+    return {**metrics.summarize(stats), "per_case": metrics.per_case(stats), "repeated_runs": repeated_runs(rows),
             "per_run": [{"case": s.case, "run": s.run, "objects": s.objects, "actions": s.actions, "grasps": s.grasps,
                          "successes": s.successes, "completed": s.completed} for s in stats]}
 

@@ -47,6 +47,17 @@ def test_metrics_on_a_hand_written_log():
     assert per["a"]["completion"] == pytest.approx(200 / 3) and per["b"]["completion"] == 100.0
 
 
+def test_repeated_runs_are_detected():
+    from eval.task_push_grasp import repeated_runs
+
+    def run(case, k, outcome):
+        return [vpg.ActionRow(case, k, 0, "grasp", 3, 10, 20, outcome, True)]
+
+    assert repeated_runs(run("a", 0, True) + run("a", 1, True) + run("b", 0, False) + run("b", 1, False)) is True
+    assert repeated_runs(run("a", 0, True) + run("a", 1, False)) is False
+    assert repeated_runs(run("a", 0, True) + run("b", 0, True)) is None
+
+
 def test_metrics_when_nothing_completes():
     s = m.run_stats(rows_of([("a", 0, [("grasp", False)] * 3), ("a", 1, [("push", False)])]), {"a": 1})
     res = m.summarize(s)
