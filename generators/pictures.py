@@ -71,9 +71,9 @@ def set_view(cam, cam_to_world: np.ndarray) -> None:
     cam.set_entity_pose(sapien_pose(np.asarray(cam_to_world) @ CV_TO_ENTITY))
 
 
-def fetch_pictures(cam) -> dict:
-    """The renderer's pictures of the camera's last take_picture (waits for them)."""
-    return {k: cam.get_picture(k) for k in FETCHED}
+def fetch_pictures(cam, names: tuple[str, ...] = FETCHED) -> dict:
+    """The renderer's pictures `names` of the camera's last take_picture (waits for them)."""
+    return {k: cam.get_picture(k) for k in names}
 
 
 def fetch_depth_picture(cam) -> dict:

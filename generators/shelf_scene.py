@@ -23,8 +23,8 @@ from shelftote.transforms import inv
 from . import bins
 from .assets import ObjectAsset, object_asset
 from .cameras import DEPTH_TO_COLOR, REALSENSE, REALSENSE_DEPTH, shelf_views, tote_views
-from .pictures import (add_camera, convert_pictures, fetch_depth_picture, fetch_pictures, instance_map, sapien_pose,
-                       set_view)
+from .pictures import (FETCHED, add_camera, convert_pictures, fetch_depth_picture, fetch_pictures, instance_map,
+                       sapien_pose, set_view)
 from .sensor import (SensorConfig, apply_depth_model, points_view_cosine, recorded_poses, register_depth,
                      view_cosine)
 
@@ -280,7 +280,8 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     vis_px = np.zeros((len(views), len(kept)))
     for k, (T_true, T_rec) in enumerate(zip(views, recorded)):
         cam = cams[k % 2]
-        raw = fetch_pictures(cam)
+        # with registered depth the color camera's normals are not needed (the depth camera's points give them)
+        raw = fetch_pictures(cam, ("Color", "DepthLinear", "Segmentation") if dcams else FETCHED)
         dpic = fetch_depth_picture(dcams[k % 2]) if dcams else None
         if k + 1 < len(views):
             submit(k + 1)  # converting view k overlaps rendering view k + 1
