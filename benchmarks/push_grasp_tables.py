@@ -110,7 +110,10 @@ def main() -> None:
         text = (f"Every policy trained {'/'.join(map(str, n_steps))} steps (random scenes of 10 blocks, seed 0), "
                 f"evaluated with test-time learning (`python benchmarks/push_grasp_tables.py OUT --runs {a.runs} "
                 f"--runs30 {a.runs30} --readme`). Thesis numbers: completion / grasp success / action efficiency.\n\n"
-                f"11 challenging arrangements, {a.runs} runs each (Table 4.2):\n\n{table(chall, ref.TABLE_4_2)}\n\n"
+                + (f"11 challenging arrangements, {a.runs} runs each (Table 4.2):" if a.runs > 1 else
+                   "11 challenging arrangements, one run each (Table 4.2; the simulator and these policies are "
+                   "deterministic, so a case's further runs repeat its first: `results.json`'s `repeated_runs`):")
+                + f"\n\n{table(chall, ref.TABLE_4_2)}\n\n"
                 f"30 random blocks, {a.runs30} runs (Table 4.1):\n\n{table(rand, ref.TABLE_4_1)}\n\n"
                 "The thesis's directions: " + "; ".join(f"{name}: {'yes' if ok else 'no'}" for name, ok in checks)
                 + ".\n\n" + "".join(n + "\n\n" for n in notes)
