@@ -95,6 +95,17 @@ def load(spec: str, task: str):
     return method
 
 
+def call(method, what: str, where: str, *args):
+    """`method.what(*args)`; anything the user's method raises becomes one line naming the method and `where`
+    (the case, run or step), not a traceback."""
+    try:
+        return getattr(method, what)(*args)
+    except InputError:
+        raise
+    except Exception as e:
+        raise InputError(None, f"method {method.name!r}, {where}: {what} failed: {type(e).__name__}: {e}") from None
+
+
 def methods_main(argv: list[str]) -> int:
     reg = registered()
     if not reg:

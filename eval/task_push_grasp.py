@@ -29,6 +29,7 @@ from shelftote import vpg
 from shelftote.errors import InputError
 
 from . import push_grasp as metrics, reference as ref
+from .methods import call
 
 CASE_SETS = ("challenging", "random-30", "random-10")
 DEFAULT_RUNS = {"challenging": 10, "random-30": 30, "random-10": 30}
@@ -81,15 +82,6 @@ def _check_action(action, name: str, where: str) -> tuple[int, int, int, int]:
     return a
 
 
-def _call(method, what: str, where: str, *args):
-    try:
-        return getattr(method, what)(*args)
-    except InputError:
-        raise
-    except Exception as e:  # the user's method: one line, not a traceback
-        raise InputError(None, f"method {method.name!r}, {where}: {what} failed: {type(e).__name__}: {e}") from None
-
-
 def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int | None, env, pictures: dict | None,
                log=None, journal: Path | None = None) -> list[vpg.ActionRow]:
     """Every run of every case; returns the action log. `pictures` gets each case's first heightmap (run 0).
@@ -117,14 +109,14 @@ def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int
         if pictures is not None and run == 0:
             pictures[case["name"]] = {"color": obs["color"].copy(), "depth": obs["depth"].copy()}
         where = f"case {case['name']} run {run}"
-        _call(method, "reset", where, {"name": case["name"], "n_objects": case["n_objects"], "run": run, "seed": s})
+        call(method, "reset", where, {"name": case["name"], "n_objects": case["n_objects"], "run": run, "seed": s})
         cap = max_actions or max(50, 5 * case["n_objects"])
         for step in range(cap):
-            a = _check_action(_call(method, "act", f"{where} step {step}", obs), method.name, f"{where} step {step}")
+            a = _check_action(call(method, "act", f"{where} step {step}", obs), method.name, f"{where} step {step}")
             next_obs, reward, done, _, info = env.step(a)
             rows.append(vpg.ActionRow(case["name"], run, step, vpg.PRIMITIVES[a[0]], a[1], a[2], a[3],
                                       bool(info["grasp_success"]), bool(info["changed"])))
-            _call(method, "observe", f"{where} step {step}",
+            call(method, "observe", f"{where} step {step}",
                   {"obs": obs, "action": a, "reward": float(reward), "next_obs": next_obs, "done": bool(done),
                    "grasp_success": bool(info["grasp_success"]), "changed": bool(info["changed"])})
             obs = next_obs

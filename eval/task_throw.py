@@ -20,6 +20,7 @@ from shelftote.errors import InputError
 
 from . import reference as ref
 from . import throw as metrics
+from .methods import call
 
 SETS = tuple(T.OBJECT_SETS)
 SET_TITLES = {"balls": "balls", "cubes": "cubes", "rods": "rods", "hammers": "hammers", "seen": "seen",
@@ -48,15 +49,6 @@ def _check_action(action, name: str, where: str):
     return (r, y, x, v)
 
 
-def _call(method, what: str, where: str, *args):
-    try:
-        return getattr(method, what)(*args)
-    except InputError:
-        raise
-    except Exception as e:  # the user's method: one line, not a traceback
-        raise InputError(None, f"method {method.name!r}, {where}: {what} failed: {type(e).__name__}: {e}") from None
-
-
 def run_method(method, sets: list[str], boxes: str, steps: int, seed: int, drag: bool) -> tuple[list, dict]:
     """Every step of every set; returns (throw rows, successful grasp points per object in its frame)."""
     from generators.envs.toss import TossConfig, TossEnv
@@ -68,17 +60,17 @@ def run_method(method, sets: list[str], boxes: str, steps: int, seed: int, drag:
         env = TossEnv(TossConfig(objects=s, boxes=boxes, drag=drag))
         set_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
         obs, _ = env.reset(seed=set_seed)
-        _call(method, "reset", f"set {s}", {"objects": s, "boxes": boxes, "seed": set_seed})
+        call(method, "reset", f"set {s}", {"objects": s, "boxes": boxes, "seed": set_seed})
         for step in track(range(steps), total=steps, description=f"throw {method.name} {s}", unit="steps"):
             where = f"set {s} step {step}"
-            a = _check_action(_call(method, "act", where, obs), method.name, where)
+            a = _check_action(call(method, "act", where, obs), method.name, where)
             next_obs, _, _, _, info = env.step(a)
             rows.append(T.ThrowRow(s, step, info["object"], bool(info["grasp_success"]), int(info["target_box"]),
                                    int(info["landed_box"]), float(info["release_speed"]),
                                    float(info["ballistic_speed"])))
             if info["grasp_success"] and info.get("grasp_point") is not None:
                 points.setdefault(info["object"], []).append([round(float(v), 4) for v in info["grasp_point"]])
-            _call(method, "observe", where, {"obs": obs, "action": a, "next_obs": next_obs, "info": info})
+            call(method, "observe", where, {"obs": obs, "action": a, "next_obs": next_obs, "info": info})
             obs = next_obs
         env.close()
     return rows, points

@@ -370,3 +370,18 @@ def test_train_and_eval_cli_with_a_trained_policy(tmp_path):
     assert 'class="thesis"' not in (out / "report.html").read_text()  # random-10: no thesis table
     r = shelftote_cli("eval", "--task", "push-grasp", "--method", "vpg", "--runs", "1", env=env)
     assert r.returncode == 2 and "no trained model" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_a_failing_method_is_one_line_naming_it():
+    from eval.methods import call
+    from shelftote.errors import InputError
+
+    class Broken:
+        name = "broken"
+
+        def act(self, obs):
+            raise ZeroDivisionError("division by zero")
+
+    with pytest.raises(InputError) as e:
+        call(Broken(), "act", "case c run 0 step 3", {})
+    assert "method 'broken', case c run 0 step 3: act failed: ZeroDivisionError: division by zero" in str(e.value)
