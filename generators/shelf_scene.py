@@ -141,8 +141,9 @@ def _bin_scan(path: str):
 
 
 def build_and_settle(layout: Layout, assets: dict[int, ObjectAsset], catalog: Catalog, settle_s: float = 2.5,
-                     lighting: bool = True):
-    """Build the SAPIEN scene, drop the objects, step until still. Returns (sapien scene, [(entity, obj_id)])."""
+                     lighting: bool = True, boxes: list | None = None):
+    """Build the SAPIEN scene, drop the objects, step until still. Returns (sapien scene, [(entity, obj_id)]).
+    `boxes`: the bin's static boxes, if the caller has them already (else scene_boxes)."""
     import sapien
     import trimesh
 
@@ -153,7 +154,8 @@ def build_and_settle(layout: Layout, assets: dict[int, ObjectAsset], catalog: Ca
     scene.set_ambient_light([L["ambient"]] * 3)
     scene.add_directional_light(L["dir"], [L["intensity"]] * 3)
     scene.add_point_light(L["point"], [0.6, 0.6, 0.6])
-    boxes = scene_boxes(layout, catalog)
+    if boxes is None:
+        boxes = scene_boxes(layout, catalog)
     for bx in boxes:
         b = scene.create_actor_builder()
         b.add_box_collision(half_size=bx.half)
@@ -231,7 +233,8 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     from .warm import keep_warm
 
     keep_warm()
-    scene, actors = build_and_settle(layout, assets, catalog, lighting=sensor.lighting)
+    boxes = scene_boxes(layout, catalog)
+    scene, actors = build_and_settle(layout, assets, catalog, lighting=sensor.lighting, boxes=boxes)
     kept, dropped = [], []
     for e, oid in actors:
         T = e.get_pose().to_transformation_matrix().astype(np.float64)
@@ -268,7 +271,6 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     # instance index (-1 = none) + 1 -> object id, for the label image in one lookup
     label_of = np.array([0] + [oid for _, oid, _ in kept], np.uint8)
     no_depth = np.array([catalog.by_id(oid).is_("no_depth") for _, oid, _ in kept], bool)
-    boxes = scene_boxes(layout, catalog)
     surface = {f"bin-{bx.name}": bx.surface for bx in boxes}
     # per_scene_id -> 1 no depth (a no_depth product, black foam), 2 specular metal, 0 anything else
     surface_of = np.zeros(max([e.per_scene_id for e in scene.entities], default=0) + 1, np.uint8)
