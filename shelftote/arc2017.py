@@ -16,6 +16,7 @@ from .camera import Intrinsics
 from .constants import AFFORDANCE_NEGATIVE as LABEL_NEGATIVE, AFFORDANCE_POSITIVE as LABEL_POSITIVE
 from .constants import AFFORDANCE_UNLABELED as LABEL_UNLABELED, N_ROTATIONS
 from .errors import InputError
+from .textfiles import read_lines
 from .transforms import rigid_problem
 
 
@@ -99,13 +100,7 @@ MATCHING_CROP = (120, 30, 520, 430)  # x0, y0, x1, y1 of the observed images, as
 
 def read_list(path: Path) -> list[str]:
     """A list file of the image-matching set: one entry a line (blank lines skipped)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "file not found")
-    try:
-        return [line.strip() for line in path.read_text().splitlines() if line.strip()]
-    except UnicodeDecodeError as e:
-        raise InputError(path, f"not a text file ({e.reason} at byte {e.start})") from None
+    return [line.strip() for line in read_lines(path) if line.strip()]
 
 
 def read_int_list(path: Path, lo: int, hi: int) -> list[int]:

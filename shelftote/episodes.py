@@ -12,6 +12,7 @@ import numpy as np
 
 from . import images
 from .errors import InputError
+from .textfiles import csv_lines
 
 
 def _is_int(v) -> bool:
@@ -57,16 +58,9 @@ def read_recognition_pred(path, episodes: list[dict], lenient=False) -> tuple[di
     more similar), novelty = higher means more likely a novel object. One row per episode: a repeated episode is
     an error (the original evaluator has one answer per query)."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "file not found")
+    lines = csv_lines(path, ["episode_id", "scores", "novelty"])
     n_cand = {int(e["id"]): len(e["candidates"]) for e in episodes}
     out, problems, seen = {}, [], {}
-    try:
-        lines = path.read_text().splitlines()
-    except UnicodeDecodeError as e:
-        raise InputError(path, f"not a text file ({e.reason} at byte {e.start})") from None
-    if not lines or [h.strip() for h in lines[0].split(",")] != ["episode_id", "scores", "novelty"]:
-        raise InputError(path, "header must be episode_id,scores,novelty", row=1)
     for lineno, line in enumerate(lines[1:], start=2):
         if not line.strip():
             continue

@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .textfiles import csv_lines
 
 WORKSPACE_M = ((-0.95, -0.05), (-0.35, 0.35), (0.0, 0.3))
 PIXEL_M = 0.005
@@ -209,14 +210,7 @@ def read_throws_csv(path) -> list[ThrowRow]:
     """A throw log: one row per step (`set,step,object,grasp_success,target_box,landed_box,release_speed,
     ballistic_speed`; set one of OBJECT_SETS, object one of OBJECTS or empty, boxes 0-11 (landed -1 too))."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "file not found")
-    try:
-        lines = path.read_text().splitlines()
-    except UnicodeDecodeError as e:
-        raise InputError(path, f"not a text file ({e.reason} at byte {e.start})") from None
-    if not lines or [h.strip() for h in lines[0].split(",")] != THROWS_HEADER:
-        raise InputError(path, "header must be " + ",".join(THROWS_HEADER), row=1)
+    lines = csv_lines(path, THROWS_HEADER)
     out = []
     for row, line in enumerate(lines[1:], start=2):
         if not line.strip():

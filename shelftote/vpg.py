@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .textfiles import csv_lines, read_lines
 
 WORKSPACE_M = ((-0.724, -0.276), (-0.224, 0.224), (-0.0001, 0.4))
 PIXEL_M = 0.002
@@ -83,14 +84,8 @@ def mesh_to_world(obj: CaseObject) -> np.ndarray:
 def read_test_case(path: str | Path) -> list[CaseObject]:
     """The objects of a test case file inside the workspace (parked ones left out)."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "file not found")
-    try:
-        text = path.read_text()
-    except UnicodeDecodeError as e:
-        raise InputError(path, f"not a text file ({e.reason} at byte {e.start})") from None
     out = []
-    for row, line in enumerate(text.splitlines(), start=1):
+    for row, line in enumerate(read_lines(path), start=1):
         parts = line.split()
         if not parts:
             continue
@@ -159,14 +154,7 @@ def read_actions_csv(path: str | Path) -> list[ActionRow]:
     """An action log: one row per executed action, `case,run,step,primitive,rotation,y,x,grasp_success,changed`
     (primitive push or grasp, rotation 0-15, y and x heightmap pixels 0-223, the two flags 0 / 1)."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "file not found")
-    try:
-        lines = path.read_text().splitlines()
-    except UnicodeDecodeError as e:
-        raise InputError(path, f"not a text file ({e.reason} at byte {e.start})") from None
-    if not lines or [h.strip() for h in lines[0].split(",")] != ACTIONS_HEADER:
-        raise InputError(path, "header must be " + ",".join(ACTIONS_HEADER), row=1)
+    lines = csv_lines(path, ACTIONS_HEADER)
     out = []
     for row, line in enumerate(lines[1:], start=2):
         if not line.strip():

@@ -1,0 +1,27 @@
+"""Reading the small text formats (case files, action and throw logs, prediction CSVs, list files): a missing
+file or one that is not UTF-8 text is one line naming it, and a CSV's header is checked before any row."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .errors import InputError
+
+
+def read_lines(path: str | Path) -> list[str]:
+    """The file's lines (without line ends)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    try:
+        return path.read_text().splitlines()
+    except UnicodeDecodeError as e:
+        raise InputError(path, f"not a text file ({e.reason} at byte {e.start})") from None
+
+
+def csv_lines(path: str | Path, header: list[str]) -> list[str]:
+    """The file's lines, the first being `header` (its fields compared stripped; else an error at row 1)."""
+    lines = read_lines(path)
+    if not lines or [h.strip() for h in lines[0].split(",")] != list(header):
+        raise InputError(Path(path), "header must be " + ",".join(header), row=1)
+    return lines
