@@ -68,6 +68,26 @@ def apc16_match(gt: PoseRows, est: PoseRows, symmetry: dict[int, tuple[int, int,
     return Apc16Match(status, gt_row, rot, trans)
 
 
+def beyond_instances(gt: PoseRows, est: PoseRows) -> np.ndarray:
+    """Per estimate: True where its scene (and image) already has as many earlier estimates of its object as
+    ground-truth instances of it (file order).
+
+    `getError.m` scores every prediction row against its object's nearest instance, so such rows are counted
+    again, as they are here: the original system's own predictions.mat holds a pair of them
+    (office/test/shelf/scene-0072: both dasani_water_bottle instances given one pose), and its numbers depend
+    on them. This flag only makes them visible."""
+    n_gt: dict = defaultdict(int)
+    for i in range(len(gt)):
+        n_gt[(int(gt.scene_id[i]), int(gt.im_id[i]), int(gt.obj_id[i]))] += 1
+    seen: dict = defaultdict(int)
+    out = np.zeros(len(est), bool)
+    for i in range(len(est)):
+        key = (int(est.scene_id[i]), int(est.im_id[i]), int(est.obj_id[i]))
+        out[i] = n_gt[key] > 0 and seen[key] >= n_gt[key]
+        seen[key] += 1
+    return out
+
+
 def apc16_accumulate(match: Apc16Match, subset: np.ndarray | None = None, n_missing: int = 0) -> dict:
     """Accuracies (percent) over the estimates in `subset` (boolean mask; default all).
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import sys
 import time
 from pathlib import Path
 
@@ -277,6 +278,7 @@ def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True)
                                                              int((missing & (gt.obj_id == oid)).sum()))
     out = {"task": "pose", "metric": "apc16", "table": table, "per_object": per_object,
            "n_gt": len(gt), "n_est": len(est), "n_missing": int(missing.sum()),
+           "n_beyond_instances": int(pose_scoring.beyond_instances(gt, est).sum()),
            "mean_time_s_per_scene": _mean_scene_time(est)}
     if with_bop and (ds.root / "models").is_dir():
         pts, renderer, folder = _bop_models(ds)
@@ -337,6 +339,7 @@ def score_pose(gt_src, pred_csv, models_info_path, metric: str, errors_csv=None,
     if metric == "apc16":
         m = pose_scoring.apc16_match(gt, est, apc16_symmetries(models_info, models_info_path))
         out = pose_scoring.apc16_accumulate(m, None, int(missing_gt(gt, est, m).sum()))
+        out["n_beyond_instances"] = int(pose_scoring.beyond_instances(gt, est).sum())
         rows = [(i, int(m.gt_row[i]), m.rot_err_deg[i], m.trans_err_m[i] * 1000) for i in range(len(est))
                 if m.status[i] in ("scored", "low_confidence")]
         est_rows = est
@@ -386,6 +389,16 @@ def score_pose(gt_src, pred_csv, models_info_path, metric: str, errors_csv=None,
     return out
 
 
+def note_beyond_instances(result: dict, source) -> None:
+    """One stderr line when some estimates outnumber their object's instances in a scene (they are scored, as
+    by the original evaluator; see `pose_scoring.beyond_instances`)."""
+    n = result.get("n_beyond_instances", 0)
+    if n:
+        print(f"note: {source}: {n} estimate(s) outnumber their object's instances in the scene; each is scored "
+              "against its nearest instance, as getError.m does (n_beyond_instances in results.json)",
+              file=sys.stderr)
+
+
 def _gt_instance(gt: PoseRows, g: int) -> int:
     """Index of GT row `g` among the GT instances of its (scene, image) — BOP's gt_index."""
     same = (gt.scene_id == gt.scene_id[g]) & (gt.im_id == gt.im_id[g])
@@ -416,6 +429,7 @@ class PoseTask:
             est = read_pose_csv(args.predictions)[0]
             check_predictions_against(ds, args.split, est, args.predictions)
         result = evaluate_pose(ds, args.split, est, with_bop=not args.no_bop)
+        note_beyond_instances(result, args.predictions or getattr(method, "name", None))
         result["dataset_sha256"] = ds.metadata_hash()
         if out:
             write_pose_csv(out / "predictions.csv", est)
@@ -437,7 +451,9 @@ class PoseTask:
         s.add_argument("--lenient", action="store_true", help="skip and count bad rows instead of stopping")
 
     def score(self, a) -> dict:
-        return score_pose(a.gt, a.pred, a.models_info, a.metric, a.errors, a.intrinsics, a.lenient, a.split)
+        result = score_pose(a.gt, a.pred, a.models_info, a.metric, a.errors, a.intrinsics, a.lenient, a.split)
+        note_beyond_instances(result, a.pred)
+        return result
 
     def table(self, result: dict, label: str):
         cols = ref.BREAKDOWN_COLUMNS

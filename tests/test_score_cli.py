@@ -194,3 +194,29 @@ def test_score_recognition(tmp_path):
     (tmp_path / "p.csv").write_text("\n".join(lines + [lines[6]]) + "\n")
     p = shelftote_cli("score", "recognition", "--episodes", tmp_path / "ep.json", "--pred", tmp_path / "p.csv")
     assert p.returncode == 2 and f"row {len(lines) + 1}" in p.stderr and "second row" in p.stderr, p.stderr
+
+
+def test_repeated_pose_row_counted_as_getError_and_flagged(real_rows, models, tmp_path):
+    """getError.m scores every prediction row against its object's nearest instance, so a repeated row counts
+    twice; the original's own predictions.mat has such a pair (scene-0072's two water bottles, one pose), so
+    repeats are scored, not refused, and flagged: n_beyond_instances and one note on stderr."""
+    gt = _subset(real_rows, np.flatnonzero(real_rows.has_pose())[:2])
+    gt = PoseRows(np.array([1, 2]), np.array([-1, -1]), gt.obj_id, np.ones(2), gt.R, gt.t_m, gt.time, gt.row)
+    est_t = gt.t_m.copy()
+    est_t[1] += np.array([0.06, 0, 0])  # the second estimate misses by 6 cm
+    est = PoseRows(gt.scene_id, gt.im_id, gt.obj_id, np.ones(2), gt.R, est_t, gt.time, gt.row)
+    write_pose_csv(tmp_path / "gt.csv", gt)
+    args = ["score", "pose", "--gt", tmp_path / "gt.csv", "--models-info", models / "models_info.json"]
+    write_pose_csv(tmp_path / "est.csv", est)
+    once = shelftote_cli(*args, "--pred", tmp_path / "est.csv")
+    assert once.returncode == 0, once.stderr
+    r1 = json.loads(once.stdout)
+    assert r1["trans_acc"] == 50.0 and r1["n_beyond_instances"] == 0 and "note:" not in once.stderr
+    twice = est.take(np.array([0, 0, 1]))
+    write_pose_csv(tmp_path / "est2.csv", twice)
+    p = shelftote_cli(*args, "--pred", tmp_path / "est2.csv")
+    assert p.returncode == 0, p.stderr
+    r2 = json.loads(p.stdout)
+    assert r2["n_scored"] == 3 and r2["trans_acc"] == pytest.approx(200 / 3)  # as getError.m counts it
+    assert r2["n_beyond_instances"] == 1
+    assert p.stderr.count("note:") == 1 and "est2.csv" in p.stderr and "getError.m" in p.stderr
