@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from shelftote.errors import InputError
+from shelftote import images
 
 
 class HeightmapStore:
@@ -18,20 +18,14 @@ class HeightmapStore:
         self.folder.mkdir(parents=True, exist_ok=True)
 
     def save(self, step: int, obs: dict) -> None:
-        import cv2
-
-        cv2.imwrite(str(self.folder / f"{step:06d}.color.png"), obs["color"][:, :, ::-1])
-        cv2.imwrite(str(self.folder / f"{step:06d}.depth.png"),
-                    np.round(obs["depth"] * 1e5).clip(0, 65535).astype(np.uint16))
+        images.write_color(self.folder / f"{step:06d}.color.png", obs["color"])
+        images.write_png(self.folder / f"{step:06d}.depth.png",
+                         np.round(obs["depth"] * 1e5).clip(0, 65535).astype(np.uint16))
 
     def load(self, step: int) -> dict:
-        import cv2
-
-        c = cv2.imread(str(self.folder / f"{step:06d}.color.png"), cv2.IMREAD_COLOR)
-        d = cv2.imread(str(self.folder / f"{step:06d}.depth.png"), cv2.IMREAD_UNCHANGED)
-        if c is None or d is None:
-            raise InputError(self.folder / f"{step:06d}.color.png", "replay heightmap missing or unreadable")
-        return {"color": c[:, :, ::-1].copy(), "depth": d.astype(np.float32) / 1e5}
+        color = images.read_color(self.folder / f"{step:06d}.color.png")
+        depth = images.read_uint16(self.folder / f"{step:06d}.depth.png")
+        return {"color": color, "depth": depth.astype(np.float32) / 1e5}
 
 
 def rank_pick(candidates: np.ndarray, surprise: np.ndarray, rng: np.random.Generator) -> int:

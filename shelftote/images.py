@@ -5,6 +5,11 @@ Depth in memory is always float32 meters with 0 = missing.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
+import threading
 from pathlib import Path
 
 import cv2
@@ -13,13 +18,46 @@ import numpy as np
 from .errors import InputError
 
 
+_STDERR_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _libpng_messages(said: list[str]):
+    """Collect what the C libraries print on file descriptor 2 while decoding (libpng writes its warnings and
+    errors there itself, bypassing Python), into `said`; any line not from libpng is passed on to stderr."""
+    with _STDERR_LOCK, tempfile.TemporaryFile() as tmp:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            for line in tmp.read().decode("utf-8", "replace").splitlines():
+                if line.startswith("libpng"):
+                    said.append(line.strip())
+                elif line.strip():
+                    print(line, file=sys.stderr)
+
+
 def _read(path: Path, flags: int) -> np.ndarray:
+    """Decode an image file; libpng's own stderr lines never reach the terminal: an unreadable file raises one
+    InputError that quotes libpng's error, a readable one's warnings are dropped."""
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "file not found")
-    img = cv2.imread(str(path), flags)
+    try:
+        data = np.fromfile(path, dtype=np.uint8)
+    except OSError as e:
+        raise InputError(path, f"cannot read ({e.strerror or e})") from None
+    said: list[str] = []
+    with _libpng_messages(said):
+        img = cv2.imdecode(data, flags) if data.size else None
     if img is None:
-        raise InputError(path, "not a readable image")
+        why = next((m for m in said if "error" in m), None)
+        raise InputError(path, "not a readable image" + (f" ({why})" if why else ""))
     return img
 
 

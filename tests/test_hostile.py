@@ -135,3 +135,47 @@ def test_describe_prints_a_config_that_config_accepts(tmp_path):
 
     with pytest.raises(InputError, match="suction.cup_radius_m: expected float"):
         affordance_gen.config_from(str(p), {})
+
+
+def _png_with(tmp_path, name, damage):
+    import struct
+    import zlib
+
+    import cv2
+    import numpy as np
+
+    ok, buf = cv2.imencode(".png", np.full((48, 64, 3), 90, np.uint8))
+    b = bytearray(buf.tobytes())
+    if damage == "text-crc":  # an ancillary chunk with a bad CRC: libpng warns and decodes the image
+        data = b"Comment\x00hello"
+        crc = (zlib.crc32(b"tEXt" + data) ^ 1) & 0xFFFFFFFF
+        b[33:33] = struct.pack(">I", len(data)) + b"tEXt" + data + struct.pack(">I", crc)
+    elif damage == "idat":  # the compressed pixels damaged: libpng fails
+        i = b.index(b"IDAT") + 8
+        b[i] ^= 0xFF
+    p = tmp_path / name
+    p.write_bytes(bytes(b))
+    return p
+
+
+def test_libpng_messages_never_reach_stderr(tmp_path):
+    """libpng prints its warnings and errors on stderr itself; a damaged PNG is one line naming the file and
+    libpng's reason, a readable PNG with a warning is silent."""
+    import cv2
+    import numpy as np
+
+    depth = tmp_path / "d.png"
+    cv2.imwrite(str(depth), np.full((48, 64), 5000, np.uint16))
+    warn = _png_with(tmp_path, "warn.png", "text-crc")
+    r = shelftote_cli("predict", "--method", "suction-baseline", "--color", warn, "--depth", depth,
+                      "--out", tmp_path / "ok")
+    assert r.returncode == 0, r.stderr
+    assert "libpng" not in r.stderr
+    bad = _png_with(tmp_path, "bad.png", "idat")
+    r = shelftote_cli("predict", "--method", "suction-baseline", "--color", bad, "--depth", depth,
+                      "--out", tmp_path / "no")
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert "bad.png" in lines[0] and "not a readable image" in lines[0] and "libpng error" in lines[0]
+    assert "Traceback" not in r.stderr and not (tmp_path / "no").exists()
