@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
+import socket
 import tempfile
 from pathlib import Path
 from typing import Iterator
@@ -25,14 +27,46 @@ def _publish_mode(tmp: Path, dest: Path, is_dir: bool) -> None:
         os.chmod(tmp, (0o777 if is_dir else 0o666) & ~_umask())
 
 
+def _owner_tag() -> str:
+    return f"{socket.gethostname()}-{os.getpid()}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def sweep_stale(dest: Path) -> None:
+    """Remove the temporaries that a killed writer of `dest` left beside it (`.NAME.HOST-PID.*.partial`, and
+    `.NAME.old-HOST-PID` from a replacement): only this host's, and only where that process is gone."""
+    host = socket.gethostname()
+    pat = re.compile(rf"^\.{re.escape(dest.name)}\.(?:old-)?{re.escape(host)}-(\d+)(?:\..*\.partial)?$")
+    with contextlib.suppress(OSError):
+        for p in dest.parent.iterdir():
+            m = pat.match(p.name)
+            if m and int(m.group(1)) != os.getpid() and not _alive(int(m.group(1))):
+                if p.is_dir() and not p.is_symlink():
+                    shutil.rmtree(p, ignore_errors=True)
+                else:
+                    with contextlib.suppress(OSError):
+                        p.unlink()
+
+
 @contextlib.contextmanager
 def atomic_dir(dest: str | Path, overwrite: bool = False) -> Iterator[Path]:
-    """Yield a temporary folder beside `dest`; on success it is renamed to `dest`, on error removed."""
+    """Yield a temporary folder beside `dest`; on success it is renamed to `dest`, on error removed. What a
+    killed earlier writer of `dest` left beside it is removed first (`sweep_stale`)."""
     dest = Path(dest)
     dest.parent.mkdir(parents=True, exist_ok=True)
     if dest.exists() and not overwrite:
         raise FileExistsError(dest)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".partial", dir=dest.parent))
+    sweep_stale(dest)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.{_owner_tag()}.", suffix=".partial", dir=dest.parent))
     try:
         yield tmp
     except BaseException:
@@ -40,7 +74,7 @@ def atomic_dir(dest: str | Path, overwrite: bool = False) -> Iterator[Path]:
         raise
     _publish_mode(tmp, dest, True)
     if dest.exists():
-        old = dest.with_name(f".{dest.name}.old-{os.getpid()}")
+        old = dest.with_name(f".{dest.name}.old-{_owner_tag()}")
         os.replace(dest, old)
         os.replace(tmp, dest)
         shutil.rmtree(old, ignore_errors=True)
@@ -53,7 +87,7 @@ def atomic_file(dest: str | Path, mode: str = "w") -> Iterator:
     """Open a temporary file beside `dest` for writing; rename onto `dest` when the block succeeds."""
     dest = Path(dest)
     dest.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".partial", dir=dest.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.{_owner_tag()}.", suffix=".partial", dir=dest.parent)
     try:
         with os.fdopen(fd, mode) as f:
             yield f

@@ -179,3 +179,30 @@ def test_libpng_messages_never_reach_stderr(tmp_path):
     assert len(lines) == 1, r.stderr
     assert "bad.png" in lines[0] and "not a readable image" in lines[0] and "libpng error" in lines[0]
     assert "Traceback" not in r.stderr and not (tmp_path / "no").exists()
+
+
+def test_a_killed_writers_partial_folder_is_swept(tmp_path):
+    """kill -9 inside atomic_dir leaves `.NAME.HOST-PID.*.partial` beside NAME; the next write of NAME removes
+    it (the process is gone), and never a live process's."""
+    import subprocess
+    import sys
+
+    dest = tmp_path / "canonical"
+    code = ("import os, sys; from shelftote.atomic import atomic_dir\n"
+            f"with atomic_dir({str(dest)!r}) as t:\n"
+            "    (t / 'half').write_text('x'); os.kill(os.getpid(), 9)")
+    assert subprocess.run([sys.executable, "-c", code]).returncode == -9
+    left = [p.name for p in tmp_path.iterdir()]
+    assert len(left) == 1 and left[0].startswith(".canonical.") and left[0].endswith(".partial")
+    import socket
+
+    writer = subprocess.Popen(["sleep", "60"])  # a live process, as if it were writing NAME now
+    try:
+        live = tmp_path / f".canonical.{socket.gethostname()}-{writer.pid}.abcdefgh.partial"
+        live.mkdir()
+        with atomic_dir(dest) as t:
+            (t / "done").write_text("y")
+    finally:
+        writer.kill()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["canonical", live.name])
+    assert (dest / "done").is_file()
