@@ -76,13 +76,23 @@ def eval_main(argv: list[str]) -> int:
 def _evaluate_one(task, a, method, out):
     from shelftote.errors import InputError
 
-    from . import report, tasks
-
+    created = bool(out) and not out.exists()
     if out:
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise InputError(out, f"cannot create the output folder ({e.strerror or e})") from None
+    try:
+        return _evaluate_into(task, a, method, out)
+    except BaseException:
+        if created and out.is_dir() and not any(out.iterdir()):  # made for this run and nothing in it yet
+            out.rmdir()
+        raise
+
+
+def _evaluate_into(task, a, method, out):
+    from . import report, tasks
+
     label = method.name if method else Path(a.predictions).name
     t0 = time.perf_counter()
     dataset = a.dataset if getattr(task, "simulated", False) else str(Path(a.dataset).resolve())

@@ -62,15 +62,19 @@ def read_config(path: str | None, overrides: dict) -> dict:
     if path:
         import yaml
 
+        from shelftote.textfiles import read_text
+
         p = Path(path)
-        if not p.is_file():
-            raise InputError(p, "file not found")
+        text = read_text(p)
         try:
-            raw = yaml.safe_load(p.read_text()) or {}
+            raw = yaml.safe_load(text)
         except yaml.YAMLError as e:
-            raise InputError(p, f"invalid YAML ({e})") from None
+            raise InputError(p, "invalid YAML (" + " ".join(str(e).split()) + ")") from None
+        if raw is None:
+            raise InputError(p, "empty config; expected a mapping of config keys (`generators describe NAME` "
+                                "prints one)")
         if not isinstance(raw, dict):
-            raise InputError(p, "expected a mapping of config keys")
+            raise InputError(p, f"expected a mapping of config keys, got {type(raw).__name__}")
     raw.update({k: v for k, v in overrides.items() if v is not None})
     return raw
 

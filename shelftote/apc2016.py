@@ -218,6 +218,9 @@ def read_scene(scene_dir: str | Path, scene_id: int, catalog: Catalog, *, venue:
             if not p.is_file():
                 raise InputError(p, "file not found (cam.info.txt lists this frame)")
         segm_p = scene_dir / "segm" / f"frame-{k:06d}.segm.png"
+        if segm_p.parent.is_dir() and not segm_p.is_file():
+            raise InputError(segm_p, "is a folder, not a file" if segm_p.is_dir() else
+                             "file not found (the scene's segm/ folder has ground-truth labels for other frames)")
         hdr = images.png_header(depth_p)
         if hdr is not None and hdr[2:] != (16, 0):  # checked now: a color image here would convert "fine"
             raise InputError(depth_p, f"expected a single-channel 16-bit PNG (APC 2016 depth), got a "

@@ -60,13 +60,14 @@ def read_pose(path: str | Path) -> np.ndarray:
 def camera_ids(capture_dir: Path) -> list[int]:
     import re
 
-    ids = []
-    for p in Path(capture_dir).glob("input-*.color.png"):
-        m = re.fullmatch(r"input-(\d{1,4})\.color\.png", p.name)
-        if m is None:
-            raise InputError(p, "capture images are named input-<camera number>.color.png")
-        ids.append(int(m.group(1)))
-    ids.sort()
+    ids = set()
+    for kind in ("color", "depth"):  # a camera with either image is a camera: the other must be there too
+        for p in Path(capture_dir).glob(f"input-*.{kind}.png"):
+            m = re.fullmatch(rf"input-(\d{{1,4}})\.{kind}\.png", p.name)
+            if m is None:
+                raise InputError(p, f"capture images are named input-<camera number>.{kind}.png")
+            ids.add(int(m.group(1)))
+    ids = sorted(ids)
     if not ids:
         raise InputError(capture_dir, "no input-K.color.png files (not an ARC 2017 capture folder)")
     return ids

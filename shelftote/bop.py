@@ -234,6 +234,9 @@ class Dataset:
         if not isinstance(sp, list) or not all(isinstance(x, str) and x and "/" not in x and x != ".." for x in sp):
             raise InputError(info_path, f"splits must be a list of folder names, got {sp!r}")
         mi = self.root / "models" / "models_info.json"
+        if mi.parent.is_dir() and not mi.is_file():  # models without their info: symmetries and flags unknown
+            raise InputError(mi, "is a folder, not a file" if mi.is_dir() else
+                             "file not found (the dataset's models/ folder needs it: symmetries, flags, diameters)")
         with reading(mi):
             self.models_info = {int(k): v for k, v in load_json(mi).items()} if mi.is_file() else {}
 

@@ -112,6 +112,8 @@ def _cmd_show(a) -> int:
     im = a.frame if a.frame is not None else sorted(frames)[len(frames) // 2]
     if im not in frames:
         raise InputError(a.dataset, f"scene {a.scene} has no frame {im} (frames {min(frames)}-{max(frames)})")
+    if frames[im].color is None:
+        raise InputError(ds.scene_dir(split, a.scene) / "rgb" / f"{im:06d}.png", "file not found (the frame to draw)")
     models = load_models(ds, [o.obj_id for o in scene.objects if o.obj_to_world is not None])
     img = draw_frame(scene, frames[im], models)
     out = Path(a.out or f"scene{a.scene:06d}_frame{im:06d}.png")

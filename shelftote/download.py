@@ -357,16 +357,22 @@ def verify(name: str, dest: Path) -> list[str]:
     manifest). Returns the problems (empty = all good)."""
     rec = get(name)
     root = dataset_dir(dest, name)
-    if not is_present(dest, name):
-        return [f"{name} is not present in {dest} (no {MANIFEST})"]
-    manifest = json.loads((root / MANIFEST).read_text())
+    from .bop import load_json
+
+    if not (root / MANIFEST).exists():
+        raise InputError(root / MANIFEST, f"file not found: {name} has not been downloaded to {dest} "
+                                          f"(`shelftote download {name}`)")
+    manifest = load_json(root / MANIFEST)
+    if not isinstance(manifest.get("files"), dict):
+        raise InputError(root / MANIFEST, "has no \"files\" mapping (download the dataset again)")
     problems = []
     for fr in rec.files:
         p = root / "raw" / fr.name
         if not p.is_file():
             problems.append(f"{p}: missing")
             continue
-        recorded = manifest["files"].get(fr.name, {})
+        recorded = manifest["files"].get(fr.name)
+        recorded = recorded if isinstance(recorded, dict) else {}
         want = fr.sha256 or recorded.get("sha256")
         want_size = fr.size if fr.size is not None else recorded.get("size")
         where = "" if fr.sha256 else " (as recorded on its first download)"

@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import contextlib
 import os
+import struct
 import sys
 import tempfile
 import threading
+import zlib
 from pathlib import Path
 
 import cv2
@@ -72,8 +74,6 @@ def read_color(path: str | Path, shape: tuple[int, int] | None = None) -> np.nda
 def png_header(path: str | Path) -> tuple[int, int, int, int] | None:
     """(width, height, bit depth, color type) from a PNG file's IHDR chunk, or None when the file does not start
     like a PNG. Color type 2 is RGB, 0 gray, 6 RGBA, 3 palette."""
-    import struct
-
     with open(path, "rb") as f:
         head = f.read(33)
     if len(head) < 33 or head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
@@ -82,11 +82,33 @@ def png_header(path: str | Path) -> tuple[int, int, int, int] | None:
     return w, h, depth, ctype
 
 
+def png_intact(data: bytes) -> bool:
+    """True when `data` is a whole PNG: the signature, IHDR first, every chunk's CRC right, IEND last and
+    nothing after it. (A truncated or damaged file fails; the zlib stream inside is not decoded.)"""
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        return False
+    i, first = 8, True
+    while i + 12 <= len(data):
+        n = struct.unpack(">I", data[i:i + 4])[0]
+        kind = data[i + 4:i + 8]
+        end = i + 12 + n
+        if end > len(data) or (first and kind != b"IHDR"):
+            return False
+        if zlib.crc32(data[i + 4:i + 8 + n]) != struct.unpack(">I", data[i + 8 + n:end])[0]:
+            return False
+        if kind == b"IEND":
+            return end == len(data)
+        i, first = end, False
+    return False
+
+
 def is_rgb8_png(path: str | Path, shape: tuple[int, int] | None = None) -> bool:
-    """True when `path` is a PNG of 8-bit RGB pixels (of `shape` = (height, width), where given), so that it
-    can be kept as it is where an RGB PNG is wanted."""
+    """True when `path` is a whole PNG of 8-bit RGB pixels (of `shape` = (height, width), where given), so that
+    it can be kept as it is where an RGB PNG is wanted."""
     hdr = png_header(path)
-    return hdr is not None and hdr[2:] == (8, 2) and (shape is None or (hdr[1], hdr[0]) == tuple(shape))
+    if hdr is None or hdr[2:] != (8, 2) or (shape is not None and (hdr[1], hdr[0]) != tuple(shape)):
+        return False
+    return png_intact(Path(path).read_bytes())
 
 
 def write_color(path: str | Path, rgb: np.ndarray) -> None:

@@ -8,15 +8,22 @@ from pathlib import Path
 from .errors import InputError
 
 
-def read_lines(path: str | Path) -> list[str]:
-    """The file's lines (without line ends)."""
+def read_text(path: str | Path) -> str:
+    """The file's text (UTF-8)."""
     path = Path(path)
     if not path.is_file():
-        raise InputError(path, "file not found")
+        raise InputError(path, "is a folder, not a file" if path.is_dir() else "file not found")
     try:
-        return path.read_text().splitlines()
+        return path.read_text()
     except UnicodeDecodeError as e:
         raise InputError(path, f"not a text file ({e.reason} at byte {e.start})") from None
+    except OSError as e:
+        raise InputError(path, f"cannot read ({e.strerror or e})") from None
+
+
+def read_lines(path: str | Path) -> list[str]:
+    """The file's lines (without line ends)."""
+    return read_text(path).splitlines()
 
 
 def csv_lines(path: str | Path, header: list[str]) -> list[str]:
