@@ -29,7 +29,7 @@ from shelftote.errors import InputError
 from shelftote.heightmap import rotations
 
 from .fcn_seg import fcn_net, prepare
-from .training import default_checkpoint, fit_pixelwise, load_checkpoint, save_checkpoint
+from .training import class_weights, default_checkpoint, fit_pixelwise_data, load_checkpoint, save_checkpoint
 
 from shelftote.constants import N_ROTATIONS as N_ROT
 HEIGHT_UNIT_M = 0.3  # heightmaps are capped at 30 cm
@@ -46,6 +46,7 @@ class AffordanceTrainConfig:
     width: int = 32
     scale: int = 4  # input downsampling: 4 for 640x480 images, 2 for 224x320 heightmaps
     per_angle: bool = False  # grasp only: one network per rotation (the ablation)
+    workers: int = 0  # DataLoader worker processes (the batches do not depend on their number)
 
 
 def pool_labels(label: np.ndarray, scale: int) -> np.ndarray:
@@ -71,36 +72,56 @@ def heightmap_inputs(color: np.ndarray, height_m: np.ndarray, scale: int):
     return torch.stack(cs), torch.stack(hs)
 
 
-def _suction_items(root: Path, cfg: AffordanceTrainConfig):
-    import torch
+class TrainingItems:
+    """The training items of an ARC-layout set as a torch Dataset of (color, depth, label) tensors at the
+    network's resolution, read lazily from `shelftote.torchdata.SuctionImages` (one item per image) or
+    `GraspHeightmaps` (one item per heightmap and rotation with any label; only that rotation is computed).
+    Only the labels are read at construction (for the item list and the class weights)."""
 
-    from shelftote.arc2017 import suction_samples
+    def __init__(self, root: Path, cfg: AffordanceTrainConfig):
+        import torch
 
-    xs_c, xs_d, ys, names = [], [], [], []
-    for name, sample, labels in suction_samples(root, "train"):
-        c, d = prepare(sample["color"], sample["depth_m"], cfg.scale)
-        xs_c.append(c), xs_d.append(d), names.append(name)
-        ys.append(torch.from_numpy(pool_labels(labels(), cfg.scale)))
-    return names, torch.stack(xs_c), torch.stack(xs_d), torch.stack(ys), None
+        from shelftote.torchdata import GraspHeightmaps, SuctionImages
 
+        self.cfg = cfg
+        self.items: list[tuple[int, int]] = []  # (image, rotation; -1 for suction)
+        labels = []
+        if cfg.kind == "suction":
+            self.source = SuctionImages(root, "train")
+            for i in range(len(self.source)):
+                labels.append(torch.from_numpy(pool_labels(self.source.label(i), cfg.scale)))
+                self.items.append((i, -1))
+        else:
+            self.source = GraspHeightmaps(root, "train")
+            for i in range(len(self.source)):
+                for r, lab in enumerate(self.source.labels(i)):
+                    y = pool_labels(lab, cfg.scale)
+                    if (y >= 0).any():
+                        labels.append(torch.from_numpy(y))
+                        self.items.append((i, r))
+            if not labels:
+                raise InputError(root, "no labelled grasp rotations in the train split")
+        self.names = self.source.names
+        self.Y = torch.stack(labels)
+        self.rotation = np.array([r for _, r in self.items])
 
-def _grasp_items(root: Path, cfg: AffordanceTrainConfig):
-    """One item per (heightmap, rotation with labels); also returns each item's rotation."""
-    import torch
+    def __len__(self) -> int:
+        return len(self.items)
 
-    from shelftote.arc2017 import grasp_samples
+    def __getitem__(self, k: int):
+        from shelftote import arc2017
+        from shelftote.heightmap import rotate
 
-    xs_c, xs_d, ys, rots, names = [], [], [], [], []
-    for name, sample, labels in grasp_samples(root, "train"):
-        C, D = heightmap_inputs(sample["color"], sample["height_m"], cfg.scale)
-        names.append(name)
-        for r, lab in enumerate(labels.maps()):
-            y = pool_labels(lab, cfg.scale)
-            if (y >= 0).any():
-                xs_c.append(C[r]), xs_d.append(D[r]), ys.append(torch.from_numpy(y)), rots.append(r)
-    if not ys:
-        raise InputError(root, "no labelled grasp rotations in the train split")
-    return names, torch.stack(xs_c), torch.stack(xs_d), torch.stack(ys), np.array(rots)
+        i, r = self.items[k]
+        root, name = self.source.root, self.names[i]
+        if r < 0:
+            inputs = arc2017.suction_sample(root, name)[0]
+            c, d = prepare(inputs["color"], inputs["depth_m"], self.cfg.scale)
+        else:
+            inputs = arc2017.grasp_sample(root, name)[0]
+            c, d = prepare(rotate(inputs["color"], r), rotate(inputs["height_m"].astype(np.float32), r),
+                           self.cfg.scale, HEIGHT_UNIT_M)
+        return c, d, self.Y[k]
 
 
 def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=print) -> dict:
@@ -115,12 +136,13 @@ def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=pri
     root = Path(data)
     t0 = time.perf_counter()
     torch.manual_seed(cfg.seed)
-    names, X_c, X_d, Y, rots = (_suction_items if cfg.kind == "suction" else _grasp_items)(root, cfg)
+    data_items = TrainingItems(root, cfg)
+    names, Y, rots = data_items.names, data_items.Y, data_items.rotation
     log(f"{len(names)} {'images' if cfg.kind == 'suction' else 'heightmaps'}, {len(Y)} training items, "
         f"{int((Y == 1).sum())} positive and {int((Y == 0).sum())} negative labelled pixels")
     if not (Y == 1).any() or not (Y == 0).any():
         raise InputError(root, "the train split needs both positive (128) and negative (0) labels")
-    common = dict(epochs=cfg.epochs, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed, n_classes=2, log=log)
+    common = dict(epochs=cfg.epochs, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed, log=log, workers=cfg.workers)
     if cfg.per_angle:
         states, history = [], []
         for r in range(N_ROT):
@@ -131,13 +153,14 @@ def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=pri
                 states.append(net.state_dict())
                 history.append([])
                 continue
-            idx = torch.from_numpy(sel)
-            history.append(fit_pixelwise(net, X_c[idx], X_d[idx], Y[idx], **common, label=f"rotation {r}: "))
+            subset = torch.utils.data.Subset(data_items, sel.tolist())
+            history.append(fit_pixelwise_data(net, subset, class_weights(Y[sel], 2), **common,
+                                              label=f"rotation {r}: "))
             states.append(net.state_dict())
         state = {f"{r}.{k}": v for r, s in enumerate(states) for k, v in s.items()}
     else:
         net = fcn_net("color+depth", cfg.width, 2)
-        history = fit_pixelwise(net, X_c, X_d, Y, **common, vflip=True)
+        history = fit_pixelwise_data(net, data_items, class_weights(Y, 2), **common, vflip=True)
         state = net.state_dict()
     digest = hashlib.sha256("\n".join(names).encode())  # every file of the training images, in a fixed order
     for sub in sorted(p for p in root.iterdir() if p.is_dir()):

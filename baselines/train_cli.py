@@ -49,6 +49,7 @@ def main(argv: list[str]) -> int:
         s.add_argument("--seed", type=int, default=0)
         if kind == "grasp":
             s.add_argument("--per-angle", action="store_true", help="the ablation: one network per rotation")
+        s.add_argument("--workers", type=int, default=0, help="DataLoader worker processes reading the images")
         s.add_argument("--out", help="checkpoint folder (default: where the registered method looks)")
 
     s = sub.add_parser("recognition", help="recognition networks (Table 3.3): all variants and the two-stage threshold")
@@ -116,7 +117,7 @@ def main(argv: list[str]) -> int:
         kind = a.what.split("-")[0]
         per_angle = getattr(a, "per_angle", False)
         cfg = affordance_fcn.AffordanceTrainConfig(kind, a.epochs, a.batch, a.lr, a.seed, a.width,
-                                                   4 if kind == "suction" else 2, per_angle)
+                                                   4 if kind == "suction" else 2, per_angle, a.workers)
         name = "grasp-fcn-per-angle" if per_angle else a.what
         out = Path(a.out) if a.out else default_checkpoint(name).parent
         m = affordance_fcn.train(a.data, out, cfg, log=_log)

@@ -74,15 +74,6 @@ def sampled_class_weights(dataset, n_classes: int, seed: int, max_items: int = 2
     return class_weights(torch.stack([dataset[i][2] for i in idx]), n_classes)
 
 
-def fit_pixelwise(net, X_c, X_d, Y, *, epochs: int, batch: int, lr: float, seed: int, n_classes: int,
-                  vflip: bool = False, log=print, label: str = "") -> list[float]:
-    """`fit_pixelwise_data` on tensors in memory (N x C x h x w color and depth, N x h x w labels)."""
-    import torch
-
-    return fit_pixelwise_data(net, torch.utils.data.TensorDataset(X_c, X_d, Y), class_weights(Y, n_classes),
-                              epochs=epochs, batch=batch, lr=lr, seed=seed, vflip=vflip, log=log, label=label)
-
-
 def fit_pixelwise_data(net, dataset, weights, *, epochs: int, batch: int, lr: float, seed: int,
                        vflip: bool = False, log=print, label: str = "", workers: int = 0,
                        sample_weights=None) -> list[float]:

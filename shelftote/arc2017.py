@@ -200,20 +200,25 @@ def split_names(root: Path, kind: str, split: str = "test") -> list[str]:
     return names
 
 
-def suction_samples(root: Path, split: str = "test"):
-    """(name, inputs, labels) per image of `split`: inputs {"color", "depth_m", "bg_color", "bg_depth_m",
-    "intrinsics"}, labels() -> HxW uint8."""
+def suction_sample(root: Path, name: str):
+    """(inputs, labels) of one image of a suction set: inputs {"color", "depth_m", "bg_color", "bg_depth_m",
+    "intrinsics"}, labels() -> HxW uint8 (read when called)."""
     root = Path(root)
+    color = images.read_color(root / "color-input" / f"{name}.png")
+    shape = color.shape[:2]
+    return {
+        "color": color,
+        "depth_m": images.read_depth_deci_mm(root / "depth-input" / f"{name}.png", shape),
+        "bg_color": images.read_color(root / "color-background" / f"{name}.png", shape),
+        "bg_depth_m": images.read_depth_deci_mm(root / "depth-background" / f"{name}.png", shape),
+        "intrinsics": read_intrinsics(root / "camera-intrinsics" / f"{name}.txt", shape[1], shape[0]),
+    }, (lambda p=root / "label" / f"{name}.png", s=shape: images.read_affordance_label(p, s))
+
+
+def suction_samples(root: Path, split: str = "test"):
+    """(name, inputs, labels) per image of `split` (see `suction_sample`)."""
     for name in split_names(root, "suction", split):
-        color = images.read_color(root / "color-input" / f"{name}.png")
-        shape = color.shape[:2]
-        yield name, {
-            "color": color,
-            "depth_m": images.read_depth_deci_mm(root / "depth-input" / f"{name}.png", shape),
-            "bg_color": images.read_color(root / "color-background" / f"{name}.png", shape),
-            "bg_depth_m": images.read_depth_deci_mm(root / "depth-background" / f"{name}.png", shape),
-            "intrinsics": read_intrinsics(root / "camera-intrinsics" / f"{name}.txt", shape[1], shape[0]),
-        }, (lambda p=root / "label" / f"{name}.png", s=shape: images.read_affordance_label(p, s))
+        yield (name, *suction_sample(root, name))
 
 
 class GraspLabels:
@@ -245,15 +250,19 @@ class GraspLabels:
         return np.stack(out)
 
 
-def grasp_samples(root: Path, split: str = "test"):
-    """(name, inputs, GraspLabels) per heightmap of `split`: inputs {"color", "height_m"}."""
+def grasp_sample(root: Path, name: str):
+    """(inputs, GraspLabels) of one heightmap of a parallel-jaw set: inputs {"color", "height_m"}."""
     root = Path(root)
+    color = images.read_color(root / "heightmap-color" / f"{name}.png")
+    shape = color.shape[:2]
+    return ({"color": color, "height_m": images.read_depth_deci_mm(root / "heightmap-depth" / f"{name}.png", shape)},
+            GraspLabels(root / "label", name, shape))
+
+
+def grasp_samples(root: Path, split: str = "test"):
+    """(name, inputs, GraspLabels) per heightmap of `split` (see `grasp_sample`)."""
     for name in split_names(root, "grasp", split):
-        color = images.read_color(root / "heightmap-color" / f"{name}.png")
-        shape = color.shape[:2]
-        yield name, {"color": color,
-                     "height_m": images.read_depth_deci_mm(root / "heightmap-depth" / f"{name}.png", shape)}, \
-            GraspLabels(root / "label", name, shape)
+        yield (name, *grasp_sample(root, name))
 
 
 def read_grasp_endpoints(path: Path) -> np.ndarray:

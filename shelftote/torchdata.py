@@ -1,6 +1,8 @@
 """PyTorch datasets over shelftote's layouts, torchvision-style: `Dataset(root, split, transform,
-target_transform)`, items read lazily (nothing is loaded at construction but file lists and scene metadata), so
-that a DataLoader with workers streams even the 136,575-image training set.
+target_transform)`: Shelf&Tote frames with labels (`SegmentationFrames`), ARC 2017 suction images
+(`SuctionImages`) and parallel-jaw heightmaps (`GraspHeightmaps`), recognition episodes
+(`RecognitionEpisodes`). Items are read lazily (nothing is loaded at construction but file lists and scene
+metadata), so that a DataLoader with workers streams even the 136,575-image training set.
 
 Importing this module imports torch (the `models` extra); the rest of the core never imports it.
 """
@@ -18,7 +20,26 @@ from .catalog import Catalog
 from .errors import InputError
 
 
-class SegmentationFrames(torch.utils.data.Dataset):
+class _Transformed(torch.utils.data.Dataset):
+    """`raw(i)` -> (inputs, target), with torchvision's `transform` / `target_transform` applied in
+    `__getitem__`."""
+
+    transform: Callable | None = None
+    target_transform: Callable | None = None
+
+    def raw(self, i: int):
+        raise NotImplementedError
+
+    def __getitem__(self, i: int):
+        inputs, target = self.raw(i)
+        if self.transform is not None:
+            inputs = self.transform(inputs)
+        if self.target_transform is not None:
+            target = self.target_transform(target)
+        return inputs, target
+
+
+class SegmentationFrames(_Transformed):
     """Frames with segmentation labels, from a canonical dataset (`shelftote convert`, `generators run
     shelftote`) or the APC 2016 self-supervised training set in its original layout
     (`<root>/<shelf|tote>/<object>/scene-NNNN/`).
@@ -85,14 +106,6 @@ class SegmentationFrames(torch.utils.data.Dataset):
             inputs["hha"] = hha(fill_holes(inputs["depth_m"]), fr.intrinsics, fr.cam_to_world, b2w, env)
         return inputs, fr.label
 
-    def __getitem__(self, i: int):
-        inputs, label = self.raw(i)
-        if self.transform is not None:
-            inputs = self.transform(inputs)
-        if self.target_transform is not None:
-            label = self.target_transform(label)
-        return inputs, label
-
     def fingerprint(self) -> str:
         """sha256 of what identifies the data: the canonical metadata hash, or the training set's file list."""
         import hashlib
@@ -105,3 +118,105 @@ class SegmentationFrames(torch.utils.data.Dataset):
         for f in self._frames:
             h.update(f"{f.environment}/{f.object_name}/{f.scene_dir.name}/{f.frame}\n".encode())
         return h.hexdigest()
+
+
+class SuctionImages(_Transformed):
+    """The images of an ARC 2017 suction set (the original `suction-based-grasping-dataset` layout, or
+    `generators run affordance`'s `suction/`): `split` by its `train-split.txt` / `test-split.txt`.
+
+    Item: `(inputs, label)`: inputs {"color": HxWx3 uint8 RGB, "depth_m": HxW float32, "bg_color",
+    "bg_depth_m" (the empty-bin capture), "intrinsics"}; label HxW uint8 (128 good, 0 bad, 255 unlabeled).
+    `names[i]`: the image name of item i."""
+
+    def __init__(self, root: str | Path, split: str = "train", transform: Callable | None = None,
+                 target_transform: Callable | None = None):
+        from . import arc2017
+
+        self.root, self.split = Path(root), split
+        self.transform, self.target_transform = transform, target_transform
+        self.names = arc2017.split_names(self.root, "suction", split)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def raw(self, i: int):
+        from . import arc2017
+
+        inputs, labels = arc2017.suction_sample(self.root, self.names[i])
+        return inputs, labels()
+
+    def label(self, i: int) -> np.ndarray:
+        """Item i's label alone (no image is read)."""
+        from . import images
+
+        return images.read_affordance_label(self.root / "label" / f"{self.names[i]}.png")
+
+
+class GraspHeightmaps(_Transformed):
+    """The heightmaps of an ARC 2017 parallel-jaw set (the original `parallel-jaw-grasping-dataset` layout, or
+    `generators run affordance`'s `parallel-jaw/`).
+
+    Item: `(inputs, labels)`: inputs {"color": HxWx3 uint8, "height_m": HxW float32}; labels 16xHxW uint8, one
+    map per rotation in the frames of `heightmap.rotate(., r)` (from the grasp endpoint files on the original's
+    grid, or the 16 label PNGs). `names[i]`: the heightmap name of item i."""
+
+    def __init__(self, root: str | Path, split: str = "train", transform: Callable | None = None,
+                 target_transform: Callable | None = None):
+        from . import arc2017
+
+        self.root, self.split = Path(root), split
+        self.transform, self.target_transform = transform, target_transform
+        self.names = arc2017.split_names(self.root, "grasp", split)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def raw(self, i: int):
+        from . import arc2017
+
+        inputs, labels = arc2017.grasp_sample(self.root, self.names[i])
+        return inputs, labels.maps()
+
+    def labels(self, i: int) -> np.ndarray:
+        """Item i's 16 label maps alone (only the heightmap's PNG header is read besides them)."""
+        from . import arc2017, images
+
+        p = self.root / "heightmap-color" / f"{self.names[i]}.png"
+        hdr = images.png_header(p)
+        if hdr is None:
+            raise InputError(p, "not a PNG file" if p.is_file() else "file not found")
+        return arc2017.GraspLabels(self.root / "label", self.names[i], (hdr[1], hdr[0])).maps()
+
+
+class RecognitionEpisodes(_Transformed):
+    """The 1-vs-N episodes of a recognition set (`shelftote convert arc2017-image-matching`, or `generators run
+    products`): `split` val or test, in file order.
+
+    Item: `(inputs, answer_index)`: inputs {"query": HxWx3 uint8 RGB (the observed image), "candidate_ids":
+    [obj ids], "candidates": per candidate, the list of its product images (HxWx3 uint8)} — what a recognition
+    method's `predict` receives; answer_index: the position of the query's object among the candidates.
+    `episodes[i]`: item i's entry of `episodes.json`."""
+
+    def __init__(self, root: str | Path, split: str = "test", transform: Callable | None = None,
+                 target_transform: Callable | None = None):
+        from .episodes import read_episodes
+
+        if split not in ("val", "test"):
+            raise InputError(None, f"split must be val or test, got {split!r}")
+        self.root, self.split = Path(root), split
+        self.transform, self.target_transform = transform, target_transform
+        self.episodes = [e for e in read_episodes(self.root / "episodes.json") if e["split"] == split]
+        if not self.episodes:
+            raise InputError(self.root / "episodes.json", f"no {split} episodes")
+
+    def __len__(self) -> int:
+        return len(self.episodes)
+
+    def raw(self, i: int):
+        from . import images
+
+        e = self.episodes[i]
+        read = lambda rel: images.read_color(self.root / rel)  # noqa: E731
+        cands = [[read(c)] if isinstance(c, str) else [read(x) for x in c] for c in e["candidate_images"]]
+        return {"query": read(e["query_image"]), "candidate_ids": list(e["candidates"]),
+                "candidates": cands}, int(e["answer_index"])
