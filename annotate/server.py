@@ -1,5 +1,5 @@
-"""The local web server of `shelftote annotate`: static front-end (three.js from npm, served from
-annotate/web/node_modules), dataset files read-only, a JSON API over `store.py`. Loopback by default; a bad
+"""The local web server of `shelftote annotate`: static front-end (three.js shipped with the package,
+`annotate/frontend.py`), dataset files read-only, a JSON API over `store.py`. Loopback by default; a bad
 request gets a 4xx with a JSON message; nothing outside the dataset folder is read or written.
 
 Writes are for the page this server served only: every request must name this server in its Host header (no
@@ -18,19 +18,19 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from urllib.parse import parse_qs, unquote, urlparse
 
+from . import frontend
 from .store import AffordanceStore, BadRequest, SceneStore
 
 WEB = Path(__file__).with_name("web")
-THREE = WEB / "node_modules" / "three"
 STATIC = {"/": "index.html", "/index.html": "index.html", "/app.js": "app.js", "/style.css": "style.css"}
 SERVED_FILES = re.compile(r"^[\w./-]+\.(png|json|txt)$")
 MAX_BODY = 10 * 1024 * 1024
 
 
 def front_end_problem() -> str | None:
-    if not (THREE / "build" / "three.module.js").is_file():
-        return (f"the front-end libraries are not installed; run `npm ci --prefix {WEB}` "
-                "(three.js from the npm registry)")
+    if frontend.find() is None:
+        return (f"the front-end library (three.js {frontend.pinned()[0]}) is not installed in {frontend.VENDOR}; "
+                "reinstall shelftote, or run `python -m annotate.frontend`")
     return None
 
 
@@ -143,8 +143,11 @@ def make_handler(app: App):
                 return self._file(WEB / STATIC[path])
             if path.startswith("/vendor/three/"):
                 rel = path[len("/vendor/three/"):]
-                p = (THREE / rel).resolve()
-                if not (rel.startswith(("build/", "examples/jsm/")) and p.is_relative_to(THREE.resolve()) and p.is_file()):
+                three = frontend.find()
+                if three is None:
+                    raise BadRequest(front_end_problem(), 404)
+                p = (three / rel).resolve()
+                if not (rel in frontend.FILES and p.is_relative_to(three.resolve()) and p.is_file()):
                     raise BadRequest(f"no such library file: {rel!r}", 404)
                 return self._file(p)
             if path.startswith("/files/"):
@@ -166,6 +169,9 @@ def make_handler(app: App):
                 return self._json(self._scenes().model(int(m.group(1))))
             if path == "/api/affordance":
                 return self._json(self._aff().items())
+            m = re.fullmatch(r"/api/affordance/(suction|grasp)/([\w.-]+)/labels", path)
+            if m:
+                return self._send(200, self._aff().overlay(m.group(1), m.group(2)), "image/png")
             raise BadRequest(f"no such endpoint: GET {path}", 404)
 
         def _post(self, body: dict):

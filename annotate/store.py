@@ -234,6 +234,38 @@ class AffordanceStore:
             raise BadRequest(f"no {kind} image {name!r}", 404)
         return images.read_color(p).shape[:2]
 
+    def overlay(self, kind: str, name: str) -> bytes:
+        """The labels already in the folder for one image, as an RGBA PNG over it: positive green, negative red,
+        unlabeled clear. A grasp heightmap's 16 rotation maps (or its grasp endpoint files) are turned back into
+        the heightmap's frame and merged, positive over negative."""
+        from shelftote.arc2017 import GraspLabels
+        from shelftote.errors import InputError
+        from shelftote.heightmap import rotate
+
+        if kind not in ("suction", "grasp"):
+            raise BadRequest(f"kind must be suction or grasp, got {kind!r}")
+        H, W = self._image_shape(kind, name)
+        pos, neg = np.zeros((H, W), bool), np.zeros((H, W), bool)
+        try:
+            if kind == "suction":
+                p = self.root / "label" / f"{name}.png"
+                if p.is_file():
+                    lab = images.read_uint8(p, (H, W))
+                    pos, neg = lab == POSITIVE, lab == NEGATIVE
+            elif (self.root / "label" / f"{name}-00.png").is_file() or (self.root / "label" / f"{name}.good.txt").is_file():
+                for r, lab in enumerate(GraspLabels(self.root / "label", name, (H, W)).maps()):
+                    back = rotate(lab, -r, N_ROT)  # nearest neighbour; the corners turned in are 0: masked below
+                    inside = rotate(np.ones((H, W), np.uint8), -r, N_ROT) > 0
+                    pos |= inside & (back == POSITIVE)
+                    neg |= inside & (back == NEGATIVE)
+        except InputError as e:
+            raise BadRequest(str(e), 422) from None
+        rgba = np.zeros((H, W, 4), np.uint8)
+        rgba[neg & ~pos] = (68, 68, 239, 150)  # BGRA for OpenCV
+        rgba[pos] = (94, 197, 34, 150)
+        ok, buf = cv2.imencode(".png", rgba)
+        return buf.tobytes()
+
     def save(self, kind: str, name: str, strokes: list[dict]) -> dict:
         if kind not in ("suction", "grasp"):
             raise BadRequest(f"kind must be suction or grasp, got {kind!r}")

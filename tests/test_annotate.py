@@ -257,6 +257,55 @@ def _wait_text(el, text, timeout=10):
     assert text in el.text, el.text
 
 
+def _overlay(url) -> np.ndarray:
+    """An RGBA overlay PNG from the server, as H x W x 4 RGBA."""
+    import cv2
+
+    with urllib.request.urlopen(url, timeout=10) as r:
+        bgra = cv2.imdecode(np.frombuffer(r.read(), np.uint8), cv2.IMREAD_UNCHANGED)
+    return bgra[:, :, [2, 1, 0, 3]]
+
+
+def _canvas_rgb(d, canvas_id) -> np.ndarray:
+    w, h, data = d.execute_script(
+        f"const c = document.getElementById('{canvas_id}'); const x = c.getContext('2d');"
+        "return [c.width, c.height, Array.from(x.getImageData(0, 0, c.width, c.height).data)];")
+    return np.array(data, np.uint8).reshape(h, w, 4)[:, :, :3]
+
+
+def test_pose_annotator_draws_the_model_as_an_outlined_silhouette(tmp_path, server, browser):
+    """The selected model's projection on the RGB view is a filled, outlined silhouette where the model is,
+    the image untouched elsewhere."""
+    from selenium.webdriver.common.by import By
+
+    root = _dataset(tmp_path)
+    _ready(browser, server(root))
+    browser.find_element(By.CSS_SELECTOR, "#object-list input[value='0']").click()
+    for _ in range(100):
+        if int(browser.execute_script("return +(document.getElementById('view2d').dataset.faces || 0)")):
+            break
+        time.sleep(0.05)
+    scene = bop.Dataset(root).scene("test", 0)
+    fr = scene.frames[len(scene.frames) // 2]  # the view shown first
+    shown = _canvas_rgb(browser, "view2d").astype(int)
+    import cv2
+
+    base = cv2.resize(fr.color, (640, 480), interpolation=cv2.INTER_LINEAR).astype(int)
+    changed = np.abs(shown - base).sum(axis=2) > 40
+    # where the object's centre projects, the silhouette's colour (magenta) is mixed in
+    c = np.linalg.inv(fr.cam_to_world) @ scene.objects[0].obj_to_world[:, 3]
+    K = fr.intrinsics.K
+    u, v = int(K[0, 0] * c[0] / c[2] + K[0, 2]) * 4, int(K[1, 1] * c[1] / c[2] + K[1, 2]) * 4
+    assert changed[v, u] and shown[v, u, 0] > base[v, u, 0] and shown[v, u, 2] > base[v, u, 2]
+    white = (shown == 255).all(axis=2) & (base != 255).any(axis=2)
+    assert white.sum() > 50  # the outline
+    assert 0.002 < changed.mean() < 0.6  # a silhouette, not the whole image, not a few dots
+    # the outline surrounds the fill: every outline pixel lies next to a filled one
+    fill = changed & ~white
+    near = cv2.dilate(fill.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    assert near[white].mean() > 0.95
+
+
 def test_pose_annotator_moves_and_saves(tmp_path, server, browser):
     from scipy.spatial.transform import Rotation
     from selenium.webdriver.common.by import By
@@ -309,6 +358,20 @@ def test_affordance_painter_writes_arc_labels(tmp_path, server, browser):
     assert lab.shape == (240, 320)
     assert lab[80, 100] == 128 and lab[180, 250] == 0 and lab[10, 300] == 255
     assert set(np.unique(lab)) == {0, 128, 255}
+    # the saved labels are shown over the image: green where positive, red where negative, clear elsewhere
+    ov = _overlay(browser.current_url.rstrip("/") + "/api/affordance/suction/s0/labels")
+    assert ov[80, 100, 1] > 150 and ov[80, 100, 3] > 0 and ov[180, 250, 0] > 200 and ov[180, 250, 3] > 0
+    assert ov[10, 300, 3] == 0
+    base = images.read_color(root / "color-input" / "s0.png").astype(float)
+    a = ov[..., 3:] / 255.0
+    want = base * (1 - a) + ov[..., :3] * a  # the overlay drawn over the image
+    for _ in range(100):  # the overlay loads after the save
+        shown = _canvas_rgb(browser, "paint-canvas").astype(float)
+        if np.abs(shown[80, 100] - want[80, 100]).max() < 6:
+            break
+        time.sleep(0.05)
+    for y, x in ((80, 100), (180, 250), (10, 300)):
+        assert np.abs(shown[y, x] - want[y, x]).max() < 6, (y, x, shown[y, x], want[y, x])
     # grasp: turn the brush to 90 degrees (4 x 22.5), paint a positive grasp
     from selenium.webdriver.support.ui import Select
 
@@ -322,6 +385,8 @@ def test_affordance_painter_writes_arc_labels(tmp_path, server, browser):
     assert [int((l == 128).sum() > 0) for l in labs] == [1 if r in (4, 12) else 0 for r in range(16)]
     # the image centre is the rotation centre: the grasp's centre stays there in rotation 4's frame
     assert labs[4][112, 160] == 128
+    ov = _overlay(browser.current_url.rstrip("/") + "/api/affordance/grasp/h0/labels")
+    assert ov[112, 160, 1] > 150 and ov[112, 160, 3] > 0 and ov[5, 5, 3] == 0
     # back two steps to 45 degrees: horizontal after turning the image by -45, i.e. rotation 6 (and 14)
     body.send_keys(",,")
     click_at(160, 112)

@@ -1,4 +1,4 @@
-// shelftote annotate: 6D pose annotator and affordance painter (served locally; three.js from npm).
+// shelftote annotate: 6D pose annotator and affordance painter (served locally; three.js ships with the package).
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 
@@ -108,6 +108,7 @@ async function selectObject(i) {
   pose.index = i;
   document.querySelectorAll("#object-list input").forEach((el) => { el.checked = +el.value === i; });
   if (!pose.models[o.obj_id]) pose.models[o.obj_id] = await api(`/api/model/${o.obj_id}`);
+  if (pose.index !== i) return;  // another object was chosen while this model loaded
   const T = o.obj_to_world || [[1, 0, 0, pose.cloudCentroid[0]], [0, 1, 0, pose.cloudCentroid[1]], [0, 0, 1, pose.cloudCentroid[2]], [0, 0, 0, 1]];
   pose.T = T.map((r) => r.slice());
   pose.dirty = false;
@@ -118,7 +119,13 @@ async function selectObject(i) {
     g.setAttribute("position", new THREE.BufferAttribute(new Float32Array(m.vertices), 3));
     g.setIndex(m.faces);
     g.computeVertexNormals();
-    three.model = new THREE.Mesh(g, new THREE.MeshStandardMaterial({ color: 0x22c55e, transparent: true, opacity: 0.6 }));
+    // a saturated colour of its own, lit from within, drawn over the cloud, with its edges outlined
+    const model = new THREE.Group();
+    model.add(new THREE.Mesh(g, new THREE.MeshStandardMaterial({ color: 0xff00c8, emissive: 0x66004f, flatShading: true, transparent: true,
+      opacity: 0.8, depthTest: false })));
+    model.add(new THREE.LineSegments(new THREE.EdgesGeometry(g, 30), new THREE.LineBasicMaterial({ color: 0xffffff, depthTest: false })));
+    model.renderOrder = 1; model.children.forEach((c) => { c.renderOrder = 1; });
+    three.model = model;
     three.model.matrixAutoUpdate = false;
     three.scene.add(three.model);
   }
@@ -144,24 +151,50 @@ function rotate(axis, deg) {
 }
 
 const img2d = new Image();
+const SILHOUETTE = "rgb(255,0,200)";  // a colour the shelf and tote scenes do not have
+
+// the selected model's triangles projected into view f, filled into an offscreen mask (opaque, so overlaps
+// do not add up), then laid over the image half transparent with a 2-pixel outline around it
+function silhouette(f, m, P, w, h) {
+  const mask = document.createElement("canvas"); mask.width = w; mask.height = h;
+  const mc = mask.getContext("2d");
+  mc.fillStyle = SILHOUETTE; mc.strokeStyle = SILHOUETTE; mc.lineWidth = 0.75;  // the stroke closes seams
+  const K = f.K, sx = w / f.width, sy = h / f.height, v = new THREE.Vector3();
+  const n = m.vertices.length / 3, uv = new Float32Array(2 * n), front = new Uint8Array(n);
+  for (let i = 0; i < n; i++) {
+    v.set(m.vertices[3 * i], m.vertices[3 * i + 1], m.vertices[3 * i + 2]).applyMatrix4(P);
+    front[i] = v.z > 1e-3 ? 1 : 0;
+    uv[2 * i] = ((K[0][0] * v.x) / v.z + K[0][2]) * sx; uv[2 * i + 1] = ((K[1][1] * v.y) / v.z + K[1][2]) * sy;
+  }
+  let drawn = 0;
+  for (let t = 0; t < m.faces.length; t += 3) {
+    const a = m.faces[t], b = m.faces[t + 1], c = m.faces[t + 2];
+    if (!(front[a] && front[b] && front[c])) continue;
+    mc.beginPath(); mc.moveTo(uv[2 * a], uv[2 * a + 1]); mc.lineTo(uv[2 * b], uv[2 * b + 1]); mc.lineTo(uv[2 * c], uv[2 * c + 1]);
+    mc.closePath(); mc.fill(); mc.stroke(); drawn++;
+  }
+  const ring = document.createElement("canvas"); ring.width = w; ring.height = h;
+  const rc = ring.getContext("2d");
+  for (const [dx, dy] of [[-2, 0], [2, 0], [0, -2], [0, 2], [-1, -1], [1, 1], [-1, 1], [1, -1]]) rc.drawImage(mask, dx, dy);
+  rc.globalCompositeOperation = "source-in"; rc.fillStyle = "#ffffff"; rc.fillRect(0, 0, w, h);  // the dilated mask, white
+  rc.globalCompositeOperation = "destination-out"; rc.drawImage(mask, 0, 0);  // minus the mask: the outline
+  return { mask, ring, drawn };
+}
+
 function draw2d() {
   const sc = pose.scene; if (!sc) return;
   const f = sc.frames[+$("view-select").value || 0];
   const ctx = $("view2d").getContext("2d");
   const paint = () => {
+    ctx.globalAlpha = 1;
     ctx.drawImage(img2d, 0, 0, 640, 480);
     const o = pose.scene.objects[pose.index]; const m = o && pose.models[o.obj_id];
     if (!m || !pose.T) return;
     const P = mat4(invRows(f.cam_to_world)).multiply(mat4(pose.T));
-    const v = new THREE.Vector3(); const K = f.K;
-    const step = Math.max(1, Math.floor(m.vertices.length / 3 / 3000));
-    ctx.fillStyle = "rgba(34,197,94,0.85)";
-    for (let i = 0; i < m.vertices.length / 3; i += step) {
-      v.set(m.vertices[3 * i], m.vertices[3 * i + 1], m.vertices[3 * i + 2]).applyMatrix4(P);
-      if (v.z <= 0) continue;
-      const u = (K[0][0] * v.x) / v.z + K[0][2], w = (K[1][1] * v.y) / v.z + K[1][2];
-      ctx.fillRect(u * 640 / f.width - 1, w * 480 / f.height - 1, 2, 2);
-    }
+    const s = silhouette(f, m, P, 640, 480);
+    ctx.globalAlpha = 0.45; ctx.drawImage(s.mask, 0, 0);
+    ctx.globalAlpha = 1; ctx.drawImage(s.ring, 0, 0);
+    $("view2d").dataset.faces = String(s.drawn);
   };
   if (img2d.dataset.src !== f.rgb) { img2d.onload = paint; img2d.dataset.src = f.rgb; img2d.src = f.rgb; } else if (img2d.complete) paint();
 }
@@ -201,7 +234,7 @@ function poseKeys(e) {
 }
 
 // ---------------------------------------------------------------------------------------------- painter
-const paint = { items: [], item: null, strokes: [], label: "positive", diameter: 20, angle: 0, length: 24, width: 8, img: new Image() };
+const paint = { items: [], item: null, strokes: [], labels: null, label: "positive", diameter: 20, angle: 0, length: 24, width: 8, img: new Image() };
 window.app.paint = paint;
 const COLORS = { positive: "rgba(34,197,94,0.55)", negative: "rgba(239,68,68,0.55)", erase: "rgba(255,255,255,0.5)" };
 
@@ -218,9 +251,17 @@ async function loadItems() {
   if (paint.items.length) openItem(paint.items[0]);
 }
 
+function loadLabels() {
+  // the labels already saved for this image (green positive, red negative), drawn under the new strokes
+  const it = paint.item, img = new Image();
+  img.onload = () => { if (paint.item === it) { paint.labels = img; redraw(); } };
+  img.onerror = () => setStatus($("paint-status"), `cannot show the saved labels of ${it.name}`, true);
+  img.src = `/api/affordance/${it.kind}/${it.name}/labels?v=${Date.now()}`;
+}
+
 function openItem(it) {
-  paint.item = it; paint.strokes = [];
-  paint.img.onload = () => { const c = $("paint-canvas"); c.width = paint.img.width; c.height = paint.img.height; redraw(); };
+  paint.item = it; paint.strokes = []; paint.labels = null;
+  paint.img.onload = () => { const c = $("paint-canvas"); c.width = paint.img.width; c.height = paint.img.height; redraw(); loadLabels(); };
   paint.img.src = it.image;
   brushInfo();
 }
@@ -228,6 +269,7 @@ function openItem(it) {
 function redraw() {
   const c = $("paint-canvas"), ctx = c.getContext("2d");
   ctx.drawImage(paint.img, 0, 0);
+  if (paint.labels) ctx.drawImage(paint.labels, 0, 0);
   for (const s of paint.strokes) {
     ctx.fillStyle = COLORS[s.label];
     if (paint.item.kind === "suction") { ctx.beginPath(); ctx.arc(s.x, s.y, s.radius, 0, 2 * Math.PI); ctx.fill(); }
@@ -252,6 +294,7 @@ async function saveLabels() {
     const r = await post(`/api/affordance/${paint.item.kind}/${paint.item.name}`, { strokes: paint.strokes });
     setStatus($("paint-status"), `saved ${paint.strokes.length} strokes (${r.labelled_px} labelled pixels)`);
     paint.strokes = [];
+    loadLabels();
   } catch (e) { setStatus($("paint-status"), `save failed: ${e.message}`, true); }
 }
 
