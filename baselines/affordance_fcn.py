@@ -24,12 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-from shelftote import images
 from shelftote.errors import InputError
 from shelftote.heightmap import rotations
 
 from .fcn_seg import fcn_net, prepare
-from .training import class_weights, default_checkpoint, fit_pixelwise_data, load_checkpoint, save_checkpoint
+from .training import checkpoint_for, class_weights, fit_pixelwise_data, load_checkpoint, save_checkpoint
 
 from shelftote.constants import N_ROTATIONS as N_ROT
 HEIGHT_UNIT_M = 0.3  # heightmaps are capped at 30 cm
@@ -196,7 +195,7 @@ class _AffordanceNet:
     train_hint = ""  # the `shelftote train` arguments that make its checkpoint
 
     def __init__(self, checkpoint: str | Path | None = None):
-        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(self.name)
+        self.checkpoint = Path(checkpoint) if checkpoint else checkpoint_for(self.name)
         self._nets = None
 
     def _loaded(self) -> tuple[dict, list]:

@@ -226,8 +226,12 @@ class FcnSeg:
     def _checkpoint_for(self, environment: str) -> Path:
         if self.checkpoint is not None:
             return self.checkpoint
-        own = default_checkpoint(self.variant, environment)
-        return own if own.is_file() else default_checkpoint(self.variant)
+        # the user's own environment network, their shared one, then the reference models in the same order
+        names = [checkpoint_name(self.variant, environment), checkpoint_name(self.variant)]
+        for p in [training.default_checkpoint(n) for n in names] + [training.reference_checkpoint(n) for n in names]:
+            if p is not None and p.is_file():
+                return p
+        return default_checkpoint(self.variant)
 
     def _load(self, environment: str = "shelf"):
         path = self._checkpoint_for(environment)

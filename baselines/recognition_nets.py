@@ -44,7 +44,7 @@ import numpy as np
 from shelftote import images
 from shelftote.errors import InputError
 
-from .training import default_checkpoint, load_checkpoint, save_checkpoint
+from .training import checkpoint_for, load_checkpoint, save_checkpoint
 
 CHECKPOINT_NAME = "recognition"
 VARIANTS = ("nn", "siamese", "two-stream", "two-stream-ge", "n-net", "k-net")
@@ -392,7 +392,7 @@ class _RecognitionMethod:
 
     def __init__(self, checkpoint: str | Path | None = None):
         self.name = f"recog-{self.variant}"
-        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(CHECKPOINT_NAME)
+        self.checkpoint = Path(checkpoint) if checkpoint else checkpoint_for(CHECKPOINT_NAME)
 
     def _model(self) -> Recognizer:
         # one load (and one embedding cache) shared by the variants of a run; a checkpoint rewritten since

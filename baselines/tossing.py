@@ -44,7 +44,7 @@ from shelftote.constants import N_ROTATIONS as N_ROT
 from shelftote.errors import InputError
 
 from .replay import HeightmapStore, rank_pick
-from .training import default_checkpoint, load_checkpoint
+from .training import checkpoint_for, load_checkpoint
 
 H, W = T.HEIGHTMAP_SHAPE
 SCALE = 2
@@ -418,7 +418,7 @@ class _ThrowPolicy:
     name = ""
 
     def __init__(self, checkpoint: str | Path | None = None):
-        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(self.name)
+        self.checkpoint = Path(checkpoint) if checkpoint else checkpoint_for(self.name)
         self._agent = None
 
     def _load(self) -> Agent:

@@ -3,7 +3,11 @@ atomically) and read, and the pixel-wise training loop of the fully convolutiona
 
 Checkpoints: `$SHELFTOTE_MODELS/NAME/model.pt` (default `~/.cache/shelftote/models/NAME/`), a torch file holding
 `{"method", "config", "state"}`; `manifest.json` beside it records the data (path and sha256), config, seed, wall
-time, loss per epoch and the torch version and thread count."""
+time, loss per epoch and the torch version and thread count.
+
+A method uses the user's own checkpoint where there is one, else the reference model shipped with the package
+(`baselines/reference_models/NAME/`, trained here on generated data; `benchmarks/reference_models.py` makes
+them and records their scores in their manifests). `SHELFTOTE_NO_REFERENCE_MODELS=1` turns the fallback off."""
 
 from __future__ import annotations
 
@@ -22,8 +26,25 @@ def models_root() -> Path:
     return Path(env) if env else cache_dir() / "models"
 
 
+REFERENCE_MODELS = Path(__file__).with_name("reference_models")
+
+
 def default_checkpoint(name: str) -> Path:
+    """Where `shelftote train` writes NAME's checkpoint, and where a method looks first."""
     return models_root() / name / "model.pt"
+
+
+def reference_checkpoint(name: str) -> Path | None:
+    """The shipped reference model of NAME, where there is one (and the fallback is on)."""
+    p = REFERENCE_MODELS / name / "model.pt"
+    return p if p.is_file() and os.environ.get("SHELFTOTE_NO_REFERENCE_MODELS", "") in ("", "0") else None
+
+
+def checkpoint_for(name: str) -> Path:
+    """The checkpoint a method of NAME uses: the user's own, else the shipped reference model, else the user's
+    path (absent: loading it says how to train one)."""
+    own = default_checkpoint(name)
+    return own if own.is_file() else (reference_checkpoint(name) or own)
 
 
 def save_checkpoint(out: str | Path, method: str, config: dict, state, manifest: dict) -> dict:
@@ -49,9 +70,25 @@ def load_checkpoint(path: str | Path, train_hint: str) -> dict:
     if not path.is_file():
         raise InputError(path, f"no trained model; train one with `shelftote train {train_hint} --out {path.parent}`")
     try:
-        return torch.load(path, map_location="cpu", weights_only=True)
+        ck = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # a truncated or foreign file
         raise InputError(path, f"not a shelftote checkpoint ({type(e).__name__}: {e})") from None
+    if isinstance(ck, dict) and "state" in ck:
+        ck["state"] = cast_floats(ck["state"], torch.float32)  # reference models store float16
+    return ck
+
+
+def cast_floats(state, dtype):
+    """`state` (a state dict, or dicts / lists of them) with its floating-point tensors cast to `dtype`."""
+    import torch
+
+    if isinstance(state, torch.Tensor):
+        return state.to(dtype) if state.is_floating_point() else state
+    if isinstance(state, dict):
+        return type(state)((k, cast_floats(v, dtype)) for k, v in state.items())
+    if isinstance(state, (list, tuple)):
+        return type(state)(cast_floats(v, dtype) for v in state)
+    return state
 
 
 def class_weights(Y, n_classes: int):

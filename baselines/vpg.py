@@ -51,7 +51,7 @@ from shelftote.constants import N_ROTATIONS as N_ROT
 from shelftote.errors import InputError
 
 from .replay import HeightmapStore, rank_pick
-from .training import default_checkpoint, load_checkpoint
+from .training import checkpoint_for, load_checkpoint
 
 HEIGHTMAP = 224
 SCALE = 2
@@ -446,7 +446,7 @@ class _PushGraspPolicy:
     name = ""
 
     def __init__(self, checkpoint: str | Path | None = None):
-        self.checkpoint = Path(checkpoint) if checkpoint else default_checkpoint(self.name)
+        self.checkpoint = Path(checkpoint) if checkpoint else checkpoint_for(self.name)
         self._agent = None
         self._trained = None
         self._maps = None

@@ -90,6 +90,22 @@ def _evaluate_one(task, a, method, out):
         raise
 
 
+def weights_used(method) -> list[str]:
+    """The checkpoint files a method has loaded (its own `checkpoint`, the networks it and its segmenter
+    cached), so that results.json says whether the user's weights or a shipped reference model ran."""
+    paths = set()
+    for obj in (method, getattr(method, "_seg", None)):
+        if obj is None:
+            continue
+        c = getattr(obj, "checkpoint", None)
+        if isinstance(c, Path):
+            paths.add(c)
+        nets = getattr(obj, "_nets", None)
+        if isinstance(nets, dict):
+            paths |= {k for k in nets if isinstance(k, Path)}
+    return sorted(str(p.resolve()) for p in paths if p.is_file())
+
+
 def _evaluate_into(task, a, method, out):
     from . import report, tasks
 
@@ -102,6 +118,8 @@ def _evaluate_into(task, a, method, out):
     if "dataset_sha256" in result:
         meta["dataset_sha256"] = result.pop("dataset_sha256")
     meta["wall_s"] = round(time.perf_counter() - t0, 3)
+    if method is not None and weights_used(method):
+        meta["weights"] = weights_used(method)
     meta["versions"] = tasks.versions()
     if out:
         report.write_json(out / "results.json", {"result": result, "config": meta})

@@ -18,6 +18,9 @@ def shared_path(*parts) -> Path:
 def _isolated_cache(tmp_path_factory, monkeypatch):
     # meshes are cached per session, never in the user's cache
     monkeypatch.setenv("SHELFTOTE_CACHE", str(tmp_path_factory.getbasetemp() / "cache"))
+    # methods use the weights a test trains, never the shipped reference models (tests/test_reference_models.py
+    # checks those)
+    monkeypatch.setenv("SHELFTOTE_NO_REFERENCE_MODELS", "1")
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,235 @@
+"""The reference models shipped with the package (`baselines/reference_models/NAME/`): put them there with their
+measured scores, and check that retraining with a manifest's settings gives those scores again.
+
+    # train the candidates (see TRAINING below: the data generators and `shelftote train` commands), then
+    python benchmarks/reference_models.py ship --from MODELS --work WORK [--readme]
+    python benchmarks/reference_models.py check fcn-seg-color --work WORK     # retrain and compare
+
+`ship` scores every candidate in MODELS (a folder of NAME/model.pt + manifest.json, as `shelftote train --out`
+writes them; the networks' weights stored as float16, scored as stored) the way its task's `shelftote eval`
+scores it, on the data named in SCORING (the embedded mini
+benchmark for segmentation and pose; the test split of the generated training sets otherwise; the pushing and
+throwing policies keep the scores of their table runs, `--scores-from`, since those take hours), copies model.pt
+and the manifest with a `reference` entry (scores, the commands that made the data and the model, the command that
+scored it) into the package, and writes the README block `reference-models`.
+
+`check` regenerates the data (deterministic for a seed), retrains with the recorded command into WORK, scores the
+new model as `ship` did and prints both; it fails when a score moves by more than TOLERANCE points."""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SHIPPED = REPO / "baselines" / "reference_models"
+TOLERANCE = 3.0  # percentage points, the noise between machines stated in the README
+
+CONFIGS = {"procedural.yaml": "use_scans: false\n"}  # the generator configs the data commands name
+SEG_DATA = "generators run shelftote --config procedural.yaml --scenes 40 --seed 100 --split train --out train-data"
+AFF_DATA = "generators run affordance --scenes 60 --seed 7 --suction-trials 100 --grasp-trials 100 --out aff"
+PROD_DATA = "generators run products --seed 7 --observed 40 --out products"
+
+# NAME: (data command, train command, [(task, method, dataset, keys)]): dataset "minibench" = the default
+TRAINING = {
+    **{f"fcn-seg-{v.replace('+', '-')}": (SEG_DATA, f"shelftote train fcn-seg --data train-data --variant {v}", [
+        ("segmentation", f"fcn-seg-{v.replace('+', '-')}", "minibench", [("table", "all", "f_score")])])
+       for v in ("color", "color+depth", "depth", "color+hha", "hha")},
+    "suction-fcn": (AFF_DATA, "shelftote train suction-fcn --data aff/suction --epochs 30",
+                    [("suction", "suction-fcn", "aff/suction", ["top1", "top1pct", "top5pct", "top10pct"])]),
+    "grasp-fcn": (AFF_DATA, "shelftote train grasp-fcn --data aff/parallel-jaw --epochs 15",
+                  [("grasp", "grasp-fcn", "aff/parallel-jaw", ["top1", "top1pct", "top5pct", "top10pct"])]),
+    "grasp-fcn-per-angle": (AFF_DATA, "shelftote train grasp-fcn --data aff/parallel-jaw --epochs 15 --per-angle",
+                            [("grasp", "grasp-fcn-per-angle", "aff/parallel-jaw",
+                              ["top1", "top1pct", "top5pct", "top10pct"])]),
+    "recognition": (PROD_DATA, "shelftote train recognition --data products --epochs 30 --width 16",
+                    [("recognition", m, "products", ["kvn", "known", "novel", "mixed"])
+                     for m in ("recog-nn", "recog-siamese", "recog-two-stream", "recog-two-stream-ge", "recog-n-net",
+                               "recog-k-net", "recog-two-stage")]),
+}
+# the pose pipeline runs on fcn-seg-color's segmentation: scored with it, recorded in its manifest
+DOWNSTREAM = {"fcn-seg-color": [("pose", "pose-icp", "minibench", [("table", "all", "rot_acc"),
+                                                                   ("table", "all", "trans_acc")])]}
+POLICIES = {  # the table runs' results.json (relative to --scores-from), the command that made them
+    **{m: (f"pg-tables/{m}-challenging/results.json",
+           f"shelftote eval --task push-grasp --cases challenging --method {m}",
+           ["completion", "grasp_success", "action_efficiency"])
+       for m in ("grasp-only", "pg-reactive", "vpg", "vpg-myopic", "vpg-noreward", "vpg-nodepth")},
+    **{m: (f"throw-tables/{m}-train/results.json", f"shelftote eval --task throw --objects seen --method {m}",
+           ["grasp_success_seen", "throw_success_seen"])
+       for m in ("physics-only", "regression", "regression-pop", "residual-physics")},
+}
+
+
+def _run(cmd: str, cwd: Path, env: dict) -> None:
+    r = subprocess.run(cmd, shell=True, cwd=cwd, env=env, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise SystemExit(f"{cmd}: exit {r.returncode}\n{r.stderr[-2000:]}")
+
+
+def _pick(result: dict, key):
+    v = result
+    for k in (key if isinstance(key, tuple) else (key,)):
+        v = v[k]
+    return None if v is None else round(float(v), 1)
+
+
+def score(name: str, models: Path, work: Path) -> dict:
+    """{method: {key: value}} of NAME's model in `models` (SHELFTOTE_MODELS), scored as SCORING says."""
+    env = {**os.environ, "SHELFTOTE_MODELS": str(models), "SHELFTOTE_NO_REFERENCE_MODELS": "1"}
+    out = {}
+    for task, method, dataset, keys in TRAINING[name][2] + DOWNSTREAM.get(name, []):
+        dest = work / "scores" / name / method
+        cmd = f"shelftote eval --task {task} --method {method} --out {dest}"
+        if task == "pose":
+            cmd += " --no-bop"
+        if dataset != "minibench":
+            cmd += f" --dataset {dataset}"
+        shutil.rmtree(dest, ignore_errors=True)
+        _run(cmd, work, env)
+        r = json.loads((dest / "results.json").read_text())["result"]
+        out[method] = {"command": cmd.replace(f" --out {dest}", ""),
+                       **{k[-1] if isinstance(k, tuple) else k: _pick(r, k) for k in keys}}
+    return out
+
+
+def _sha256(p: Path) -> str:
+    return hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+def stage(name: str, src: Path, staged: Path) -> Path:
+    """NAME's model from `src` with its floating-point weights stored as float16 (half the size; loaded back as
+    float32 by `load_checkpoint`), and its manifest, in `staged/NAME`: what is scored is what ships."""
+    import torch
+
+    from baselines.training import cast_floats
+
+    dest = staged / name
+    dest.mkdir(parents=True, exist_ok=True)
+    ck = torch.load(src / name / "model.pt", map_location="cpu", weights_only=True)
+    ck["state"] = cast_floats(ck["state"], torch.float16)
+    torch.save(ck, dest / "model.pt")
+    shutil.copyfile(src / name / "manifest.json", dest / "manifest.json")
+    return dest
+
+
+def ship(models: Path, work: Path, scores_from: Path | None, only: list[str] | None = None) -> dict:
+    shipped = {}
+    for name in only or [*TRAINING, *POLICIES]:
+        src = models / name
+        if not (src / "model.pt").is_file():
+            print(f"{name}: no candidate in {models}; skipped", file=sys.stderr)
+            continue
+        man = json.loads((src / "manifest.json").read_text())
+        if name in TRAINING:
+            data_cmd, train_cmd, _ = TRAINING[name]
+            src = stage(name, models, work / "staged")
+            ref = {"data_command": data_cmd, "train_command": train_cmd, "stored": "float16",
+                   **({"data_configs": {k: v for k, v in CONFIGS.items() if k in data_cmd}}
+                      if any(k in data_cmd for k in CONFIGS) else {}),
+                   "scores": score(name, work / "staged", work)}
+        else:
+            res_path, eval_cmd, keys = POLICIES[name]
+            if scores_from is None or not (scores_from / res_path).is_file():
+                print(f"{name}: no table results ({res_path}) under --scores-from; skipped", file=sys.stderr)
+                continue
+            r = json.loads((scores_from / res_path).read_text())["result"]
+            kind = "push-grasp" if res_path.startswith("pg-") else "throw"
+            ref = {"train_command": f"shelftote train {kind} --method {name} --steps {man.get('steps')}",
+                   "scores": {name: {"command": eval_cmd, **{k: _pick(r, k) for k in keys}}}}
+        dest = SHIPPED / name
+        dest.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(src / "model.pt", dest / "model.pt")
+        man["reference"] = {**ref, "model_sha256": _sha256(dest / "model.pt")}
+        man.pop("data", None)  # a path on the machine that trained it; data_sha256 and the command identify it
+        (dest / "manifest.json").write_text(json.dumps(man, indent=1) + "\n")
+        shipped[name] = man
+        print(f"{name}: {json.dumps(ref['scores'])}", file=sys.stderr)
+    return shipped
+
+
+def check(name: str, work: Path) -> int:
+    """Regenerate NAME's data, retrain it with the recorded command into `work`, score it, compare."""
+    man = json.loads((SHIPPED / name / "manifest.json").read_text())
+    ref = man["reference"]
+    work.mkdir(parents=True, exist_ok=True)
+    for fname, text in ref.get("data_configs", {}).items():
+        (work / fname).write_text(text)
+    env = {**os.environ, "SHELFTOTE_NO_REFERENCE_MODELS": "1"}
+    marker = ref["data_command"].split("--out ")[-1].split()[0]
+    if not (work / marker).exists():
+        _run(ref["data_command"], work, env)
+    models = work / "models"
+    _run(f"{ref['train_command']} --out {models / name}", work, env)
+    stage(name, models, work / "staged")
+    new = score(name, work / "staged", work)
+    worst = 0.0
+    for method, vals in ref["scores"].items():
+        for k, v in vals.items():
+            if k == "command" or v is None or new[method].get(k) is None:
+                continue
+            d = abs(new[method][k] - v)
+            worst = max(worst, d)
+            print(f"{method} {k}: shipped {v}, retrained {new[method][k]} ({d:+.1f})")
+    same = _sha256(work / "staged" / name / "model.pt") == ref["model_sha256"]
+    print(f"{name}: largest difference {worst:.1f} points (tolerance {TOLERANCE}); weights "
+          f"{'identical' if same else 'differ'} from the shipped ones")
+    return 0 if worst <= TOLERANCE else 1
+
+
+def readme_block() -> str:
+    """The README's table of every model in the package."""
+    rows, total = [], 0
+    order = [*TRAINING, *POLICIES]
+    for folder in sorted((p for p in SHIPPED.iterdir() if (p / "manifest.json").is_file()),
+                         key=lambda p: order.index(p.name) if p.name in order else len(order)):
+        name, man = folder.name, json.loads((folder / "manifest.json").read_text())
+        size = (SHIPPED / name / "model.pt").stat().st_size
+        total += size
+        ref = man["reference"]
+        trained = (f"{man['config'].get('epochs')} epochs" if "epochs" in man.get("config", {})
+                   else f"{man.get('steps')} steps")
+        scores = "; ".join(f"{m}: " + ", ".join(f"{k} {v}" for k, v in vals.items() if k != "command")
+                           for m, vals in ref["scores"].items())
+        rows.append(f"| {name} | {size / 1e6:.1f} | {trained} | {man.get('wall_s', 0) / 60:.1f} | {scores} |")
+    head = ("**Reference models** shipped with the package (`baselines/reference_models/`, "
+            f"{total / 1e6:.1f} MB; a method uses them where the user has trained none; written by "
+            "`python benchmarks/reference_models.py ship`). Each was trained here on generated data by the commands "
+            "in its manifest; scores as the manifest's `shelftote eval` command gives them (segmentation and pose: "
+            "the embedded mini benchmark; affordances and recognition: the test split of the generated set; "
+            "pushing and throwing: the table runs above).\n\n"
+            "| model | MB | trained | min | scores |\n|---|---|---|---|---|\n")
+    return head + "\n".join(rows) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    s = sub.add_parser("ship")
+    s.add_argument("--from", dest="models", required=True, type=Path)
+    s.add_argument("--work", required=True, type=Path, help="the folder the data commands ran in")
+    s.add_argument("--scores-from", type=Path, help="folder of the push-grasp and throw table runs")
+    s.add_argument("--readme", action="store_true")
+    s.add_argument("--only", help="comma separated names to (re)ship; the others stay as they are")
+    c = sub.add_parser("check")
+    c.add_argument("name", choices=sorted(TRAINING))
+    c.add_argument("--work", required=True, type=Path)
+    a = ap.parse_args()
+    if a.cmd == "check":
+        raise SystemExit(check(a.name, a.work))
+    ship(a.models, a.work, a.scores_from, a.only.split(",") if a.only else None)
+    if a.readme:
+        sys.path.insert(0, str(Path(__file__).parent))
+        import readme
+
+        readme.update("reference-models", readme_block())
+
+
+if __name__ == "__main__":
+    main()

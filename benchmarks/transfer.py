@@ -1,0 +1,136 @@
+"""Benchmark (issue 21, part 4): does the registered RealSense depth make generated training data transfer better
+to the real benchmark? FCN segmentation trained on generated scenes with the new sensor model and on the same
+scenes with the old one, both run on the real sample scene (warehouse/competition/shelf/scene-0006, 15 views).
+
+    generators run shelftote --config C.yaml --scenes 40 --seed 100 --split train --out new   # C: use_scans: false
+    generators run shelftote --config C-old.yaml ... --out old       # C-old adds sensor: {registered: false}
+    shelftote train fcn-seg --data new --variant color+depth --out NEW
+    shelftote train fcn-seg --data old --variant color+depth --out OLD
+    python benchmarks/transfer.py --model new=NEW/model.pt --model old=OLD/model.pt [--readme]
+
+Scored per object over the 15 views, pixel by pixel, against
+- the sample's ground-truth labels (`segm/`, the benchmark's own annotation): precision, recall, F-score;
+- the original APC 2016 system's masks (`masks/`, its FCN's confidences thresholded by its `.thresh.txt`): the
+  F-score of agreement. Those are another system's predictions, not ground truth.
+Each network's masks are its confidences above its own per-object threshold (FcnSeg.predict). Also writes
+benchmarks/figures/transfer.png: the middle view with the ground truth, the original's masks and each network's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def f_counts(pred: np.ndarray, ref: np.ndarray) -> tuple[int, int, int]:
+    return int((pred & ref).sum()), int((pred & ~ref).sum()), int((~pred & ref).sum())
+
+
+def prf(tp: int, fp: int, fn: int) -> tuple[float, float, float]:
+    p = tp / (tp + fp) if tp + fp else 0.0
+    r = tp / (tp + fn) if tp + fn else 0.0
+    return 100 * p, 100 * r, (200 * p * r / (p + r) if p + r else 0.0)
+
+
+def main() -> None:
+    from baselines.fcn_seg import FcnSeg, load_checkpoint
+    from shelftote import apc2016
+    from shelftote.catalog import Catalog
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--shared", default=str(ROOT.parent / "shared" / "data"))
+    ap.add_argument("--model", action="append", required=True, help="LABEL=PATH/model.pt (fcn-seg checkpoints)")
+    ap.add_argument("--readme", action="store_true")
+    a = ap.parse_args()
+    scene_dir = Path(a.shared) / "apc2016" / "sample" / "scene-0000"
+    cat = Catalog()
+    scene = apc2016.read_scene(scene_dir, 0, cat, venue="competition")
+    names = sorted({o.name for o in scene.objects})
+    ids = {n: cat.id_of(n) for n in names}
+    gt = {fr.im_id: fr.label for fr in scene.frames}
+    thr, load = apc2016.read_confidences(scene_dir, [o.name for o in scene.objects], len(scene.frames))
+    orig = {(fr.im_id, n): load(fr.im_id, n) / 65535.0 > thr[n] for fr in scene.frames for n in names}
+
+    def score(masks) -> dict:
+        out = {}
+        for n in names:
+            g = np.array([f_counts(masks[(k, n)], gt[k] == ids[n]) for k in gt]).sum(0)
+            o = np.array([f_counts(masks[(k, n)], orig[(k, n)]) for k in gt]).sum(0)
+            p, r, f = prf(*g)
+            out[n] = {"precision": round(p, 1), "recall": round(r, 1), "f": round(f, 1),
+                      "f_vs_original": round(prf(*o)[2], 1)}
+        out["mean"] = {k: round(float(np.mean([out[n][k] for n in names])), 1)
+                       for k in ("precision", "recall", "f", "f_vs_original")}
+        return out
+
+    results = {"original system": score(orig)}
+    models = {}
+    for spec in a.model:
+        label, path = spec.split("=", 1)
+        ck = load_checkpoint(Path(path), "fcn-seg")
+        m = type("Seg", (FcnSeg,), {"variant": ck["config"]["variant"]})(checkpoint=path)
+        conf, th = m.predict(scene)
+        masks = {(k, n): conf[k][ids[n]] > th[ids[n]] for k in conf for n in names}
+        models[label] = masks
+        results[label] = score(masks)
+    print(json.dumps(results, indent=1))
+    figure(scene, names, ids, gt, orig, models, ROOT / "benchmarks" / "figures" / "transfer.png")
+    if a.readme:
+        sys.path.insert(0, str(Path(__file__).parent))
+        import readme
+
+        rows = []
+        for label, r in results.items():
+            m = r["mean"]
+            vs = "-" if label == "original system" else f"{m['f_vs_original']}"
+            rows.append(f"| {label} | {m['precision']} | {m['recall']} | {m['f']} | {vs} |")
+        readme.update("transfer", (
+            "Transfer to the real sample scene (`python benchmarks/transfer.py`; issue 21 part 4): fcn-seg color+depth "
+            "trained on 40 generated scenes (procedural products) with the registered RealSense depth (new) and on "
+            "the same scenes with the earlier color-camera depth (old), run on the 15 real views of the sample "
+            "scene; pixel precision / recall / F against its ground-truth labels (`segm/`), mean over its 4 "
+            "objects, and the F of agreement with the original APC 2016 system's masks (`masks/` thresholded by "
+            "`.thresh.txt`: that system's predictions, not ground truth). The original system's own row is its "
+            "masks scored against the same labels.\n\n"
+            "| masks | precision | recall | F | F vs original's masks |\n|---|---|---|---|---|\n"
+            + "\n".join(rows) + "\n\n![transfer](benchmarks/figures/transfer.png)\n"))
+
+
+def figure(scene, names, ids, gt, orig, models, path: Path) -> None:
+    import cv2
+
+    from shelftote.show import palette
+
+    fr = scene.frames[len(scene.frames) // 2]
+    k = fr.im_id
+    colors = palette(len(names))
+
+    def panel(masks_of, title):
+        img = fr.color.astype(np.float32) * 0.45
+        for j, n in enumerate(names):
+            m = masks_of(n)
+            img[m] = img[m] * 0.3 + colors[j] * 0.7
+        img = img.clip(0, 255).astype(np.uint8)
+        img = cv2.resize(img, (320, 240), interpolation=cv2.INTER_AREA)
+        cv2.putText(img, title, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        return img
+
+    panels = [panel(lambda n: gt[k] == ids[n], "ground truth (segm)"),
+              panel(lambda n: orig[(k, n)], "original system's masks")]
+    panels += [panel(lambda n, m=m: m[(k, n)], f"fcn-seg, {label}") for label, m in models.items()]
+    while len(panels) % 2:
+        panels.append(np.zeros_like(panels[0]))
+    grid = np.vstack([np.hstack(panels[i:i + 2]) for i in range(0, len(panels), 2)])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,64 @@
+"""The reference models shipped with the package (baselines/reference_models): complete manifests, their weights
+as recorded, small, found by the methods when the user has trained none (and the user's own preferred), and
+scoring on the embedded mini benchmark what their manifests say."""
+
+import hashlib
+import json
+import os
+
+import pytest
+
+from baselines import training
+
+from tests.helpers import shelftote_cli
+
+SHIPPED = sorted(p for p in training.REFERENCE_MODELS.iterdir() if (p / "model.pt").is_file()) \
+    if training.REFERENCE_MODELS.is_dir() else []
+pytestmark = pytest.mark.skipif(not SHIPPED, reason="no reference models in this checkout")
+
+
+@pytest.mark.parametrize("folder", SHIPPED, ids=[p.name for p in SHIPPED])
+def test_manifest_is_complete_and_the_weights_are_its_own(folder):
+    man = json.loads((folder / "manifest.json").read_text())
+    ref = man["reference"]
+    assert man["method"] and man.get("config") and "wall_s" in man
+    assert ref["train_command"].startswith("shelftote train") and ref["scores"]
+    for method, vals in ref["scores"].items():
+        assert vals["command"].startswith("shelftote eval") and any(isinstance(v, float) for v in vals.values())
+    assert hashlib.sha256((folder / "model.pt").read_bytes()).hexdigest() == ref["model_sha256"]
+    if "data_command" in ref:  # trained on generated data: which data, exactly
+        assert ref["data_command"].startswith("generators run") and len(man["data_sha256"]) == 64
+
+
+def test_they_stay_small():
+    total = sum((p / "model.pt").stat().st_size for p in SHIPPED)
+    assert total < 50e6, f"{total / 1e6:.1f} MB"  # "tens of MB at most"
+
+
+def test_a_method_prefers_the_users_weights_then_the_reference(tmp_path, monkeypatch):
+    name = SHIPPED[0].name
+    monkeypatch.setenv("SHELFTOTE_MODELS", str(tmp_path / "mine"))
+    monkeypatch.delenv("SHELFTOTE_NO_REFERENCE_MODELS")
+    assert training.checkpoint_for(name) == SHIPPED[0] / "model.pt"
+    own = tmp_path / "mine" / name / "model.pt"
+    own.parent.mkdir(parents=True)
+    own.write_bytes(b"x")
+    assert training.checkpoint_for(name) == own
+    own.unlink()
+    monkeypatch.setenv("SHELFTOTE_NO_REFERENCE_MODELS", "1")
+    assert training.checkpoint_for(name) == own  # absent: loading it says how to train one
+
+
+@pytest.mark.skipif(not (training.REFERENCE_MODELS / "fcn-seg-color" / "model.pt").is_file(),
+                    reason="no fcn-seg-color reference model")
+def test_the_reference_segmentation_scores_what_its_manifest_says(tmp_path):
+    pytest.importorskip("sapien")
+    man = json.loads((training.REFERENCE_MODELS / "fcn-seg-color" / "manifest.json").read_text())
+    want = man["reference"]["scores"]["fcn-seg-color"]["f_score"]
+    env = {k: v for k, v in os.environ.items() if k != "SHELFTOTE_NO_REFERENCE_MODELS"}
+    env["SHELFTOTE_MODELS"] = str(tmp_path / "none")
+    r = shelftote_cli("eval", "--task", "segmentation", "--method", "fcn-seg-color", "--out", tmp_path / "o", env=env)
+    assert r.returncode == 0, r.stderr
+    res = json.loads((tmp_path / "o" / "results.json").read_text())
+    assert res["config"]["weights"] == [str((training.REFERENCE_MODELS / "fcn-seg-color" / "model.pt").resolve())]
+    assert res["result"]["table"]["all"]["f_score"] == pytest.approx(want, abs=0.051)
