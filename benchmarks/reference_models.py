@@ -154,7 +154,7 @@ def ship(models: Path, work: Path, scores_from: Path | None, only: list[str] | N
     return shipped
 
 
-def check(name: str, work: Path) -> int:
+def check(name: str, work: Path, to_readme: bool = False) -> int:
     """Regenerate NAME's data, retrain it with the recorded command into `work`, score it, compare."""
     man = json.loads((SHIPPED / name / "manifest.json").read_text())
     ref = man["reference"]
@@ -169,17 +169,26 @@ def check(name: str, work: Path) -> int:
     _run(f"{ref['train_command']} --out {models / name}", work, env)
     stage(name, models, work / "staged")
     new = score(name, work / "staged", work)
-    worst = 0.0
+    worst, lines = 0.0, []
     for method, vals in ref["scores"].items():
         for k, v in vals.items():
             if k == "command" or v is None or new[method].get(k) is None:
                 continue
             d = abs(new[method][k] - v)
             worst = max(worst, d)
-            print(f"{method} {k}: shipped {v}, retrained {new[method][k]} ({d:+.1f})")
+            lines.append(f"{method} {k}: shipped {v}, retrained {new[method][k]} ({d:+.1f})")
     same = _sha256(work / "staged" / name / "model.pt") == ref["model_sha256"]
-    print(f"{name}: largest difference {worst:.1f} points (tolerance {TOLERANCE}); weights "
-          f"{'identical' if same else 'differ'} from the shipped ones")
+    summary = (f"{name}: largest difference {worst:.1f} points (tolerance {TOLERANCE}); weights "
+               f"{'identical to' if same else 'different from'} the shipped ones")
+    print("\n".join(lines + [summary]))
+    if to_readme:
+        sys.path.insert(0, str(Path(__file__).parent))
+        import readme
+
+        readme.update("reference-check", f"Retrained from its manifest on this machine (`python "
+                      f"benchmarks/reference_models.py check {name} --work DIR --readme`: data regenerated, model "
+                      f"retrained and scored again): " + "; ".join(lines) + f". Weights "
+                      f"{'identical to' if same else 'different from'} the shipped ones.")
     return 0 if worst <= TOLERANCE else 1
 
 
@@ -220,9 +229,10 @@ def main() -> None:
     c = sub.add_parser("check")
     c.add_argument("name", choices=sorted(TRAINING))
     c.add_argument("--work", required=True, type=Path)
+    c.add_argument("--readme", action="store_true")
     a = ap.parse_args()
     if a.cmd == "check":
-        raise SystemExit(check(a.name, a.work))
+        raise SystemExit(check(a.name, a.work, a.readme))
     ship(a.models, a.work, a.scores_from, a.only.split(",") if a.only else None)
     if a.readme:
         sys.path.insert(0, str(Path(__file__).parent))
