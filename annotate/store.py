@@ -252,7 +252,7 @@ class AffordanceStore:
                 if p.is_file():
                     lab = images.read_uint8(p, (H, W))
                     pos, neg = lab == POSITIVE, lab == NEGATIVE
-            elif (self.root / "label" / f"{name}-00.png").is_file() or (self.root / "label" / f"{name}.good.txt").is_file():
+            elif any((self.root / "label" / f"{name}{end}").is_file() for end in ("-00.png", ".good.txt", ".bad.txt")):
                 for r, lab in enumerate(GraspLabels(self.root / "label", name, (H, W)).maps()):
                     back = rotate(lab, -r, N_ROT)  # nearest neighbour; the corners turned in are 0: masked below
                     inside = rotate(np.ones((H, W), np.uint8), -r, N_ROT) > 0

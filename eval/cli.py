@@ -118,8 +118,9 @@ def _evaluate_into(task, a, method, out):
     if "dataset_sha256" in result:
         meta["dataset_sha256"] = result.pop("dataset_sha256")
     meta["wall_s"] = round(time.perf_counter() - t0, 3)
-    if method is not None and weights_used(method):
-        meta["weights"] = weights_used(method)
+    weights = weights_used(method) if method is not None else []
+    if weights:
+        meta["weights"] = weights
     meta["versions"] = tasks.versions()
     if out:
         report.write_json(out / "results.json", {"result": result, "config": meta})

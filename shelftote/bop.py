@@ -169,9 +169,10 @@ def _write_frame(scene_dir: Path, fr: Frame, posed) -> np.ndarray | None:
     """Write one frame's images: color, depth, clean depth, label, and each posed instance's full and visible
     masks where the frame has them. Returns the depth as written, in mm (None without depth)."""
     name = f"{fr.im_id:06d}.png"
-    if fr.color_png is not None:  # already an 8-bit RGB PNG of the frame: kept byte for byte
-        (scene_dir / "rgb" / name).write_bytes(Path(fr.color_png).read_bytes())
-    else:
+    data = Path(fr.color_png).read_bytes() if fr.color_png is not None else None
+    if data is not None and images.png_intact(data):  # already a whole 8-bit RGB PNG: kept byte for byte
+        (scene_dir / "rgb" / name).write_bytes(data)
+    else:  # decoded (a damaged PNG is one error line naming it) and encoded again
         color = fr.color
         if color is not None:
             images.write_color(scene_dir / "rgb" / name, color)

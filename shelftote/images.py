@@ -103,12 +103,10 @@ def png_intact(data: bytes) -> bool:
 
 
 def is_rgb8_png(path: str | Path, shape: tuple[int, int] | None = None) -> bool:
-    """True when `path` is a whole PNG of 8-bit RGB pixels (of `shape` = (height, width), where given), so that
-    it can be kept as it is where an RGB PNG is wanted."""
+    """True when `path` starts as a PNG of 8-bit RGB pixels (of `shape` = (height, width), where given), so that
+    it can be kept as it is where an RGB PNG is wanted (once `png_intact` says its bytes are whole)."""
     hdr = png_header(path)
-    if hdr is None or hdr[2:] != (8, 2) or (shape is not None and (hdr[1], hdr[0]) != tuple(shape)):
-        return False
-    return png_intact(Path(path).read_bytes())
+    return hdr is not None and hdr[2:] == (8, 2) and (shape is None or (hdr[1], hdr[0]) == tuple(shape))
 
 
 def write_color(path: str | Path, rgb: np.ndarray) -> None:

@@ -120,13 +120,11 @@ class SegmentationFrames(_Transformed):
         return h.hexdigest()
 
 
-class SuctionImages(_Transformed):
-    """The images of an ARC 2017 suction set (the original `suction-based-grasping-dataset` layout, or
-    `generators run affordance`'s `suction/`): `split` by its `train-split.txt` / `test-split.txt`.
+class _ArcSplit(_Transformed):
+    """The images of one split of an ARC 2017 affordance folder (by its `train-split.txt` / `test-split.txt`,
+    as `shelftote.arc2017.split_names` reads them); `names[i]`: the image name of item i."""
 
-    Item: `(inputs, label)`: inputs {"color": HxWx3 uint8 RGB, "depth_m": HxW float32, "bg_color",
-    "bg_depth_m" (the empty-bin capture), "intrinsics"}; label HxW uint8 (128 good, 0 bad, 255 unlabeled).
-    `names[i]`: the image name of item i."""
+    kind = ""  # "suction" or "grasp"
 
     def __init__(self, root: str | Path, split: str = "train", transform: Callable | None = None,
                  target_transform: Callable | None = None):
@@ -134,10 +132,20 @@ class SuctionImages(_Transformed):
 
         self.root, self.split = Path(root), split
         self.transform, self.target_transform = transform, target_transform
-        self.names = arc2017.split_names(self.root, "suction", split)
+        self.names = arc2017.split_names(self.root, self.kind, split)
 
     def __len__(self) -> int:
         return len(self.names)
+
+
+class SuctionImages(_ArcSplit):
+    """The images of an ARC 2017 suction set (the original `suction-based-grasping-dataset` layout, or
+    `generators run affordance`'s `suction/`).
+
+    Item: `(inputs, label)`: inputs {"color": HxWx3 uint8 RGB, "depth_m": HxW float32, "bg_color",
+    "bg_depth_m" (the empty-bin capture), "intrinsics"}; label HxW uint8 (128 good, 0 bad, 255 unlabeled)."""
+
+    kind = "suction"
 
     def raw(self, i: int):
         from . import arc2017
@@ -152,24 +160,15 @@ class SuctionImages(_Transformed):
         return images.read_affordance_label(self.root / "label" / f"{self.names[i]}.png")
 
 
-class GraspHeightmaps(_Transformed):
+class GraspHeightmaps(_ArcSplit):
     """The heightmaps of an ARC 2017 parallel-jaw set (the original `parallel-jaw-grasping-dataset` layout, or
     `generators run affordance`'s `parallel-jaw/`).
 
     Item: `(inputs, labels)`: inputs {"color": HxWx3 uint8, "height_m": HxW float32}; labels 16xHxW uint8, one
     map per rotation in the frames of `heightmap.rotate(., r)` (from the grasp endpoint files on the original's
-    grid, or the 16 label PNGs). `names[i]`: the heightmap name of item i."""
+    grid, or the 16 label PNGs)."""
 
-    def __init__(self, root: str | Path, split: str = "train", transform: Callable | None = None,
-                 target_transform: Callable | None = None):
-        from . import arc2017
-
-        self.root, self.split = Path(root), split
-        self.transform, self.target_transform = transform, target_transform
-        self.names = arc2017.split_names(self.root, "grasp", split)
-
-    def __len__(self) -> int:
-        return len(self.names)
+    kind = "grasp"
 
     def raw(self, i: int):
         from . import arc2017
@@ -182,7 +181,7 @@ class GraspHeightmaps(_Transformed):
         from . import arc2017, images
 
         p = self.root / "heightmap-color" / f"{self.names[i]}.png"
-        hdr = images.png_header(p)
+        hdr = images.png_header(p) if p.is_file() else None
         if hdr is None:
             raise InputError(p, "not a PNG file" if p.is_file() else "file not found")
         return arc2017.GraspLabels(self.root / "label", self.names[i], (hdr[1], hdr[0])).maps()
