@@ -162,6 +162,29 @@ def test_cases_settle_on_the_table(env):
         assert obs["depth"].shape == (224, 224) and obs["depth"].max() > 0.04
 
 
+def test_case_jitter_is_seeded_and_small(env):
+    data = shared_path("vpg2018")
+    from generators.envs.push_grasp import PushGraspConfig, PushGraspEnv
+
+    case = data / "test-cases" / "test-10-obj-02.txt"
+    written = [vpg.mesh_to_world(o) for o in vpg.read_test_case(case)]
+    exact = PushGraspEnv(PushGraspConfig(case_jitter_m=0.0, case_jitter_deg=0.0, settle_s=0.1), blocks_dir=data / "blocks")
+    exact.reset(seed=5, options={"case": case})
+    assert all(np.array_equal(p, w) for p, w in zip(exact.placed, written))
+    env = PushGraspEnv(PushGraspConfig(settle_s=0.1), blocks_dir=data / "blocks")
+    placements = {}
+    for seed in (1, 2, 1):
+        env.reset(seed=seed, options={"case": case})
+        placements.setdefault(seed, []).append([p.copy() for p in env.placed])
+        for p, w in zip(env.placed, written):
+            assert np.abs(p[:2, 3] - w[:2, 3]).max() <= 0.001 + 1e-12 and p[2, 3] == w[2, 3]
+            turn = np.degrees(np.arccos(np.clip((np.trace(p[:3, :3] @ w[:3, :3].T) - 1) / 2, -1, 1)))
+            assert turn <= 1.0 + 1e-6
+            assert np.allclose(p[:3, :3][2], w[:3, :3][2])  # turned about the vertical only
+    assert all(np.array_equal(a, b) for a, b in zip(*placements[1]))
+    assert not np.allclose(placements[1][0][0], placements[2][0][0])
+
+
 def test_grasp_and_push_primitives(env):
     from generators.envs.push_grasp import world_to_pixel
 

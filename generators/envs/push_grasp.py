@@ -29,7 +29,10 @@ no_change_count; about 10 consecutive actions without change).
 
 Scenes: random drops of `n_objects` toy blocks (the 8 meshes of the original, shelftote.vpg.BLOCK_MESHES, colors
 in the original's palette's order) from 15 cm at random positions at least 10 cm inside the workspace's edges and random
-orientations; or a test case file (`options={"case": path}`), its objects placed as the original placed them.
+orientations; or a test case file (`options={"case": path}`), its objects placed as the original placed them, each
+shifted in the table's plane by up to `case_jitter_m` and turned about the vertical by up to `case_jitter_deg`, drawn
+from the reset seed (the original's runs of a case varied because V-REP's physics did; ours is deterministic, so
+without the jitter a case's runs would be copies of each other; 0 and 0 place the case exactly as written).
 Collision shapes: the blocks' convex parts (CoACD; one part for the convex blocks, five for 1.obj's groove). Same seed, same scene, same physics (a fresh SAPIEN scene per
 reset, CPU PhysX)."""
 
@@ -77,6 +80,8 @@ class PushGraspConfig:
     camera_height_m: float = 0.7
     sensor: bool = False
     settle_s: float = 1.5
+    case_jitter_m: float = 0.001  # a test case's blocks shifted in x and y by up to this much, per reset seed
+    case_jitter_deg: float = 1.0  # ... and turned about the vertical by up to this much
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -172,8 +177,8 @@ class PushGraspEnv(Tabletop, _Env):
                 self._add_block(o["mesh"], np.asarray(o["pose"], np.float64), o.get("color", (0.5, 0.5, 0.5)))
             self._settle(0.5)
         elif self.case is not None:
-            for k, obj in enumerate(vpg.read_test_case(self.case)):
-                self._add_block(obj.mesh, vpg.mesh_to_world(obj), obj.color)
+            for obj in vpg.read_test_case(self.case):
+                self._add_block(obj.mesh, self._jitter(vpg.mesh_to_world(obj)), obj.color)
             self._settle(0.5)
         else:
             n = int(options.get("n_objects", self.cfg.n_objects))
@@ -192,6 +197,18 @@ class PushGraspEnv(Tabletop, _Env):
         self.steps = 0
         self.obs = self._observe()
         return self.obs, self._info()
+
+    def _jitter(self, pose: np.ndarray) -> np.ndarray:
+        """`pose` moved in the table's plane by uniform draws of up to `case_jitter_m` in x and y and turned about
+        the vertical through its origin by up to `case_jitter_deg` (drawn from the reset seed's generator, 0 = the
+        case as written)."""
+        j, a = self.cfg.case_jitter_m, np.deg2rad(self.cfg.case_jitter_deg)
+        dx, dy, t = self.rng.uniform(-j, j), self.rng.uniform(-j, j), self.rng.uniform(-a, a)
+        R = np.array([[np.cos(t), -np.sin(t), 0.0], [np.sin(t), np.cos(t), 0.0], [0.0, 0.0, 1.0]])
+        out = pose.copy()
+        out[:3, :3] = R @ pose[:3, :3]
+        out[:3, 3] += [dx, dy, 0.0]
+        return out
 
     def snapshot(self) -> dict:
         """The scene between two actions, as plain data: the objects left (mesh, color, pose), the no-change
