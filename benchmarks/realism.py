@@ -6,7 +6,9 @@ Realism: the sample scene's bin (B) and its four products, dropped by the genera
 different drops), rendered from the sample's own 15 camera poses with the registered RealSense depth (the
 default) and with the earlier color-camera depth model; each compared with the 15 real frames by the
 statistics of generators/realism.py (missing-depth fraction, valid runs along rows, depth-edge dropout, and
-the earth mover's distance of the bin opening's colors to the real frame from the same viewpoint). Targets:
+the earth mover's distance of the bin opening's colors to the real frame from the same viewpoint, and the
+exposure: mean luminance of the whole frame, the real frames' being the sensor model's `exposure_target`);
+also with the color camera's exposure as the renderer lit it (`auto_exposure: false`). Targets:
 missing fraction within 5 points of the real frames' mean and a median valid run within 1 px of theirs, with
 the registered depth. Writes benchmarks/figures/realism.png (real and generated frames, color and depth, side
 by side).
@@ -54,7 +56,7 @@ def main() -> None:
     import cv2
 
     from generators import bins
-    from generators.realism import bin_opening_mask, color_distance, summary
+    from generators.realism import bin_opening_mask, color_distance, luminance, summary
     from generators.sensor import SensorConfig
     from generators.shelf_scene import load_assets, render_scene, sample_layout
     from generators.cameras import REALSENSE
@@ -77,9 +79,10 @@ def main() -> None:
     masks = [bin_opening_mask(REALSENSE, T, width, height) for T in poses]
     real_depth = [fr.depth for fr in real.frames]
     real_color = [fr.color for fr in real.frames]
-    rows = {"real": (summary(real_depth), 0.0)}
+    rows = {"real": (summary(real_depth), 0.0, [luminance(c) for c in real_color])}
     pictures = {"real": (real_color, real_depth)}
-    for name, sensor in (("registered", SensorConfig()), ("color-camera", SensorConfig(registered=False))):
+    for name, sensor in (("registered", SensorConfig()), ("registered, exposure as lit", SensorConfig(auto_exposure=False)),
+                         ("color-camera", SensorConfig(registered=False))):
         depths, colors, emd = [], [], []
         for k in range(a.layouts):
             layout = sample_layout(k, 21, "shelf", "4-5", catalog, bin_id=real.bin_id, obj_ids=ids)
@@ -91,20 +94,23 @@ def main() -> None:
                 emd.append(color_distance(fr.color, masks[v], real_color[v], masks[v]))
             if k == 0:
                 pictures[name] = (colors[:], depths[:])
-        rows[name] = (summary(depths), float(np.mean(emd)))
+        rows[name] = (summary(depths), float(np.mean(emd)), [luminance(c) for c in colors])
 
     def line(name):
-        s, emd = rows[name]
+        s, emd, lum = rows[name]
         return (f"| {name} | {s['missing'] * 100:.1f} ({s['missing_min'] * 100:.1f}-{s['missing_max'] * 100:.1f}) | "
                 f"{s['run_median']:.0f} ({s['run_q1']:.0f}-{s['run_q3']:.0f}) | {s['edge_dropout'] * 100:.1f} | "
-                + ("-" if name == "real" else f"{emd:.1f}") + " |")
+                + ("-" if name == "real" else f"{emd:.1f}")
+                + f" | {np.mean(lum):.1f} ({np.min(lum):.0f}-{np.max(lum):.0f}) |")
 
     real_s, new_s = rows["real"][0], rows["registered"][0]
     miss_ok = abs(new_s["missing"] - real_s["missing"]) <= 0.05
     run_ok = abs(new_s["run_median"] - real_s["run_median"]) <= 1
     table = ["| frames | missing depth % (min-max) | valid run along a row, px: median (quartiles) | "
-             "depth-edge dropout % | bin-opening color EMD to the real view, levels |",
-             "|---|---|---|---|---|", line("real"), line("registered"), line("color-camera")]
+             "depth-edge dropout % | bin-opening color EMD to the real view, levels | exposure: mean luminance "
+             "(min-max over frames) |",
+             "|---|---|---|---|---|---|", line("real"), line("registered"), line("registered, exposure as lit"),
+             line("color-camera")]
 
     # cost: labeled frames per second, end to end, alternating the two sensors
     from shelftote import bop
@@ -145,7 +151,8 @@ def main() -> None:
         f"Generated frames against the real sample scene (`python benchmarks/realism.py --layouts {a.layouts} "
         f"--scenes {a.scenes}`): bin {real.bin_id} with the sample's {len(ids)} products dropped {a.layouts} ways, "
         f"rendered from the sample's 15 camera poses ({scanned} of the products scanned, the rest procedural stand-ins; "
-        f"bin walls colored from the bin's scan):",
+        f"bin walls, floor and back textured from the bin's scan; the color camera's exposure set per scene "
+        f"around the real frames', `auto_exposure`):",
         "", *table, "",
         f"Targets with the registered depth: missing fraction within 5 points of the real frames' "
         f"({'met' if miss_ok else 'missed'}: {abs(new_s['missing'] - real_s['missing']) * 100:.1f} points), median "

@@ -1,8 +1,9 @@
 """Render/collision assets for catalogue objects, cached as .glb files.
 
 Procedural objects: the catalogue's stand-in mesh (shelftote.procedural) with the product texture box-projected
-onto each face. Real scans: the cached watertight mesh (shelftote.meshing) with its vertex colours baked per face
-into a texture (SAPIEN's renderer draws textures, not vertex colours). Collision: the convex hull, or the exact
+onto each face. Real scans: the cached watertight mesh (shelftote.meshing) with the scan's colored points baked into a
+texture atlas, a square of texels per face (SAPIEN's renderer draws textures, not vertex colours; the scan's points
+are some ten times denser than the mesh's vertices, so the print on a box survives). Collision: the convex hull, or the exact
 primitive where the shape has one (box, sphere)."""
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from shelftote.procedural import object_mesh
 
 from .textures import product_texture
 
-ASSET_VERSION = 2
+ASSET_VERSION = 3  # 3: scans' textures baked from their colored points, BLOCK_TEXELS per face
+BLOCK_TEXELS = 6
 
 
 @dataclass(frozen=True)
@@ -57,20 +59,41 @@ def _box_uv(mesh: trimesh.Trimesh) -> np.ndarray:
     return uv
 
 
-def _bake_face_colors(mesh: trimesh.Trimesh, vertex_rgb: np.ndarray) -> tuple[trimesh.Trimesh, np.ndarray]:
-    """Unmerge vertices; each face gets a 2x2 texel block of its mean vertex colour, UVs at the block centre."""
-    face_rgb = vertex_rgb[mesh.faces].mean(axis=1).astype(np.uint8)
+def _bake_scan_texture(mesh: trimesh.Trimesh, points: np.ndarray, colors: np.ndarray,
+                       block: int = BLOCK_TEXELS) -> tuple[trimesh.Trimesh, np.ndarray]:
+    """Unmerge vertices; each face gets a `block` x `block` texel square of the atlas, its corners at the centres
+    of three of the square's corner texels, and each texel the color of the scan at the texel's point on the face
+    (barycentric; texels past the face's long edge take the nearest point on it, a gutter against bleeding): the
+    inverse-distance mean of the 4 nearest colored scan `points`."""
+    from scipy.spatial import cKDTree
+
     n = len(mesh.faces)
-    side = int(np.ceil(np.sqrt(n))) * 2
-    tex = np.zeros((side, side, 3), np.uint8)
+    per_row = int(np.ceil(np.sqrt(n)))
+    side = per_row * block
     k = np.arange(n)
-    r, c = (k // (side // 2)) * 2, (k % (side // 2)) * 2
-    for dr in (0, 1):
-        for dc in (0, 1):
-            tex[r + dr, c + dc] = face_rgb
+    r0, c0 = (k // per_row) * block, (k % per_row) * block
+    t = np.arange(block) / (block - 1)  # texel centres, 0 to 1 between the corner texels' centres
+    ly, lx = np.meshgrid(t, t, indexing="ij")  # rows: along the second edge; columns: along the first
+    l1, l2 = lx.ravel(), ly.ravel()
+    over = l1 + l2 > 1  # past the long edge: onto it
+    l1[over], l2[over] = l1[over] / (l1[over] + l2[over]), l2[over] / (l1[over] + l2[over])
+    l0 = 1 - l1 - l2
+    tri = mesh.vertices[mesh.faces]  # n x 3 x 3
+    pts = (l0[None, :, None] * tri[:, None, 0] + l1[None, :, None] * tri[:, None, 1]
+           + l2[None, :, None] * tri[:, None, 2]).reshape(-1, 3)
+    d, nn = cKDTree(points).query(pts, k=4)
+    w = 1.0 / np.maximum(d, 1e-5)
+    rgb = (np.asarray(colors, np.float64)[nn] * w[..., None]).sum(axis=1) / w.sum(axis=1, keepdims=True)
+    tex = np.zeros((side, side, 3), np.uint8)
+    rows = (r0[:, None] + np.repeat(np.arange(block), block)[None]).ravel()
+    cols = (c0[:, None] + np.tile(np.arange(block), block)[None]).ravel()
+    tex[rows, cols] = np.clip(np.round(rgb), 0, 255).astype(np.uint8)
     verts = mesh.vertices[mesh.faces.reshape(-1)]
     faces = np.arange(3 * n).reshape(n, 3)
-    uv = np.repeat(np.stack([(c + 1.0) / side, 1.0 - (r + 1.0) / side], axis=1), 3, axis=0)
+    corner = np.array([[0.5, 0.5], [block - 0.5, 0.5], [0.5, block - 0.5]])  # (column, row) in the square
+    cu = (c0[:, None] + corner[None, :, 0]) / side
+    cv = 1.0 - (r0[:, None] + corner[None, :, 1]) / side
+    uv = np.stack([cu, cv], axis=2).reshape(-1, 2)
     out = trimesh.Trimesh(verts, faces, process=False)
     out.visual = trimesh.visual.TextureVisuals(uv=uv, image=Image.fromarray(tex))
     return out, tex
@@ -93,8 +116,12 @@ def object_asset(obj: CatalogObject, use_scan: bool = True, cache: Path | None =
         collision = {"box": "box", "flat": "box", "sphere": "sphere"}.get(obj.shape, "convex")
     if not path.is_file():
         if scan:
-            rgb = np.asarray(geom.visual.vertex_colors)[:, :3]
-            vis, _ = _bake_face_colors(trimesh.Trimesh(geom.vertices, geom.faces, process=False), rgb)
+            from shelftote.meshing import read_scan
+
+            points, colors = read_scan(obj.model_path)
+            if colors is None:  # an uncolored scan: its mesh's vertex colors
+                points, colors = geom.vertices, np.asarray(geom.visual.vertex_colors)[:, :3]
+            vis, _ = _bake_scan_texture(trimesh.Trimesh(geom.vertices, geom.faces, process=False), points, colors)
         else:
             vis = trimesh.Trimesh(geom.vertices, geom.faces, process=False)
             vis.unmerge_vertices()

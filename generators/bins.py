@@ -6,7 +6,7 @@ scans of the apc-vision-toolbox (models/bins/binX.ply, tote.ply)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -32,6 +32,23 @@ class Box:
     color: tuple[float, float, float, float]
     name: str
     surface: str = "matte"
+    # the inner face's texture from the colored scan (rows along the face's first in-plane axis, columns along
+    # its second, see inner_face), or None: the face is one color
+    texture: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+
+# the face of each wall, floor and ceiling box that looks into the bin (tote): (axis, sign), the face at
+# center + sign * half along that axis
+INNER_FACE = {"floor": (2, 1), "top": (2, -1), "back": (0, -1), "left": (1, 1), "right": (1, -1),
+              "wall-x0": (0, 1), "wall-x1": (0, -1), "wall-y0": (1, 1), "wall-y1": (1, -1)}
+
+
+def inner_face(box: Box) -> tuple[int, int, float, tuple[int, int], tuple[tuple[float, float], tuple[float, float]]]:
+    """(axis, sign, plane coordinate, in-plane axes (a, b), their ranges) of the box's inner face."""
+    axis, sign = INNER_FACE[box.name]
+    a, b = [k for k in range(3) if k != axis]
+    c, h = box.center, box.half
+    return axis, sign, c[axis] + sign * h[axis], (a, b), ((c[a] - h[a], c[a] + h[a]), (c[b] - h[b], c[b] + h[b]))
 
 
 def shelf_bin_boxes(bin_id: str) -> list[Box]:
@@ -71,10 +88,11 @@ def tote_boxes() -> list[Box]:
 
 
 def scan_colors(boxes: list[Box], points: np.ndarray, colors: np.ndarray, environment: str, bin_id: str,
-                band_m: float = 0.015, min_points: int = 50) -> list[Box]:
+                band_m: float = 0.015, min_points: int = 50, texel_m: float | None = 0.005) -> list[Box]:
     """`boxes` with each inner surface colored by the mean color of the bin's (or tote's) colored scan points
-    nearest to it and within `band_m` of it (scan in the bin / tote frame, colors 0-255); surfaces the scan
-    holds fewer than `min_points` of (a shelf bin's ceiling, the lips and pads) keep their colors."""
+    nearest to it and within `band_m` of it (scan in the bin / tote frame, colors 0-255) and, with `texel_m`,
+    textured by them (`face_texture`); surfaces the scan holds fewer than `min_points` of (a shelf bin's
+    ceiling, the lips and pads) keep their colors."""
     (x0, x1), (y0, y1), h = interior(environment, bin_id)
     p = np.asarray(points, dtype=np.float64)
     inside = (p[:, 0] > x0 - band_m) & (p[:, 0] < x1 + band_m) & (p[:, 1] > y0 - band_m) & (p[:, 1] < y1 + band_m)
@@ -93,9 +111,55 @@ def scan_colors(boxes: list[Box], points: np.ndarray, colors: np.ndarray, enviro
             m = inside & (nearest == k) & (d[k] < band_m)
             if np.count_nonzero(m) >= min_points:
                 rgb = np.asarray(colors, dtype=np.float64)[m, :3].mean(axis=0) / 255.0
-                bx = Box(bx.center, bx.half, (float(rgb[0]), float(rgb[1]), float(rgb[2]), 1.0), bx.name, bx.surface)
+                tex = face_texture(bx, p[m], np.asarray(colors)[m, :3], texel_m) if texel_m else None
+                bx = replace(bx, color=(float(rgb[0]), float(rgb[1]), float(rgb[2]), 1.0), texture=tex)
         out.append(bx)
     return out
+
+
+def face_texture(box: Box, points: np.ndarray, colors: np.ndarray, texel_m: float = 0.005) -> np.ndarray:
+    """The texture of `box`'s inner face from the scan `points` on it (N x 3, bin frame) and their `colors`
+    (0-255): each texel the mean color of the points projected into it; a texel without a point takes the
+    Gaussian-weighted mean of its neighbours' points at the smallest scale (1, 2, 4, ... texels) that has
+    any, so that the scan's gaps fill smoothly (uint8, rows along the face's first in-plane axis; see
+    inner_face)."""
+    import cv2
+
+    _, _, _, (a, b), ((a0, a1), (b0, b1)) = inner_face(box)
+    rows, cols = max(1, int(np.ceil((a1 - a0) / texel_m))), max(1, int(np.ceil((b1 - b0) / texel_m)))
+    i = np.clip(((points[:, a] - a0) / texel_m).astype(np.int64), 0, rows - 1)
+    j = np.clip(((points[:, b] - b0) / texel_m).astype(np.int64), 0, cols - 1)
+    k = i * cols + j
+    n = np.bincount(k, minlength=rows * cols).reshape(rows, cols).astype(np.float32)
+    total = np.stack([np.bincount(k, weights=np.asarray(colors, np.float64)[:, c], minlength=rows * cols)
+                      for c in range(3)], axis=1).reshape(rows, cols, 3).astype(np.float32)
+    tex = total / np.maximum(n, 1)[..., None]
+    todo = n == 0
+    sigma = 1.0
+    while todo.any() and sigma <= 2 * max(rows, cols):
+        w = cv2.GaussianBlur(n, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+        s = cv2.GaussianBlur(total, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+        ok = todo & (w > 1e-3)
+        tex[ok] = s[ok] / w[ok][:, None]
+        todo &= ~ok
+        sigma *= 2
+    if todo.any():
+        tex[todo] = np.asarray(colors, np.float64).mean(axis=0)
+    return np.clip(np.round(tex), 0, 255).astype(np.uint8)
+
+
+def face_quad(box: Box, offset_m: float = 0.0005) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices 4 x 3, faces, uv 4 x 2) of a rectangle on `box`'s inner face, `offset_m` into the bin, its
+    UVs placing `box.texture` as face_texture made it (v up from the image's bottom row, trimesh's convention);
+    the faces face both ways."""
+    axis, sign, plane, (a, b), ((a0, a1), (b0, b1)) = inner_face(box)
+    v = np.zeros((4, 3))
+    v[:, axis] = plane + sign * offset_m
+    v[:, a] = [a0, a0, a1, a1]
+    v[:, b] = [b0, b1, b1, b0]
+    uv = np.stack([(v[:, b] - b0) / (b1 - b0), 1.0 - (v[:, a] - a0) / (a1 - a0)], axis=1)
+    faces = np.array([[0, 1, 2], [0, 2, 3], [0, 2, 1], [0, 3, 2]])
+    return v, faces, uv
 
 
 def interior(environment: str, bin_id: str) -> tuple[tuple[float, float], tuple[float, float], float]:

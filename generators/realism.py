@@ -71,6 +71,12 @@ def color_distance(a: np.ndarray, mask_a: np.ndarray, b: np.ndarray, mask_b: np.
     return float(np.mean(out))
 
 
+def luminance(color: np.ndarray, mask: np.ndarray | None = None) -> float:
+    """Mean Rec. 601 luminance (0-255) of an HxWx3 uint8 RGB image, or of its `mask`ed pixels."""
+    px = color.reshape(-1, 3) if mask is None else color[mask]
+    return float(px.astype(np.float64).mean(axis=0) @ np.array([0.299, 0.587, 0.114])) if len(px) else float("nan")
+
+
 def summary(depths: list[np.ndarray]) -> dict:
     """Per-frame-set statistics: missing fraction (mean, min, max), median valid run, run quartiles,
     depth-edge dropout (mean over frames with edges)."""

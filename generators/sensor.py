@@ -17,7 +17,14 @@ Depth: axial noise growing with distance, sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2
 (> 75 degrees from the viewing ray), along depth discontinuities (> 2 cm, each pixel dropped with p = 0.5),
 as random speckle (0.5 %), and on objects whose material gives no depth (`no_depth`). Camera poses: the
 recorded pose = true pose with a per-scene calibration error (rotation 0.3 degrees, translation 3 mm, standard
-deviations) composed with a per-view jitter (0.1 degrees, 1 mm), as a robot arm's kinematic calibration errs."""
+deviations) composed with a per-view jitter (0.1 degrees, 1 mm), as a robot arm's kinematic calibration errs.
+
+Color exposure (`auto_exposure`, Shelf&Tote scenes): the color camera's exposure is set once per scene, as a
+gain on linear (sRGB-decoded) radiance, so that the mean Rec. 601 luminance of all its views meets the scene's
+target: `exposure_target` (the mean luminance of the APC 2016 sample scene's 15 real color frames; `python
+benchmarks/realism.py` prints the real and generated values) times exp(N(0, `exposure_spread`)), one draw per
+scene. Saturated pixels clip at 255 as a camera's do. The lights stay random (direction, ambient share), so the
+shading varies while the exposure stays around the real frames'. Off: the renderer's output as lit."""
 
 from __future__ import annotations
 
@@ -46,6 +53,56 @@ class SensorConfig:
     registered: bool = True
     max_range_m: float = 1.5
     metal_deg: float = 10.0
+    auto_exposure: bool = True
+    exposure_target: float = 99.1  # mean luminance (0-255) of the sample scene's real frames, see the module doc
+    exposure_spread: float = 0.1
+
+
+LUMA = np.array([0.299, 0.587, 0.114])  # Rec. 601
+
+
+def _srgb_to_linear(v: np.ndarray) -> np.ndarray:
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+def _linear_to_srgb(v: np.ndarray) -> np.ndarray:
+    return np.where(v <= 0.0031308, 12.92 * v, 1.055 * np.power(np.maximum(v, 0.0031308), 1 / 2.4) - 0.055)
+
+
+def exposure_lut(gain: float) -> np.ndarray:
+    """256-entry uint8 table: an 8-bit sRGB value exposed by `gain` (linear radiance times gain, clipped)."""
+    lin = _srgb_to_linear(np.arange(256) / 255.0)
+    return np.round(np.clip(_linear_to_srgb(np.minimum(lin * gain, 1.0)), 0, 1) * 255).astype(np.uint8)
+
+
+def exposure_gain(colors: list[np.ndarray], target: float, lo: float = 1 / 16, hi: float = 16.0) -> float:
+    """The gain that brings the mean Rec. 601 luminance of `colors` (HxWx3 uint8 RGB images) after
+    `exposure_lut` to `target` (bisection in log gain on the images' per-channel histograms, so exact for the
+    table's rounding; clamped to [lo, hi])."""
+    hist = np.zeros((3, 256))
+    for c in colors:
+        for k in range(3):
+            hist[k] += np.bincount(c[..., k].ravel(), minlength=256)
+    hist /= hist[0].sum()
+
+    def luma(g):
+        lut = exposure_lut(g).astype(np.float64)
+        return float(LUMA @ (hist @ lut))
+
+    a, b = np.log(lo), np.log(hi)
+    for _ in range(40):
+        m = (a + b) / 2
+        if luma(np.exp(m)) < target:
+            a = m
+        else:
+            b = m
+    return float(np.exp((a + b) / 2))
+
+
+def expose(color: np.ndarray, gain: float) -> np.ndarray:
+    import cv2
+
+    return cv2.LUT(color, exposure_lut(gain))
 
 
 def sigma_z(z: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from generators.cameras import DEPTH_TO_COLOR, REALSENSE, REALSENSE_DEPTH
-from generators.realism import color_distance, edge_dropout, missing_fraction, valid_runs
+from generators.realism import color_distance, edge_dropout, luminance, missing_fraction, valid_runs
 from generators.sensor import SensorConfig, apply_depth_model, register_depth, sigma_z
 
 SAMPLE = Path(__file__).resolve().parents[2] / "shared" / "data" / "apc2016" / "sample" / "scene-0000"
@@ -113,6 +113,65 @@ def test_the_sample_bin_generated_from_the_sample_viewpoint_misses_as_much_depth
         real = read_depth_apc2016(SAMPLE / f"frame-{view:06d}.depth.png")
         assert abs(missing_fraction(sc.frames[0].depth) - missing_fraction(real)) < 0.05, view
         assert abs(np.median(valid_runs(sc.frames[0].depth)) - np.median(valid_runs(real))) <= 1
+        # the color camera's exposure met the scene's target, drawn around the real frames' exposure
+        exposure = sc.extra["color_exposure"]
+        assert abs(luminance(sc.frames[0].color) - exposure["target_luminance"]) < 1.0
+        assert abs(np.log(exposure["target_luminance"] / SensorConfig().exposure_target)) < 0.4
+
+
+def test_exposure_gain_meets_its_target():
+    from generators.sensor import expose, exposure_gain, exposure_lut
+
+    assert np.array_equal(exposure_lut(1.0), np.arange(256))
+    lut = exposure_lut(2.0)
+    assert lut[0] == 0 and lut[255] == 255 and np.all(np.diff(lut.astype(int)) >= 0) and lut[100] > 100
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 200, (60, 80, 3)).astype(np.uint8)
+    for target in (40.0, 99.1, 180.0):
+        g = exposure_gain([img, img[::-1]], target)
+        assert abs(luminance(expose(img, g)) - target) < 0.5, (target, g)
+    assert exposure_gain([img], luminance(img)) == pytest.approx(1.0, abs=0.01)
+
+
+def test_bin_textures_follow_their_scans():
+    """A floor scanned red on one side and blue on the other renders so, from above, under neutral light
+    (the texture's orientation from scan points to the rendered surface)."""
+    from tests.helpers import skip_without_vulkan
+
+    skip_without_vulkan()
+    import sapien
+
+    from generators import bins
+    from generators.cameras import look_at
+    from generators.pictures import add_camera, convert_pictures, fetch_pictures, set_view
+    from generators.shelf_scene import _face_asset
+
+    d, w, h = bins.BIN_SIZE_M["B"]
+    rng = np.random.default_rng(0)
+    pts = np.c_[rng.uniform(0, d, 4000), rng.uniform(-w / 2, w / 2, 4000), np.zeros(4000)]
+    red = (pts[:, 1] < 0) & (pts[:, 0] < d / 2)  # one quadrant red, the rest blue
+    cols = np.where(red[:, None], [200, 30, 30], [30, 30, 200])
+    floor = {b.name: b for b in bins.scan_colors(bins.shelf_bin_boxes("B"), pts, cols, "shelf", "B")}["floor"]
+    assert floor.texture is not None
+    tex = floor.texture.astype(int)  # rows along x, columns along y
+    assert tex[2, 2, 0] > 150 and tex[-3, -3, 2] > 150
+    scene = sapien.Scene()
+    scene.set_ambient_light([1, 1, 1])
+    b = scene.create_actor_builder()
+    b.add_visual_from_file(str(_face_asset(floor)), pose=sapien.Pose(-np.asarray(floor.center)))
+    b.build_static(name="floor").set_pose(sapien.Pose(floor.center))
+    cam = add_camera(scene, "c", REALSENSE)
+    T = look_at(np.array([d / 2, 0, 0.6]), np.array([d / 2, 0, 0]), up=np.array([1.0, 0, 0]))
+    set_view(cam, T)
+    scene.update_render()
+    cam.take_picture()
+    pic = convert_pictures(fetch_pictures(cam))
+    K = REALSENSE.K
+    for x, y, want in ((d / 4, -w / 4, 0), (d / 4, w / 4, 2), (3 * d / 4, -w / 4, 2)):
+        q = np.linalg.inv(T) @ np.array([x, y, 0.0005, 1])
+        u, v = (K @ q[:3])[:2] / q[2]
+        px = pic["color"][int(round(v)), int(round(u))].astype(int)
+        assert px[want] > 150 and px[2 - want] < 80, (x, y, px)
 
 
 def test_bin_walls_take_their_scans_colors():
@@ -143,7 +202,9 @@ def test_scans_are_the_default_where_they_are(tmp_path, monkeypatch):
 
 def test_scanned_objects_render_with_their_scans_colors():
     """Under neutral light (ambient 1, no other light), the rendered pixels of a scanned product are within 10
-    levels of the colors of the scan points nearest to the surface they show."""
+    levels of the colors of the scan points nearest to the surface they show, on average and pixel by pixel
+    (the median pixel within 5 levels over the views: the texture carries the scan's detail; one flat color
+    per mesh face was 5.9)."""
     from tests.helpers import skip_without_vulkan
 
     skip_without_vulkan()
@@ -160,6 +221,7 @@ def test_scanned_objects_render_with_their_scans_colors():
     from shelftote.meshing import read_scan
 
     cat = Catalog(models)
+    per_pixel = []
     for name in ("crayola_24_ct", "fiskars_scissors_red", "womens_knit_gloves"):
         obj = cat.by_name(name)
         asset = object_asset(obj, use_scan=True)
@@ -187,3 +249,5 @@ def test_scanned_objects_render_with_their_scans_colors():
             assert ok.mean() > 0.9
             rendered, scanned = pic["color"][v, u][ok].mean(axis=0), cols[idx[ok]].mean(axis=0)
             assert np.abs(rendered - scanned).max() < 10, (name, rendered, scanned)
+            per_pixel.append(np.median(np.abs(pic["color"][v, u][ok].astype(float) - cols[idx[ok]]).mean(axis=1)))
+    assert np.mean(per_pixel) < 5.0, per_pixel
