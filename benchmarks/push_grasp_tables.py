@@ -77,6 +77,12 @@ def main() -> None:
     rand = {m: r for m, r in rand.items() if r is not None}
     cols = ref.PUSH_GRASP_COLUMNS
 
+    def runs_of(results: dict) -> str:
+        """The runs per case the evaluations in `results` made (they may predate this invocation's --runs)."""
+        n = sorted({r["runs_per_case"] for r in results.values()})
+        return "no runs" if not n else f"{n[0]} run{'s' if n[0] > 1 else ''}" if len(n) == 1 else \
+            f"{n[0]}-{n[-1]} runs"
+
     def table(results, thesis):
         lines = ["| method | " + " | ".join(ref.PUSH_GRASP_TITLES[c] for c in cols) + " | thesis |", "|---" * 5 + "|"]
         for m, r in results.items():
@@ -110,11 +116,10 @@ def main() -> None:
         text = (f"Every policy trained {'/'.join(map(str, n_steps))} steps (random scenes of 10 blocks, seed 0), "
                 f"evaluated with test-time learning (`python benchmarks/push_grasp_tables.py OUT --runs {a.runs} "
                 f"--runs30 {a.runs30} --readme`). Thesis numbers: completion / grasp success / action efficiency.\n\n"
-                + (f"11 challenging arrangements, {a.runs} runs each (Table 4.2):" if a.runs > 1 else
-                   "11 challenging arrangements, one run each (Table 4.2; the simulator and these policies are "
-                   "deterministic, so a case's further runs repeat its first: `results.json`'s `repeated_runs`):")
+                + f"11 challenging arrangements, {runs_of(chall)} each, every run's blocks placed with its own "
+                "seeded jitter (up to 1 mm and 1 degree; Table 4.2):"
                 + f"\n\n{table(chall, ref.TABLE_4_2)}\n\n"
-                f"30 random blocks, {a.runs30} runs (Table 4.1):\n\n{table(rand, ref.TABLE_4_1)}\n\n"
+                f"30 random blocks, {runs_of(rand)} (Table 4.1):\n\n{table(rand, ref.TABLE_4_1)}\n\n"
                 "The thesis's directions: " + "; ".join(f"{name}: {'yes' if ok else 'no'}" for name, ok in checks)
                 + ".\n\n" + "".join(n + "\n\n" for n in notes)
                 + "Learning curves: `benchmarks/figures/push-grasp-learning-curves.png`.")
