@@ -32,7 +32,8 @@ from shelftote.transforms import apply
 from . import executor
 from .sensor import SensorConfig
 
-VERSION = 3  # 2: narrower renderer picture formats, Box-Muller depth noise, full masks fixed; 3: BOP files
+VERSION = 4  # 2: narrower renderer picture formats, Box-Muller depth noise, full masks fixed; 3: BOP files;
+# 4: the color camera's exposure set on the empty bin and kept for the object's capture (SensorConfig.auto_exposure)
 
 
 def align_background(color: np.ndarray, bg_color: np.ndarray) -> np.ndarray:
@@ -124,7 +125,10 @@ def make_scene(index: int, seed: int, sensor: SensorConfig, split: str, objects:
     layout = Layout(index, env, base.bin_id, (Placement(obj_id, T),), base.light, seed)
     empty = Layout(index, env, base.bin_id, (), base.light, seed)
     bg = render_scene(empty, index, seed, catalog, {}, sensor, split=split)
-    sc = render_scene(layout, index, seed, catalog, load_assets([obj_id], catalog, False), sensor, split=split)
+    # the camera's exposure stays as it was set on the empty bin, so that the two captures differ by the object
+    locked = (bg.extra.get("color_exposure") or {}).get("gain")
+    sc = render_scene(layout, index, seed, catalog, load_assets([obj_id], catalog, False), sensor, split=split,
+                      exposure_gain_fixed=locked)
     pts, _ = fuse_views(bg.frames, stride=2)
     bg_pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts)).voxel_down_sample(0.003)
     bg_pts = np.asarray(bg_pcd.points)

@@ -251,9 +251,11 @@ def _inside(T: np.ndarray, environment: str, bin_id: str) -> bool:
 
 def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, assets: dict[int, ObjectAsset],
                  sensor: SensorConfig, venue: str = "synthetic", split: str = "test",
-                 views: list[np.ndarray] | None = None) -> Scene:
+                 views: list[np.ndarray] | None = None, exposure_gain_fixed: float | None = None) -> Scene:
     """Everything for one scene: physics, rendering, labels, sensor model. `views`: true camera-to-bin poses
-    (OpenCV axes) instead of the system's grid (cameras.shelf_views / tote_views)."""
+    (OpenCV axes) instead of the system's grid (cameras.shelf_views / tote_views). `exposure_gain_fixed`: with
+    `sensor.auto_exposure`, the color camera's exposure locked at this gain (another scene's
+    `extra["color_exposure"]["gain"]`) instead of metered on this scene."""
     from .warm import keep_warm
 
     keep_warm()
@@ -334,7 +336,8 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     if sensor.auto_exposure and frames:  # one exposure for the scene's views (sensor.py)
         erng = np.random.default_rng(np.random.SeedSequence([seed, layout.index, 17]))
         target = sensor.exposure_target * float(np.exp(erng.normal(0.0, sensor.exposure_spread)))
-        gain = exposure_gain([fr.color for fr in frames], target)
+        gain = exposure_gain_fixed if exposure_gain_fixed is not None else \
+            exposure_gain([fr.color for fr in frames], target)
         for fr in frames:
             fr.color_source = expose(fr.color, gain)
         exposure = {"target_luminance": round(target, 3), "gain": round(gain, 5)}
