@@ -1,6 +1,7 @@
 """The `selfsup` generator: the APC 2016 self-supervised data collection. For each scene, the empty bin (or tote)
 is captured from the same viewpoints, then one object in an arbitrary pose; every image is labelled
-automatically and the automatic label is stored beside the true masks, so that
+automatically (the color camera's exposure set on the empty bin and kept for the object's capture, as a robot
+would lock it) and the automatic label is stored beside the true masks, so that
 `shelftote eval --task segmentation --dataset OUT --predictions OUT/predictions/selfsup` measures the noise of
 self-supervision.
 
