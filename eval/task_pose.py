@@ -170,15 +170,16 @@ def bop_views(ds: Dataset, split: str, renderer=None) -> list[pose_scoring.BopVi
     (scene_gt_info.json; computed here by BOP's definitions where a scene has none, with `renderer`) and a
     loader of its depth in mm."""
     from shelftote import bop, images
+    from shelftote.textfiles import load_json
 
     views = []
     for sid in ds.scene_ids(split):
         d = ds.scene_dir(split, sid)
-        cams = bop.load_json(d / "scene_camera.json")
+        cams = load_json(d / "scene_camera.json")
         gts = bop.read_scene_gt(d)
         info_p = d / "scene_gt_info.json"
-        infos = bop.load_json(info_p) if info_p.is_file() else None
-        width = bop.load_json(d / "scene_info.json").get("width") or 640
+        infos = load_json(info_p) if info_p.is_file() else None
+        width = load_json(d / "scene_info.json").get("width") or 640
         for key in sorted(cams, key=int):
             im = int(key)
             K = np.asarray(cams[key]["cam_K"], dtype=np.float64).reshape(3, 3)

@@ -28,6 +28,7 @@ from . import images
 from .camera import Intrinsics
 from .errors import InputError
 from .scene import Frame, ObjectInstance, Scene
+from .textfiles import load_json
 from .transforms import inv, make, rigid_problem
 
 FORMAT = "shelftote-bop"
@@ -37,24 +38,6 @@ DEPTH_SCALE_MM = 0.1  # depth PNG unit: 0.1 mm, lossless for the original deci-m
 
 def _dump(path: Path, obj) -> None:
     path.write_text(json.dumps(obj, indent=1, sort_keys=False) + "\n")
-
-
-def load_json(path: Path, kind: type | None = dict):
-    """A JSON file (a `kind` at the top, unless None); one clear line (file, line, what) when it is not."""
-    if not path.is_file():
-        raise InputError(path, "file not found")
-    try:
-        out = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise InputError(path, f"invalid JSON at line {e.lineno}: {e.msg}") from None
-    except UnicodeDecodeError as e:
-        raise InputError(path, f"not UTF-8 text ({e.reason} at byte {e.start})") from None
-    except RecursionError:
-        raise InputError(path, "JSON nested too deeply") from None
-    if kind is not None and not isinstance(out, kind):
-        raise InputError(path, f"expected a JSON {'object' if kind is dict else kind.__name__} at the top, got "
-                               f"{type(out).__name__}")
-    return out
 
 
 @contextlib.contextmanager

@@ -31,7 +31,7 @@ def coco_bbox(mask: np.ndarray) -> list[float]:
 def scene_gt_coco(scene_dir: Path, categories: list[dict]) -> dict:
     """The COCO ground truth of one written canonical scene (instance masks in mask/ and mask_visib/,
     scene_gt.json, scene_gt_info.json)."""
-    from .bop import load_json
+    from .textfiles import load_json
 
     scene_dir = Path(scene_dir)
     gts = load_json(scene_dir / "scene_gt.json")

@@ -357,7 +357,7 @@ def verify(name: str, dest: Path) -> list[str]:
     manifest). Returns the problems (empty = all good)."""
     rec = get(name)
     root = dataset_dir(dest, name)
-    from .bop import load_json
+    from .textfiles import load_json
 
     if not (root / MANIFEST).exists():
         raise InputError(root / MANIFEST, f"file not found: {name} has not been downloaded to {dest} "

@@ -1,8 +1,9 @@
-"""Reading the small text formats (case files, action and throw logs, prediction CSVs, list files): a missing
-file or one that is not UTF-8 text is one line naming it, and a CSV's header is checked before any row."""
+"""Reading the small text formats (JSON files, case files, action and throw logs, prediction CSVs, list files): a
+missing file or one that is not UTF-8 text is one line naming it, and a CSV's header is checked before any row."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from .errors import InputError
@@ -32,3 +33,18 @@ def csv_lines(path: str | Path, header: list[str]) -> list[str]:
     if not lines or [h.strip() for h in lines[0].split(",")] != list(header):
         raise InputError(Path(path), "header must be " + ",".join(header), row=1)
     return lines
+
+
+def load_json(path: str | Path, kind: type | None = dict):
+    """A JSON file (a `kind` at the top, unless None); one clear line (file, line, what) when it is not."""
+    path = Path(path)
+    try:
+        out = json.loads(read_text(path))
+    except json.JSONDecodeError as e:
+        raise InputError(path, f"invalid JSON at line {e.lineno}: {e.msg}") from None
+    except RecursionError:
+        raise InputError(path, "JSON nested too deeply") from None
+    if kind is not None and not isinstance(out, kind):
+        raise InputError(path, f"expected a JSON {'object' if kind is dict else kind.__name__} at the top, got "
+                               f"{type(out).__name__}")
+    return out
