@@ -7,6 +7,8 @@ scenes with the old one, both run on the real sample scene (warehouse/competitio
     shelftote train fcn-seg --data new --variant color+depth --out NEW
     shelftote train fcn-seg --data old --variant color+depth --out OLD
     python benchmarks/transfer.py --model new=NEW/model.pt --model old=OLD/model.pt [--readme]
+    # optionally a third, "real look": the scans and textured bins (C-real.yaml: models_dir: .../apc2016/models)
+    python benchmarks/transfer.py ... --model "real look=REAL/model.pt"
 
 Scored per object over the 15 views, pixel by pixel, against
 - the sample's ground-truth labels (`segm/`, the benchmark's own annotation): precision, recall, F-score;
@@ -86,6 +88,8 @@ def main() -> None:
         sys.path.insert(0, str(Path(__file__).parent))
         import readme
 
+        from generators.shelftote_gen import VERSION as gen_version
+
         rows = []
         for label, r in results.items():
             m = r["mean"]
@@ -94,7 +98,10 @@ def main() -> None:
         readme.update("transfer", (
             "Transfer to the real sample scene (`python benchmarks/transfer.py`; issue 21 part 4): fcn-seg color+depth "
             "trained on 40 generated scenes (procedural products) with the registered RealSense depth (new) and on "
-            "the same scenes with the earlier color-camera depth (old), run on the 15 real views of the sample "
+            "the same scenes with the earlier color-camera depth (old)"
+            + (", and with the registered depth on 40 scenes with the real look (real look: the scanned products, "
+               "the bins textured from their scans, `models_dir`)" if "real look" in results else "")
+            + f", generator version {gen_version}; run on the 15 real views of the sample "
             "scene; pixel precision / recall / F against its ground-truth labels (`segm/`), mean over its 4 "
             "objects, and the F of agreement with the original APC 2016 system's masks (`masks/` thresholded by "
             "`.thresh.txt`: that system's predictions, not ground truth). The original system's own row is its "
