@@ -22,6 +22,7 @@ from shelftote.meshing import scan_mesh
 from shelftote.paths import cache_dir
 from shelftote.procedural import object_mesh
 
+from . import bins
 from .textures import product_texture
 
 ASSET_VERSION = 3  # 3: scans' textures baked from their colored points, BLOCK_TEXELS per face
@@ -133,3 +134,17 @@ def object_asset(obj: CatalogObject, use_scan: bool = True, cache: Path | None =
     return ObjectAsset(obj.obj_id, obj.name, path, np.asarray(geom.vertices, np.float64),
                        np.asarray(geom.faces, np.int64), collision, half, "scan" if scan else "procedural",
                        bool(merged.is_convex), bool(merged.is_watertight))
+
+
+def face_asset(box: bins.Box, cache: Path | None = None) -> Path:
+    """The textured rectangle of a bin wall's inner face (bins.face_quad, bin frame) as a cached .glb, keyed by
+    its texture and geometry."""
+    v, f, uv = bins.face_quad(box)
+    h = hashlib.sha256(box.texture.tobytes() + str(box.texture.shape).encode() + v.tobytes()).hexdigest()[:16]
+    path = (cache or cache_dir()) / "bin-textures" / f"{box.name}-{h}.glb"
+    if not path.is_file():
+        m = trimesh.Trimesh(v, f, process=False)
+        m.visual = trimesh.visual.TextureVisuals(uv=uv, image=Image.fromarray(box.texture))
+        with atomic_file(path, "wb") as fh:
+            fh.write(m.export(file_type="glb"))
+    return path

@@ -16,6 +16,8 @@ import numpy as np
 
 from shelftote.camera import Intrinsics
 
+from .sensor import LUMA
+
 
 def missing_fraction(depth: np.ndarray) -> float:
     return float(np.mean(~(np.asarray(depth) > 0)))
@@ -74,7 +76,7 @@ def color_distance(a: np.ndarray, mask_a: np.ndarray, b: np.ndarray, mask_b: np.
 def luminance(color: np.ndarray, mask: np.ndarray | None = None) -> float:
     """Mean Rec. 601 luminance (0-255) of an HxWx3 uint8 RGB image, or of its `mask`ed pixels."""
     px = color.reshape(-1, 3) if mask is None else color[mask]
-    return float(px.astype(np.float64).mean(axis=0) @ np.array([0.299, 0.587, 0.114])) if len(px) else float("nan")
+    return float(px.astype(np.float64).mean(axis=0) @ LUMA) if len(px) else float("nan")
 
 
 def summary(depths: list[np.ndarray]) -> dict:

@@ -21,7 +21,7 @@ from shelftote.show import silhouette
 from shelftote.transforms import inv
 
 from . import bins
-from .assets import ObjectAsset, object_asset
+from .assets import ObjectAsset, face_asset, object_asset
 from .cameras import DEPTH_TO_COLOR, REALSENSE, REALSENSE_DEPTH, shelf_views, tote_views
 from .pictures import (FETCHED, add_camera, convert_pictures, fetch_depth_picture, fetch_pictures, instance_map,
                        sapien_pose, set_view)
@@ -132,28 +132,6 @@ def scene_boxes(layout: Layout, catalog: Catalog) -> list:
     return bins.scan_colors(boxes, points, colors, layout.environment, layout.bin_id)
 
 
-def _face_asset(box) -> Path:
-    """The textured rectangle of `box`'s inner face (bins.face_quad) as a .glb in the cache, keyed by its
-    texture and geometry; bin frame coordinates."""
-    import hashlib
-
-    import trimesh
-    from PIL import Image
-
-    from shelftote.atomic import atomic_file
-    from shelftote.paths import cache_dir
-
-    v, f, uv = bins.face_quad(box)
-    h = hashlib.sha256(box.texture.tobytes() + str(box.texture.shape).encode() + v.tobytes()).hexdigest()[:16]
-    path = cache_dir() / "bin-textures" / f"{box.name}-{h}.glb"
-    if not path.is_file():
-        m = trimesh.Trimesh(v, f, process=False)
-        m.visual = trimesh.visual.TextureVisuals(uv=uv, image=Image.fromarray(box.texture))
-        with atomic_file(path, "wb") as fh:
-            fh.write(m.export(file_type="glb"))
-    return path
-
-
 @functools.lru_cache(maxsize=16)
 def _bin_scan(path: str):
     from shelftote.meshing import read_scan
@@ -183,7 +161,7 @@ def build_and_settle(layout: Layout, assets: dict[int, ObjectAsset], catalog: Ca
         b.add_box_collision(half_size=bx.half)
         b.add_box_visual(half_size=bx.half, material=sapien.render.RenderMaterial(base_color=bx.color, roughness=0.8))
         if bx.texture is not None:  # the scan's texture on a rectangle just inside the inner face
-            b.add_visual_from_file(str(_face_asset(bx)), pose=sapien.Pose(-np.asarray(bx.center, np.float64)))
+            b.add_visual_from_file(str(face_asset(bx)), pose=sapien.Pose(-np.asarray(bx.center, np.float64)))
         b.build_static(name=f"bin-{bx.name}").set_pose(sapien.Pose(bx.center))
     if layout.environment == "shelf":
         # a collision-only pane across the open front (no visual: the cameras see through it), so that dropped
@@ -336,11 +314,12 @@ def render_scene(layout: Layout, scene_id: int, seed: int, catalog: Catalog, ass
     if sensor.auto_exposure and frames:  # one exposure for the scene's views (sensor.py)
         erng = np.random.default_rng(np.random.SeedSequence([seed, layout.index, 17]))
         target = sensor.exposure_target * float(np.exp(erng.normal(0.0, sensor.exposure_spread)))
-        gain = exposure_gain_fixed if exposure_gain_fixed is not None else \
-            exposure_gain([fr.color for fr in frames], target)
+        metered = exposure_gain_fixed is None
+        gain = exposure_gain([fr.color for fr in frames], target) if metered else exposure_gain_fixed
         for fr in frames:
             fr.color_source = expose(fr.color, gain)
-        exposure = {"target_luminance": round(target, 3), "gain": round(gain, 5)}
+        # a locked gain was metered on another scene: this one's target does not describe it
+        exposure = {"target_luminance": round(target, 3) if metered else None, "gain": round(gain, 5)}
     with np.errstate(invalid="ignore", divide="ignore"):
         occ_views = 1.0 - vis_px / full_px
     objects, visibility = [], []

@@ -144,7 +144,7 @@ def test_bin_textures_follow_their_scans():
     from generators import bins
     from generators.cameras import look_at
     from generators.pictures import add_camera, convert_pictures, fetch_pictures, set_view
-    from generators.shelf_scene import _face_asset
+    from generators.assets import face_asset
 
     d, w, h = bins.BIN_SIZE_M["B"]
     rng = np.random.default_rng(0)
@@ -158,7 +158,7 @@ def test_bin_textures_follow_their_scans():
     scene = sapien.Scene()
     scene.set_ambient_light([1, 1, 1])
     b = scene.create_actor_builder()
-    b.add_visual_from_file(str(_face_asset(floor)), pose=sapien.Pose(-np.asarray(floor.center)))
+    b.add_visual_from_file(str(face_asset(floor)), pose=sapien.Pose(-np.asarray(floor.center)))
     b.build_static(name="floor").set_pose(sapien.Pose(floor.center))
     cam = add_camera(scene, "c", REALSENSE)
     T = look_at(np.array([d / 2, 0, 0.6]), np.array([d / 2, 0, 0]), up=np.array([1.0, 0, 0]))
@@ -203,8 +203,8 @@ def test_scans_are_the_default_where_they_are(tmp_path, monkeypatch):
 def test_scanned_objects_render_with_their_scans_colors():
     """Under neutral light (ambient 1, no other light), the rendered pixels of a scanned product are within 10
     levels of the colors of the scan points nearest to the surface they show, on average and pixel by pixel
-    (the median pixel within 5 levels over the views: the texture carries the scan's detail; one flat color
-    per mesh face was 5.9)."""
+    (the median pixel within 5 levels over the views: the texture carries the scan's detail, which one flat
+    color per mesh face does not)."""
     from tests.helpers import skip_without_vulkan
 
     skip_without_vulkan()
