@@ -21,7 +21,9 @@ of the grasp (label: the throw landed in the target box; for the ablation: the g
 of the throw (y = 1 when an object was thrown). Throw labels by hindsight: the thrown object came down through
 the target plane at p; the speed that reaches p is the executed speed, so the training pass sees p's control
 parameter (v_hat(p), or p's distance) and the label is the executed speed (regression) or the executed speed
-minus v_hat(p) (residual). Exploration: epsilon-greedy grasps (a random rotation and a random pixel on an
+minus v_hat(p) (residual). The residual's last layer starts at zero, so that residual-physics starts as
+physics-only and learns only what the ballistics miss (our choice; the thesis does not say how it was initialized).
+Exploration: epsilon-greedy grasps (a random rotation and a random pixel on an
 object), epsilon 0.5 x 0.9998^step down to 0.1; prioritized replay after each step (one earlier step with the
 other grasp label, ranked by surprise |predicted - label| of its grasp, drawn with a power law). SGD momentum
 0.9, learning rate 1e-4, weight decay 2e-5 (the thesis prints 2^-5). Training scenes: the seen objects mixed,
@@ -61,6 +63,7 @@ DIST_UNIT = 1.0  # m
 class TossNetConfig:
     throw: str = "residual"  # residual | regression | physics
     pretrain: bool = False  # regression-pop
+    zero_residual: bool = False  # the throwing module's last layer starts at zero (residual-physics)
     grasp_label: str = "throw"  # throw | width
     width: int = 12
     lr: float = 1e-4
@@ -70,7 +73,7 @@ class TossNetConfig:
     explore_decay: float = 0.9998
     explore_min: float = 0.1
     replay: bool = True
-    pretrain_steps: int = 300
+    pretrain_steps: int = 1000
     objects: str = "seen"
     boxes: str = "train"
     drag: bool = False  # train with the environment's air drag on
@@ -84,9 +87,9 @@ VARIANTS = {
     "physics-only": TossNetConfig(throw="physics"),
     "regression": TossNetConfig(throw="regression"),
     "regression-pop": TossNetConfig(throw="regression", pretrain=True),
-    "residual-physics": TossNetConfig(),
-    "residual-physics-width": TossNetConfig(grasp_label="width"),
-    "residual-physics-drag": TossNetConfig(drag=True),
+    "residual-physics": TossNetConfig(zero_residual=True),
+    "residual-physics-width": TossNetConfig(zero_residual=True, grasp_label="width"),
+    "residual-physics-drag": TossNetConfig(zero_residual=True, drag=True),
 }
 
 
@@ -106,6 +109,9 @@ def make_net(cfg: TossNetConfig):
             self.perception = nn.Sequential(block(4, c, 1), block(c, 2 * c, 2), block(2 * c, 2 * c, 2))
             self.grasp = nn.Sequential(nn.Conv2d(2 * c, c, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(c, 1, 1))
             self.throw = nn.Sequential(nn.Conv2d(2 * c + 1, c, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(c, 1, 1))
+            if cfg.zero_residual:
+                nn.init.zeros_(self.throw[-1].weight)
+                nn.init.zeros_(self.throw[-1].bias)
 
         def forward(self, x, control):
             f = self.perception(x)
@@ -244,22 +250,23 @@ class Agent:
         return float(torch.sigmoid(g[0, i, j].detach()))
 
     def pretrain_ballistics(self, obs: dict, steps: int, rng: np.random.Generator) -> None:
-        """regression-pop: the throwing module fitted to the ballistic speeds of random distances (0.25-1.4 m) at
-        random pixels and rotations of `obs`."""
+        """regression-pop: the network fitted to the ballistic speeds of random distances (0.25-1.4 m), one
+        distance per step over every pixel of one random rotation of `obs`, with its own Adam optimizer (learning
+        rate 1e-3; the thesis does not say how it pre-trained), before trial and error starts."""
         import torch
 
         X = network_inputs(obs["color"], obs["depth"])
+        optimizer = torch.optim.Adam(self.net.parameters(), lr=1e-3)
+        release = np.array([0.0, 0.0, T.RELEASE_HEIGHT_M])
         for _ in range(steps):
             r = int(rng.integers(N_ROT))
-            i, j = (int(v) for v in rng.integers(0, PADDED, 2))
             d = float(rng.uniform(0.25, 1.4))
-            release = np.array([0.0, 0.0, T.RELEASE_HEIGHT_M])
-            point = np.array([d, 0.0, T.FLOOR_Z + T.BOX_HEIGHT_M])
-            self.optimizer.zero_grad()
+            v = T.ballistic_speed(release, np.array([d, 0.0, T.FLOOR_Z + T.BOX_HEIGHT_M])) / SPEED_UNIT
+            optimizer.zero_grad()
             _, t = self.net(X[r:r + 1], torch.tensor([d / DIST_UNIT], dtype=torch.float32))
-            loss = torch.nn.functional.smooth_l1_loss(t[0, i, j], torch.tensor(T.ballistic_speed(release, point) / SPEED_UNIT))
+            loss = torch.nn.functional.smooth_l1_loss(t[0], torch.full_like(t[0], v))
             loss.backward()
-            self.optimizer.step()
+            optimizer.step()
 
 
 # --- training ----------------------------------------------------------------------------------------------------
@@ -309,7 +316,7 @@ def train(name: str, out: str | Path, steps: int, cfg: TossNetConfig | None = No
     wall0 = 0.0
     if ck_path.is_file():
         ck = torch.load(ck_path, map_location="cpu", weights_only=False)
-        if ck["name"] != name or ck["config"] != cfg.to_json():
+        if ck["name"] != name or TossNetConfig(**ck["config"]) != cfg:  # a field added since: its default
             raise InputError(ck_path, f"checkpoint is of {ck['name']} with another configuration; use a new --out")
         agent.net.load_state_dict(ck["state"])
         agent.optimizer.load_state_dict(ck["optimizer"])

@@ -251,3 +251,49 @@ def test_bin_refilled_after_failed_grasps_in_a_row(env):
         assert len(env.objects) == T.N_COPIES
     finally:
         env.cfg = cfg
+
+
+def _bin_obs(seed: int = 0) -> dict:
+    rng = np.random.default_rng(seed)
+    H, W = T.HEIGHTMAP_SHAPE
+    return {"color": rng.integers(0, 255, (H, W, 3), dtype=np.uint8),
+            "depth": np.where(rng.uniform(size=(H, W)) < 0.2, 0.04, 0.0).astype(np.float32)}
+
+
+def test_residual_physics_starts_as_physics_only_and_learns_its_residual():
+    pytest.importorskip("torch")
+    from dataclasses import replace
+
+    from baselines import tossing
+
+    agent = tossing.Agent(replace(tossing.VARIANTS["residual-physics"], width=4, lr=1e-2))
+    obs = {**_bin_obs(), "target": T.target_point("train", 3)}
+    v_hat = T.ballistic_speed(T.release_point(obs["target"]), obs["target"])
+    assert np.array_equal(agent.maps(obs)["speed"], np.full((16, *T.HEIGHTMAP_SHAPE), v_hat, np.float32))
+    action = (5, 70, 90)
+    label = {"grasp": 1.0, "throw": 0.1, "control": tossing.control(agent.cfg, T.release_point(obs["target"]),
+                                                                      obs["target"])}
+    for _ in range(20):
+        agent.learn(obs, action, label)
+    residual = agent.maps(obs)["speed"][action] - v_hat
+    assert 0.05 * tossing.SPEED_UNIT < residual < 0.15 * tossing.SPEED_UNIT
+
+
+def test_regression_pop_pretraining_fits_the_ballistic_speeds():
+    pytest.importorskip("torch")
+    from dataclasses import replace
+
+    from baselines import tossing
+
+    obs = _bin_obs()
+    errors = {}
+    for steps in (0, 400):
+        agent = tossing.Agent(replace(tossing.VARIANTS["regression-pop"], width=4))
+        agent.pretrain_ballistics(obs, steps, np.random.default_rng(1))
+        e = []
+        for b in range(12):
+            o = {**obs, "target": T.target_point("train", b)}
+            e.append(abs(float(np.median(agent.maps(o)["speed"])) - T.ballistic_speed(T.release_point(o["target"]),
+                                                                                       o["target"])))
+        errors[steps] = float(np.mean(e))
+    assert errors[0] > 1.0 and errors[400] < 0.25  # m/s, over the 12 training boxes
