@@ -90,6 +90,11 @@ def main() -> None:
                    ("... and on hammers", g("residual-physics", "hammers") > g("physics-only", "hammers"))]
     if {"regression-pop", "regression"} <= set(res):
         checks.append(("regression-PoP above regression (seen)", g("regression-pop", "seen") > g("regression", "seen")))
+    if {"residual-physics-drag", "physics-only"} <= set(drag):
+        d = lambda m: drag[m]["per_set"]["seen"]["throw_success"] or 0.0  # noqa: E731
+        checks.append(("with drag (ours), residual-physics-drag above physics-only (seen)",
+                       d("residual-physics-drag") > d("physics-only")))
+    tested = sorted({s["steps"] for d in (res, uns, drag) for r in d.values() for s in r["per_set"].values()})
     notes = []
     if unfinished:
         notes.append("Not trained to the end yet (steps so far): "
@@ -109,9 +114,9 @@ def main() -> None:
                        + [f"| {m} | {fmt(r['overall']['throw_success'])} | "
                           + " / ".join(fmt(v) for v in ref.TABLE_5_5[names.get(m, m)]) + " |" for m, r in uns.items()])
         text = (f"Every policy trained {'/'.join(sorted(set(map(str, trained.values()))))} steps (the seen objects "
-                f"mixed, the training boxes, seed 0; the thesis trained 15,000), then {a.steps} test steps per object "
-                f"set (`python benchmarks/throw_tables.py OUT --steps {a.steps} --readme`).\n\nThrowing success, % "
-                f"(Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\nGrasping success, % (Table 5.2):\n\n"
+                f"mixed, the training boxes, seed 0; the thesis trained 15,000), then {'/'.join(map(str, tested))} "
+                f"test steps per object set (`python benchmarks/throw_tables.py OUT --steps {a.steps} --readme`).\n\n"
+                f"Throwing success, % (Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\nGrasping success, % (Table 5.2):\n\n"
                 f"{table('grasp_success', ref.TABLE_5_2)}\n\nThrowing to the unseen box locations, seen objects, % "
                 f"(Table 5.5):\n\n{un}\n\nWith air drag (beyond the original simulation; throwing success, %):\n\n"
                 + "\n".join(["| method | balls | seen |", "|---|---|---|"]
