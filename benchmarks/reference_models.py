@@ -63,7 +63,10 @@ POLICIES = {  # the table runs' results.json (relative to --scores-from), the co
        for m in ("grasp-only", "pg-reactive", "vpg", "vpg-myopic", "vpg-noreward", "vpg-nodepth")},
     **{m: (f"throw-tables/{m}-train/results.json", f"shelftote eval --task throw --objects seen --method {m}",
            ["grasp_success_seen", "throw_success_seen"])
-       for m in ("physics-only", "regression", "regression-pop", "residual-physics")},
+       for m in ("physics-only", "regression", "regression-pop", "residual-physics", "residual-physics-width")},
+    "residual-physics-drag": ("throw-tables/residual-physics-drag-drag/results.json",
+                              "shelftote eval --task throw --objects balls,seen --drag --method residual-physics-drag",
+                              ["grasp_success_seen", "throw_success_seen"]),
 }
 
 
