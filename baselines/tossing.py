@@ -250,13 +250,15 @@ class Agent:
         return float(torch.sigmoid(g[0, i, j].detach()))
 
     def pretrain_ballistics(self, obs: dict, steps: int, rng: np.random.Generator) -> None:
-        """regression-pop: the network fitted to the ballistic speeds of random distances (0.25-1.4 m), one
+        """regression-pop: the throwing module fitted to the ballistic speeds of random distances (0.25-1.4 m), one
         distance per step over every pixel of one random rotation of `obs`, with its own Adam optimizer (learning
-        rate 1e-3; the thesis does not say how it pre-trained), before trial and error starts."""
+        rate 1e-3; the thesis does not say how it pre-trained), before trial and error starts. The perception
+        module is left as it is: fitted to a target that is the same at every pixel, it would learn to forget where
+        things are, which the grasping module needs."""
         import torch
 
         X = network_inputs(obs["color"], obs["depth"])
-        optimizer = torch.optim.Adam(self.net.parameters(), lr=1e-3)
+        optimizer = torch.optim.Adam(self.net.throw.parameters(), lr=1e-3)
         release = np.array([0.0, 0.0, T.RELEASE_HEIGHT_M])
         for _ in range(steps):
             r = int(rng.integers(N_ROT))

@@ -280,7 +280,7 @@ def test_residual_physics_starts_as_physics_only_and_learns_its_residual():
 
 
 def test_regression_pop_pretraining_fits_the_ballistic_speeds():
-    pytest.importorskip("torch")
+    torch = pytest.importorskip("torch")
     from dataclasses import replace
 
     from baselines import tossing
@@ -289,7 +289,9 @@ def test_regression_pop_pretraining_fits_the_ballistic_speeds():
     errors = {}
     for steps in (0, 400):
         agent = tossing.Agent(replace(tossing.VARIANTS["regression-pop"], width=4))
+        before = [p.detach().clone() for p in agent.net.perception.parameters()]
         agent.pretrain_ballistics(obs, steps, np.random.default_rng(1))
+        assert all(torch.equal(a, b) for a, b in zip(before, agent.net.perception.parameters()))  # the grasps' features
         e = []
         for b in range(12):
             o = {**obs, "target": T.target_point("train", b)}
