@@ -411,7 +411,7 @@ def plot_learning_curve(path: Path, curves: dict[str, dict]) -> None:
     ax.set_xlabel("training step")
     ax.set_ylabel("success rate (last 1,000 attempts)")
     ax.grid(True, color="0.85")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=6, loc="upper left", ncol=2)
     fig.tight_layout()
     with atomic_file(path, "wb") as f:
         fig.savefig(f, format="png", dpi=110)
