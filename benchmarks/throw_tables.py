@@ -83,7 +83,9 @@ def main() -> None:
                 lines.append(f"| thesis: {names.get(m, m)} | " + " | ".join(fmt(v) for v in th) + " |")
         return "\n".join(lines)
 
-    g = lambda m, c: res[m]["per_set"][c]["throw_success"] or 0.0  # noqa: E731
+    def g(m, c, runs=res):
+        return runs[m]["per_set"][c]["throw_success"] or 0.0
+
     checks = []
     if {"residual-physics", "physics-only"} <= set(res):
         checks += [("residual-physics above physics-only on rods", g("residual-physics", "rods") > g("physics-only", "rods")),
@@ -91,10 +93,9 @@ def main() -> None:
     if {"regression-pop", "regression"} <= set(res):
         checks.append(("regression-PoP above regression (seen)", g("regression-pop", "seen") > g("regression", "seen")))
     if {"residual-physics-drag", "physics-only"} <= set(drag):
-        d = lambda m: drag[m]["per_set"]["seen"]["throw_success"] or 0.0  # noqa: E731
         checks.append(("with drag (ours), residual-physics-drag above physics-only (seen)",
-                       d("residual-physics-drag") > d("physics-only")))
-    tested = sorted({s["steps"] for d in (res, uns, drag) for r in d.values() for s in r["per_set"].values()})
+                       g("residual-physics-drag", "seen", drag) > g("physics-only", "seen", drag)))
+    tested = sorted({s["steps"] for runs in (res, uns, drag) for r in runs.values() for s in r["per_set"].values()})
     notes = []
     if unfinished:
         notes.append("Not trained to the end yet (steps so far): "
