@@ -318,7 +318,11 @@ def train(name: str, out: str | Path, steps: int, cfg: TossNetConfig | None = No
     wall0 = 0.0
     if ck_path.is_file():
         ck = torch.load(ck_path, map_location="cpu", weights_only=False)
-        if ck["name"] != name or TossNetConfig(**ck["config"]) != cfg:  # a field added since: its default
+        try:
+            same = ck["name"] == name and TossNetConfig(**ck["config"]) == cfg  # a field added since: its default
+        except TypeError:  # a field this version does not know
+            same = False
+        if not same:
             raise InputError(ck_path, f"checkpoint is of {ck['name']} with another configuration; use a new --out")
         agent.net.load_state_dict(ck["state"])
         agent.optimizer.load_state_dict(ck["optimizer"])
