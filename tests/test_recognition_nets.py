@@ -44,7 +44,7 @@ def _draw(oid: int, bg: int, rng, jitter: bool) -> np.ndarray:
 def products(tmp_path_factory):
     root = tmp_path_factory.mktemp("products")
     cfg = ProductsConfig(seed=3, views=2, observed=10, edits=False,
-                         episodes_per_split={"train": 20, "val": 60, "test": 80})
+                         episodes_per_split={"train": 20, "val": 150, "test": 200})
     catalog = Catalog()
     ep = make_episodes(cfg, catalog)
     rng = np.random.default_rng(0)
@@ -68,7 +68,7 @@ def trained(products, tmp_path_factory):
     root, _ = products
     models = tmp_path_factory.mktemp("models")
     env = {**os.environ, "SHELFTOTE_MODELS": str(models)}
-    r = shelftote_cli("train", "recognition", "--data", str(root), "--epochs", "6", "--width", "8",
+    r = shelftote_cli("train", "recognition", "--data", str(root), "--epochs", "10", "--width", "8",
                    "--variants", "siamese,n-net,k-net", env=env)
     assert r.returncode == 0, r.stderr
     return models, env, json.loads(r.stdout.strip().splitlines()[-1])
@@ -104,12 +104,14 @@ def test_eval_recognition_runs_the_variants_above_chance(trained, products, tmp_
     res = {m: json.loads((tmp_path / "ev" / m / "results.json").read_text())["result"]
            for m in ("recog-siamese", "recog-n-net", "recog-two-stage")}
     for m, v in res.items():
-        assert v["n_known"] + v["n_novel"] == 80, m  # the test episodes
+        assert v["n_known"] + v["n_novel"] == 200, m  # the test episodes
         assert v["mixed"] > 15.0, (m, v["mixed"])  # chance is 5 % (1 of 20)
     assert res["recog-siamese"]["mixed"] > 40.0
     assert res["recog-n-net"]["novel"] > 20.0  # matching generalises to objects never trained on
-    # known vs novel from which side the best match is on: better than calling every query known
-    share_known = res["recog-two-stage"]["n_known"] / 80 * 100
+    # known vs novel from which side the best match is on: better than calling every query known (10 epochs
+    # and 200 test episodes leave it well above; at 6 epochs and 80 episodes it sat on the all-known share and
+    # passed or failed with the torch thread count)
+    share_known = res["recog-two-stage"]["n_known"] / 200 * 100
     assert res["recog-two-stage"]["kvn"] > share_known
 
 
