@@ -34,7 +34,6 @@ sized for 2 CPU cores."""
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -46,15 +45,11 @@ from shelftote.constants import N_ROTATIONS as N_ROT
 from shelftote.errors import InputError
 
 from .replay import HeightmapStore, rank_pick
-from .training import checkpoint_for, load_checkpoint
+from .rotated_maps import RotatedMaps
+from .training import checkpoint_for, load_checkpoint, plot_learning_curves
 
 H, W = T.HEIGHTMAP_SHAPE
-SCALE = 2
-h, w = H // SCALE, W // SCALE  # 70 x 90
-PADDED = int(math.ceil(math.hypot(h, w) / 16) * 16)  # 128
-PAD_Y, PAD_X = (PADDED - h) // 2, (PADDED - w) // 2
-COLOR_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
-COLOR_STD = np.array([0.229, 0.224, 0.225], np.float32)
+FRAMES = RotatedMaps(H, W)  # network frames at half resolution, 128 x 128
 SPEED_UNIT = 3.0  # m/s: the control image and the network's speed outputs in these units
 DIST_UNIT = 1.0  # m
 
@@ -123,41 +118,14 @@ def make_net(cfg: TossNetConfig):
 
 
 def network_inputs(color: np.ndarray, depth: np.ndarray):
-    """16 x 4 x S x S: the heightmap (color normalized as ImageNet, heights (h - 0.01) / 0.03) at half
-    resolution, padded to the rotations' diagonal, in the 16 rotations."""
-    import cv2
+    """16 x 4 x S x S: the heightmap in the 16 rotated network frames (`FRAMES`), colour and heights together."""
     import torch
 
-    from shelftote.heightmap import rotate
+    from shelftote.heightmap import rotations
 
-    c = cv2.resize(color, (w, h), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
-    d = cv2.resize(depth.astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST)
-    c = (np.pad(c, ((PAD_Y, PADDED - h - PAD_Y), (PAD_X, PADDED - w - PAD_X), (0, 0))) - COLOR_MEAN) / COLOR_STD
-    d = (np.pad(d, ((PAD_Y, PADDED - h - PAD_Y), (PAD_X, PADDED - w - PAD_X))) - 0.01) / 0.03
-    x = np.concatenate([c, d[:, :, None]], 2)
-    xs = np.stack([rotate(x, r) for r in range(N_ROT)]).transpose(0, 3, 1, 2)
+    c, d = FRAMES.frame(color, depth)
+    xs = rotations(np.concatenate([c, d[:, :, None]], 2)).transpose(0, 3, 1, 2)
     return torch.from_numpy(np.ascontiguousarray(xs, np.float32))
-
-
-def output_maps(values: np.ndarray) -> np.ndarray:
-    """16 x S x S in the rotated frames -> 16 x 140 x 180 in the heightmap's frame."""
-    import cv2
-
-    from shelftote.heightmap import rotate
-
-    out = np.empty((N_ROT, H, W), np.float32)
-    for r in range(N_ROT):
-        back = rotate(values[r].astype(np.float32), -r)[PAD_Y:PAD_Y + h, PAD_X:PAD_X + w]
-        out[r] = cv2.resize(back, (W, H), interpolation=cv2.INTER_LINEAR)
-    return out
-
-
-def rotated_pixel(r: int, y: int, x: int) -> tuple[int, int]:
-    from shelftote.heightmap import rotate_point
-
-    u, v = (x + 0.5) / SCALE - 0.5 + PAD_X, (y + 0.5) / SCALE - 0.5 + PAD_Y
-    u, v = rotate_point(u, v, r, (PADDED, PADDED))
-    return int(np.clip(round(v), 0, PADDED - 1)), int(np.clip(round(u), 0, PADDED - 1))
 
 
 def control(cfg: TossNetConfig, release: np.ndarray, point: np.ndarray) -> float:
@@ -189,14 +157,14 @@ class Agent:
         x = network_inputs(obs["color"], obs["depth"])
         with torch.no_grad():
             g, t = self.net(x, torch.tensor([control(self.cfg, release, target)], dtype=torch.float32))
-        grasp = output_maps(torch.sigmoid(g).numpy())
+        grasp = FRAMES.maps(torch.sigmoid(g).numpy())
         v_hat = T.ballistic_speed(release, target)
         if self.cfg.throw == "physics":
             speed = np.full_like(grasp, v_hat)
         elif self.cfg.throw == "regression":
-            speed = output_maps(t.numpy()) * SPEED_UNIT
+            speed = FRAMES.maps(t.numpy()) * SPEED_UNIT
         else:
-            speed = v_hat + output_maps(t.numpy()) * SPEED_UNIT
+            speed = v_hat + FRAMES.maps(t.numpy()) * SPEED_UNIT
         return {"grasp": grasp, "speed": speed}
 
     def choose(self, obs: dict, maps: dict, explore: float, rng: np.random.Generator | None):
@@ -237,7 +205,7 @@ class Agent:
         import torch
 
         r, y, x = action[:3]
-        i, j = rotated_pixel(r, y, x)
+        i, j = FRAMES.pixel(r, y, x)
         X = network_inputs(obs["color"], obs["depth"])[r:r + 1]
         ctl = lab["control"] if lab["control"] is not None else 0.0
         self.optimizer.zero_grad()
@@ -397,29 +365,8 @@ def replay_pick(rows: list[dict], rng: np.random.Generator) -> int | None:
 
 def plot_learning_curve(path: Path, curves: dict[str, dict]) -> None:
     """Throw success (solid) and grasp success (dashed) over the last 1,000 attempts, per training step."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from shelftote.atomic import atomic_file
-
-    fig, ax = plt.subplots(figsize=(6.4, 4))
-    colors = [np.array(c) / 255 for c in ((78, 121, 167), (255, 87, 89), (89, 169, 79), (237, 201, 72),
-                                           (242, 142, 43), (176, 122, 161))]
-    for k, (name, c) in enumerate(curves.items()):
-        col = colors[k % len(colors)]
-        ax.plot(c["throw_success"], color=col, lw=2, label=f"{name}: throw success")
-        ax.plot(c["grasp_success"], color=col, lw=2, ls="--", label=f"{name}: grasp success")
-    ax.set_ylim(0, 1)
-    ax.set_xlabel("training step")
-    ax.set_ylabel("success rate (last 1,000 attempts)")
-    ax.grid(True, color="0.85")
-    ax.legend(fontsize=6, loc="upper left", ncol=2)
-    fig.tight_layout()
-    with atomic_file(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
+    plot_learning_curves(path, curves, [("throw_success", "throw success", "-"), ("grasp_success", "grasp success", "--")],
+                         "success rate (last 1,000 attempts)", {"fontsize": 6, "loc": "upper left", "ncol": 2})
 
 
 # --- the eval methods --------------------------------------------------------------------------------------------

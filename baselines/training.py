@@ -172,3 +172,32 @@ class _EpochOrder:
 
     def __len__(self) -> int:
         return len(self.order)
+
+
+CURVE_COLORS = ((78, 121, 167), (255, 87, 89), (89, 169, 79), (237, 201, 72), (242, 142, 43), (176, 122, 161))
+
+
+def plot_learning_curves(path: Path, curves: dict[str, dict], series: list[tuple[str, str, str]], ylabel: str,
+                         legend: dict) -> None:
+    """Success rates per training step as a PNG: a colour per method of `curves` ({method: {key: values}}), a
+    line style per `series` entry (key, label, matplotlib line style); `legend`: matplotlib legend options."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(6.4, 4))
+    for k, (name, c) in enumerate(curves.items()):
+        col = np.array(CURVE_COLORS[k % len(CURVE_COLORS)]) / 255
+        for key, label, ls in series:
+            ax.plot(c[key], color=col, lw=2, ls=ls, label=f"{name}: {label}")
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("training step")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, color="0.85")
+    ax.legend(**legend)
+    fig.tight_layout()
+    with atomic_file(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)

@@ -40,7 +40,6 @@ no future value."""
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -51,15 +50,11 @@ from shelftote.constants import N_ROTATIONS as N_ROT
 from shelftote.errors import InputError
 
 from .replay import HeightmapStore, rank_pick
-from .training import checkpoint_for, load_checkpoint
+from .rotated_maps import RotatedMaps
+from .training import checkpoint_for, load_checkpoint, plot_learning_curves
 
 HEIGHTMAP = 224
-SCALE = 2
-SIDE = HEIGHTMAP // SCALE  # 112
-PADDED = int(math.ceil(SIDE * math.sqrt(2) / 16) * 16)  # 160
-PAD = (PADDED - SIDE) // 2  # 24
-COLOR_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
-COLOR_STD = np.array([0.229, 0.224, 0.225], np.float32)
+FRAMES = RotatedMaps(HEIGHTMAP, HEIGHTMAP)  # network frames at half resolution, 160 x 160
 PRIMITIVES = ("push", "grasp")
 
 
@@ -99,43 +94,15 @@ VARIANTS = {
 # --- network inputs and outputs ----------------------------------------------------------------------------------
 
 def network_inputs(color: np.ndarray, height_m: np.ndarray):
-    """The heightmap in the 16 rotations, as network inputs: (16x3xSxS color, 16x1xSxS heights), S = PADDED."""
-    import cv2
+    """The heightmap in the 16 rotated network frames (`FRAMES`): (16x3xSxS color, 16x1xSxS heights)."""
     import torch
 
-    from shelftote.heightmap import rotate
+    from shelftote.heightmap import rotations
 
-    c = cv2.resize(color, (SIDE, SIDE), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
-    d = cv2.resize(height_m.astype(np.float32), (SIDE, SIDE), interpolation=cv2.INTER_NEAREST)
-    c = np.pad(c, ((PAD, PAD), (PAD, PAD), (0, 0)))
-    d = np.pad(d, PAD)
-    c = (c - COLOR_MEAN) / COLOR_STD
-    d = (d - 0.01) / 0.03
-    cs = np.stack([rotate(c, r) for r in range(N_ROT)]).transpose(0, 3, 1, 2)
-    ds = np.stack([rotate(d, r) for r in range(N_ROT)])[:, None]
+    c, d = FRAMES.frame(color, height_m)
+    cs = rotations(c).transpose(0, 3, 1, 2)
+    ds = rotations(d)[:, None]
     return torch.from_numpy(np.ascontiguousarray(cs)), torch.from_numpy(np.ascontiguousarray(ds))
-
-
-def output_maps(values: np.ndarray) -> np.ndarray:
-    """16xSxS values in the rotated frames -> 16x224x224 in the heightmap's frame."""
-    import cv2
-
-    from shelftote.heightmap import rotate
-
-    out = np.empty((N_ROT, HEIGHTMAP, HEIGHTMAP), np.float32)
-    for r in range(N_ROT):
-        back = rotate(values[r].astype(np.float32), -r)[PAD:PAD + SIDE, PAD:PAD + SIDE]
-        out[r] = cv2.resize(back, (HEIGHTMAP, HEIGHTMAP), interpolation=cv2.INTER_LINEAR)
-    return out
-
-
-def rotated_pixel(r: int, y: int, x: int) -> tuple[int, int]:
-    """Where heightmap pixel (y, x) lies in rotation r's network output (row, col), nearest pixel."""
-    from shelftote.heightmap import rotate_point
-
-    u, v = (x + 0.5) / SCALE - 0.5 + PAD, (y + 0.5) / SCALE - 0.5 + PAD
-    u, v = rotate_point(u, v, r, (PADDED, PADDED))
-    return int(np.clip(round(v), 0, PADDED - 1)), int(np.clip(round(u), 0, PADDED - 1))
 
 
 def make_net(cfg: VpgConfig):
@@ -191,7 +158,7 @@ class Agent:
         res = {"push": None}
         with torch.no_grad():
             for k, net in self.nets.items():
-                res[k] = output_maps(self._values(net(C, D)).numpy())
+                res[k] = FRAMES.maps(self._values(net(C, D)).numpy())
         return res
 
     def choose(self, maps: dict, explore: float, rng: np.random.Generator | None, testing: bool):
@@ -236,7 +203,7 @@ class Agent:
         value = 0.0
         for k, rr in enumerate(rots):
             out = net(C[rr:rr + 1], D[rr:rr + 1])
-            i, j = rotated_pixel(rr, y, x)
+            i, j = FRAMES.pixel(rr, y, x)
             if self.cfg.learning == "reactive":
                 loss = torch.nn.functional.cross_entropy(out[:, :, i, j], torch.tensor([int(label)]))
                 v = float(torch.softmax(out[0, :, i, j].detach(), 0)[1])
@@ -411,29 +378,9 @@ def train(name: str, out: str | Path, steps: int, cfg: VpgConfig | None = None, 
 
 def plot_learning_curve(path: Path, curves: dict[str, dict]) -> None:
     """Grasp success over the last 200 attempts (solid) and push-then-grasp success (dashed) per training step."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from shelftote.atomic import atomic_file
-
-    fig, ax = plt.subplots(figsize=(6.4, 4))
-    colors = [np.array(c) / 255 for c in ((78, 121, 167), (255, 87, 89), (89, 169, 79), (237, 201, 72),
-                                           (242, 142, 43), (176, 122, 161))]
-    for k, (name, c) in enumerate(curves.items()):
-        col = colors[k % len(colors)]
-        ax.plot(c["grasp_success"], color=col, lw=2, label=f"{name}: grasp success")
-        ax.plot(c["push_then_grasp_success"], color=col, lw=2, ls="--", label=f"{name}: push-then-grasp")
-    ax.set_ylim(0, 1)
-    ax.set_xlabel("training step")
-    ax.set_ylabel("success rate (last 200 attempts)")
-    ax.grid(True, color="0.85")
-    ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    with atomic_file(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
+    plot_learning_curves(path, curves, [("grasp_success", "grasp success", "-"),
+                                        ("push_then_grasp_success", "push-then-grasp", "--")],
+                         "success rate (last 200 attempts)", {"fontsize": 7, "loc": "lower right"})
 
 
 # --- the eval methods --------------------------------------------------------------------------------------------

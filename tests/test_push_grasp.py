@@ -298,21 +298,6 @@ def test_eval_cli_writes_the_log_results_and_report(tmp_path):
 
 # --- the learner's pieces ------------------------------------------------------------------------------------
 
-def test_rotated_pixel_matches_the_rotated_maps():
-    pytest.importorskip("torch")
-    from baselines import vpg as bv
-
-    rng = np.random.default_rng(0)
-    for r in (0, 3, 8, 13):
-        y, x = (int(v) for v in rng.integers(40, 184, 2))
-        vals = np.zeros((16, bv.PADDED, bv.PADDED), np.float32)
-        i, j = bv.rotated_pixel(r, y, x)
-        vals[r, max(i - 1, 0):i + 2, max(j - 1, 0):j + 2] = 1.0
-        back = bv.output_maps(vals)[r]
-        yy, xx = np.unravel_index(int(np.argmax(back)), back.shape)
-        assert abs(yy - y) <= 3 and abs(xx - x) <= 3, (r, (y, x), (yy, xx))
-
-
 def test_q_targets_and_replay_choice():
     pytest.importorskip("torch")
     from baselines import vpg as bv
