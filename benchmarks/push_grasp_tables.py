@@ -12,9 +12,10 @@ import argparse
 import csv
 import json
 import os
-import subprocess
 import sys
 from pathlib import Path
+
+from evaluations import cached_eval, fmt
 
 ROOT = Path(__file__).resolve().parents[1]
 ORDER = ["grasp-only", "pg-reactive", "vpg-myopic", "vpg", "vpg-noreward", "vpg-nodepth"]
@@ -24,18 +25,7 @@ THESIS_NAMES = {"grasp-only": "grasping-only", "pg-reactive": "P+G reactive", "v
 
 
 def evaluate(method: str, cases: str, runs: int, out: Path, run_it: bool = True) -> dict | None:
-    dest = out / f"{method}-{cases}"
-    if not (dest / "results.json").is_file():
-        if not run_it:
-            return None
-        cmd = [sys.executable, "-m", "shelftote.cli", "eval", "--task", "push-grasp", "--cases", cases, "--runs",
-               str(runs), "--method", method, "--out", str(dest)]
-        subprocess.run(cmd, check=True)
-    return json.loads((dest / "results.json").read_text())["result"]
-
-
-def fmt(v):
-    return "—" if v is None else f"{v:.1f}"
+    return cached_eval(out / f"{method}-{cases}", "push-grasp", method, ["--cases", cases, "--runs", str(runs)], run_it)
 
 
 def main() -> None:

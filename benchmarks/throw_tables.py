@@ -10,9 +10,10 @@ tables hold the evaluations already in OUT and name the others."""
 import argparse
 import json
 import os
-import subprocess
 import sys
 from pathlib import Path
+
+from evaluations import cached_eval, fmt
 
 ROOT = Path(__file__).resolve().parents[1]
 ORDER = ["regression", "regression-pop", "physics-only", "residual-physics", "residual-physics-width"]
@@ -21,17 +22,7 @@ DRAG = ["physics-only", "residual-physics", "residual-physics-drag"]  # evaluate
 
 
 def evaluate(method: str, out: Path, steps: int, extra: list[str], tag: str, run_it: bool = True) -> dict | None:
-    dest = out / f"{method}-{tag}"
-    if not (dest / "results.json").is_file():
-        if not run_it:
-            return None
-        subprocess.run([sys.executable, "-m", "shelftote.cli", "eval", "--task", "throw", "--steps", str(steps),
-                        "--method", method, "--out", str(dest), *extra], check=True)
-    return json.loads((dest / "results.json").read_text())["result"]
-
-
-def fmt(v):
-    return "—" if v is None else f"{v:.1f}"
+    return cached_eval(out / f"{method}-{tag}", "throw", method, ["--steps", str(steps), *extra], run_it)
 
 
 def main() -> None:

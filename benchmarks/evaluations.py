@@ -1,0 +1,25 @@
+"""What the table benchmarks share: one `shelftote eval` run per method and setting, written to its own folder
+and reused when its results.json is there (so a table benchmark resumes, and --no-eval reads only what exists)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+
+def cached_eval(dest: Path, task: str, method: str, args: list[str], run_it: bool = True) -> dict | None:
+    """`shelftote eval --task TASK --method METHOD --out DEST ARGS`'s result, run unless DEST has one; None when
+    it has none and `run_it` is off."""
+    if not (dest / "results.json").is_file():
+        if not run_it:
+            return None
+        subprocess.run([sys.executable, "-m", "shelftote.cli", "eval", "--task", task, "--method", method,
+                        "--out", str(dest), *args], check=True)
+    return json.loads((dest / "results.json").read_text())["result"]
+
+
+def fmt(v) -> str:
+    """A table cell: one decimal, a dash for what was not measured."""
+    return "—" if v is None else f"{v:.1f}"
