@@ -1,8 +1,8 @@
 """Speed of the pushing-for-grasping benchmark, in one process.
 
 1. Seconds per primitive action end to end (physics, rendering, heightmap, change detection) in PushGrasp-v0 on a
-   random scene of 10 blocks, beside the bare physics loop of the same scene: scene.step() as many times as the
-   actions stepped, from the same state. Ratio = bare / end to end.
+   random scene of 10 blocks, beside the bare physics loop of the same steps: the seconds spent inside
+   scene.step() during them (benchmarks/env_timing.py). Ratio = physics / end to end.
 2. One forward pass of both VPG networks over the 16 rotations (input preparation and output maps included).
 3. Training steps per hour of `vpg` (action, forward passes, the update and one replayed update), over a short
    run from scratch.
@@ -35,23 +35,11 @@ def main(n: int = 30) -> None:
     env = PushGraspEnv()
     obs, _ = env.reset(seed=3, options={"n_objects": 10})
     snap = env.snapshot()
-    obs, _ = env.restore(snap)
-    env.step(scripted(obs, 0))  # warm up (the gripper's first load)
-    obs, _ = env.restore(snap)
-    s0, t0 = env.physics_steps, time.perf_counter()
-    done_actions = 0
-    for k in range(n):
-        obs, _, done, _, _ = env.step(scripted(obs, k))
-        done_actions += 1
-        if done:
-            break
-    t_action = (time.perf_counter() - t0) / done_actions
-    steps = env.physics_steps - s0
-    env.restore(snap)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        env.scene.step()
-    t_bare = (time.perf_counter() - t0) / done_actions
+    sys.path.insert(0, os.path.dirname(__file__))
+    from env_timing import time_steps
+
+    ts = time_steps(env, snap, scripted, n)
+    obs = env.obs
 
     agent = bv.Agent(bv.VARIANTS["vpg"])
     agent.maps(obs)
@@ -66,9 +54,9 @@ def main(n: int = 30) -> None:
         t0 = time.perf_counter()
         m = bv.train("vpg", tmp, 40, save_every=1000, log=lambda s: None)
         t_train = (time.perf_counter() - t0) / m["steps"]
-    r = {"actions": done_actions, "physics_steps_per_action": round(steps / done_actions, 1),
-         "s_per_action": round(t_action, 3), "s_per_action_bare_physics": round(t_bare, 3),
-         "ratio": round(t_bare / t_action, 3), "forward_16_rotations_both_nets_s": round(t_fwd, 3),
+    r = {"actions": ts["steps"], "physics_steps_per_action": round(ts["physics_steps_per_step"], 1),
+         "s_per_action": round(ts["s_per_step"], 3), "s_per_action_physics": round(ts["physics_s_per_step"], 3),
+         "ratio": round(ts["ratio"], 3), "forward_16_rotations_both_nets_s": round(t_fwd, 3),
          "train_steps_per_hour": round(3600 / t_train), "threads": torch.get_num_threads()}
     print(json.dumps(r))
     if "--readme" in sys.argv:
@@ -77,8 +65,8 @@ def main(n: int = 30) -> None:
 
         readme.update("push-grasp-speed", f"Speed (`python benchmarks/push_grasp_speed.py {n} --readme`, "
                       f"{r['threads']} threads): {r['s_per_action']:.3f} s per primitive action end to end (physics, "
-                      f"rendering, heightmap; {r['physics_steps_per_action']:.0f} physics steps), the bare physics "
-                      f"loop of the same steps {r['s_per_action_bare_physics']:.3f} s (ratio {r['ratio']:.2f}); both "
+                      f"rendering, heightmap; {r['physics_steps_per_action']:.0f} physics steps), of which the physics "
+                      f"engine's own steps {r['s_per_action_physics']:.3f} s (ratio {r['ratio']:.2f}); both "
                       f"networks over 16 rotations {r['forward_16_rotations_both_nets_s']:.3f} s; `vpg` training "
                       f"{r['train_steps_per_hour']} steps per hour.")
     sys.stdout.flush()

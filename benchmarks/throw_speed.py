@@ -1,7 +1,8 @@
 """Speed of the throwing benchmark, in one process: seconds per grasp-and-throw step end to end in Toss-v0 (grasp
 physics, the flight and landing, settling, rendering, heightmap) beside the bare physics loop of the same
-steps from the same scene (ratio = bare / end to end); the network's forward pass over 16 rotations; training
-steps per hour of `residual-physics` over a short run from scratch.
+flights: the seconds spent inside scene.step() during those steps (benchmarks/env_timing.py; ratio = physics /
+end to end); the network's forward pass over 16 rotations; training steps per hour of `residual-physics` over a
+short run from scratch.
 
 Run: python benchmarks/throw_speed.py [N_STEPS] [--readme]"""
 
@@ -32,20 +33,12 @@ def main(n: int = 30) -> None:
         tgt = np.asarray(obs["target"])
         return (k % 16, int(y), int(x), T.ballistic_speed(T.release_point(tgt), tgt))
 
-    env.step(act(obs, 0))  # warm up (the gripper's first load)
-    obs, _ = env.restore(snap)
-    s0, t0 = env.physics_steps, time.perf_counter()
-    throws = 0
-    for k in range(n):
-        obs, _, _, _, info = env.step(act(obs, k))
-        throws += info["grasp_success"]
-    t_step = (time.perf_counter() - t0) / n
-    steps = env.physics_steps - s0
-    env.restore(snap)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        env.scene.step()
-    t_bare = (time.perf_counter() - t0) / n
+    sys.path.insert(0, os.path.dirname(__file__))
+    from env_timing import time_steps
+
+    ts = time_steps(env, snap, act, n)
+    obs = env.obs
+    throws = sum(i["grasp_success"] for i in ts["infos"])  # steps that threw
     agent = tossing.Agent(tossing.VARIANTS["residual-physics"])
     agent.maps(obs)
     t0 = time.perf_counter()
@@ -56,8 +49,9 @@ def main(n: int = 30) -> None:
         tossing.train("residual-physics", tmp, 3, save_every=1000, log=lambda s: None)  # warm-up
     with tempfile.TemporaryDirectory() as tmp:
         m = tossing.train("residual-physics", tmp, 30, save_every=1000, log=lambda s: None)
-    r = {"steps": n, "throws": int(throws), "physics_steps_per_step": round(steps / n, 1),
-         "s_per_step": round(t_step, 3), "s_per_step_bare_physics": round(t_bare, 3), "ratio": round(t_bare / t_step, 3),
+    r = {"steps": ts["steps"], "throws": int(throws), "physics_steps_per_step": round(ts["physics_steps_per_step"], 1),
+         "s_per_step": round(ts["s_per_step"], 3), "s_per_step_physics": round(ts["physics_s_per_step"], 3),
+         "ratio": round(ts["ratio"], 3),
          "forward_16_rotations_s": round(t_fwd, 3), "train_steps_per_hour": m["steps_per_hour"],
          "threads": torch.get_num_threads()}
     print(json.dumps(r))
@@ -67,8 +61,8 @@ def main(n: int = 30) -> None:
 
         readme.update("throw-speed", f"Speed (`python benchmarks/throw_speed.py {n} --readme`, {r['threads']} threads, "
                       f"{r['throws']} of {n} steps threw): {r['s_per_step']:.3f} s per grasp-and-throw step end to end "
-                      f"({r['physics_steps_per_step']:.0f} physics steps), the bare physics loop of the same steps "
-                      f"{r['s_per_step_bare_physics']:.3f} s (ratio {r['ratio']:.2f}); the network over 16 rotations "
+                      f"({r['physics_steps_per_step']:.0f} physics steps), of which the physics engine's own steps "
+                      f"{r['s_per_step_physics']:.3f} s (ratio {r['ratio']:.2f}); the network over 16 rotations "
                       f"{r['forward_16_rotations_s']:.3f} s; `residual-physics` training {r['train_steps_per_hour']:.0f} "
                       "steps per hour.")
     sys.stdout.flush()

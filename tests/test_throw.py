@@ -253,6 +253,17 @@ def test_bin_refilled_after_failed_grasps_in_a_row(env):
         env.cfg = cfg
 
 
+def test_step_counts_its_physics_time(env):
+    """The engine's own seconds inside a step (what benchmarks/throw_speed.py sets beside the step's wall time)."""
+    import time
+
+    s0, p0, t0 = env.physics_steps, env.physics_s, time.perf_counter()
+    env.step((0, 70, 90, 2.0))
+    wall = time.perf_counter() - t0
+    assert env.physics_steps - s0 > 100  # a grasp at least: descend, close, lift, settle
+    assert 0.0 < env.physics_s - p0 < wall
+
+
 def _bin_obs(seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     H, W = T.HEIGHTMAP_SHAPE

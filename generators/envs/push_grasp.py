@@ -131,7 +131,7 @@ class PushGraspEnv(Tabletop, _Env):
         self.scene = None
         self.objects: list = []
         self.case = None
-        self.physics_steps = 0  # counted over the environment's life (benchmarks/push_grasp_speed.py)
+        self.physics_steps, self.physics_s = 0, 0.0  # counted over the environment's life (benchmarks/push_grasp_speed.py)
         if gymnasium is not None:
             from gymnasium import spaces
 

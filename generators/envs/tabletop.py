@@ -11,6 +11,7 @@ the shelftote cache) and `cfg` (with camera_height_m, sensor, max_opening_m, gri
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 
@@ -74,7 +75,9 @@ class Tabletop:
         return scene
 
     def _physics_step(self) -> None:
+        t = time.perf_counter()
         self.scene.step()
+        self.physics_s += time.perf_counter() - t  # the engine's own share of a step (benchmarks/*_speed.py)
         self.physics_steps += 1
 
     def _settle(self, seconds: float) -> None:

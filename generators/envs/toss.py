@@ -92,7 +92,7 @@ class TossEnv(Tabletop, _Env):
         self.scene = None
         self.objects: list = []
         self.kinds: list = []
-        self.physics_steps = 0
+        self.physics_steps, self.physics_s = 0, 0.0
         if gymnasium is not None:
             from gymnasium import spaces
 
