@@ -112,8 +112,12 @@ def _evaluate_into(task, a, method, out):
     label = method.name if method else Path(a.predictions).name
     t0 = time.perf_counter()
     dataset = a.dataset if getattr(task, "simulated", False) else str(Path(a.dataset).resolve())
-    meta = {"task": a.task, "dataset": dataset, "split": a.split, "method": label,
-            "predictions": a.predictions}
+    meta = {"task": a.task, "dataset": dataset}
+    if not getattr(task, "simulated", False):  # a simulated task's episodes are its environment's, not a split's
+        meta["split"] = a.split
+    meta["method"] = label
+    if a.predictions:
+        meta["predictions"] = a.predictions
     result = task.evaluate(a, method, out)
     if "dataset_sha256" in result:
         meta["dataset_sha256"] = result.pop("dataset_sha256")

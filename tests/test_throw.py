@@ -209,8 +209,11 @@ def test_train_and_eval_cli(tmp_path):
     assert r.returncode == 0, r.stderr
     rows = T.read_throws_csv(out / "throws.csv")
     assert len(rows) == 3 and {x.set for x in rows} == {"hammers"}
-    res = json.loads((out / "results.json").read_text())["result"]
+    saved = json.loads((out / "results.json").read_text())
+    res = saved["result"]
     assert res["per_set"]["hammers"]["steps"] == 3
+    assert saved["config"]["method"] == "residual-physics"
+    assert "split" not in saved["config"] and "predictions" not in saved["config"]  # a simulated task, a method run
     page = (out / "report.html").read_text()
     assert "Table 5.1" in page and "Table 5.2" in page
     method = tmp_path / "scripted.py"
