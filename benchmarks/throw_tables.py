@@ -9,6 +9,7 @@ tables hold the evaluations already in OUT and name the others."""
 
 import argparse
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -74,19 +75,27 @@ def main() -> None:
                 lines.append(f"| thesis: {names.get(m, m)} | " + " | ".join(fmt(v) for v in th) + " |")
         return "\n".join(lines)
 
-    def g(m, c, runs=res):
-        return runs[m]["per_set"][c]["throw_success"] or 0.0
+    def check(name, a, b, c, runs=res):
+        """(name, a's throw success on set c above b's?, the two with their difference in standard errors)."""
+        x, y = runs[a]["per_set"][c], runs[b]["per_set"][c]
+        p, q = (x["throw_success"] or 0.0) / 100, (y["throw_success"] or 0.0) / 100
+        se = math.sqrt(p * (1 - p) / max(x["grasps"], 1) + q * (1 - q) / max(y["grasps"], 1))
+        sd = f"{abs(p - q) / se:.1f} standard errors" if se > 0 else "no spread"
+        return name, p > q, f"{fmt(100 * p)} against {fmt(100 * q)} over {x['grasps']} and {y['grasps']} throws, {sd}"
 
     checks = []
     if {"residual-physics", "physics-only"} <= set(res):
-        checks += [("residual-physics above physics-only on rods", g("residual-physics", "rods") > g("physics-only", "rods")),
-                   ("... and on hammers", g("residual-physics", "hammers") > g("physics-only", "hammers"))]
+        checks += [check("residual-physics above physics-only on rods", "residual-physics", "physics-only", "rods"),
+                   check("... and on hammers", "residual-physics", "physics-only", "hammers")]
     if {"regression-pop", "regression"} <= set(res):
-        checks.append(("regression-PoP above regression (seen)", g("regression-pop", "seen") > g("regression", "seen")))
+        checks.append(check("regression-PoP above regression (seen)", "regression-pop", "regression", "seen"))
     if {"residual-physics-drag", "physics-only"} <= set(drag):
-        checks.append(("with drag (ours), residual-physics-drag above physics-only (seen)",
-                       g("residual-physics-drag", "seen", drag) > g("physics-only", "seen", drag)))
-    tested = sorted({s["steps"] for runs in (res, uns, drag) for r in runs.values() for s in r["per_set"].values()})
+        checks.append(check("with drag (ours), residual-physics-drag above physics-only (seen)",
+                            "residual-physics-drag", "physics-only", "seen", drag))
+
+    def steps_of(runs):
+        return "/".join(map(str, sorted({s["steps"] for r in runs.values() for s in r["per_set"].values()}))) or "no"
+
     notes = []
     if unfinished:
         notes.append("Not trained to the end yet (steps so far): "
@@ -106,16 +115,17 @@ def main() -> None:
                        + [f"| {m} | {fmt(r['overall']['throw_success'])} | "
                           + " / ".join(fmt(v) for v in ref.TABLE_5_5[names.get(m, m)]) + " |" for m, r in uns.items()])
         text = (f"Every policy trained {'/'.join(sorted(set(map(str, trained.values()))))} steps (the seen objects "
-                f"mixed, the training boxes, seed 0; the thesis trained 15,000), then {'/'.join(map(str, tested))} "
+                f"mixed, the training boxes, seed 0; the thesis trained 15,000), then {steps_of(res)} "
                 f"test steps per object set (`python benchmarks/throw_tables.py OUT --steps {a.steps} --readme`).\n\n"
                 f"Throwing success, % (Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\nGrasping success, % (Table 5.2):\n\n"
-                f"{table('grasp_success', ref.TABLE_5_2)}\n\nThrowing to the unseen box locations, seen objects, % "
-                f"(Table 5.5):\n\n{un}\n\nWith air drag (beyond the original simulation; throwing success, %):\n\n"
+                f"{table('grasp_success', ref.TABLE_5_2)}\n\nThrowing to the unseen box locations, seen objects, {steps_of(uns)} test steps, % "
+                f"(Table 5.5):\n\n{un}\n\nWith air drag (beyond the original simulation; {steps_of(drag)} test "
+                f"steps per set; throwing success, %):\n\n"
                 + "\n".join(["| method | balls | seen |", "|---|---|---|"]
                             + [f"| {m} | {fmt(r['per_set']['balls']['throw_success'])} | "
                                f"{fmt(r['per_set']['seen']['throw_success'])} |" for m, r in drag.items()])
                 + "\n\nThe thesis's directions: "
-                + "; ".join(f"{n}: {'yes' if ok else 'no'}" for n, ok in checks)
+                + "; ".join(f"{n}: {'yes' if ok else 'no'} ({d})" for n, ok, d in checks)
                 + ".\n\n" + "".join(n + "\n\n" for n in notes)
                 + "Learning curves: `benchmarks/figures/throw-learning-curves.png`.")
         readme.update("throw-tables", text)
