@@ -56,9 +56,11 @@ def run_method(method, sets: list[str], boxes: str, steps: int, seed: int, drag:
 
     rows: list[T.ThrowRow] = []
     points: dict[str, list] = {}
-    for k, s in enumerate(sets):
+    for s in sets:
         env = TossEnv(TossConfig(objects=s, boxes=boxes, drag=drag))
-        set_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
+        # from the set's place among all sets, not in this run's list: a set's steps are the same whichever
+        # other sets are evaluated beside it
+        set_seed = int(np.random.SeedSequence([seed, SETS.index(s)]).generate_state(1)[0])
         obs, _ = env.reset(seed=set_seed)
         call(method, "reset", f"set {s}", {"objects": s, "boxes": boxes, "seed": set_seed})
         for step in track(range(steps), total=steps, description=f"throw {method.name} {s}", unit="steps"):

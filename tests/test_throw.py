@@ -193,6 +193,9 @@ def test_same_seed_same_outcomes():
     key = lambda rows: [tuple(None if isinstance(v, float) and math.isnan(v) else v for v in vars(r).values())  # noqa: E731
                         for r in rows]
     assert key(a) == key(b) and len(a) == 4 and any(r.grasp_success for r in a)
+    # a set's steps do not depend on the other sets evaluated beside it
+    c, _ = run_method(ns["Scripted"](), ["balls", "cubes"], "train", 4, 3, False)
+    assert key([r for r in c if r.set == "cubes"]) == key(a) and key([r for r in c if r.set == "balls"]) != key(a)
 
 
 def test_train_and_eval_cli(tmp_path):
