@@ -111,9 +111,9 @@ def _evaluate_into(task, a, method, out):
 
     label = method.name if method else Path(a.predictions).name
     t0 = time.perf_counter()
-    dataset = a.dataset if getattr(task, "simulated", False) else str(Path(a.dataset).resolve())
-    meta = {"task": a.task, "dataset": dataset}
-    if not getattr(task, "simulated", False):  # a simulated task's episodes are its environment's, not a split's
+    simulated = getattr(task, "simulated", False)
+    meta = {"task": a.task, "dataset": a.dataset if simulated else str(Path(a.dataset).resolve())}
+    if not simulated:  # a simulated task's episodes are its environment's, not a split's
         meta["split"] = a.split
     meta["method"] = label
     if a.predictions:
