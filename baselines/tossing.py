@@ -346,7 +346,8 @@ def train(name: str, out: str | Path, steps: int, cfg: TossNetConfig | None = No
     manifest = {"steps": n, "wall_s": round(wall0 + time.perf_counter() - t0, 1),
                 "steps_per_hour": round(3600 * (n - start) / max(time.perf_counter() - t0, 1e-9), 1) if n > start else None,
                 "final_grasp_success": float(curves["grasp_success"][-1]) if n else None,
-                "final_throw_success": float(curves["throw_success"][-1]) if n else None,
+                "final_throw_success": float(curves["throw_success"][-1])
+                if n and np.isfinite(curves["throw_success"][-1]) else None,
                 "seed": cfg.seed, "environment": env.cfg.to_json()}
     save_checkpoint(out, name, cfg.to_json(), agent.net.state_dict(), manifest)
     return manifest

@@ -6,13 +6,14 @@
   duration, with the primitives' durations we assume (`GRASP_S` per step, `THROW_S` more per throw: the
   simulator runs the motions faster than a UR5, so these stand for the real arm's cycle);
 - training curves: grasp success over the last 1,000 grasp attempts and throw success over the last 1,000
-  throws, weighted by i/j before j attempts (eval/curves.py)."""
+  throws (steps whose grasp succeeded), each the plain rate among those attempts made so far, as TossingBot's
+  curves are (eval/curves.py `rate_over_last`; NaN before the first attempt)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .curves import success_over_last
+from .curves import rate_over_last
 
 GRASP_S = 3.0
 THROW_S = 2.5
@@ -44,5 +45,5 @@ def training_curves(rows, interval: int = INTERVAL) -> dict[str, np.ndarray]:
     ts = np.array([bool(get(r, "throw_success")) for r in rows], bool)
     n = len(rows)
     throws = np.flatnonzero(gs)
-    return {"grasp_success": success_over_last(np.arange(n), gs.astype(np.int64), n, interval),
-            "throw_success": success_over_last(throws, ts[throws].astype(np.int64), n, interval)}
+    return {"grasp_success": rate_over_last(np.arange(n), gs.astype(np.int64), n, interval),
+            "throw_success": rate_over_last(throws, ts[throws].astype(np.int64), n, interval)}

@@ -206,6 +206,55 @@ def test_grasp_and_push_primitives(env):
         assert info["changed"] and reward == 0.5
 
 
+def test_a_grasp_closing_on_nothing_over_a_packed_pair_leaves_it_and_the_same_grasp_takes_a_lone_block(env):
+    """The gripper's guarded descent lands on the pair (10 cm wide: more than the 8.5 cm opening), backs off and
+    closes just clear of its top: the heightmap changes by less than the push threshold. The same grasp over one
+    block of the pair, alone, lifts it."""
+    from generators.envs.push_grasp import world_to_pixel
+
+    pair = []
+    for y in (-0.0255, 0.0255):  # two 100 x 50 x 25 mm cuboids side by side, long sides touching
+        T = np.eye(4)
+        T[:3, 3] = [-0.5, y, 0.0126]
+        pair.append({"mesh": "3.obj", "pose": T.tolist()})
+    obs, _ = env.reset(seed=0, options={"objects": pair})
+    before = obs["depth"].copy()
+    _, reward, _, _, info = env.step((1, 4, *world_to_pixel(-0.5, 0.0)))  # closing along y, across both
+    assert not info["grasp_success"] and reward == 0.0 and info["objects_left"] == 2
+    assert info["change_value"] < env.cfg.change_px and not info["changed"]
+    assert np.abs(env.obs["depth"] - before).max() < 0.03
+    env.reset(seed=0, options={"objects": pair[:1]})
+    _, reward, _, _, info = env.step((1, 4, *world_to_pixel(-0.5, -0.0255)))
+    assert info["grasp_success"] and reward == 1.0 and info["objects_left"] == 0
+
+
+def test_ideal_grasps_on_isolated_blocks_succeed(env):
+    rng = np.random.default_rng(0)
+    from scipy.spatial.transform import Rotation
+
+    for mesh in vpg.BLOCK_MESHES:
+        T = np.eye(4)
+        T[:3, :3] = Rotation.from_euler("xyz", rng.uniform(0, 2 * np.pi, 3)).as_matrix()
+        T[:3, 3] = [-0.5, 0.0, 0.1]
+        env.reset(seed=0, options={"objects": [{"mesh": mesh, "pose": T.tolist()}]})
+        _, _, _, _, info = env.step(env.ideal_grasp(0))
+        assert info["grasp_success"], mesh
+
+
+def test_random_scenes_keep_every_block_inside_the_workspace(env):
+    (x0, x1), (y0, y1), _ = vpg.WORKSPACE_M
+    redrops = 0
+    for seed in range(20):
+        _, info = env.reset(seed=seed, options={"n_objects": 30})
+        assert info["objects_left"] == 30
+        for e in env.objects:
+            assert env._inside(e), (seed, e.get_name())
+            p = e.get_pose().p
+            assert x0 <= p[0] <= x1 and y0 <= p[1] <= y1
+        redrops += info["redrops"]
+    assert redrops > 0  # 30 blocks do knock some out: the re-drop is exercised
+
+
 SCRIPTED = """
 import numpy as np
 

@@ -75,10 +75,16 @@ def test_metrics_on_a_hand_written_log():
     none = m.summarize(rows_of([("rods", [(False, 0, -1)] * 3)]))
     assert none["grasp_success"] == 0.0 and none["throw_success"] is None and none["mpph"] == 0.0
     c = m.training_curves(log[:4], interval=2)
-    # grasp success over the last 2 attempts before step s, / min(2, max(s, 1)), x s/2 while s < 2
-    assert c["grasp_success"] == pytest.approx([0, 0.5, 1.0, 0.5])
-    # throws at steps 0, 1, 3: successes 1, 0, (1)
-    assert c["throw_success"] == pytest.approx([0, 0.5, 0.5, 0.5])
+    # grasp success among the last 2 attempts made up to step s (every step an attempt)
+    assert c["grasp_success"] == pytest.approx([1.0, 1.0, 0.5, 0.5])
+    # throws at steps 0, 1, 3: successes 1, 0, 1
+    assert c["throw_success"] == pytest.approx([1.0, 0.5, 0.5, 0.5])
+
+
+def test_throw_curve_of_a_log_where_every_throw_lands_is_one_from_the_first_throw():
+    steps = [(False, 0, -1)] * 5 + [(True, 2, 2), (False, 1, -1), (True, 4, 4)] * 600
+    c = m.training_curves(rows_of([("seen", steps)]), interval=1000)["throw_success"]
+    assert np.isnan(c[:5]).all() and (c[5:] == 1.0).all()
 
 
 def test_throws_csv_round_trip_and_bad_rows(tmp_path):
@@ -138,6 +144,53 @@ def test_off_centre_hammer_and_drag_change_the_flight(env):
     drag = env.launch("ball", DOWN, np.eye(4), v, drag=True)
     u = (tgt[:2] - T.release_point(tgt)[:2]) / np.linalg.norm(tgt[:2] - T.release_point(tgt)[:2])
     assert (np.array(free["landing"][:2]) - np.array(drag["landing"][:2])) @ u > 0.005  # short of it
+
+
+def _lone(objects: str, release: str = "fingers", seed: int = 0):
+    from generators.envs.toss import TossConfig, TossEnv
+
+    env = TossEnv(TossConfig(objects=objects, release=release))
+    obs, _ = env.reset(seed=seed, options={"n_copies": 1})
+    return env, obs
+
+
+def test_a_ball_grasped_ideally_leaves_the_opening_fingers_at_the_commanded_velocity():
+    """Carried through the swing in the fingers and let go by opening: when it no longer touches them its velocity
+    is the commanded one, turned by gravity over the time the fingers took to let go, within 10 % of the speed;
+    and it lands within 5 cm of the target."""
+    env, obs = _lone("balls")
+    tgt = np.asarray(obs["target"])
+    v = T.ballistic_speed(T.release_point(tgt), tgt)
+    _, reward, _, _, info = env.step((*env.ideal_grasp(0), v))
+    assert info["grasp_success"] and info["separated_after_s"] is not None and info["separated_after_s"] < 0.1
+    expected = T.release_velocity(T.release_point(tgt), tgt, v) + np.array([0, 0, -T.GRAVITY]) * info["separated_after_s"]
+    assert np.linalg.norm(np.array(info["release_velocity"]) - expected) < 0.1 * v
+    assert np.linalg.norm(np.array(info["hand_velocity"]) - T.release_velocity(T.release_point(tgt), tgt, v)) < 0.05 * v
+    assert np.linalg.norm(np.array(info["landing"][:2]) - tgt[:2]) < 0.05 and reward == 1.0
+
+
+def test_a_rod_held_off_its_centre_of_mass_lands_off_the_ideal_point():
+    """With the release simulated, where the fingers hold a rod along its length moves where it lands: held at its
+    centre of mass it lands near the ballistic target, held 4 cm off it measurably further away."""
+    err = {}
+    for off in (0.0, 0.04):
+        env, obs = _lone("rods", seed=2)
+        e = env.objects[0]
+        P = e.get_pose().to_transformation_matrix()
+        r, _, _ = env.ideal_grasp(0)
+        c = P @ np.array([off, 0.0, 0.0, 1.0])
+        tgt = np.asarray(obs["target"])
+        _, _, _, _, info = env.step((r, *env.world_to_pixel(c[0], c[1]), T.ballistic_speed(T.release_point(tgt), tgt)))
+        assert info["grasp_success"] and info["landing"] is not None, off
+        err[off] = float(np.linalg.norm(np.array(info["landing"][:2]) - tgt[:2]))
+    assert err[0.0] < 0.04 and err[0.04] > err[0.0] + 0.03, err
+
+
+def test_ideal_grasps_on_lone_training_objects_succeed():
+    for objects in ("balls", "cubes", "rods", "hammers"):
+        env, _ = _lone(objects, seed=2)
+        _, _, _, _, info = env.step((*env.ideal_grasp(0), 2.0))
+        assert info["grasp_success"], objects
 
 
 def test_scripted_drops_land_in_their_boxes_and_on_the_floor(env):

@@ -16,8 +16,10 @@ appears turned by -t; `heightmap.rotate(img, r)` makes it horizontal); (y, x) a 
   point within the finger width around it (so that it does not start on top of an object: the original's
   "safe" height), and moves `push_length_m` straight along the direction (stopped at the workspace's edge).
 - Grasp: the open gripper comes down centred on the pixel, the fingers closing along the direction, its
-  fingertips `grasp_depth_m` below the surface there (never below 2 cm above the table); it closes with
-  `grip_force_n` per finger and lifts 10 cm. Success: the fingers stopped more than 2 mm apart (an object
+  fingertips `grasp_depth_m` below the surface there (never below `grasp_floor_m`, 1 cm above the table: the
+  original goes 4 cm down with a floor at 2 cm for its grasp point, about half a finger pad above the
+  fingertips), in a guarded descent that stops on the first contact (generators.envs.gripper); it closes with
+  `grip_force_n` per finger at the RG2's speed and lifts 10 cm. Success: the fingers stopped more than 2 mm apart (an object
   between them); the object that rose with the gripper is then taken out of the scene, as the original drops it.
 
 After each action the scene settles and is observed again. Reward as the thesis: 1 for a successful grasp, 0.5 for
@@ -29,7 +31,8 @@ no_change_count; about 10 consecutive actions without change).
 
 Scenes: random drops of `n_objects` toy blocks (the 8 meshes of the original, shelftote.vpg.BLOCK_MESHES, colors
 in the original's palette's order) from 15 cm at random positions at least 10 cm inside the workspace's edges and random
-orientations; or a test case file (`options={"case": path}`), its objects placed as the original placed them, each
+orientations, a block that comes to rest outside the workspace (knocked out by those it fell on) dropped again until
+every block lies inside (`info["redrops"]` after reset says how many drops were repeated); or a test case file (`options={"case": path}`), its objects placed as the original placed them, each
 shifted in the table's plane by up to `case_jitter_m` and turned about the vertical by up to `case_jitter_deg`, drawn
 from the reset seed (the original's runs of a case varied because V-REP's physics did; ours is deterministic, so
 without the jitter a case's runs would be copies of each other; 0 and 0 place the case exactly as written).
@@ -67,8 +70,11 @@ class PushGraspConfig:
     push_clearance_m: float = 0.005
     push_speed_m_s: float = 0.25
     grasp_depth_m: float = 0.03
-    grip_force_n: float = 20.0
+    grasp_floor_m: float = 0.01  # the fingertips never go lower than this above the table
+    grip_force_n: float = 20.0  # per finger (generators.envs.gripper: the RG2's)
     max_opening_m: float = 0.085  # the original's RG2 gripper
+    finger_speed_m_s: float = 0.11
+    descent_force_n: float = 10.0
     lift_m: float = 0.10
     change_px: int = 300  # tau: the original's change threshold, in heightmap pixels
     change_min_m: float = 0.01
@@ -82,11 +88,15 @@ class PushGraspConfig:
     settle_s: float = 1.5
     case_jitter_m: float = 0.001  # a test case's blocks shifted in x and y by up to this much, per reset seed
     case_jitter_deg: float = 1.0  # ... and turned about the vertical by up to this much
+    max_redrops: int = 100  # random scenes: blocks that came to rest outside the workspace, dropped again
 
     def to_json(self) -> dict:
-        return asdict(self)
+        return {**asdict(self), "version": ENV_VERSION}
 
 
+# 2: the gripper of generators.envs.gripper (guarded descent, RG2 force and speed); random scenes re-dropped until
+# every block lies inside the workspace
+ENV_VERSION = 2
 INTRINSICS = Intrinsics(618.62, 618.62, 319.5, 239.5, 640, 480)
 TABLE_HALF_M = (0.5, 0.5, 0.05)
 
@@ -171,32 +181,75 @@ class PushGraspEnv(Tabletop, _Env):
         self.rng = np.random.default_rng(seed)
         self._build()
         self.objects, self.kinds, self.placed = [], [], []
+        self.redrops = 0
         self.case = options.get("case")
         if options.get("objects") is not None:  # placed as given: [{"mesh", "pose" 4x4, "color"}] (as `snapshot`)
             for o in options["objects"]:
                 self._add_block(o["mesh"], np.asarray(o["pose"], np.float64), o.get("color", (0.5, 0.5, 0.5)))
             self._settle(0.5)
+            self._settle(self.cfg.settle_s)
         elif self.case is not None:
             for obj in vpg.read_test_case(self.case):
                 self._add_block(obj.mesh, self._jitter(vpg.mesh_to_world(obj)), obj.color)
             self._settle(0.5)
+            self._settle(self.cfg.settle_s)
         else:
             n = int(options.get("n_objects", self.cfg.n_objects))
-            (x0, x1), (y0, y1), _ = vpg.WORKSPACE_M
-            from scipy.spatial.transform import Rotation
-
-            for k in range(n):
-                mesh = vpg.BLOCK_MESHES[int(self.rng.integers(len(vpg.BLOCK_MESHES)))]
-                T = np.eye(4)
-                T[:3, :3] = Rotation.from_euler("xyz", self.rng.uniform(0, 2 * np.pi, 3)).as_matrix()
-                T[:3, 3] = [self.rng.uniform(x0 + 0.1, x1 - 0.1), self.rng.uniform(y0 + 0.1, y1 - 0.1), 0.15]
-                self._add_block(mesh, T, np.array(vpg.PALETTE[k % len(vpg.PALETTE)]) / 255.0)
-                self._settle(0.4)
-        self._settle(self.cfg.settle_s)
+            if n < 1:
+                raise InputError(None, f"n_objects must be at least 1, got {n}")
+            self.redrops = self._drop_random(n)  # settled, and every block inside
         self.no_change = [0, 0]
         self.steps = 0
         self.obs = self._observe()
-        return self.obs, self._info()
+        return self.obs, {**self._info(), "redrops": self.redrops}
+
+    def _drop_random(self, n: int) -> int:
+        """Drop `n` random blocks (module doc); a block that comes to rest outside the workspace (thrown out by
+        the blocks it fell on) is taken out and dropped again from a new random pose, until every block lies
+        inside (at most `max_redrops` in all, then an error). Returns how many drops were repeated."""
+        from scipy.spatial.transform import Rotation
+
+        (x0, x1), (y0, y1), _ = vpg.WORKSPACE_M
+        queue = []
+        for k in range(n):
+            queue.append((vpg.BLOCK_MESHES[int(self.rng.integers(len(vpg.BLOCK_MESHES)))],
+                          np.array(vpg.PALETTE[k % len(vpg.PALETTE)]) / 255.0))
+        redrops = 0
+        while queue:
+            mesh, color = queue.pop(0)
+            T = np.eye(4)
+            T[:3, :3] = Rotation.from_euler("xyz", self.rng.uniform(0, 2 * np.pi, 3)).as_matrix()
+            T[:3, 3] = [self.rng.uniform(x0 + 0.1, x1 - 0.1), self.rng.uniform(y0 + 0.1, y1 - 0.1), 0.15]
+            self._add_block(mesh, T, color)
+            self._settle(0.4)
+            for i in reversed([i for i, e in enumerate(self.objects) if not self._inside(e)]):
+                # the block just dropped, or one it knocked out: taken out and dropped again
+                self.scene.remove_entity(self.objects.pop(i))
+                m, c = self.kinds.pop(i)
+                self.placed.pop(i)
+                queue.insert(0, (m, np.asarray(c)))
+                redrops += 1
+                if redrops > self.cfg.max_redrops:
+                    raise InputError(None, f"{n} blocks do not fit the workspace: {redrops} drops repeated")
+            if not queue:  # all dropped: at rest, every one still inside?
+                self._settle(self.cfg.settle_s)
+                for i in reversed([i for i, e in enumerate(self.objects) if not self._inside(e)]):
+                    self.scene.remove_entity(self.objects.pop(i))
+                    m, c = self.kinds.pop(i)
+                    self.placed.pop(i)
+                    queue.append((m, np.asarray(c)))
+                    redrops += 1
+        return redrops
+
+    def _inside(self, e) -> bool:
+        """Whether a block's whole footprint lies inside the workspace (its centre at least, and its vertices)."""
+        (x0, x1), (y0, y1), _ = vpg.WORKSPACE_M
+        name = e.get_name().split("-", 2)[-1]
+        v, _ = self._mesh(name)
+        T = e.get_pose().to_transformation_matrix()
+        w = v @ T[:3, :3].T + T[:3, 3]
+        return bool(w[:, 0].min() >= x0 and w[:, 0].max() <= x1 and w[:, 1].min() >= y0 and w[:, 1].max() <= y1
+                    and w[:, 2].min() > -0.01)
 
     def _jitter(self, pose: np.ndarray) -> np.ndarray:
         """`pose` moved in the table's plane by uniform draws of up to `case_jitter_m` in x and y and turned about
@@ -246,25 +299,35 @@ class PushGraspEnv(Tabletop, _Env):
         tip_z = max(self._surface(y, x, half) + cfg.push_clearance_m, cfg.push_clearance_m)
         (x0, x1), (y0, y1), _ = vpg.WORKSPACE_M
         end = np.array([np.clip(p[0] + d[0] * cfg.push_length_m, x0, x1), np.clip(p[1] + d[1] * cfg.push_length_m, y0, y1)])
-        side = np.array([-d[1], d[0]])  # the closed pads' broad side faces the push
-        robot, joints, T = self._place_gripper(p, side, tip_z + 0.1, 0.0)
-        self._move(robot, joints, np.array([0.0, 0.0, 0.1]), 0.3)  # down (the root's z points down)
-        delta = end - p
-        local = np.array([delta @ T[:2, 0], delta @ T[:2, 1]])
-        length = float(np.linalg.norm(delta))
-        self._move(robot, joints, np.array([local[0], local[1], 0.1]), max(length / cfg.push_speed_m_s, DT))
-        self._move(robot, joints, np.array([local[0], local[1], 0.0]), 0.2)
+        length = float(np.linalg.norm(end - p))
+        if length > 0:
+            self.gripper().push(p, (end - p) / length, tip_z, length, cfg.push_speed_m_s)
         self._park()
 
     def grasp(self, rotation: int, y: int, x: int) -> bool:
         t = rotation * 2 * np.pi / N_ROTATIONS
-        tip_z = max(self._surface(y, x) - self.cfg.grasp_depth_m, 0.02)
+        tip_z = max(self._surface(y, x) - self.cfg.grasp_depth_m, self.cfg.grasp_floor_m)
         success, k, _ = self._top_down_grasp(np.array(pixel_to_world(y, x)), np.array([np.cos(t), np.sin(t)]), tip_z)
         if k is not None:  # take out the object between the fingers (the one that rose most)
             self.scene.remove_entity(self.objects.pop(k))
             self.kinds.pop(k)
         self._park()
         return success
+
+    def ideal_grasp(self, k: int) -> tuple[int, int, int, int]:
+        """A hand-placed grasp action of block k: at the centre of its footprint's smallest enclosing rectangle
+        (the blocks' vertices seen from above), closing across the rectangle's narrow side, at the nearest of the
+        16 rotations. The calibration's grasp (benchmarks/calibration.py)."""
+        import cv2
+
+        v, _ = self._mesh(self.kinds[k][0])
+        T = self.objects[k].get_pose().to_transformation_matrix()
+        w = v @ T[:3, :3].T + T[:3, 3]
+        (cx, cy), (a, b), ang = cv2.minAreaRect(w[:, :2].astype(np.float32))
+        u = np.array([np.cos(np.deg2rad(ang)), np.sin(np.deg2rad(ang))])  # along the side of length a
+        d = u if a < b else np.array([-u[1], u[0]])
+        t = np.arctan2(d[1], d[0]) % np.pi
+        return (1, int(round(t / (np.pi / 8))) % 8, *world_to_pixel(cx, cy))
 
     # --- step ---------------------------------------------------------------------------------------------------
 

@@ -1,21 +1,24 @@
 """What the tabletop environments share (`PushGrasp-v0`, `Toss-v0`): a SAPIEN scene with a static table under
 a rectangular workspace, a fixed RGB-D camera looking straight down at it, the heightmap observation
 (`shelftote.heightmap`, the order-free rule: each cell's highest point; row = y, column = x, not flipped),
-rigid objects from meshes (collision by their CoACD convex parts), and ManiSkill's floating Panda gripper with a
-top-down parallel-jaw grasp.
+rigid objects from meshes (collision by their CoACD convex parts), and the gripper (`generators.envs.gripper`:
+a guarded, force-limited top-down grasp, a push with the closed fingers, a throw that opens at the release).
 
 A subclass sets `workspace` ((x0, x1), (y0, y1), (z0, z1)) in meters, `pixel_m`, `intrinsics`, `table_half`
 (the table's half size, its top at z = 0 centred under the workspace), `collision_cache` (a folder name under
-the shelftote cache) and `cfg` (with camera_height_m, sensor, max_opening_m, grip_force_n, lift_m)."""
+the shelftote cache) and `cfg` (with camera_height_m, sensor, max_opening_m, grip_force_n, finger_speed_m_s, descent_force_n, lift_m)."""
 
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
 
 from shelftote.constants import PHYSICS_STEP_S as DT
+
+# 1/s: angular damping of the objects at rest on the table or in the bin, for the rolling resistance PhysX does
+# not have (without it a lone ball, rod or cylinder rolls on for ever); a thrown object flies undamped
+ROLLING_DAMPING = 10.0
 
 
 def heightmap_spec(workspace, pixel_m: float):
@@ -113,6 +116,7 @@ class Tabletop:
         b.add_visual_from_file(str(visual_path), material=mat)
         e = b.build(name=name)
         e.set_pose(sapien.Pose(np.asarray(pose, np.float64)))
+        e.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent).set_angular_damping(ROLLING_DAMPING)
         return e
 
     # --- observation ------------------------------------------------------------------------------------------
@@ -152,89 +156,25 @@ class Tabletop:
 
     # --- the gripper ------------------------------------------------------------------------------------------
 
+    def gripper_spec(self):
+        from .gripper import GripperSpec
+
+        c = self.cfg
+        return GripperSpec(max_opening_m=c.max_opening_m, grip_force_n=c.grip_force_n, lift_m=c.lift_m,
+                           descent_force_n=c.descent_force_n, finger_speed_m_s=c.finger_speed_m_s)
+
     def gripper(self):
-        """ManiSkill's floating Panda gripper in this scene (loaded on first use): (articulation, its 8 active
-        joints: x, y, z, rx, ry, rz of the root in the hand's frame, then the two fingers)."""
+        """The gripper in this scene (`generators.envs.gripper.Gripper`), loaded on first use."""
         if self._gripper is None:
-            import importlib.util
+            from .gripper import Gripper
 
-            from generators.affordance_trials import GRIPPER_URDF
-
-            # the asset's place in the mani_skill wheel, without importing mani_skill (and torch with it)
-            pkg = os.path.dirname(importlib.util.find_spec("mani_skill").origin)
-            loader = self.scene.create_urdf_loader()
-            loader.fix_root_link = True
-            robot = loader.load(os.path.join(pkg, GRIPPER_URDF))
-            joints = robot.get_active_joints()
-            for j in joints[:6]:
-                j.set_drive_properties(2e4, 2e3, 300.0)
-            for j in joints[6:]:
-                j.set_limits(np.array([[0.0, self.cfg.max_opening_m / 2]]))
-                j.set_drive_properties(1e3, 1e2, self.cfg.grip_force_n)
-            self._gripper = (robot, joints)
+            self._gripper = Gripper(self.scene, self.gripper_spec(), self._physics_step)
         return self._gripper
 
-    def _place_gripper(self, center_xy, direction, tip_z: float, opening: float):
-        """The hand above (center, tip_z) with fingers closing along `direction`, `opening` apart."""
-        import sapien
-
-        from generators.affordance_trials import TIP_M
-
-        robot, joints = self.gripper()
-        d = np.array([direction[0], direction[1], 0.0])
-        T = np.eye(4)  # panda_hand: z down towards the fingertips, y the closing direction
-        T[:3, 1], T[:3, 2] = d, [0, 0, -1]
-        T[:3, 0] = np.cross(T[:3, 1], T[:3, 2])
-        T[:3, 3] = [center_xy[0], center_xy[1], tip_z + TIP_M]
-        robot.set_root_pose(sapien.Pose(T))
-        q = np.zeros(len(joints))
-        q[6:] = opening / 2
-        robot.set_qpos(q)
-        robot.set_qvel(np.zeros(len(joints)))
-        for j, v in zip(joints, q):
-            j.set_drive_target(float(v))
-        return robot, joints, T
-
     def _park(self) -> None:
-        import sapien
-
         if self._gripper is not None:
-            self._gripper[0].set_root_pose(sapien.Pose([0.0, 2.0, 2.0]))
-            self._gripper[0].set_qvel(np.zeros(len(self._gripper[1])))
-
-    def _move(self, robot, joints, targets: np.ndarray, seconds: float, wait_s: float = 0.3) -> None:
-        """Drive the root's x, y, z (in the hand frame) linearly to `targets` over `seconds`, then until the hand
-        is within 1 mm of them (at most `wait_s` more: an obstacle may stop it)."""
-        start = np.array([float(np.asarray(joints[i].get_drive_target()).reshape(-1)[0]) for i in range(3)])
-        n = max(1, int(seconds / DT))
-        for k in range(n):
-            q = start + (targets - start) * (k + 1) / n
-            for i in range(3):
-                joints[i].set_drive_target(float(q[i]))
-            self._physics_step()
-        for _ in range(int(wait_s / DT)):
-            if np.abs(robot.get_qpos()[:3] - targets).max() < 0.001:
-                break
-            self._physics_step()
+            self._gripper.park()
 
     def _top_down_grasp(self, p_xy, direction, tip_z: float) -> tuple[bool, int | None, float]:
-        """Open gripper down onto (p_xy, tip_z) closing along `direction`, close, lift `cfg.lift_m`. Returns
-        (success: the fingers stopped more than 2 mm apart, the index of the object that rose most or None, how
-        far it rose). The gripper is left holding it (`_park` drops it)."""
-        cfg = self.cfg
-        z_before = [e.get_pose().p[2] for e in self.objects]
-        robot, joints, T = self._place_gripper(p_xy, direction, tip_z + 0.15, cfg.max_opening_m)
-        self._move(robot, joints, np.array([0.0, 0.0, 0.15]), 0.4)
-        for j in joints[6:]:
-            j.set_drive_target(0.0)
-        for _ in range(int(0.4 / DT)):
-            self._physics_step()
-        self._move(robot, joints, np.array([0.0, 0.0, 0.15 - cfg.lift_m]), 0.5)  # up: the root's z points down
-        for _ in range(int(0.15 / DT)):
-            self._physics_step()
-        gap = float(robot.get_qpos()[6:].sum())
-        success = gap > 0.002
-        if not self.objects or not success:
-            return success, None, 0.0
-        rise, k = max((e.get_pose().p[2] - z0, k) for k, (e, z0) in enumerate(zip(self.objects, z_before)))
-        return success, k, float(rise)
+        """`Gripper.top_down_grasp` over this scene's objects; the hand is left holding what it took."""
+        return self.gripper().top_down_grasp(p_xy, direction, tip_z, self.objects)

@@ -14,18 +14,27 @@ heightmap at 5 mm, row = y, column = x), "target_box" (0-11, drawn uniformly bef
 
 Action: (rotation 0-15, y, x, release_speed m/s).
 - Grasp: top-down parallel-jaw at heightmap pixel (y, x), closing along the direction r x 22.5 degrees in the
-  workspace's x-y plane, fingertips `grasp_depth_m` below the surface (at least 1 cm above the bin's floor),
-  close, lift 10 cm; success when the fingers stop more than 2 mm apart with an object risen with them.
-- Throw (after a successful grasp): the gripper carries the object to the release point (c_d = 0.7 m from the
-  base towards the target, c_h = 0.04 m high), keeping the object's pose in the hand as the grasp left it, and
-  releases it moving at `release_speed` at 45 degrees up towards the target. The throw is modelled as the
-  hand's swing about a horizontal axis `swing_radius_m` (0.8 m, about a UR5's reach) up and behind the grasp
-  point (our choice; the thesis gives no arm geometry): the object leaves with the hand's angular velocity, and its centre of mass with the
-  velocity of its point on the swinging hand, so that an object grasped far from its centre of mass flies off
-  the ballistic prediction, as in the thesis. The flight and the landing are simulated; optional quadratic drag
-  (`drag=True`, shelftote.tossing.drag_params). The landing box is where the object comes to rest
+  workspace's x-y plane, fingertips `grasp_depth_m` below the surface (at least 1 cm above the bin's floor), in a
+  guarded descent that stops on the first contact, closing at the RG2's speed and force, lift 10 cm
+  (generators.envs.gripper); success when the fingers stop more than 2 mm apart with an object risen with them.
+- Throw (after a successful grasp), `release="fingers"` (the default): the held object is carried to the start
+  of the swing with its pose in the fingers kept (the arm's transport is placed, not simulated), then swung in
+  the fingers from rest about a horizontal axis `swing_radius_m` (0.8 m, about a UR5's reach; our choice, the
+  thesis gives no arm geometry) up and behind the grasp point over `swing_s`, so that the grasp point passes the
+  release point (c_d = 0.7 m from the base towards the target, c_h = 0.04 m high) moving at `release_speed`
+  45 degrees up towards the target; there the fingers open at their speed while the hand follows through
+  straight on, and the object flies from when it no longer touches them (`Gripper.throw`). The grasp's offset
+  from the centre of mass, the object's turn and slip in the fingers and the opening fingers all shape the
+  flight, as in the original's simulation ("grasping offsets from CoM can significantly change projectile
+  trajectories"); info["release_velocity"] is the velocity it had when it left the fingers,
+  info["separated_after_s"] how long after the release point that was. `release="ideal"` instead launches the
+  object at the release point with the swinging hand's velocities at that instant, no fingers touching it
+  (the calibration's reference: benchmarks/calibration.py). The flight and the landing are simulated; optional
+  quadratic drag (`drag=True`, shelftote.tossing.drag_params). The landing box is where the object comes to rest
   (shelftote.tossing.box_of); the landing point is where its centre of mass came down through the target
   plane (the boxes' top), which is what a throw's label is computed from. The thrown object leaves the scene.
+- Objects in the bin roll against an angular damping (generators.envs.tabletop.ROLLING_DAMPING: PhysX has no
+  rolling resistance, and a lone ball or rod would roll on for ever); in flight they are undamped.
 
 Reward: 1 for a throw into the target box, else 0. The environment never terminates (training is a stream of
 steps); same seed, same scenes, targets and physics."""
@@ -41,7 +50,7 @@ from shelftote.camera import Intrinsics
 from shelftote.constants import N_ROTATIONS, PHYSICS_STEP_S as DT
 from shelftote.errors import InputError
 
-from .tabletop import Tabletop
+from .tabletop import ROLLING_DAMPING, Tabletop
 
 try:
     import gymnasium
@@ -54,6 +63,9 @@ INTRINSICS = Intrinsics(618.62, 618.62, 319.5, 239.5, 640, 480)
 BIN_WALL_HEIGHT_M = 0.12
 BIN_WALL_M = 0.01
 BIN_MARGIN_M = 0.006
+RELEASES = ("fingers", "ideal")
+# 2: the gripper of generators.envs.gripper (guarded descent, RG2 force and speed, the throw swung in the fingers)
+ENV_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -62,21 +74,25 @@ class TossConfig:
     boxes: str = "train"
     drag: bool = False
     grasp_depth_m: float = 0.03
-    grip_force_n: float = 20.0
+    grip_force_n: float = 20.0  # per finger (generators.envs.gripper: the RG2's)
     max_opening_m: float = 0.085
+    finger_speed_m_s: float = 0.11
+    descent_force_n: float = 10.0
     lift_m: float = 0.10
+    release: str = "fingers"  # "fingers": swung in the hand and let go by opening; "ideal": launched as commanded
     swing_radius_m: float = 0.8
+    swing_s: float = 0.25
     camera_height_m: float = 1.2
     sensor: bool = False
     max_flight_s: float = 3.0
     max_failed_grasps: int = 10  # in a row: the bin is dumped and refilled (objects stuck in corners)
 
     def to_json(self) -> dict:
-        return asdict(self)
+        return {**asdict(self), "version": ENV_VERSION}
 
 
 class TossEnv(Tabletop, _Env):
-    """See the module doc. `reset(seed, options={"objects": SET, "boxes": "train"|"unseen"})`,
+    """See the module doc. `reset(seed, options={"objects": SET, "boxes": "train"|"unseen", "n_copies": 12})`,
     `step((rotation, y, x, release_speed))`."""
 
     metadata = {"render_modes": []}
@@ -88,7 +104,7 @@ class TossEnv(Tabletop, _Env):
 
     def __init__(self, config: TossConfig | None = None):
         self.cfg = config or TossConfig()
-        self._check(self.cfg.objects, self.cfg.boxes)
+        self._check(self.cfg.objects, self.cfg.boxes, self.cfg.release)
         self.scene = None
         self.objects: list = []
         self.kinds: list = []
@@ -102,7 +118,9 @@ class TossEnv(Tabletop, _Env):
             self.action_space = spaces.Box(np.array([0, 0, 0, 0], np.float32), np.array([15, H - 1, W - 1, 10], np.float32))
 
     @staticmethod
-    def _check(objects: str, boxes: str) -> None:
+    def _check(objects: str, boxes: str, release: str = "fingers") -> None:
+        if release not in RELEASES:
+            raise InputError(None, f"release must be one of {', '.join(RELEASES)}, got {release!r}")
         if objects not in T.OBJECT_SETS:
             raise InputError(None, f"objects must be one of {', '.join(T.OBJECT_SETS)}, got {objects!r}")
         if boxes not in T.BOXES:
@@ -166,6 +184,7 @@ class TossEnv(Tabletop, _Env):
 
         e = self._object_builder(name, color).build(name=f"obj-{len(self.objects)}-{name}")
         e.set_pose(sapien.Pose(np.asarray(pose, np.float64)))
+        self._body(e).set_angular_damping(ROLLING_DAMPING)  # generators.envs.tabletop
         self.objects.append(e)
         self.kinds.append((name, tuple(float(c) for c in color)))
 
@@ -174,7 +193,7 @@ class TossEnv(Tabletop, _Env):
 
         (x0, x1), (y0, y1), _ = self.workspace
         kinds = T.OBJECT_SETS[self.cfg_objects]
-        for k in range(T.N_COPIES):
+        for k in range(self.n_copies):
             name = kinds[int(self.rng.integers(len(kinds)))]
             P = np.eye(4)
             P[:3, :3] = Rotation.from_euler("xyz", self.rng.uniform(0, 2 * np.pi, 3)).as_matrix()
@@ -182,7 +201,7 @@ class TossEnv(Tabletop, _Env):
                         self.rng.uniform(0.10, 0.25)]
             self._add_object(name, P, self.rng.uniform(0.15, 0.95, 3))
             self._settle(0.25)
-        self._settle(1.0)
+        self._settle(3.0)  # stops early once everything is still
 
     def _in_bin(self, e) -> bool:
         (x0, x1), (y0, y1), _ = self.workspace
@@ -198,7 +217,10 @@ class TossEnv(Tabletop, _Env):
         options = options or {}
         self.cfg_objects = options.get("objects", self.cfg.objects)
         self.cfg_boxes = options.get("boxes", self.cfg.boxes)
+        self.n_copies = int(options.get("n_copies", T.N_COPIES))
         self._check(self.cfg_objects, self.cfg_boxes)
+        if self.n_copies < 1:
+            raise InputError(None, f"n_copies must be at least 1, got {self.n_copies}")
         self.rng = np.random.default_rng(seed)
         self.objects, self.kinds = [], []
         self._build()
@@ -219,12 +241,14 @@ class TossEnv(Tabletop, _Env):
         return {"objects": [{"name": n, "color": list(c), "pose": e.get_pose().to_transformation_matrix().tolist()}
                             for e, (n, c) in zip(self.objects, self.kinds)], "target_box": self.target_box,
                 "steps": self.steps, "failed": self.failed, "objects_set": self.cfg_objects, "boxes": self.cfg_boxes,
+                "n_copies": self.n_copies,
                 "rng": self.rng.bit_generator.state}
 
     def restore(self, snap: dict):
         self.rng = np.random.default_rng()
         self.rng.bit_generator.state = snap["rng"]
         self.cfg_objects, self.cfg_boxes = snap["objects_set"], snap["boxes"]
+        self.n_copies = int(snap.get("n_copies", T.N_COPIES))
         self.objects, self.kinds = [], []
         self._build()
         for o in snap["objects"]:
@@ -269,32 +293,28 @@ class TossEnv(Tabletop, _Env):
         return {"landing": None if landing is None else landing.tolist(), "rest": prev.tolist(),
                 "landed_box": T.box_of(prev, self.cfg_boxes)}
 
-    def _hand_tcp(self):
-        """The grasp point's pose now: the panda_hand link moved along its z to the pads' centre."""
-        from generators.affordance_trials import TIP_M
-
-        robot, _ = self.gripper()
-        hand = next(link for link in robot.get_links() if link.name == "panda_hand")
-        H = hand.get_entity_pose().to_transformation_matrix().astype(np.float64)
-        H[:3, 3] = H[:3, 3] + H[:3, 2] * (TIP_M - 0.0095)  # 0.1034: panda_hand_tcp, the pads' centre
-        return H
+    def _release(self, target: np.ndarray, speed: float) -> tuple[np.ndarray, np.ndarray]:
+        """The release point and the commanded release velocity (45 degrees up towards the target)."""
+        r = T.release_point(target)
+        return r, T.release_velocity(r, target, speed)
 
     def launch(self, name: str, tcp_rotation: np.ndarray, rel: np.ndarray, speed: float, color=(0.8, 0.3, 0.2),
                drag: bool | None = None) -> dict:
-        """Release a `name` object at the release point towards the target at `speed`: the grasp point (TCP) at
-        the release point with orientation `tcp_rotation`, the object at `rel` in the TCP's frame, both moving
-        as the swinging hand (module doc); then `fly`. The object leaves the scene afterwards."""
+        """The ideal release (`release="ideal"`): a `name` object is put at the release point with the grasp point
+        (TCP) there, orientation `tcp_rotation`, the object at `rel` in the TCP's frame, and given the velocities
+        of the swinging hand at that instant (the grasp point moving at `speed` 45 degrees up towards the target,
+        the hand turning about the swing's axis); then `fly`. No fingers touch it. The object leaves the scene
+        afterwards."""
         import sapien
 
         target = T.target_point(self.cfg_boxes, self.target_box)
-        r = T.release_point(target)
+        r, v = self._release(target, speed)
         H = np.eye(4)
         H[:3, :3] = tcp_rotation
         H[:3, 3] = r
         P = H @ rel
         e = self._object_builder(name, color).build(name=f"thrown-{name}")
         e.set_pose(sapien.Pose(P))
-        v = T.release_velocity(r, target, speed)
         u = v / np.linalg.norm(v)
         n = np.array([-u[0] * u[2], -u[1] * u[2], u[0] ** 2 + u[1] ** 2])  # in the throwing plane, up, across v
         n /= np.linalg.norm(n)
@@ -307,21 +327,68 @@ class TossEnv(Tabletop, _Env):
         rb.set_linear_velocity((v + np.cross(w, c - r)).astype(np.float32))
         rb.set_angular_velocity(w.astype(np.float32))
         out = self.fly(e, name, float(target[2]), self.cfg.drag if drag is None else drag)
+        out["release_velocity"] = (v + np.cross(w, c - r)).tolist()
+        self.scene.remove_entity(e)
+        return out
+
+    def swing(self, e, name: str, rel: np.ndarray, speed: float, drag: bool | None = None) -> dict:
+        """The simulated release (`release="fingers"`): the held object `e` (a `name`, its pose `rel` in the grasp point's
+        frame) carried by the gripper through the swing and let go by opening at the release point
+        (`Gripper.throw`), then `fly`. The object leaves the scene afterwards."""
+        target = T.target_point(self.cfg_boxes, self.target_box)
+        r, v = self._release(target, speed)
+        H = self.gripper().tcp()
+        H[:3, 3] = r
+        out = self.gripper().throw(e, rel, H, v, self.cfg.swing_radius_m, self.cfg.swing_s)
+        out.update(self.fly(e, name, float(target[2]), self.cfg.drag if drag is None else drag))
         self.scene.remove_entity(e)
         return out
 
     def throw(self, k: int, speed: float) -> dict:
-        """Throw the held object k: its pose in the hand as the grasp left it, released by `launch`."""
-        H = self._hand_tcp()
+        """Throw the held object k, its pose in the hand as the grasp left it: swung and let go by the fingers
+        (`swing`), or released ideally (`launch`), as `release` says."""
+        H = self.gripper().tcp()
         e = self.objects[k]
         rel = np.linalg.inv(H) @ e.get_pose().to_transformation_matrix().astype(np.float64)
         name, color = self.kinds[k]
-        self.scene.remove_entity(self.objects.pop(k))
+        self.objects.pop(k)
         self.kinds.pop(k)
-        self._park()
-        out = self.launch(name, H[:3, :3], rel, speed, color)
+        if self.cfg.release == "ideal":
+            self.scene.remove_entity(e)
+            self._park()
+            out = self.launch(name, H[:3, :3], rel, speed, color)
+        else:
+            out = self.swing(e, name, rel, speed)
         out["grasp_point"] = np.linalg.inv(rel)[:3, 3].tolist()  # the grasp point in the object's frame
+        v = out.get("release_velocity")
+        out["actual_release_speed"] = float(np.linalg.norm(v)) if v is not None else float("nan")
         return out
+
+    def ideal_grasp(self, k: int | None = None) -> tuple[int, int, int]:
+        """A hand-placed grasp (rotation, y, x) of object k (default: the one whose centre of mass is highest):
+        top-down at its centre of mass (for a handle with a head, the hammer's and the mallet's, on the handle
+        nearest the centre of mass and 2 cm clear of the head), closing along whichever of its two thin axes
+        (local y, z: across a rod's or a handle's axis) lies most horizontal. The calibration's grasp
+        (benchmarks/calibration.py)."""
+        if k is None:
+            k = int(np.argmax([self._com(e)[2] for e in self.objects]))
+        e = self.objects[k]
+        P = e.get_pose().to_transformation_matrix()
+        R = P[:3, :3]
+        axis = min((R[:, 1], R[:, 2]), key=lambda a: abs(a[2]))
+        t = np.arctan2(axis[1], axis[0]) % np.pi
+        local = np.linalg.inv(P) @ np.append(self._com(e), 1.0)
+        parts = T.OBJECTS[self.kinds[k][0]]
+        handle = parts[0]
+        heads = [p for p in parts[1:] if handle.kind == "cylinder" and min(p.size[:2]) > handle.size[0]]
+        if heads:
+            start = min(p.offset[0] - (p.size[0] if p.kind == "box" else p.size[1]) for p in heads)
+            local[:3] = [min(local[0], start - 0.02), 0.0, 0.0]
+        c = P @ local
+        return (int(round(t / (np.pi / 8))) % 8, *self.world_to_pixel(c[0], c[1]))
+
+    def _com(self, e) -> np.ndarray:
+        return np.asarray((e.get_pose() * self._body(e).get_cmass_local_pose()).p, np.float64)
 
     # --- step ---------------------------------------------------------------------------------------------------
 
