@@ -13,9 +13,11 @@ learned policy:
    commanded direction and across it (target: the 10 cm push moves it 10 +- 1 cm less the 1.3 cm before contact);
 4. ideal grasps on each isolated throwing object (Toss-v0 with one object in the bin, `TossEnv.ideal_grasp`):
    success per object (target >= 95 %);
-5. throws at the ballistic speed after ideal grasps in a full bin, per object set, with the object swung in the
-   fingers and let go by opening (`release="fingers"`) beside the ideal launch (`release="ideal"`): the
-   thesis's simulation, physics-only: balls 98.6, cubes 83.5, rods 77.2, hammers 70.4 %.
+5. throws at the ballistic speed after hand-placed grasps in a full bin, per object set, with the object swung
+   in the fingers and let go by opening (`release="fingers"`) beside the ideal launch (`release="ideal"`);
+   the grasps at the centre of mass, and spread along the object's length (uniform within +-5 cm of it on the
+   rods and hammers, as a learned grasping policy spreads them): physics-only throws. The thesis's simulation,
+   physics-only (its learned grasps): balls 98.6, cubes 83.5, rods 77.2, hammers 70.4 %.
 
 The inputs: the vpg2018 blocks and test cases (SHELFTOTE_VPG_DATA or the download; their sha256 is printed) and
 the seeds 0..N-1. Run: python benchmarks/calibration.py [--trials N] [--throws N] [--readme]"""
@@ -139,25 +141,28 @@ def oracle_throws(steps: int) -> dict:
     from shelftote import tossing as T
 
     out = {}
-    for release in ("fingers", "ideal"):
-        for objects in ("balls", "cubes", "rods", "hammers"):
-            env = TossEnv(TossConfig(objects=objects, release=release))
-            obs, _ = env.reset(seed=0)
-            grasps = hits = 0
-            speeds = []
-            for _ in range(steps):
-                r, y, x = env.ideal_grasp()
-                tgt = np.asarray(obs["target"])
-                v = T.ballistic_speed(T.release_point(tgt), tgt)
-                obs, reward, _, _, info = env.step((r, y, x, v))
-                if info["grasp_success"]:
-                    grasps += 1
-                    hits += int(reward)
-                    speeds.append(info["actual_release_speed"] / v)
-            out[f"{release}/{objects}"] = {"steps": steps, "grasps": grasps, "throws_in_box": hits,
-                                           "release_speed_ratio": float(np.median(speeds)) if speeds else None}
-            print(f"  {release} release, {objects}: {hits}/{grasps} throws in the box "
-                  f"({grasps}/{steps} grasps)", flush=True)
+    for spread in (0.0, 0.05):
+        for release in ("fingers", "ideal"):
+            for objects in ("balls", "cubes", "rods", "hammers"):
+                env = TossEnv(TossConfig(objects=objects, release=release))
+                obs, _ = env.reset(seed=0)
+                rng = np.random.default_rng(1)
+                grasps = hits = 0
+                speeds = []
+                for _ in range(steps):
+                    along = rng.uniform(-spread, spread) if objects in ("rods", "hammers") else 0.0
+                    r, y, x = env.ideal_grasp(along_m=along)
+                    tgt = np.asarray(obs["target"])
+                    v = T.ballistic_speed(T.release_point(tgt), tgt)
+                    obs, reward, _, _, info = env.step((r, y, x, v))
+                    if info["grasp_success"]:
+                        grasps += 1
+                        hits += int(reward)
+                        speeds.append(info["actual_release_speed"] / v)
+                out[f"{spread}/{release}/{objects}"] = {"steps": steps, "grasps": grasps, "throws_in_box": hits,
+                                                        "release_speed_ratio": float(np.median(speeds)) if speeds else None}
+                print(f"  grasps spread {spread * 100:.0f} cm, {release} release, {objects}: {hits}/{grasps} throws "
+                      f"in the box ({grasps}/{steps} grasps)", flush=True)
     return out
 
 
@@ -194,19 +199,23 @@ def readme_block(r: dict, args) -> str:
     lines.append("")
     lines.append("Ideal grasps, isolated throwing objects (target >= 95 %): " + ", ".join(
         f"{k} {v['successes']}/{v['grasps']}" for k, v in t.items()) + ".")
-    lines += ["", f"Throws at the ballistic speed after ideal grasps in a full bin ({args.throws} steps per set; "
-              "throws into the target box / grasps, %):", "",
-              "| release | balls | cubes | rods | hammers |", "|---|---|---|---|---|"]
+    lines += ["", f"Physics-only throws (the ballistic speed) after hand-placed grasps in a full bin ({args.throws} "
+              "steps per set; throws into the target box / grasps, %; the grasps at the centre of mass, or spread "
+              "uniformly within 5 cm of it along the rods and hammers):", "",
+              "| grasps | release | balls | cubes | rods | hammers |", "|---|---|---|---|---|---|"]
     o = r["oracle_throws"]
-    for rel, label in (("fingers", "swung in the fingers, let go by opening"), ("ideal", "ideal launch")):
-        lines.append(f"| {label} | " + " | ".join(
-            pct(o[f"{rel}/{s}"]["throws_in_box"], o[f"{rel}/{s}"]["grasps"]) for s in THESIS_PHYSICS_ONLY) + " |")
-    lines.append("| thesis: physics-only (its simulation) | " + " | ".join(str(v) for v in THESIS_PHYSICS_ONLY.values())
-                 + " |")
-    ratio = [o[f"fingers/{s}"]["release_speed_ratio"] for s in THESIS_PHYSICS_ONLY]
-    lines += ["", "Median speed at separation from the fingers over the commanded release speed: " + ", ".join(
-        f"{s} {x:.2f}" for s, x in zip(THESIS_PHYSICS_ONLY, ratio) if x is not None) + " (gravity acts between "
-        "the release point and the moment the opening fingers no longer touch the object)."]
+    for spread, glabel in (("0.0", "at the centre of mass"), ("0.05", "spread along the object")):
+        for rel, label in (("fingers", "swung in the fingers, let go by opening"), ("ideal", "ideal launch")):
+            lines.append(f"| {glabel} | {label} | " + " | ".join(
+                pct(o[f"{spread}/{rel}/{s}"]["throws_in_box"], o[f"{spread}/{rel}/{s}"]["grasps"])
+                for s in THESIS_PHYSICS_ONLY) + " |")
+    lines.append("| thesis: physics-only, its learned grasps | its simulation | "
+                 + " | ".join(str(v) for v in THESIS_PHYSICS_ONLY.values()) + " |")
+    ratio = [o[f"0.0/fingers/{s}"]["release_speed_ratio"] for s in THESIS_PHYSICS_ONLY]
+    lines += ["", "Median speed when the object left the fingers over the commanded release speed (grasps at the "
+              "centre of mass): " + ", ".join(f"{s} {x:.2f}" for s, x in zip(THESIS_PHYSICS_ONLY, ratio)
+                                            if x is not None)
+              + " (gravity acts from the release point until the opening fingers let go)."]
     return "\n".join(lines) + "\n"
 
 

@@ -44,7 +44,9 @@ def main() -> None:
     a = p.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    steps, curves, unfinished = {}, {}, {}
+    from generators.envs.push_grasp import ENV_VERSION
+
+    steps, curves, unfinished, env_version = {}, {}, {}, {}
     for m in ORDER:
         folder = default_checkpoint(m).parent
         rows = []
@@ -54,7 +56,9 @@ def main() -> None:
         if not (folder / "manifest.json").is_file():
             unfinished[m] = len(rows)
             continue
-        steps[m] = json.loads((folder / "manifest.json").read_text())["steps"]
+        manifest = json.loads((folder / "manifest.json").read_text())
+        steps[m] = manifest["steps"]
+        env_version[m] = manifest.get("environment", {}).get("version", 1)
         curves[m] = training_curves([r["primitive"] for r in rows], [r["grasp_success"] == "1" for r in rows])
     trained = [m for m in ORDER if m in steps]
     (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
@@ -73,26 +77,52 @@ def main() -> None:
         return "no runs" if not n else f"{n[0]} run{'s' if n[0] > 1 else ''}" if len(n) == 1 else \
             f"{n[0]}-{n[-1]} runs"
 
-    def table(results, thesis):
-        lines = ["| method | " + " | ".join(ref.PUSH_GRASP_TITLES[c] for c in cols) + " | thesis |", "|---" * 5 + "|"]
+    def label(m: str) -> str:
+        v = env_version[m]
+        return m if v == ENV_VERSION else f"{m} (trained in environment version {v})"
+
+    def case_mean(r: dict, c: str):
+        """The thesis's way: each case's rate, averaged over the cases where it is defined."""
+        vals = [v[c] for v in r.get("per_case", {}).values() if v.get(c) is not None]
+        return sum(vals) / len(vals) if vals else None
+
+    def table(results, thesis, means: bool = False):
+        head = "| method | " + " | ".join(ref.PUSH_GRASP_TITLES[c] for c in cols)
+        if means:
+            head += " | " + " | ".join(f"{ref.PUSH_GRASP_TITLES[c]}, mean over cases" for c in cols)
+        lines = [head + " | thesis |", "|---" * (5 + (3 if means else 0)) + "|"]
         for m, r in results.items():
             th = thesis.get(THESIS_NAMES.get(m, ""))
-            lines.append(f"| {m} | " + " | ".join(fmt(r.get(c)) for c in cols) + " | "
+            cells = [fmt(r.get(c)) for c in cols] + ([fmt(case_mean(r, c)) for c in cols] if means else [])
+            lines.append(f"| {label(m)} | " + " | ".join(cells) + " | "
                          + (" / ".join(fmt(v) for v in th) if th else "—") + " |")
         return "\n".join(lines)
+
+    def direction(name: str, a: str, b: str, results: dict, c: str = "completion") -> str:
+        """`a` above `b` on `c` (a rate over runs): both rates, their runs, and the difference in standard
+        errors of the difference of two proportions."""
+        ra, rb = results[a], results[b]
+        pa, pb = (ra.get(c) or 0.0) / 100, (rb.get(c) or 0.0) / 100
+        na, nb = ra["runs"], rb["runs"]
+        se = ((pa * (1 - pa)) / na + (pb * (1 - pb)) / nb) ** 0.5 if na and nb else 0.0
+        z = (pa - pb) / se if se else float("inf") if pa > pb else 0.0
+        return (f"{name}: {'yes' if pa > pb else 'no'} ({100 * pa:.1f} against {100 * pb:.1f} over {na} and {nb} "
+                f"runs, {abs(z):.1f} standard errors)")
 
     n_steps = sorted(set(steps.values()))
     summary = {"steps": steps, "unfinished_training": unfinished, "not_evaluated": missing,
                "challenging": {m: {c: r.get(c) for c in cols} for m, r in chall.items()},
                "random-30": {m: {c: r.get(c) for c in cols} for m, r in rand.items()}}
     print(json.dumps(summary))
-    g = lambda m, c: chall[m].get(c) or 0.0  # noqa: E731
     checks = []
     if {"vpg", "grasp-only"} <= set(chall):
-        checks.append(("VPG above grasp-only on completion", g("vpg", "completion") > g("grasp-only", "completion")))
+        checks.append(direction("VPG above grasp-only on completion", "vpg", "grasp-only", chall))
     if {"vpg", "vpg-myopic"} <= set(chall):
-        checks.append(("VPG-myopic below VPG on action efficiency", g("vpg-myopic", "action_efficiency")
-                       < g("vpg", "action_efficiency")))
+        g = lambda m, c: chall[m].get(c) or 0.0  # noqa: E731
+        checks.append(f"VPG-myopic below VPG on action efficiency: "
+                      f"{'yes' if g('vpg-myopic', 'action_efficiency') < g('vpg', 'action_efficiency') else 'no'} "
+                      f"({fmt(g('vpg-myopic', 'action_efficiency'))} against {fmt(g('vpg', 'action_efficiency'))}, "
+                      "averaged over completed runs)")
     notes = []
     if unfinished:
         notes.append("Not trained to the end yet (steps so far): "
@@ -104,13 +134,15 @@ def main() -> None:
         import readme
 
         text = (f"Every policy trained {'/'.join(map(str, n_steps))} steps (random scenes of 10 blocks, seed 0), "
-                f"evaluated with test-time learning (`python benchmarks/push_grasp_tables.py OUT --runs {a.runs} "
+                f"evaluated in environment version {ENV_VERSION}, "
+                f"with test-time learning (`python benchmarks/push_grasp_tables.py OUT --runs {a.runs} "
                 f"--runs30 {a.runs30} --readme`). Thesis numbers: completion / grasp success / action efficiency.\n\n"
                 + f"11 challenging arrangements, {runs_of(chall)} each, every run's blocks placed with its own "
                 "seeded jitter (up to 1 mm and 1 degree; Table 4.2):"
-                + f"\n\n{table(chall, ref.TABLE_4_2)}\n\n"
+                + " pooled over the runs, and the mean over the cases of each case's rate (the thesis's way)"
+                + f"\n\n{table(chall, ref.TABLE_4_2, means=True)}\n\n"
                 f"30 random blocks, {runs_of(rand)} (Table 4.1):\n\n{table(rand, ref.TABLE_4_1)}\n\n"
-                "The thesis's directions: " + "; ".join(f"{name}: {'yes' if ok else 'no'}" for name, ok in checks)
+                "The thesis's directions: " + "; ".join(checks)
                 + ".\n\n" + "".join(n + "\n\n" for n in notes)
                 + "Learning curves: `benchmarks/figures/push-grasp-learning-curves.png`.")
         readme.update("push-grasp-tables", text)

@@ -41,14 +41,18 @@ def main() -> None:
     a = p.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    trained, curves, unfinished = {}, {}, {}
+    from generators.envs.toss import ENV_VERSION
+
+    trained, curves, unfinished, env_version = {}, {}, {}, {}
     for m in ORDER + ["residual-physics-drag"]:
         folder = default_checkpoint(m).parent
         if not (folder / "manifest.json").is_file():
             ck = folder / "training.json"
             unfinished[m] = len(json.loads(ck.read_text())["rows"]) if ck.is_file() else 0
             continue
-        trained[m] = json.loads((folder / "manifest.json").read_text())["steps"]
+        manifest = json.loads((folder / "manifest.json").read_text())
+        trained[m] = manifest["steps"]
+        env_version[m] = manifest.get("environment", {}).get("version", 1)
         log = json.loads((folder / "training.json").read_text())
         rows = [dict(zip(log["fields"], r)) for r in log["rows"]]
         curves[m] = training_curves(rows)
@@ -66,10 +70,14 @@ def main() -> None:
     cols = ref.THROW_COLUMNS
     names = {"regression-pop": "regression-PoP"}
 
+    def label(m: str) -> str:
+        v = env_version[m]
+        return m if v == ENV_VERSION else f"{m} (trained in environment version {v})"
+
     def table(key, thesis):
         lines = ["| method | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
         for m, r in res.items():
-            lines.append(f"| {m} | " + " | ".join(fmt(r["per_set"].get(c, {}).get(key)) for c in cols) + " |")
+            lines.append(f"| {label(m)} | " + " | ".join(fmt(r["per_set"].get(c, {}).get(key)) for c in cols) + " |")
             th = thesis.get(names.get(m, m))
             if th:
                 lines.append(f"| thesis: {names.get(m, m)} | " + " | ".join(fmt(v) for v in th) + " |")
@@ -112,17 +120,18 @@ def main() -> None:
         import readme
 
         un = "\n".join(["| method | ours (sim) | thesis (sim / real) |", "|---|---|---|"]
-                       + [f"| {m} | {fmt(r['overall']['throw_success'])} | "
+                       + [f"| {label(m)} | {fmt(r['overall']['throw_success'])} | "
                           + " / ".join(fmt(v) for v in ref.TABLE_5_5[names.get(m, m)]) + " |" for m, r in uns.items()])
         text = (f"Every policy trained {'/'.join(sorted(set(map(str, trained.values()))))} steps (the seen objects "
                 f"mixed, the training boxes, seed 0; the thesis trained 15,000), then {steps_of(res)} "
-                f"test steps per object set (`python benchmarks/throw_tables.py OUT --steps {a.steps} --readme`).\n\n"
+                f"test steps per object set in environment version {ENV_VERSION} "
+                f"(`python benchmarks/throw_tables.py OUT --steps {a.steps} --readme`).\n\n"
                 f"Throwing success, % (Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\nGrasping success, % (Table 5.2):\n\n"
                 f"{table('grasp_success', ref.TABLE_5_2)}\n\nThrowing to the unseen box locations, seen objects, {steps_of(uns)} test steps, % "
                 f"(Table 5.5):\n\n{un}\n\nWith air drag (beyond the original simulation; {steps_of(drag)} test "
                 f"steps per set; throwing success, %):\n\n"
                 + "\n".join(["| method | balls | seen |", "|---|---|---|"]
-                            + [f"| {m} | {fmt(r['per_set']['balls']['throw_success'])} | "
+                            + [f"| {label(m)} | {fmt(r['per_set']['balls']['throw_success'])} | "
                                f"{fmt(r['per_set']['seen']['throw_success'])} |" for m, r in drag.items()])
                 + "\n\nThe thesis's directions: "
                 + "; ".join(f"{n}: {'yes' if ok else 'no'} ({d})" for n, ok, d in checks)

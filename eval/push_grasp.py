@@ -91,6 +91,17 @@ def per_case(stats: list[RunStats]) -> dict[str, dict]:
     return {c: summarize(v) for c, v in cases.items()}
 
 
+def case_means(stats: list[RunStats]) -> dict:
+    """Each metric of `summarize` per case, then averaged over the cases where it is defined: the thesis's
+    Table 4.2 reports the mean over the 11 cases of each case's rates (the original evaluator scores one case's
+    log of runs at a time), which weighs every case alike whatever its completed runs; `summarize` pools the runs."""
+    per = per_case(stats)
+    out = {"cases": len(per)}
+    for k in ("completion", "grasp_success", "action_efficiency", "grasp_to_push"):
+        out[k] = _mean([v[k] for v in per.values() if v[k] is not None])
+    return out
+
+
 def training_curves(primitives, grasp_success, interval: int = INTERVAL) -> dict[str, np.ndarray]:
     """Per training step: grasp success over the last `interval` grasp attempts and push-then-grasp success
     (the module doc). `primitives`: per step "push" or "grasp"; `grasp_success`: per step, bool."""

@@ -182,7 +182,8 @@ def repeated_runs(rows: list[vpg.ActionRow]) -> bool | None:
 
 def score_log(rows: list[vpg.ActionRow], objects: dict[str, int]) -> dict:
     stats = metrics.run_stats(rows, objects)
-    return {**metrics.summarize(stats), "per_case": metrics.per_case(stats), "repeated_runs": repeated_runs(rows),
+    return {**metrics.summarize(stats), "per_case": metrics.per_case(stats), "case_means": metrics.case_means(stats),
+            "repeated_runs": repeated_runs(rows),
             "per_run": [{"case": s.case, "run": s.run, "objects": s.objects, "actions": s.actions, "grasps": s.grasps,
                          "successes": s.successes, "completed": s.completed} for s in stats]}
 
@@ -282,6 +283,9 @@ class PushGraspTask:
     def table(self, result: dict, label: str):
         cols = ref.PUSH_GRASP_COLUMNS
         rows = [(label, [result.get(c) for c in cols])]
+        means = result.get("case_means")
+        if means and means.get("cases", 0) > 1:  # the thesis's way: each case's rates, averaged over the cases
+            rows.append((f"{label} (mean over cases)", [means.get(c) for c in cols]))
         rows += [(f"thesis: {k}", v) for k, v in THESIS_TABLES[result.get("cases", "challenging")][1].items()]
         return [ref.PUSH_GRASP_TITLES[c] for c in cols], rows
 

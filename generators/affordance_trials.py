@@ -119,8 +119,7 @@ def frame_from_normal(point: np.ndarray, normal: np.ndarray) -> np.ndarray:
     return T
 
 
-GRIPPER_URDF = "assets/robots/panda/panda_v2_gripper.urdf"  # inside the mani_skill wheel
-TIP_M = 0.1129  # panda_hand -> the finger pads' lowest point (panda_hand_tcp, 0.1034, is the pads' centre)
+from .envs.gripper import TIP_M, URDF as GRIPPER_URDF  # noqa: E402  (the one gripper asset and its tip)
 _PARK = np.array([0.0, 0.0, 5.0])
 
 

@@ -45,6 +45,10 @@ def test_metrics_on_a_hand_written_log():
     assert res["grasp_to_push"] == pytest.approx(100 * (1 + 2 / 3 + 4 / 6) / 3)
     per = m.per_case(s)
     assert per["a"]["completion"] == pytest.approx(200 / 3) and per["b"]["completion"] == 100.0
+    # the thesis's way: each case's rates, then their mean over the cases
+    means = m.case_means(s)
+    assert means["cases"] == 2 and means["completion"] == pytest.approx((200 / 3 + 100) / 2)
+    assert means["grasp_success"] == pytest.approx(100 * ((2 / 3 + 1) / 2 + 3 / 4) / 2)
 
 
 def test_repeated_runs_are_detected():

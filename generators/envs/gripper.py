@@ -230,10 +230,12 @@ class Gripper:
     def open(self, seconds: float) -> None:
         q = self._targets()
         q[6:] = self.robot.get_qpos()[6:]  # from where the fingers are (squeezing, they lag their targets)
+        qd = np.zeros(len(self.joints))
         per_step = self.spec.finger_speed_m_s / 2 * DT
         for _ in range(int(seconds / DT)):
             q[6:] = np.minimum(q[6:] + per_step, self.spec.max_opening_m / 2)
-            self._set_targets(q)
+            qd[6:] = np.where(q[6:] < self.spec.max_opening_m / 2, per_step / DT, 0.0)
+            self._set_targets(q, qd)
             self._step()
 
     def top_down_grasp(self, p_xy, direction, tip_z: float, objects: list) -> tuple[bool, int | None, float]:
@@ -366,7 +368,9 @@ class Gripper:
                 fingers = np.asarray(self.robot.get_qpos()[6:], np.float64)
             if k > n_swing:
                 fingers = np.minimum(fingers + per_step, self.spec.max_opening_m / 2)
-            self._set_targets(np.concatenate([cur, fingers]), np.concatenate([(nxt - cur) / DT, [0.0, 0.0]]))
+            opening = k > n_swing and (fingers < self.spec.max_opening_m / 2).any()
+            speed_f = self.spec.finger_speed_m_s / 2 if opening else 0.0  # the fingers track their speed too
+            self._set_targets(np.concatenate([cur, fingers]), np.concatenate([(nxt - cur) / DT, [speed_f, speed_f]]))
             self._step()
             if k == n_swing:
                 p = self.tcp()[:3, 3]

@@ -364,12 +364,12 @@ class TossEnv(Tabletop, _Env):
         out["actual_release_speed"] = float(np.linalg.norm(v)) if v is not None else float("nan")
         return out
 
-    def ideal_grasp(self, k: int | None = None) -> tuple[int, int, int]:
+    def ideal_grasp(self, k: int | None = None, along_m: float = 0.0) -> tuple[int, int, int]:
         """A hand-placed grasp (rotation, y, x) of object k (default: the one whose centre of mass is highest):
         top-down at its centre of mass (for a handle with a head, the hammer's and the mallet's, on the handle
         nearest the centre of mass and 2 cm clear of the head), closing along whichever of its two thin axes
-        (local y, z: across a rod's or a handle's axis) lies most horizontal. The calibration's grasp
-        (benchmarks/calibration.py)."""
+        (local y, z: across a rod's or a handle's axis) lies most horizontal; `along_m` moves the grasp point that
+        far along the object's length (its local x). The calibration's grasp (benchmarks/calibration.py)."""
         if k is None:
             k = int(np.argmax([self._com(e)[2] for e in self.objects]))
         e = self.objects[k]
@@ -384,6 +384,7 @@ class TossEnv(Tabletop, _Env):
         if heads:
             start = min(p.offset[0] - (p.size[0] if p.kind == "box" else p.size[1]) for p in heads)
             local[:3] = [min(local[0], start - 0.02), 0.0, 0.0]
+        local[0] += along_m
         c = P @ local
         return (int(round(t / (np.pi / 8))) % 8, *self.world_to_pixel(c[0], c[1]))
 
