@@ -53,18 +53,35 @@ def random_pose(rng, z: float = 0.1) -> np.ndarray:
     return T
 
 
+def stopped_on(info: dict, held: str) -> str:
+    """What a failed grasp's descent met: the object itself, another object, the bin's wall, the table, or
+    nothing (it closed on nothing at its depth, or the object slipped out)."""
+    s = info.get("descent_stopped_on")
+    if s is None:
+        return "nothing"
+    if "wall" in s:
+        return "the bin wall"
+    if s in ("table", "floor"):
+        return "the table"
+    return "the object itself" if s == held else "another object"
+
+
 def isolated_blocks(env, trials: int) -> dict:
     from shelftote import vpg
 
     out = {}
     for mesh in vpg.BLOCK_MESHES:
-        ok = 0
+        ok, why = 0, {}
         for seed in range(trials):
             rng = np.random.default_rng(seed)
             env.reset(seed=seed, options={"objects": [{"mesh": mesh, "pose": random_pose(rng).tolist()}]})
+            name = env.objects[0].get_name()
             _, _, _, _, info = env.step(env.ideal_grasp(0))
             ok += bool(info["grasp_success"])
-        out[mesh] = {"grasps": trials, "successes": ok}
+            if not info["grasp_success"]:
+                w = stopped_on(info, name)
+                why[w] = why.get(w, 0) + 1
+        out[mesh] = {"grasps": trials, "successes": ok, "failed_descent_met": why}
         print(f"  isolated {mesh}: {ok}/{trials}", flush=True)
     return out
 
@@ -124,13 +141,16 @@ def isolated_throw_objects(trials: int) -> dict:
         env = TossEnv(TossConfig(objects=objects))
         for seed in range(trials if objects != "unseen" else 4 * trials):
             env.reset(seed=seed, options={"n_copies": 1})
-            name = env.kinds[0][0]
+            name, entity = env.kinds[0][0], env.objects[0].get_name()
             r, y, x = env.ideal_grasp(0)
             _, _, _, _, info = env.step((r, y, x, 2.0))
-            c = counts.setdefault(name, [0, 0])
+            c = counts.setdefault(name, [0, 0, {}])
             c[0] += 1
             c[1] += bool(info["grasp_success"])
-    out = {k: {"grasps": v[0], "successes": v[1]} for k, v in counts.items()}
+            if not info["grasp_success"]:
+                w = stopped_on(info, entity)
+                c[2][w] = c[2].get(w, 0) + 1
+    out = {k: {"grasps": v[0], "successes": v[1], "failed_descent_met": v[2]} for k, v in counts.items()}
     print("  isolated throwing objects: " + ", ".join(f"{k} {v['successes']}/{v['grasps']}" for k, v in out.items()),
           flush=True)
     return out
@@ -170,6 +190,14 @@ def pct(a: int, b: int) -> str:
     return f"{100.0 * a / b:.1f}" if b else "—"
 
 
+def failures(per: dict) -> str:
+    """What the descents of the failed grasps met, per shape that failed (the reason a target is missed)."""
+    parts = [f"{k}: " + ", ".join(f"{n} on {w}" for w, n in v["failed_descent_met"].items())
+             for k, v in per.items() if v["failed_descent_met"]]
+    return (" Where failed grasps came down (the descent stops at its first contact; \"nothing\": it reached its "
+            "depth and the object slipped out or was missed): " + "; ".join(parts) + ".") if parts else ""
+
+
 def readme_block(r: dict, args) -> str:
     from generators.envs.push_grasp import PushGraspConfig
 
@@ -180,7 +208,8 @@ def readme_block(r: dict, args) -> str:
     iso = r["isolated_blocks"]
     lines.append("Ideal grasps, isolated blocks (target >= 95 %): " + ", ".join(
         f"{m} {v['successes']}/{v['grasps']}" for m, v in iso.items()) + f"; all "
-        f"{pct(sum(v['successes'] for v in iso.values()), sum(v['grasps'] for v in iso.values()))} %.")
+        f"{pct(sum(v['successes'] for v in iso.values()), sum(v['grasps'] for v in iso.values()))} %."
+        + failures(iso))
     fails = [row["change_px"] for rows in r["cases"].values() for row in rows if not row["success"]]
     below = sum(c <= tau for c in fails)
     lines.append("")
@@ -197,8 +226,9 @@ def readme_block(r: dict, args) -> str:
                  f"over {len(p)} pushes (blocks 4.obj and 3.obj, 5 directions each).")
     t = r["isolated_throw_objects"]
     lines.append("")
-    lines.append("Ideal grasps, isolated throwing objects (target >= 95 %): " + ", ".join(
-        f"{k} {v['successes']}/{v['grasps']}" for k, v in t.items()) + ".")
+    lines.append("Ideal grasps, isolated throwing objects (target >= 95 % on the four training objects; the "
+                 "unseen ones are ours): " + ", ".join(f"{k} {v['successes']}/{v['grasps']}" for k, v in t.items())
+                 + "." + failures(t))
     lines += ["", f"Physics-only throws (the ballistic speed) after hand-placed grasps in a full bin ({args.throws} "
               "steps per set; throws into the target box / grasps, %; the grasps at the centre of mass, or spread "
               "uniformly within 5 cm of it along the rods and hammers):", "",

@@ -144,6 +144,12 @@ def ship(models: Path, work: Path, scores_from: Path | None, only: list[str] | N
                 continue
             r = json.loads((scores_from / res_path).read_text())["result"]
             kind = "push-grasp" if res_path.startswith("pg-") else "throw"
+            # the command as the table run made the scores: its runs per case, or its test steps per set
+            if kind == "push-grasp" and r.get("runs_per_case"):
+                eval_cmd += f" --runs {r['runs_per_case']}"
+            elif kind == "throw":
+                n = sorted({v["steps"] for v in r.get("per_set", {}).values()})
+                eval_cmd += f" --steps {n[0]}" if len(n) == 1 else ""
             ref = {"train_command": f"shelftote train {kind} --method {name} --steps {man.get('steps')}",
                    "scores": {name: {"command": eval_cmd, **{k: _pick(r, k) for k in keys}}}}
         dest = SHIPPED / name

@@ -97,6 +97,7 @@ class Gripper:
             j.set_limits(np.array([[0.0, spec.max_opening_m / 2]]))
             j.set_drive_properties(1e3, 1e2, spec.grip_force_n)
         self._bodies = {link.entity for link in self.links}
+        self.stopped_on: str | None = None  # what the last guarded descent met
         self.park()
 
     # --- drives -----------------------------------------------------------------------------------------------
@@ -174,20 +175,22 @@ class Gripper:
 
     def guarded_descent(self, depth: float) -> float:
         """Down by at most `depth` (m) at the descent speed, the vertical drive limited to the descent force;
-        stops at its first contact with anything and backs off `contact_backoff_m`. Returns how far it went
-        down."""
+        stops at its first contact with anything (`stopped_on` names what it met; None when it went the whole
+        way) and backs off `contact_backoff_m`. Returns how far it went down."""
         s = self.spec
         self._arm_drives(stiff=False, z_force=s.descent_force_n)
         q = self._targets()
         qd = np.zeros(len(self.joints))
         z0 = q[2]
         qd[2] = s.descent_speed_m_s
+        self.stopped_on = None
         for _ in range(int(np.ceil(depth / (s.descent_speed_m_s * DT)))):
             q[2] = min(q[2] + s.descent_speed_m_s * DT, z0 + depth)
             qd[2] = 0.0 if q[2] >= z0 + depth else s.descent_speed_m_s
             self._set_targets(q, qd)
             self._step()
-            if self.in_contact():
+            self.stopped_on = self.in_contact()
+            if self.stopped_on:
                 # stop on contact and back off, so that the fingers close just clear of what they touched
                 # instead of dragging it along under the descent's load
                 q[2] = float(self.robot.get_qpos()[2]) - s.contact_backoff_m
@@ -200,13 +203,13 @@ class Gripper:
         self._arm_drives(stiff=False)
         return float(self.robot.get_qpos()[2]) - z0
 
-    def in_contact(self) -> bool:
-        """Whether any of the gripper's links presses on anything outside the gripper now."""
+    def in_contact(self) -> str | None:
+        """The name of a body outside the gripper that one of its links presses on now (None: none)."""
         for c in self.scene.get_contacts():
-            a, b = c.bodies[0].entity in self._bodies, c.bodies[1].entity in self._bodies
-            if a != b and any(np.linalg.norm(p.impulse) > 0 for p in c.points):
-                return True
-        return False
+            a, b = c.bodies[0].entity, c.bodies[1].entity
+            if (a in self._bodies) != (b in self._bodies) and any(np.linalg.norm(p.impulse) > 0 for p in c.points):
+                return (b if a in self._bodies else a).name
+        return None
 
     def close(self, max_s: float = 1.2) -> None:
         """Close at the fingers' speed under the grip force, until they stop (on an object, or shut)."""

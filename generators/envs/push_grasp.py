@@ -316,16 +316,28 @@ class PushGraspEnv(Tabletop, _Env):
 
     def ideal_grasp(self, k: int) -> tuple[int, int, int, int]:
         """A hand-placed grasp action of block k: at the centre of its footprint's smallest enclosing rectangle
-        (the blocks' vertices seen from above), closing across the rectangle's narrow side, at the nearest of the
-        16 rotations. The calibration's grasp (benchmarks/calibration.py)."""
+        (the block's vertices seen from above), closing along whichever of the rectangle's two sides that fits
+        the opening meets the taller faces at its two ends (the least of the two heights of the vertices within
+        3 mm of each end; the narrower side on a tie), at the nearest of the 16 rotations: across the narrow side
+        of a cuboid, along the flat ends of the dome-topped 7.obj. The calibration's grasp
+        (benchmarks/calibration.py)."""
         import cv2
 
         v, _ = self._mesh(self.kinds[k][0])
         T = self.objects[k].get_pose().to_transformation_matrix()
         w = v @ T[:3, :3].T + T[:3, 3]
-        (cx, cy), (a, b), ang = cv2.minAreaRect(w[:, :2].astype(np.float32))
-        u = np.array([np.cos(np.deg2rad(ang)), np.sin(np.deg2rad(ang))])  # along the side of length a
-        d = u if a < b else np.array([-u[1], u[0]])
+        (cx, cy), _, ang = cv2.minAreaRect(w[:, :2].astype(np.float32))
+        u = np.array([np.cos(np.deg2rad(ang)), np.sin(np.deg2rad(ang))])
+        best = None
+        for d in (u, np.array([-u[1], u[0]])):
+            along = (w[:, :2] - [cx, cy]) @ d
+            width = float(along.max() - along.min())
+            ends = [w[along > along.max() - 0.003, 2], w[along < along.min() + 0.003, 2]]
+            face = min(float(e.max() - e.min()) for e in ends)
+            key = (width <= self.cfg.max_opening_m - 0.005, round(face, 3), -width)
+            if best is None or key > best[0]:
+                best = (key, d)
+        d = best[1]
         t = np.arctan2(d[1], d[0]) % np.pi
         return (1, int(round(t / (np.pi / 8))) % 8, *world_to_pixel(cx, cy))
 
@@ -356,6 +368,7 @@ class PushGraspEnv(Tabletop, _Env):
         clear = int((self.obs["depth"] > self.cfg.empty_height_m).sum()) < self.cfg.empty_px
         stuck = sum(self.no_change) > self.cfg.max_no_change
         info = {"grasp_success": success, "changed": changed, "change_value": change_value, "clear": clear,
+                "descent_stopped_on": self._gripper.stopped_on if self._gripper is not None else None,
                 "stuck": stuck, **self._info()}
         return self.obs, reward, bool(clear or stuck), False, info
 

@@ -367,7 +367,7 @@ class TossEnv(Tabletop, _Env):
     def ideal_grasp(self, k: int | None = None, along_m: float = 0.0) -> tuple[int, int, int]:
         """A hand-placed grasp (rotation, y, x) of object k (default: the one whose centre of mass is highest):
         top-down at its centre of mass (for a handle with a head, the hammer's and the mallet's, on the handle
-        nearest the centre of mass and 2 cm clear of the head), closing along whichever of its two thin axes
+        nearest the centre of mass and 3 cm clear of the head), closing along whichever of its two thin axes
         (local y, z: across a rod's or a handle's axis) lies most horizontal; `along_m` moves the grasp point that
         far along the object's length (its local x). The calibration's grasp (benchmarks/calibration.py)."""
         if k is None:
@@ -383,7 +383,7 @@ class TossEnv(Tabletop, _Env):
         heads = [p for p in parts[1:] if handle.kind == "cylinder" and min(p.size[:2]) > handle.size[0]]
         if heads:
             start = min(p.offset[0] - (p.size[0] if p.kind == "box" else p.size[1]) for p in heads)
-            local[:3] = [min(local[0], start - 0.02), 0.0, 0.0]
+            local[:3] = [min(local[0], start - 0.03), 0.0, 0.0]
         local[0] += along_m
         c = P @ local
         return (int(round(t / (np.pi / 8))) % 8, *self.world_to_pixel(c[0], c[1]))
@@ -411,6 +411,7 @@ class TossEnv(Tabletop, _Env):
         success = gap_ok and k is not None and rise > 0.5 * self.cfg.lift_m  # held, not pinched against something
         target = T.target_point(self.cfg_boxes, self.target_box)
         info = {"grasp_success": bool(success), "object": "", "target_box": self.target_box, "target": target.tolist(),
+                "descent_stopped_on": self.gripper().stopped_on,
                 "landed_box": -1, "grasp_point": None,
                 "release_speed": float("nan"), "ballistic_speed": T.ballistic_speed(T.release_point(target), target),
                 "landing": None, "rest": None, "refilled": False}
