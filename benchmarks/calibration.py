@@ -20,7 +20,8 @@ learned policy:
    physics-only (its learned grasps): balls 98.6, cubes 83.5, rods 77.2, hammers 70.4 %.
 
 The inputs: the vpg2018 blocks and test cases (SHELFTOTE_VPG_DATA or the download; their sha256 is printed) and
-the seeds 0..N-1. Run: python benchmarks/calibration.py [--trials N] [--throws N] [--readme]"""
+the seeds 0..N-1. Run: python benchmarks/calibration.py [--trials N] [--throws N] [--out M.json] [--readme]
+(or --from-json M.json --readme: the block from measurements saved earlier)."""
 
 from __future__ import annotations
 
@@ -254,17 +255,23 @@ def main(argv=None) -> None:
     ap.add_argument("--trials", type=int, default=10, help="isolated grasps per block shape / throwing object")
     ap.add_argument("--throws", type=int, default=60, help="steps per object set and release")
     ap.add_argument("--out", default=None, help="write the measurements as JSON here")
+    ap.add_argument("--from-json", help="write the block from the measurements an earlier --out saved")
     ap.add_argument("--readme", action="store_true")
     args = ap.parse_args(argv)
     if args.trials < 1 or args.throws < 1:
         ap.error("--trials and --throws must be at least 1")
+    if args.from_json:
+        r = json.loads(Path(args.from_json).read_text())
+        args.trials, args.throws = r["args"]["trials"], r["args"]["throws"]
+        return write(r, args)
     from generators.envs import push_grasp, toss
     from generators.envs.push_grasp import PushGraspEnv
 
     data = push_grasp.data_dir()
     t0 = time.perf_counter()
     env = PushGraspEnv(blocks_dir=data / "blocks")
-    r = {"data": data_hash(data), "env_version": [push_grasp.ENV_VERSION, toss.ENV_VERSION]}
+    r = {"data": data_hash(data), "env_version": [push_grasp.ENV_VERSION, toss.ENV_VERSION],
+         "args": {"trials": args.trials, "throws": args.throws}}
     print("push-grasp", flush=True)
     r["isolated_blocks"] = isolated_blocks(env, args.trials)
     r["cases"] = case_first_grasps(env, data)
@@ -274,10 +281,14 @@ def main(argv=None) -> None:
     r["oracle_throws"] = oracle_throws(args.throws)
     r["env_version"] = push_grasp.ENV_VERSION if push_grasp.ENV_VERSION == toss.ENV_VERSION else r["env_version"]
     print(f"{time.perf_counter() - t0:.0f} s", flush=True)
-    block = readme_block(r, args)
-    print(block)
     if args.out:
         Path(args.out).write_text(json.dumps(r, indent=1))
+    write(r, args)
+
+
+def write(r: dict, args) -> None:
+    block = readme_block(r, args)
+    print(block)
     if args.readme:
         sys.path.insert(0, str(Path(__file__).parent))
         import readme
