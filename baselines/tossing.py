@@ -367,7 +367,7 @@ def replay_pick(rows: list[dict], rng: np.random.Generator) -> int | None:
 def plot_learning_curve(path: Path, curves: dict[str, dict]) -> None:
     """Throw success (solid) and grasp success (dashed) over the last 1,000 attempts, per training step."""
     plot_learning_curves(path, curves, [("throw_success", "throw success", "-"), ("grasp_success", "grasp success", "--")],
-                         "success rate (last 1,000 attempts)", {"fontsize": 6, "loc": "upper left", "ncol": 2})
+                         "success rate (last 1,000 attempts)", {"fontsize": 6, "loc": "lower right", "ncol": 2})
 
 
 # --- the eval methods --------------------------------------------------------------------------------------------

@@ -59,7 +59,8 @@ def main() -> None:
         manifest = json.loads((folder / "manifest.json").read_text())
         steps[m] = manifest["steps"]
         env_version[m] = manifest.get("environment", {}).get("version", 1)
-        curves[m] = training_curves([r["primitive"] for r in rows], [r["grasp_success"] == "1" for r in rows])
+        if rows:  # a shipped reference model comes without its training log
+            curves[m] = training_curves([r["primitive"] for r in rows], [r["grasp_success"] == "1" for r in rows])
     trained = [m for m in ORDER if m in steps]
     (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
     bv.plot_learning_curve(ROOT / "benchmarks" / "figures" / "push-grasp-learning-curves.png", curves)

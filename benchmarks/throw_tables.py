@@ -53,9 +53,9 @@ def main() -> None:
         manifest = json.loads((folder / "manifest.json").read_text())
         trained[m] = manifest["steps"]
         env_version[m] = manifest.get("environment", {}).get("version", 1)
-        log = json.loads((folder / "training.json").read_text())
-        rows = [dict(zip(log["fields"], r)) for r in log["rows"]]
-        curves[m] = training_curves(rows)
+        if (folder / "training.json").is_file():  # a shipped reference model comes without its training log
+            log = json.loads((folder / "training.json").read_text())
+            curves[m] = training_curves([dict(zip(log["fields"], r)) for r in log["rows"]])
     (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
     tossing.plot_learning_curve(ROOT / "benchmarks" / "figures" / "throw-learning-curves.png", curves)
     run_it = not a.no_eval
