@@ -213,6 +213,9 @@ def readme_block() -> str:
         ref = man["reference"]
         trained = (f"{man['config'].get('epochs')} epochs" if "epochs" in man.get("config", {})
                    else f"{man.get('steps')} steps")
+        if name in POLICIES:  # the environment version it was trained and scored in
+            trained += f" (environment version {man.get('environment', {}).get('version', 1)})"
+
         scores = "; ".join(f"{m}: " + ", ".join(f"{k} {v}" for k, v in vals.items() if k != "command")
                            for m, vals in ref["scores"].items())
         rows.append(f"| {name} | {size / 1e6:.1f} | {trained} | {man.get('wall_s', 0) / 60:.1f} | {scores} |")
