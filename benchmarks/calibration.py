@@ -180,8 +180,9 @@ def oracle_throws(steps: int) -> dict:
                         grasps += 1
                         hits += int(reward)
                         speeds.append(info["actual_release_speed"] / v)
+                ratio = float(np.median(speeds)) if speeds else None
                 out[f"{spread}/{release}/{objects}"] = {"steps": steps, "grasps": grasps, "throws_in_box": hits,
-                                                        "release_speed_ratio": float(np.median(speeds)) if speeds else None}
+                                                        "release_speed_ratio": ratio}
                 print(f"  grasps spread {spread * 100:.0f} cm, {release} release, {objects}: {hits}/{grasps} throws "
                       f"in the box ({grasps}/{steps} grasps)", flush=True)
     return out
@@ -214,7 +215,7 @@ def readme_block(r: dict, args) -> str:
     fails = [row["change_px"] for rows in r["cases"].values() for row in rows if not row["success"]]
     below = sum(c <= tau for c in fails)
     lines.append("")
-    lines.append(f"Ideal first grasps in the 11 challenging cases: " + ", ".join(
+    lines.append("Ideal first grasps in the 11 challenging cases: " + ", ".join(
         f"{c} {sum(x['success'] for x in rows)}/{len(rows)}" for c, rows in r["cases"].items())
         + f"; of the {len(fails)} failed grasps {below} ({pct(below, len(fails))} %, target >= 90 %) changed the "
         f"heightmap by no more than the push threshold ({tau} px; largest change {max(fails) if fails else 0} px).")

@@ -230,17 +230,6 @@ class Gripper:
         q[6:] = 0.0
         self._set_targets(q)
 
-    def open(self, seconds: float) -> None:
-        q = self._targets()
-        q[6:] = self.robot.get_qpos()[6:]  # from where the fingers are (squeezing, they lag their targets)
-        qd = np.zeros(len(self.joints))
-        per_step = self.spec.finger_speed_m_s / 2 * DT
-        for _ in range(int(seconds / DT)):
-            q[6:] = np.minimum(q[6:] + per_step, self.spec.max_opening_m / 2)
-            qd[6:] = np.where(q[6:] < self.spec.max_opening_m / 2, per_step / DT, 0.0)
-            self._set_targets(q, qd)
-            self._step()
-
     def top_down_grasp(self, p_xy, direction, tip_z: float, objects: list) -> tuple[bool, int | None, float]:
         """The open hand above (p_xy, tip_z) closing along `direction`, a guarded descent to tip_z (or first
         contact), close, lift `lift_m`. Returns (success: the fingers stopped more than 2 mm apart, the index of

@@ -16,11 +16,12 @@ appears turned by -t; `heightmap.rotate(img, r)` makes it horizontal); (y, x) a 
   point within the finger width around it (so that it does not start on top of an object: the original's
   "safe" height), and moves `push_length_m` straight along the direction (stopped at the workspace's edge).
 - Grasp: the open gripper comes down centred on the pixel, the fingers closing along the direction, its
-  fingertips `grasp_depth_m` below the surface there (never below `grasp_floor_m`, 1 cm above the table: the
-  original goes 4 cm down with a floor at 2 cm for its grasp point, about half a finger pad above the
+  fingertips `grasp_depth_m` below the surface there (never below `grasp_floor_m`, 1 cm above the table: our
+  choice; the original's code goes 4 cm down with a floor at 2 cm for its tool point, which need not be the
   fingertips), in a guarded descent that stops on the first contact (generators.envs.gripper); it closes with
-  `grip_force_n` per finger at the RG2's speed and lifts 10 cm. Success: the fingers stopped more than 2 mm apart (an object
-  between them); the object that rose with the gripper is then taken out of the scene, as the original drops it.
+  `grip_force_n` per finger at the RG2's speed and lifts 10 cm. Success: the fingers stopped more than 2 mm apart
+  (an object between them); the object that rose with the gripper is then taken out of the scene, as the original
+  drops it.
 
 After each action the scene settles and is observed again. Reward as the thesis: 1 for a successful grasp, 0.5 for
 a push that changed the scene (`push_reward`), else 0. Change: more than `change_px` heightmap pixels whose height
@@ -49,7 +50,7 @@ import numpy as np
 
 from shelftote import vpg
 from shelftote.camera import Intrinsics
-from shelftote.constants import N_ROTATIONS, PHYSICS_STEP_S as DT
+from shelftote.constants import N_ROTATIONS
 from shelftote.errors import InputError
 
 from . import tabletop

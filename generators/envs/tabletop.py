@@ -6,7 +6,8 @@ a guarded, force-limited top-down grasp, a push with the closed fingers, a throw
 
 A subclass sets `workspace` ((x0, x1), (y0, y1), (z0, z1)) in meters, `pixel_m`, `intrinsics`, `table_half`
 (the table's half size, its top at z = 0 centred under the workspace), `collision_cache` (a folder name under
-the shelftote cache) and `cfg` (with camera_height_m, sensor, max_opening_m, grip_force_n, finger_speed_m_s, descent_force_n, lift_m)."""
+the shelftote cache) and `cfg` (with camera_height_m, sensor, max_opening_m, grip_force_n, finger_speed_m_s,
+descent_force_n, lift_m)."""
 
 from __future__ import annotations
 

@@ -332,8 +332,8 @@ class TossEnv(Tabletop, _Env):
         return out
 
     def swing(self, e, name: str, rel: np.ndarray, speed: float, drag: bool | None = None) -> dict:
-        """The simulated release (`release="fingers"`): the held object `e` (a `name`, its pose `rel` in the grasp point's
-        frame) carried by the gripper through the swing and let go by opening at the release point
+        """The simulated release (`release="fingers"`): the held object `e` (a `name`, its pose `rel` in the grasp
+        point's frame) carried by the gripper through the swing and let go by opening at the release point
         (`Gripper.throw`), then `fly`. The object leaves the scene afterwards."""
         target = T.target_point(self.cfg_boxes, self.target_box)
         r, v = self._release(target, speed)
