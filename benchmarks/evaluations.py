@@ -4,6 +4,7 @@ and reused when its results.json is there (so a table benchmark resumes, and --n
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -23,3 +24,19 @@ def cached_eval(dest: Path, task: str, method: str, args: list[str], run_it: boo
 def fmt(v) -> str:
     """A table cell: one decimal, a dash for what was not measured."""
     return "—" if v is None else f"{v:.1f}"
+
+
+def env_version(manifest: dict) -> int:
+    """The environment version a policy's manifest says it was trained in (1: before versions were recorded)."""
+    return manifest.get("environment", {}).get("version", 1)
+
+
+def trained_label(method: str, version: int, current: int) -> str:
+    """A table row's name: the method, and the environment version it was trained in where that is not `current`."""
+    return method if version == current else f"{method} (trained in environment version {version})"
+
+
+def standard_errors(p: float, n: int, q: float, m: int) -> str:
+    """How far apart two rates p (over n trials) and q (over m) are, in standard errors of their difference."""
+    se = math.sqrt(p * (1 - p) / max(n, 1) + q * (1 - q) / max(m, 1))
+    return f"{abs(p - q) / se:.1f} standard errors" if se > 0 else "no spread"

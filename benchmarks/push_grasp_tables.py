@@ -15,7 +15,7 @@ import os
 import sys
 from pathlib import Path
 
-from evaluations import cached_eval, fmt
+from evaluations import cached_eval, env_version as version_of, fmt, standard_errors, trained_label
 
 ROOT = Path(__file__).resolve().parents[1]
 ORDER = ["grasp-only", "pg-reactive", "vpg-myopic", "vpg", "vpg-noreward", "vpg-nodepth"]
@@ -58,7 +58,7 @@ def main() -> None:
             continue
         manifest = json.loads((folder / "manifest.json").read_text())
         steps[m] = manifest["steps"]
-        env_version[m] = manifest.get("environment", {}).get("version", 1)
+        env_version[m] = version_of(manifest)
         if rows:  # a shipped reference model comes without its training log
             curves[m] = training_curves([r["primitive"] for r in rows], [r["grasp_success"] == "1" for r in rows])
     trained = [m for m in ORDER if m in steps]
@@ -79,13 +79,7 @@ def main() -> None:
             f"{n[0]}-{n[-1]} runs"
 
     def label(m: str) -> str:
-        v = env_version[m]
-        return m if v == ENV_VERSION else f"{m} (trained in environment version {v})"
-
-    def case_mean(r: dict, c: str):
-        """The thesis's way: each case's rate, averaged over the cases where it is defined."""
-        vals = [v[c] for v in r.get("per_case", {}).values() if v.get(c) is not None]
-        return sum(vals) / len(vals) if vals else None
+        return trained_label(m, env_version[m], ENV_VERSION)
 
     def table(results, thesis, means: bool = False):
         head = "| method | " + " | ".join(ref.PUSH_GRASP_TITLES[c] for c in cols)
@@ -94,7 +88,7 @@ def main() -> None:
         lines = [head + " | thesis |", "|---" * (5 + (3 if means else 0)) + "|"]
         for m, r in results.items():
             th = thesis.get(THESIS_NAMES.get(m, ""))
-            cells = [fmt(r.get(c)) for c in cols] + ([fmt(case_mean(r, c)) for c in cols] if means else [])
+            cells = [fmt(r.get(c)) for c in cols] + ([fmt(r["case_means"].get(c)) for c in cols] if means else [])
             lines.append(f"| {label(m)} | " + " | ".join(cells) + " | "
                          + (" / ".join(fmt(v) for v in th) if th else "—") + " |")
         return "\n".join(lines)
@@ -104,11 +98,8 @@ def main() -> None:
         errors of the difference of two proportions."""
         ra, rb = results[a], results[b]
         pa, pb = (ra.get(c) or 0.0) / 100, (rb.get(c) or 0.0) / 100
-        na, nb = ra["runs"], rb["runs"]
-        se = ((pa * (1 - pa)) / na + (pb * (1 - pb)) / nb) ** 0.5 if na and nb else 0.0
-        z = (pa - pb) / se if se else float("inf") if pa > pb else 0.0
-        return (f"{name}: {'yes' if pa > pb else 'no'} ({100 * pa:.1f} against {100 * pb:.1f} over {na} and {nb} "
-                f"runs, {abs(z):.1f} standard errors)")
+        return (f"{name}: {'yes' if pa > pb else 'no'} ({100 * pa:.1f} against {100 * pb:.1f} over {ra['runs']} and "
+                f"{rb['runs']} runs, {standard_errors(pa, ra['runs'], pb, rb['runs'])})")
 
     n_steps = sorted(set(steps.values()))
     summary = {"steps": steps, "unfinished_training": unfinished, "not_evaluated": missing,

@@ -27,6 +27,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).parent))
+from evaluations import env_version  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "baselines" / "reference_models"
 TOLERANCE = 3.0  # percentage points, the noise between machines stated in the README
@@ -214,7 +217,7 @@ def readme_block() -> str:
         trained = (f"{man['config'].get('epochs')} epochs" if "epochs" in man.get("config", {})
                    else f"{man.get('steps')} steps")
         if name in POLICIES:  # the environment version it was trained and scored in
-            trained += f" (environment version {man.get('environment', {}).get('version', 1)})"
+            trained += f" (environment version {env_version(man)})"
 
         scores = "; ".join(f"{m}: " + ", ".join(f"{k} {v}" for k, v in vals.items() if k != "command")
                            for m, vals in ref["scores"].items())

@@ -9,12 +9,11 @@ tables hold the evaluations already in OUT and name the others."""
 
 import argparse
 import json
-import math
 import os
 import sys
 from pathlib import Path
 
-from evaluations import cached_eval, fmt
+from evaluations import cached_eval, env_version as version_of, fmt, standard_errors, trained_label
 
 ROOT = Path(__file__).resolve().parents[1]
 ORDER = ["regression", "regression-pop", "physics-only", "residual-physics", "residual-physics-width"]
@@ -52,7 +51,7 @@ def main() -> None:
             continue
         manifest = json.loads((folder / "manifest.json").read_text())
         trained[m] = manifest["steps"]
-        env_version[m] = manifest.get("environment", {}).get("version", 1)
+        env_version[m] = version_of(manifest)
         if (folder / "training.json").is_file():  # a shipped reference model comes without its training log
             log = json.loads((folder / "training.json").read_text())
             curves[m] = training_curves([dict(zip(log["fields"], r)) for r in log["rows"]])
@@ -71,8 +70,7 @@ def main() -> None:
     names = {"regression-pop": "regression-PoP"}
 
     def label(m: str) -> str:
-        v = env_version[m]
-        return m if v == ENV_VERSION else f"{m} (trained in environment version {v})"
+        return trained_label(m, env_version[m], ENV_VERSION)
 
     def table(key, thesis):
         lines = ["| method | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
@@ -87,8 +85,7 @@ def main() -> None:
         """(name, a's throw success on set c above b's?, the two with their difference in standard errors)."""
         x, y = runs[a]["per_set"][c], runs[b]["per_set"][c]
         p, q = (x["throw_success"] or 0.0) / 100, (y["throw_success"] or 0.0) / 100
-        se = math.sqrt(p * (1 - p) / max(x["grasps"], 1) + q * (1 - q) / max(y["grasps"], 1))
-        sd = f"{abs(p - q) / se:.1f} standard errors" if se > 0 else "no spread"
+        sd = standard_errors(p, x["grasps"], q, y["grasps"])
         return name, p > q, f"{fmt(100 * p)} against {fmt(100 * q)} over {x['grasps']} and {y['grasps']} throws, {sd}"
 
     checks = []

@@ -61,6 +61,19 @@ class GripperSpec:
     lift_m: float = 0.10
 
 
+def swing_axis(velocity: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The swing that moves a grasp point at `velocity` (m/s) about a horizontal axis `radius` (m) up and behind
+    it: (n, the unit vector from the grasp point towards the axis, in the throwing plane and across the velocity;
+    the axis's unit direction, about which the grasp point turns towards the velocity; the angular speed)."""
+    v = np.asarray(velocity, np.float64)
+    speed = float(np.linalg.norm(v))
+    u = v / speed
+    n = np.array([-u[0] * u[2], -u[1] * u[2], u[0] ** 2 + u[1] ** 2])
+    n /= np.linalg.norm(n)
+    axis = np.cross(u, n)
+    return n, axis / np.linalg.norm(axis), speed / radius
+
+
 def _rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
@@ -203,12 +216,19 @@ class Gripper:
         self._arm_drives(stiff=False)
         return float(self.robot.get_qpos()[2]) - z0
 
-    def in_contact(self) -> str | None:
-        """The name of a body outside the gripper that one of its links presses on now (None: none)."""
+    def _contacts(self):
+        """(the other body's entity, the contact's points) of every contact between a gripper link and a body
+        outside the gripper now."""
         for c in self.scene.get_contacts():
             a, b = c.bodies[0].entity, c.bodies[1].entity
-            if (a in self._bodies) != (b in self._bodies) and any(np.linalg.norm(p.impulse) > 0 for p in c.points):
-                return (b if a in self._bodies else a).name
+            if (a in self._bodies) != (b in self._bodies):
+                yield (b if a in self._bodies else a), c.points
+
+    def in_contact(self) -> str | None:
+        """The name of a body outside the gripper that one of its links presses on now (None: none)."""
+        for other, points in self._contacts():
+            if any(np.linalg.norm(p.impulse) > 0 for p in points):
+                return other.name
         return None
 
     def close(self, max_s: float = 1.2) -> None:
@@ -272,12 +292,8 @@ class Gripper:
 
     def touching(self, entity) -> bool:
         """Whether `entity` is in contact with any of the gripper's links now."""
-        for c in self.scene.get_contacts():
-            a, b = c.bodies[0].entity, c.bodies[1].entity
-            if (a is entity and b in self._bodies) or (b is entity and a in self._bodies):
-                if any(np.linalg.norm(p.impulse) > 0 or p.separation < 1e-4 for p in c.points):
-                    return True
-        return False
+        return any(other is entity and any(np.linalg.norm(p.impulse) > 0 or p.separation < 1e-4 for p in points)
+                   for other, points in self._contacts())
 
     # --- the throw ----------------------------------------------------------------------------------------------
 
@@ -305,14 +321,8 @@ class Gripper:
         import sapien
 
         v = np.asarray(velocity, np.float64)
-        speed = float(np.linalg.norm(v))
-        u = v / speed
-        n = np.array([-u[0] * u[2], -u[1] * u[2], u[0] ** 2 + u[1] ** 2])  # in the throwing plane, up, across v
-        n /= np.linalg.norm(n)
+        n, axis, omega = swing_axis(v, swing_radius)
         center = release_tcp[:3, 3] + swing_radius * n  # on the swing's axis
-        axis = np.cross(u, n)  # about which the grasp point turns towards u
-        axis /= np.linalg.norm(axis)
-        omega = speed / swing_radius
         alpha = omega / swing_s  # constant angular acceleration from rest
 
         def tcp_at(t: float) -> np.ndarray:  # t from the swing's start at rest; the release point at t = swing_s
@@ -352,10 +362,9 @@ class Gripper:
         out = {"release_velocity": None, "release_angular_velocity": None, "separated_after_s": None,
                "hand_velocity": None}
         prev_tcp = tcp_at(0.0)[:3, 3]
+        nxt = self._joints_for(self._hand_pose_for_tcp(tcp_at(DT)))
         for k in range(1, n_swing + int(open_s / DT) + 1):
-            t = k * DT
-            cur = self._joints_for(self._hand_pose_for_tcp(tcp_at(t)))
-            nxt = self._joints_for(self._hand_pose_for_tcp(tcp_at(t + DT)))
+            cur, nxt = nxt, self._joints_for(self._hand_pose_for_tcp(tcp_at((k + 1) * DT)))
             if k == n_swing + 1:  # the release point: let go, open from where the fingers are
                 fingers = np.asarray(self.robot.get_qpos()[6:], np.float64)
             if k > n_swing:
@@ -364,10 +373,10 @@ class Gripper:
             speed_f = self.spec.finger_speed_m_s / 2 if opening else 0.0  # the fingers track their speed too
             self._set_targets(np.concatenate([cur, fingers]), np.concatenate([(nxt - cur) / DT, [speed_f, speed_f]]))
             self._step()
+            p = self.tcp()[:3, 3]
             if k == n_swing:
-                p = self.tcp()[:3, 3]
                 out["hand_velocity"] = ((p - prev_tcp) / DT).tolist()
-            prev_tcp = self.tcp()[:3, 3]
+            prev_tcp = p
             if k > n_swing and not self.touching(obj):
                 out["separated_after_s"] = (k - n_swing) * DT
                 break

@@ -223,24 +223,26 @@ class PushGraspEnv(Tabletop, _Env):
             T[:3, 3] = [self.rng.uniform(x0 + 0.1, x1 - 0.1), self.rng.uniform(y0 + 0.1, y1 - 0.1), 0.15]
             self._add_block(mesh, T, color)
             self._settle(0.4)
-            for i in reversed([i for i, e in enumerate(self.objects) if not self._inside(e)]):
-                # the block just dropped, or one it knocked out: taken out and dropped again
-                self.scene.remove_entity(self.objects.pop(i))
-                m, c = self.kinds.pop(i)
-                self.placed.pop(i)
-                queue.insert(0, (m, np.asarray(c)))
-                redrops += 1
-                if redrops > self.cfg.max_redrops:
-                    raise InputError(None, f"{n} blocks do not fit the workspace: {redrops} drops repeated")
+            out = self._take_out_outside()  # the block just dropped, or ones it knocked out: dropped again
+            queue[:0] = out
+            redrops += len(out)
+            if redrops > self.cfg.max_redrops:
+                raise InputError(None, f"{n} blocks do not fit the workspace: {redrops} drops repeated")
             if not queue:  # all dropped: at rest, every one still inside?
                 self._settle(self.cfg.settle_s)
-                for i in reversed([i for i, e in enumerate(self.objects) if not self._inside(e)]):
-                    self.scene.remove_entity(self.objects.pop(i))
-                    m, c = self.kinds.pop(i)
-                    self.placed.pop(i)
-                    queue.append((m, np.asarray(c)))
-                    redrops += 1
+                queue = self._take_out_outside()[::-1]  # the last in the scene dropped first
+                redrops += len(queue)
         return redrops
+
+    def _take_out_outside(self) -> list:
+        """Remove the blocks that lie outside the workspace; returns their (mesh, color), in scene order."""
+        out = []
+        for i in reversed([i for i, e in enumerate(self.objects) if not self._inside(e)]):
+            self.scene.remove_entity(self.objects.pop(i))
+            m, c = self.kinds.pop(i)
+            self.placed.pop(i)
+            out.insert(0, (m, np.asarray(c)))
+        return out
 
     def _inside(self, e) -> bool:
         """Whether a block's whole footprint lies inside the workspace (its centre at least, and its vertices)."""

@@ -50,6 +50,7 @@ from shelftote.camera import Intrinsics
 from shelftote.constants import N_ROTATIONS, PHYSICS_STEP_S as DT
 from shelftote.errors import InputError
 
+from .gripper import swing_axis
 from .tabletop import ROLLING_DAMPING, Tabletop
 
 try:
@@ -315,19 +316,17 @@ class TossEnv(Tabletop, _Env):
         P = H @ rel
         e = self._object_builder(name, color).build(name=f"thrown-{name}")
         e.set_pose(sapien.Pose(P))
-        u = v / np.linalg.norm(v)
-        n = np.array([-u[0] * u[2], -u[1] * u[2], u[0] ** 2 + u[1] ** 2])  # in the throwing plane, up, across v
-        n /= np.linalg.norm(n)
-        arm = -self.cfg.swing_radius_m * n  # from the swing's axis to the grasp point
-        w = np.cross(arm, v) / float(arm @ arm)
+        _, axis, omega = swing_axis(v, self.cfg.swing_radius_m)
+        w = omega * axis  # the swinging hand's angular velocity
         rb = self._body(e)
         c = np.asarray((sapien.Pose(P) * rb.get_cmass_local_pose()).p, np.float64)
+        v_com = v + np.cross(w, c - r)
         rb.set_linear_damping(0.0)
         rb.set_angular_damping(0.0)
-        rb.set_linear_velocity((v + np.cross(w, c - r)).astype(np.float32))
+        rb.set_linear_velocity(v_com.astype(np.float32))
         rb.set_angular_velocity(w.astype(np.float32))
         out = self.fly(e, name, float(target[2]), self.cfg.drag if drag is None else drag)
-        out["release_velocity"] = (v + np.cross(w, c - r)).tolist()
+        out["release_velocity"] = v_com.tolist()
         self.scene.remove_entity(e)
         return out
 
