@@ -62,6 +62,27 @@ def save_checkpoint(out: str | Path, method: str, config: dict, state, manifest:
     return manifest
 
 
+def config_from(cls, recorded: dict, where: str | Path | None = None):
+    """The configuration dataclass `cls` of a checkpoint's recorded fields, by one rule for every trained baseline:
+    a field the checkpoint does not record (added since it was written) takes the value its `metadata["absent"]`
+    names where there is one (the behaviour from before the field existed), else its default; a recorded field
+    this version does not know is an error naming `where`."""
+    import dataclasses
+
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    if not isinstance(recorded, dict):
+        raise InputError(where, f"its configuration is a {type(recorded).__name__}, not a mapping")
+    unknown = sorted(set(recorded) - set(fields))
+    if unknown:
+        raise InputError(where, f"its configuration has fields this version does not know: {', '.join(unknown)} "
+                                "(written by a newer shelftote?)")
+    values = {k: f.metadata["absent"] for k, f in fields.items() if k not in recorded and "absent" in f.metadata}
+    try:
+        return cls(**{**values, **recorded})
+    except (TypeError, ValueError) as e:
+        raise InputError(where, f"its configuration does not fit {cls.__name__}: {e}") from None
+
+
 def load_checkpoint(path: str | Path, train_hint: str) -> dict:
     """The checkpoint's dict; one clear line naming the path and the training command when there is none."""
     import torch

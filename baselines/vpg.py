@@ -2,8 +2,9 @@
 trial and error in `PushGrasp-v0` (generators/envs/push_grasp.py).
 
 Every policy maps the 224 x 224 RGB-D heightmap to dense per-pixel values for each primitive (push, grasp) at 16
-rotations, with fully convolutional networks: the heightmap is downsampled 2x (112 x 112), padded to the
-rotations' diagonal (160 x 160), turned into the 16 angles (`shelftote.heightmap.rotate`: the action's direction
+rotations, with fully convolutional networks: the heightmap at its native 224 x 224 (`frame_scale` 1; policies
+trained before that field existed saw it downsampled 2x), padded to the rotations' diagonal (320 x 320), turned
+into the 16 angles (`shelftote.heightmap.rotate`: the action's direction
 becomes horizontal), passed through one network per primitive (a color tower and a depth tower, the shared
 `baselines.fcn_seg.fcn_net`), turned back and upsampled to the heightmap. Inputs are normalized as the original:
 color with ImageNet's mean and std, heights as (h - 0.01) / 0.03. The action is the argmax over primitive,
@@ -31,7 +32,9 @@ thesis. The reactive policies' networks output two classes (failure, success); t
 the executed pixel only, as the original's.
 
 The thesis's towers are ImageNet-pretrained DenseNet-121s; no weights can be downloaded here, so these towers are
-small (`width` channels in the first stage) and trained from scratch, sized for 2 CPU cores.
+small (`width` channels in the first stage) and trained from scratch, sized for 2 CPU cores. Each tower has four
+stride-2 stages, so at the native heightmap its deepest features are cells of 16 heightmap pixels (3.2 cm), as
+DenseNet-121's /32 features on the original's 2x upsampled heightmap; at `frame_scale` 2 they were 6.4 cm.
 
 Deliberate differences from the original code: the replayed step's stored prediction is refreshed with its
 network's value at the executed pixel (the original runs a second full forward pass and stores the map's
@@ -41,7 +44,7 @@ no future value."""
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -51,10 +54,9 @@ from shelftote.errors import InputError
 
 from .replay import HeightmapStore, rank_pick
 from .rotated_maps import RotatedMaps
-from .training import checkpoint_for, load_checkpoint, plot_learning_curves
+from .training import checkpoint_for, config_from, load_checkpoint, plot_learning_curves
 
 HEIGHTMAP = 224
-FRAMES = RotatedMaps(HEIGHTMAP, HEIGHTMAP)  # network frames at half resolution, 160 x 160
 PRIMITIVES = ("push", "grasp")
 
 
@@ -76,9 +78,17 @@ class VpgConfig:
     replay: bool = True
     n_objects: int = 10
     seed: int = 0
+    # the networks see the heightmap downscaled by this (1: the native 224 x 224; checkpoints from before the
+    # field existed were trained at 2, 112 x 112)
+    frame_scale: int = field(default=1, metadata={"absent": 2})
 
     def to_json(self) -> dict:
         return asdict(self)
+
+    @property
+    def frames(self) -> RotatedMaps:
+        """The rotated network frames (native: padded to 320 x 320)."""
+        return RotatedMaps(HEIGHTMAP, HEIGHTMAP, self.frame_scale)
 
 
 VARIANTS = {
@@ -93,13 +103,13 @@ VARIANTS = {
 
 # --- network inputs and outputs ----------------------------------------------------------------------------------
 
-def network_inputs(color: np.ndarray, height_m: np.ndarray):
-    """The heightmap in the 16 rotated network frames (`FRAMES`): (16x3xSxS color, 16x1xSxS heights)."""
+def network_inputs(frames: RotatedMaps, color: np.ndarray, height_m: np.ndarray):
+    """The heightmap in the 16 rotated network `frames`: (16x3xSxS color, 16x1xSxS heights)."""
     import torch
 
     from shelftote.heightmap import rotations
 
-    c, d = FRAMES.frame(color, height_m)
+    c, d = frames.frame(color, height_m)
     cs = rotations(c).transpose(0, 3, 1, 2)
     ds = rotations(d)[:, None]
     return torch.from_numpy(np.ascontiguousarray(cs)), torch.from_numpy(np.ascontiguousarray(ds))
@@ -122,6 +132,7 @@ class Agent:
         import torch
 
         self.cfg = cfg
+        self.frames = cfg.frames
         torch.manual_seed(cfg.seed)
         self.nets = {"grasp": make_net(cfg)}
         if not cfg.grasp_only:
@@ -154,11 +165,11 @@ class Agent:
     def maps(self, obs: dict) -> dict:
         import torch
 
-        C, D = network_inputs(obs["color"], obs["depth"])
+        C, D = network_inputs(self.frames, obs["color"], obs["depth"])
         res = {"push": None}
         with torch.no_grad():
             for k, net in self.nets.items():
-                res[k] = FRAMES.maps(self._values(net(C, D)).numpy())
+                res[k] = self.frames.maps(self._values(net(C, D)).numpy())
         return res
 
     def choose(self, maps: dict, explore: float, rng: np.random.Generator | None, testing: bool):
@@ -197,13 +208,13 @@ class Agent:
 
         prim, r, y, x = action
         net = self.nets[PRIMITIVES[prim]]
-        C, D = network_inputs(obs["color"], obs["depth"])
+        C, D = network_inputs(self.frames, obs["color"], obs["depth"])
         rots = [r, (r + N_ROT // 2) % N_ROT] if prim == 1 else [r]
         self.optimizer.zero_grad()
         value = 0.0
         for k, rr in enumerate(rots):
             out = net(C[rr:rr + 1], D[rr:rr + 1])
-            i, j = FRAMES.pixel(rr, y, x)
+            i, j = self.frames.pixel(rr, y, x)
             if self.cfg.learning == "reactive":
                 loss = torch.nn.functional.cross_entropy(out[:, :, i, j], torch.tensor([int(label)]))
                 v = float(torch.softmax(out[0, :, i, j].detach(), 0)[1])
@@ -305,7 +316,7 @@ def train(name: str, out: str | Path, steps: int, cfg: VpgConfig | None = None, 
     wall0 = 0.0
     if ck_path.is_file():
         ck = torch.load(ck_path, map_location="cpu", weights_only=False)
-        if ck["name"] != name or ck["config"] != cfg.to_json():
+        if ck["name"] != name or config_from(VpgConfig, ck["config"], ck_path) != cfg:
             raise InputError(ck_path, f"checkpoint is of {ck['name']} with another configuration; use a new --out")
         agent.load(ck["state"])
         agent.optimizer.load_state_dict(ck["optimizer"])
@@ -407,7 +418,7 @@ class _PushGraspPolicy:
     def _load(self) -> Agent:
         if self._agent is None:
             ck = load_checkpoint(self.checkpoint, f"push-grasp --method {self.name} --steps 2500")
-            cfg = VpgConfig(**ck["config"])
+            cfg = config_from(VpgConfig, ck["config"], self.checkpoint)
             self._agent = Agent(cfg, lr=cfg.test_lr)
             self._trained = ck["state"]
         return self._agent
