@@ -34,8 +34,7 @@ sized for 2 CPU cores."""
 
 from __future__ import annotations
 
-import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -44,48 +43,41 @@ from shelftote import tossing as T
 from shelftote.constants import N_ROTATIONS as N_ROT
 from shelftote.errors import InputError
 
-from .replay import HeightmapStore, rank_pick
 from .rotated_maps import RotatedMaps
-from .training import checkpoint_for, load_checkpoint, plot_learning_curves
+from .training import plot_learning_curves
+from .trial_and_error import (
+    LearnerConfig,
+    TrainedPolicy,
+    TrainingRun,
+    plain,
+    registry,
+    replay_other_outcome,
+)
 
 H, W = T.HEIGHTMAP_SHAPE
-FRAMES = RotatedMaps(H, W)  # network frames at half resolution, 128 x 128
+FRAMES = RotatedMaps(H, W)  # network frames at half resolution (10 mm pixels), 128 x 128
+CELL_STRIDES = {20: (1, 2, 1), 40: (1, 2, 2)}  # the perception module's block strides on 10 mm pixels
 SPEED_UNIT = 3.0  # m/s: the control image and the network's speed outputs in these units
 DIST_UNIT = 1.0  # m
 
 
 @dataclass(frozen=True)
-class TossNetConfig:
+class TossNetConfig(LearnerConfig):
     throw: str = "residual"  # residual | regression | physics
     pretrain: bool = False  # regression-pop
     zero_residual: bool = False  # the throwing module's last layer starts at zero (residual-physics)
     grasp_label: str = "throw"  # throw | width
-    width: int = 12
-    lr: float = 1e-4
-    momentum: float = 0.9
-    weight_decay: float = 2e-5
-    explore_start: float = 0.5
-    explore_decay: float = 0.9998
-    explore_min: float = 0.1
-    replay: bool = True
     pretrain_steps: int = 1000
     objects: str = "seen"
     boxes: str = "train"
     drag: bool = False  # train with the environment's air drag on
-    seed: int = 0
+    # the perception module's feature cells in mm (the thesis's: 20 mm; checkpoints from before the field existed
+    # were trained at 40)
+    cell_mm: int = field(default=20, metadata={"absent": 40})
 
-    def to_json(self) -> dict:
-        return asdict(self)
-
-
-VARIANTS = {
-    "physics-only": TossNetConfig(throw="physics"),
-    "regression": TossNetConfig(throw="regression"),
-    "regression-pop": TossNetConfig(throw="regression", pretrain=True),
-    "residual-physics": TossNetConfig(zero_residual=True),
-    "residual-physics-width": TossNetConfig(zero_residual=True, grasp_label="width"),
-    "residual-physics-drag": TossNetConfig(zero_residual=True, drag=True),
-}
+    def __post_init__(self):
+        if self.cell_mm not in CELL_STRIDES:
+            raise ValueError(f"cell_mm must be one of {sorted(CELL_STRIDES)}, not {self.cell_mm}")
 
 
 def make_net(cfg: TossNetConfig):
@@ -101,7 +93,8 @@ def make_net(cfg: TossNetConfig):
     class TossNet(nn.Module):
         def __init__(self):
             super().__init__()
-            self.perception = nn.Sequential(block(4, c, 1), block(c, 2 * c, 2), block(2 * c, 2 * c, 2))
+            s1, s2, s3 = CELL_STRIDES[cfg.cell_mm]
+            self.perception = nn.Sequential(block(4, c, s1), block(c, 2 * c, s2), block(2 * c, 2 * c, s3))
             self.grasp = nn.Sequential(nn.Conv2d(2 * c, c, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(c, 1, 1))
             self.throw = nn.Sequential(nn.Conv2d(2 * c + 1, c, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(c, 1, 1))
             if cfg.zero_residual:
@@ -111,7 +104,7 @@ def make_net(cfg: TossNetConfig):
         def forward(self, x, control):
             f = self.perception(x)
             ctl = control.view(-1, 1, 1, 1).expand(f.shape[0], 1, f.shape[2], f.shape[3])
-            up = lambda t: nn.functional.interpolate(t, size=x.shape[-2:], mode="bilinear", align_corners=False)  # noqa: E731
+            up = lambda t: nn.functional.interpolate(t, size=x.shape[-2:], mode="bilinear", align_corners=False)
             return up(self.grasp(f))[:, 0], up(self.throw(torch.cat([f, ctl], 1)))[:, 0]
 
     return TossNet()
@@ -147,6 +140,14 @@ class Agent:
         self.net.train()  # batch statistics throughout, as the VPG learners
         self.optimizer = torch.optim.SGD(self.net.parameters(), lr=cfg.lr, momentum=cfg.momentum,
                                          weight_decay=cfg.weight_decay)
+
+    def full_state(self) -> dict:
+        """The network and the optimizer (a training checkpoint)."""
+        return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state(self, state: dict) -> None:
+        self.net.load_state_dict(state["net"])
+        self.optimizer.load_state_dict(state["optimizer"])
 
     def maps(self, obs: dict) -> dict:
         """{"grasp": 16xHxW probabilities, "speed": 16xHxW release speeds (m/s) for obs' target}."""
@@ -246,122 +247,70 @@ LOG_FIELDS = ("rotation", "y", "x", "release_speed", "ballistic_speed", "object"
               "grasp_point")
 
 
-def explore_prob(cfg: TossNetConfig, step: int) -> float:
-    return max(cfg.explore_start * cfg.explore_decay ** step, cfg.explore_min)
-
-
 def _row(action, info: dict, lab: dict, predicted: float, explored: bool) -> dict:
-    return {"rotation": action[0], "y": action[1], "x": action[2], "release_speed": info["release_speed"],
-            "ballistic_speed": info["ballistic_speed"], "object": info["object"],
-            "grasp_success": bool(info["grasp_success"]), "target_box": info["target_box"],
-            "landed_box": info["landed_box"], "throw_success": bool(info["throw_success"]),
-            "grasp_label": lab["grasp"], "throw_label": lab["throw"], "control": lab["control"],
-            "predicted": predicted, "explored": bool(explored), "grasp_point": info.get("grasp_point")}
+    return plain({"rotation": action[0], "y": action[1], "x": action[2], "release_speed": info["release_speed"],
+                  "ballistic_speed": info["ballistic_speed"], "object": info["object"],
+                  "grasp_success": bool(info["grasp_success"]), "target_box": info["target_box"],
+                  "landed_box": info["landed_box"], "throw_success": bool(info["throw_success"]),
+                  "grasp_label": lab["grasp"], "throw_label": lab["throw"], "control": lab["control"],
+                  "predicted": predicted, "explored": bool(explored), "grasp_point": info.get("grasp_point")})
+
+
+def replay_pick(rows: list[dict], rng: np.random.Generator) -> int | None:
+    """After a step, an earlier one with the other grasp label, by surprise of its grasp prediction
+    (`trial_and_error.replay_other_outcome`)."""
+    lab = np.array([r["grasp_label"] for r in rows], np.float64)
+    return replay_other_outcome(lab, lab, np.array([r["predicted"] for r in rows], np.float64), rng)
 
 
 def train(name: str, out: str | Path, steps: int, cfg: TossNetConfig | None = None, save_every: int = 50,
           env_config=None, log=print) -> dict:
-    """Trial-and-error training of variant `name` for `steps` grasp-and-throw steps in Toss-v0, in `out`:
-    checkpoint.pt (network, optimizer, log, random states, the scene; every `save_every` steps: resumable),
-    training.json (the log), heightmaps/, model.pt and manifest.json, learning-curve.png. Running it again on
-    the same `out` resumes from the last checkpoint and trains up to `steps`."""
-    import torch
-
+    """Trial-and-error training of variant `name` for `steps` grasp-and-throw steps in Toss-v0, in `out` (a
+    `trial_and_error.TrainingRun`: checkpoint.pt every `save_every` steps, resumable by running it again with the
+    same `out`; training.csv; heightmaps/; model.pt and manifest.json; learning-curve.png)."""
     from generators.envs.toss import TossConfig, TossEnv
-    from shelftote.atomic import atomic_file
-    from shelftote.progress import track
-
-    from .training import save_checkpoint
 
     if name not in VARIANTS:
         raise InputError(None, f"unknown throw method {name!r}; one of {', '.join(VARIANTS)}")
     cfg = cfg or VARIANTS[name]
-    out = Path(out)
-    store = HeightmapStore(out / "heightmaps")
-    ck_path = out / "checkpoint.pt"
     env = TossEnv(env_config or TossConfig(objects=cfg.objects, boxes=cfg.boxes, drag=cfg.drag))
     agent = Agent(cfg)
-    rng = np.random.default_rng(cfg.seed)
-    rows: list[dict] = []
-    wall0 = 0.0
-    if ck_path.is_file():
-        ck = torch.load(ck_path, map_location="cpu", weights_only=False)
-        try:
-            same = ck["name"] == name and TossNetConfig(**ck["config"]) == cfg  # a field added since: its default
-        except TypeError:  # a field this version does not know
-            same = False
-        if not same:
-            raise InputError(ck_path, f"checkpoint is of {ck['name']} with another configuration; use a new --out")
-        agent.net.load_state_dict(ck["state"])
-        agent.optimizer.load_state_dict(ck["optimizer"])
-        rng.bit_generator.state = ck["rng"]
-        torch.set_rng_state(ck["torch_rng"])
-        rows, wall0 = ck["log"], ck["wall_s"]
-        obs, _ = env.restore(ck["scene"])
-        log(f"resuming {name} at step {len(rows)} from {ck_path}")
+    tr = TrainingRun(out, name, cfg, LOG_FIELDS, log)
+    resumed = tr.resume(agent, env)
+    if resumed:
+        obs = resumed["obs"]
     else:
-        obs, _ = env.reset(seed=int(rng.integers(2**31)))
+        obs, _ = env.reset(seed=int(tr.rng.integers(2**31)))
         if cfg.pretrain:
-            agent.pretrain_ballistics(obs, cfg.pretrain_steps, rng)
-    start = len(rows)
-    t0 = time.perf_counter()
-
-    def save():
-        import json
-
-        state = {"name": name, "config": cfg.to_json(), "state": agent.net.state_dict(),
-                 "optimizer": agent.optimizer.state_dict(), "rng": rng.bit_generator.state,
-                 "torch_rng": torch.get_rng_state(), "log": rows, "scene": env.snapshot(),
-                 "wall_s": wall0 + time.perf_counter() - t0}
-        with atomic_file(ck_path, "wb") as f:
-            torch.save(state, f)
-        with atomic_file(out / "training.json") as f:
-            json.dump({"fields": LOG_FIELDS, "rows": [[r[k] for k in LOG_FIELDS] for r in rows]}, f)
-
-    for step in track(range(start, steps), total=steps - start, description=f"train {name}", unit="steps"):
+            agent.pretrain_ballistics(obs, cfg.pretrain_steps, tr.rng)
+    tr.started()
+    for step in tr.steps(steps):
         maps = agent.maps(obs)
-        action, predicted, explored = agent.choose(obs, maps, explore_prob(cfg, step), rng)
-        store.save(step, obs)
+        action, predicted, explored = agent.choose(obs, maps, cfg.explore_prob(step), tr.rng)
+        tr.store.save(step, obs)
         next_obs, _, _, _, info = env.step(action)
         lab = agent.labels(action, info)
-        rows.append(_row(action, info, lab, predicted, explored))
+        tr.rows.append(_row(action, info, lab, predicted, explored))
         agent.learn(obs, action, lab)
         if cfg.replay:
-            k = replay_pick(rows, rng)
+            k = replay_pick(tr.rows, tr.rng)
             if k is not None:
-                r = rows[k]
-                rows[k]["predicted"] = agent.learn(store.load(k), (r["rotation"], r["y"], r["x"]),
-                                                   {"grasp": r["grasp_label"], "throw": r["throw_label"],
-                                                    "control": r["control"]})
+                r = tr.rows[k]
+                r["predicted"] = agent.learn(tr.store.load(k), (r["rotation"], r["y"], r["x"]),
+                                             {"grasp": r["grasp_label"], "throw": r["throw_label"],
+                                              "control": r["control"]})
         obs = next_obs
         if (step + 1) % save_every == 0 or step + 1 == steps:
-            save()
-    if not ck_path.is_file():
-        save()
+            tr.save(agent, env)
     from eval.throw import training_curves
 
-    curves = training_curves(rows)
-    plot_learning_curve(out / "learning-curve.png", {name: curves})
-    n = len(rows)
-    manifest = {"steps": n, "wall_s": round(wall0 + time.perf_counter() - t0, 1),
-                "steps_per_hour": round(3600 * (n - start) / max(time.perf_counter() - t0, 1e-9), 1) if n > start else None,
-                "final_grasp_success": float(curves["grasp_success"][-1]) if n else None,
-                "final_throw_success": float(curves["throw_success"][-1])
-                if n and np.isfinite(curves["throw_success"][-1]) else None,
-                "seed": cfg.seed, "environment": env.cfg.to_json()}
-    save_checkpoint(out, name, cfg.to_json(), agent.net.state_dict(), manifest)
-    return manifest
-
-
-def replay_pick(rows: list[dict], rng: np.random.Generator) -> int | None:
-    """After a step, an earlier one with the other grasp label, by surprise of its grasp prediction."""
-    last = rows[-1]["grasp_label"]
-    lab = np.array([r["grasp_label"] for r in rows[:-1]], np.float64)
-    idx = np.flatnonzero(lab != last)
-    if idx.size == 0:
-        return None
-    pred = np.array([rows[k]["predicted"] for k in idx], np.float64)
-    return rank_pick(idx, np.abs(pred - lab[idx]), rng)
+    curves = training_curves(tr.rows)
+    plot_learning_curve(tr.out / "learning-curve.png", {name: curves})
+    n = len(tr.rows)
+    return tr.finish(agent, env, agent.net.state_dict(), {
+        "final_grasp_success": float(curves["grasp_success"][-1]) if n else None,
+        "final_throw_success": float(curves["throw_success"][-1])
+        if n and np.isfinite(curves["throw_success"][-1]) else None})
 
 
 def plot_learning_curve(path: Path, curves: dict[str, dict]) -> None:
@@ -372,20 +321,16 @@ def plot_learning_curve(path: Path, curves: dict[str, dict]) -> None:
 
 # --- the eval methods --------------------------------------------------------------------------------------------
 
-class _ThrowPolicy:
+class ThrowPolicy(TrainedPolicy):
     """A trained variant as a `throw` method (eval/methods.py): greedy grasps, its release speeds, no learning."""
 
     task = "throw"
-    name = ""
-
-    def __init__(self, checkpoint: str | Path | None = None):
-        self.checkpoint = Path(checkpoint) if checkpoint else checkpoint_for(self.name)
-        self._agent = None
+    train_hint = "throw --steps 4000"
 
     def _load(self) -> Agent:
         if self._agent is None:
-            ck = load_checkpoint(self.checkpoint, f"throw --method {self.name} --steps 2000")
-            self._agent = Agent(TossNetConfig(**ck["config"]))
+            ck = self.loaded()
+            self._agent = Agent(ck["config"])
             self._agent.net.load_state_dict(ck["state"])
         return self._agent
 
@@ -401,32 +346,47 @@ class _ThrowPolicy:
         pass
 
 
-class PhysicsOnly(_ThrowPolicy):
-    """Grasping network + the ballistic release speed (eq. 5.2)."""
-    name = "physics-only"
+# --- the policies: one class each, one row each in POLICIES --------------------------------------------------------
 
-
-class Regression(_ThrowPolicy):
+class Regression(ThrowPolicy):
     """Throwing network regresses the release speed from the target's distance."""
-    name = "regression"
+    name, thesis, ships = "regression", "regression", True
+    config = TossNetConfig(throw="regression")
 
 
-class RegressionPop(_ThrowPolicy):
+class RegressionPop(ThrowPolicy):
     """Regression pre-trained on the ballistic speeds."""
-    name = "regression-pop"
+    name, thesis, ships = "regression-pop", "regression-PoP", True
+    config = TossNetConfig(throw="regression", pretrain=True)
 
 
-class ResidualPhysics(_ThrowPolicy):
+class PhysicsOnly(ThrowPolicy):
+    """Grasping network + the ballistic release speed (eq. 5.2)."""
+    name, thesis, ships = "physics-only", "physics-only", True
+    config = TossNetConfig(throw="physics")
+
+
+class ResidualPhysics(ThrowPolicy):
     """Ballistic release speed plus a learned residual (TossingBot)."""
-    name = "residual-physics"
+    name, thesis, ships = "residual-physics", "residual-physics", True
+    config = TossNetConfig(zero_residual=True)
 
 
-class ResidualPhysicsWidth(_ThrowPolicy):
+class ResidualPhysicsWidth(ThrowPolicy):
     """Residual physics, grasps supervised by the grasp's success instead of the throw's (ablation)."""
-    name = "residual-physics-width"
+    name, ships = "residual-physics-width", True
+    config = TossNetConfig(zero_residual=True, grasp_label="width")
 
 
-class ResidualPhysicsDrag(_ThrowPolicy):
+class ResidualPhysicsDrag(ThrowPolicy):
     """Residual physics trained with air drag on."""
-    name = "residual-physics-drag"
+    name, ships = "residual-physics-drag", True
+    config = TossNetConfig(zero_residual=True, drag=True)
 
+
+POLICIES = registry((Regression, RegressionPop, PhysicsOnly, ResidualPhysics, ResidualPhysicsWidth,
+                     ResidualPhysicsDrag))  # the tables' order
+# which policies benchmarks/throw_tables.py evaluates beyond Tables 5.1 and 5.2 (those trained without drag)
+UNSEEN_BOXES = ("regression-pop", "physics-only", "residual-physics")  # Table 5.5
+WITH_DRAG = ("physics-only", "residual-physics", "residual-physics-drag")  # evaluated with air drag on
+VARIANTS = {name: cls.config for name, cls in POLICIES.items()}

@@ -15,7 +15,7 @@ def _log(s: str) -> None:
 
 
 def main(argv: list[str]) -> int:
-    from . import affordance_fcn, fcn_seg, recognition_nets
+    from . import affordance_fcn, fcn_seg, recognition_nets, tossing, vpg
     from .training import default_checkpoint
 
     p = argparse.ArgumentParser(prog="shelftote train", description="Train a baseline from scratch on CPU.")
@@ -59,8 +59,7 @@ def main(argv: list[str]) -> int:
 
     s = sub.add_parser("push-grasp", help="pushing-for-grasping policies (Tables 4.1-4.2): self-supervised in "
                                           "PushGrasp-v0; resumable (run again with the same --out)")
-    s.add_argument("--method", required=True, choices=["grasp-only", "pg-reactive", "vpg", "vpg-myopic", "vpg-noreward",
-                                                       "vpg-nodepth"])
+    s.add_argument("--method", required=True, choices=list(vpg.POLICIES))
     s.add_argument("--steps", type=int, required=True, help="training actions in all (a resumed run trains up to it)")
     s.add_argument("--objects", type=int, default=10, help="blocks per random training scene")
     s.add_argument("--seed", type=int, default=0)
@@ -68,9 +67,7 @@ def main(argv: list[str]) -> int:
     s.add_argument("--out", help="training folder (default: where the registered method looks)")
 
     s = sub.add_parser("throw", help="throwing policies (Tables 5.1, 5.2, 5.5): trial and error in Toss-v0; resumable")
-    s.add_argument("--method", required=True, choices=["physics-only", "regression", "regression-pop",
-                                                       "residual-physics", "residual-physics-width",
-                                                       "residual-physics-drag"])
+    s.add_argument("--method", required=True, choices=list(tossing.POLICIES))
     s.add_argument("--steps", type=int, required=True, help="grasp-and-throw steps in all (a resumed run trains up to it)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--save-every", type=int, default=50, help="checkpoint every N steps")
@@ -81,8 +78,6 @@ def main(argv: list[str]) -> int:
         from dataclasses import replace
 
         from shelftote.errors import InputError
-
-        from . import tossing
 
         if a.steps < 1 or a.save_every < 1:
             raise InputError(None, "--steps and --save-every must be at least 1")
@@ -96,8 +91,6 @@ def main(argv: list[str]) -> int:
         from dataclasses import replace
 
         from shelftote.errors import InputError
-
-        from . import vpg
 
         if a.steps < 1 or a.objects < 1 or a.save_every < 1:
             raise InputError(None, "--steps, --objects and --save-every must be at least 1")

@@ -43,8 +43,7 @@ no future value."""
 
 from __future__ import annotations
 
-import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -52,38 +51,32 @@ import numpy as np
 from shelftote.constants import N_ROTATIONS as N_ROT
 from shelftote.errors import InputError
 
-from .replay import HeightmapStore, rank_pick
 from .rotated_maps import RotatedMaps
-from .training import checkpoint_for, config_from, load_checkpoint, plot_learning_curves
+from .training import plot_learning_curves
+from .trial_and_error import (
+    LearnerConfig,
+    TrainedPolicy,
+    TrainingRun,
+    registry,
+    replay_other_outcome,
+)
 
 HEIGHTMAP = 224
 PRIMITIVES = ("push", "grasp")
 
 
 @dataclass(frozen=True)
-class VpgConfig:
+class VpgConfig(LearnerConfig):
     learning: str = "reinforcement"  # reinforcement (Q-learning) | reactive (binary classification)
     grasp_only: bool = False
     gamma: float = 0.5
     push_rewards: bool = True
     depth: bool = True
-    width: int = 12
-    lr: float = 1e-4
     test_lr: float = 1e-5
-    momentum: float = 0.9
-    weight_decay: float = 2e-5
-    explore_start: float = 0.5
-    explore_decay: float = 0.9998
-    explore_min: float = 0.1
-    replay: bool = True
     n_objects: int = 10
-    seed: int = 0
     # the networks see the heightmap downscaled by this (1: the native 224 x 224; checkpoints from before the
     # field existed were trained at 2, 112 x 112)
     frame_scale: int = field(default=1, metadata={"absent": 2})
-
-    def to_json(self) -> dict:
-        return asdict(self)
 
     @property
     def frames(self) -> RotatedMaps:
@@ -91,14 +84,6 @@ class VpgConfig:
         return RotatedMaps(HEIGHTMAP, HEIGHTMAP, self.frame_scale)
 
 
-VARIANTS = {
-    "grasp-only": VpgConfig(learning="reactive", grasp_only=True),
-    "pg-reactive": VpgConfig(learning="reactive"),
-    "vpg": VpgConfig(),
-    "vpg-myopic": VpgConfig(gamma=0.2),
-    "vpg-noreward": VpgConfig(push_rewards=False),
-    "vpg-nodepth": VpgConfig(depth=False),
-}
 
 
 # --- network inputs and outputs ----------------------------------------------------------------------------------
@@ -154,6 +139,14 @@ class Agent:
     def load(self, state: dict) -> None:
         for k, net in self.nets.items():
             net.load_state_dict(state[k])
+
+    def full_state(self) -> dict:
+        """The networks and the optimizer (a training checkpoint)."""
+        return {"nets": self.state(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state(self, state: dict) -> None:
+        self.load(state["nets"])
+        self.optimizer.load_state_dict(state["optimizer"])
 
     def _values(self, out):
         import torch
@@ -230,161 +223,75 @@ class Agent:
 
 # --- training ----------------------------------------------------------------------------------------------------
 
-@dataclass
-class TrainLog:
-    """One entry per executed training action (the original's transition logs)."""
-    primitive: list
-    rotation: list
-    y: list
-    x: list
-    grasp_success: list
-    changed: list
-    reward: list
-    label: list
-    predicted: list
-    explored: list
-    run: list
-
-    @classmethod
-    def empty(cls) -> "TrainLog":
-        return cls(*[[] for _ in range(11)])
-
-    def __len__(self) -> int:
-        return len(self.primitive)
+LOG_FIELDS = ("run", "primitive", "rotation", "y", "x", "grasp_success", "changed", "reward", "label", "predicted",
+              "explored")  # one row per executed training action (the original's transition logs)
 
 
-LOG_COLUMNS = ("step", "run", "primitive", "rotation", "y", "x", "grasp_success", "changed", "reward", "label",
-               "predicted", "explored")
-
-
-def _write_log_csv(path: Path, log: TrainLog) -> None:
-    from shelftote.atomic import atomic_file
-
-    lines = [",".join(LOG_COLUMNS)]
-    for s in range(len(log)):
-        lines.append(f"{s},{log.run[s]},{PRIMITIVES[log.primitive[s]]},{log.rotation[s]},{log.y[s]},{log.x[s]},"
-                     f"{int(log.grasp_success[s])},{int(log.changed[s])},{log.reward[s]:g},{log.label[s]:.6g},"
-                     f"{log.predicted[s]:.6g},{int(log.explored[s])}")
-    with atomic_file(path) as f:
-        f.write("\n".join(lines) + "\n")
-
-
-def replay_pick(log: TrainLog, primitive: int, reward: float, reactive: bool, rng: np.random.Generator) -> int | None:
-    """The earlier step to replay after a step of `primitive` with `reward`: one of the same primitive with the
-    other outcome, ranked by surprise |predicted - label| and drawn with rank ~ power law (exponent 2)."""
-    if primitive == 0 and not reactive:
-        other = 0.0 if reward == 0.5 else 0.5
-    else:
-        other = 0.0 if reward == 1.0 else 1.0
-    prim = np.asarray(log.primitive[:-1])
-    rew = np.asarray(log.reward[:-1], np.float64)
-    idx = np.flatnonzero((prim == primitive) & (rew == other))
-    if idx.size == 0:
-        return None
-    return rank_pick(idx, np.abs(np.asarray(log.predicted)[idx] - np.asarray(log.label)[idx]), rng)
-
-
-def explore_prob(cfg: VpgConfig, step: int) -> float:
-    return max(cfg.explore_start * cfg.explore_decay ** step, cfg.explore_min)
+def replay_pick(rows: list[dict], rng: np.random.Generator) -> int | None:
+    """The earlier step to replay after the last one: one of the same primitive with the other outcome (reward),
+    by surprise |predicted - label| (`trial_and_error.replay_other_outcome`)."""
+    prim = np.array([r["primitive"] for r in rows])
+    return replay_other_outcome(np.array([r["reward"] for r in rows], np.float64),
+                                np.array([r["label"] for r in rows], np.float64),
+                                np.array([r["predicted"] for r in rows], np.float64), rng, among=prim == prim[-1])
 
 
 def train(name: str, out: str | Path, steps: int, cfg: VpgConfig | None = None, save_every: int = 50,
           env_config=None, log=print) -> dict:
     """Self-supervised training of variant `name` for `steps` actions in PushGrasp-v0 with random scenes of
-    cfg.n_objects blocks, in `out`: checkpoint.pt (networks, optimizer, logs, random states and the scene, every
-    `save_every` steps: resumable), training.csv, heightmaps/ (the replay buffer's states), model.pt and
-    manifest.json (what the eval method loads), learning-curve.png. Running it again on the same `out` resumes
-    from the last checkpoint and trains up to `steps`."""
-    import torch
-
+    cfg.n_objects blocks, in `out` (a `trial_and_error.TrainingRun`: checkpoint.pt every `save_every` steps,
+    resumable by running it again with the same `out`; training.csv; heightmaps/; model.pt and manifest.json;
+    learning-curve.png)."""
     from generators.envs.push_grasp import PushGraspConfig, PushGraspEnv
-    from shelftote.atomic import atomic_file
-    from shelftote.progress import track
-
-    from .training import save_checkpoint
 
     if name not in VARIANTS:
         raise InputError(None, f"unknown push-grasp method {name!r}; one of {', '.join(VARIANTS)}")
     cfg = cfg or VARIANTS[name]
-    out = Path(out)
-    store = HeightmapStore(out / "heightmaps")
-    ck_path = out / "checkpoint.pt"
     env = PushGraspEnv(env_config or PushGraspConfig(n_objects=cfg.n_objects, empty_px=300))
     agent = Agent(cfg)
-    rng = np.random.default_rng(cfg.seed)
-    tlog = TrainLog.empty()
-    wall0 = 0.0
-    if ck_path.is_file():
-        ck = torch.load(ck_path, map_location="cpu", weights_only=False)
-        if ck["name"] != name or config_from(VpgConfig, ck["config"], ck_path) != cfg:
-            raise InputError(ck_path, f"checkpoint is of {ck['name']} with another configuration; use a new --out")
-        agent.load(ck["state"])
-        agent.optimizer.load_state_dict(ck["optimizer"])
-        rng.bit_generator.state = ck["rng"]
-        torch.set_rng_state(ck["torch_rng"])
-        tlog = TrainLog(**ck["log"])
-        wall0 = ck["wall_s"]
-        obs, _ = env.restore(ck["scene"])
-        run = ck["run"]
-        log(f"resuming {name} at step {len(tlog)} from {ck_path}")
+    tr = TrainingRun(out, name, cfg, LOG_FIELDS, log)
+    resumed = tr.resume(agent, env)
+    if resumed:
+        obs, run = resumed["obs"], int(resumed["extra"]["run"])
     else:
         run = 0
-        obs, _ = env.reset(seed=int(rng.integers(2**31)))
-    start = len(tlog)
-    t0 = time.perf_counter()
+        obs, _ = env.reset(seed=int(tr.rng.integers(2**31)))
+    tr.started()
     maps = agent.maps(obs)
-
-    def save():
-        state = {"name": name, "config": cfg.to_json(), "state": agent.state(),
-                 "optimizer": agent.optimizer.state_dict(), "rng": rng.bit_generator.state,
-                 "torch_rng": torch.get_rng_state(), "log": asdict(tlog), "scene": env.snapshot(), "run": run,
-                 "wall_s": wall0 + time.perf_counter() - t0}
-        with atomic_file(ck_path, "wb") as f:
-            torch.save(state, f)
-        _write_log_csv(out / "training.csv", tlog)
-
-    for step in track(range(start, steps), total=steps - start, description=f"train {name}", unit="steps"):
-        eps = explore_prob(cfg, step)
-        action, predicted, explored = agent.choose(maps, eps, rng, testing=False)
-        store.save(step, obs)
+    for step in tr.steps(steps):
+        action, predicted, explored = agent.choose(maps, cfg.explore_prob(step), tr.rng, testing=False)
+        tr.store.save(step, obs)
         next_obs, _, done, _, info = env.step(action)
         next_maps = None if done else agent.maps(next_obs)
         label, reward = agent.target(action[0], info["grasp_success"], info["changed"], next_maps)
-        for field_, v in zip(("primitive", "rotation", "y", "x", "grasp_success", "changed", "reward", "label",
-                              "predicted", "explored", "run"),
-                             (*action, bool(info["grasp_success"]), bool(info["changed"]), reward, label, predicted,
-                              explored, run)):
-            getattr(tlog, field_).append(v)
+        tr.rows.append({"run": run, "primitive": PRIMITIVES[action[0]], "rotation": action[1], "y": action[2],
+                        "x": action[3], "grasp_success": bool(info["grasp_success"]), "changed": bool(info["changed"]),
+                        "reward": reward, "label": label, "predicted": predicted, "explored": explored})
         agent.learn(obs, action, label)
         if cfg.replay:
-            k = replay_pick(tlog, action[0], reward, cfg.learning == "reactive", rng)
+            k = replay_pick(tr.rows, tr.rng)
             if k is not None:
-                prev = (tlog.primitive[k], tlog.rotation[k], tlog.y[k], tlog.x[k])
-                tlog.predicted[k] = agent.learn(store.load(k), prev, tlog.label[k])
+                r = tr.rows[k]
+                prev = (PRIMITIVES.index(r["primitive"]), r["rotation"], r["y"], r["x"])
+                r["predicted"] = agent.learn(tr.store.load(k), prev, r["label"])
         if done:
             run += 1
-            obs, _ = env.reset(seed=int(rng.integers(2**31)))
+            obs, _ = env.reset(seed=int(tr.rng.integers(2**31)))
             maps = agent.maps(obs)
         else:
             obs, maps = next_obs, next_maps  # as the original: the next choice uses the maps of the target
         if (step + 1) % save_every == 0 or step + 1 == steps:
-            save()
-    if not ck_path.is_file():
-        save()
-    wall = wall0 + time.perf_counter() - t0
+            tr.save(agent, env, {"run": run})
     from eval.push_grasp import training_curves
 
-    prims = [PRIMITIVES[p] for p in tlog.primitive]
-    curves = training_curves(prims, tlog.grasp_success)
-    plot_learning_curve(out / "learning-curve.png", {name: curves})
-    n = len(tlog)
-    manifest = {"steps": n, "runs": int(run), "wall_s": round(wall, 1),
-                "steps_per_hour": round(3600 * (n - start) / max(time.perf_counter() - t0, 1e-9), 1) if n > start else None,
-                "final_grasp_success": float(curves["grasp_success"][-1]) if n else None,
-                "final_push_then_grasp_success": float(curves["push_then_grasp_success"][-1]) if n else None,
-                "seed": cfg.seed, "environment": env.cfg.to_json()}
-    save_checkpoint(out, name, cfg.to_json(), agent.state(), manifest)
-    return manifest
+    curves = training_curves([r["primitive"] for r in tr.rows], [r["grasp_success"] for r in tr.rows])
+    plot_learning_curve(tr.out / "learning-curve.png", {name: curves})
+    n = len(tr.rows)
+    return tr.finish(agent, env, agent.state(), {
+        "runs": int(run),
+        "final_grasp_success": float(curves["grasp_success"][-1]) if n else None,
+        "final_push_then_grasp_success": float(curves["push_then_grasp_success"][-1]) if n else None},
+        {"run": run})
 
 
 def plot_learning_curve(path: Path, curves: dict[str, dict]) -> None:
@@ -396,38 +303,28 @@ def plot_learning_curve(path: Path, curves: dict[str, dict]) -> None:
 
 # --- the eval methods --------------------------------------------------------------------------------------------
 
-class _PushGraspPolicy:
+class PushGraspPolicy(TrainedPolicy):
     """A trained variant as a `push-grasp` method (eval/methods.py): restores its trained weights at each run's
     start and keeps learning from each action at the test learning rate."""
 
     task = "push-grasp"
-    name = ""
+    train_hint = "push-grasp --steps 2500"
 
     def __init__(self, checkpoint: str | Path | None = None):
-        self.checkpoint = Path(checkpoint) if checkpoint else checkpoint_for(self.name)
-        self._agent = None
-        self._trained = None
+        super().__init__(checkpoint)
         self._maps = None
-
-    def fingerprint(self) -> str | None:
-        """sha256 of the trained weights (a resumed evaluation checks it is scoring the same policy)."""
-        import hashlib
-
-        return hashlib.sha256(self.checkpoint.read_bytes()).hexdigest() if self.checkpoint.is_file() else None
 
     def _load(self) -> Agent:
         if self._agent is None:
-            ck = load_checkpoint(self.checkpoint, f"push-grasp --method {self.name} --steps 2500")
-            cfg = config_from(VpgConfig, ck["config"], self.checkpoint)
-            self._agent = Agent(cfg, lr=cfg.test_lr)
-            self._trained = ck["state"]
+            ck = self.loaded()
+            self._agent = Agent(ck["config"], lr=ck["config"].test_lr)
         return self._agent
 
     def reset(self, case: dict) -> None:
         import copy
 
         agent = self._load()
-        agent.load(copy.deepcopy(self._trained))
+        agent.load(copy.deepcopy(self.loaded()["state"]))
         agent.set_lr(agent.cfg.test_lr)
         self._maps = None
 
@@ -449,31 +346,44 @@ class _PushGraspPolicy:
         agent.learn(t["obs"], t["action"], label)
 
 
-class GraspOnly(_PushGraspPolicy):
+# --- the policies: one class each, one row each in POLICIES --------------------------------------------------------
+
+class GraspOnly(PushGraspPolicy):
     """Reactive grasping FCN (binary, self-supervised by trial and error): grasps only."""
-    name = "grasp-only"
+    name, thesis, ships = "grasp-only", "grasping-only", True
+    config = VpgConfig(learning="reactive", grasp_only=True)
 
 
-class PgReactive(_PushGraspPolicy):
+class PgReactive(PushGraspPolicy):
     """Reactive push and grasp FCNs; push supervised by change detection."""
-    name = "pg-reactive"
+    name, thesis, ships = "pg-reactive", "P+G reactive", True
+    config = VpgConfig(learning="reactive")
 
 
-class Vpg(_PushGraspPolicy):
-    """VPG: push and grasp Q-networks over 16 rotations, Q-learning with gamma 0.5."""
-    name = "vpg"
-
-
-class VpgMyopic(_PushGraspPolicy):
+class VpgMyopic(PushGraspPolicy):
     """VPG ablation: gamma 0.2."""
-    name = "vpg-myopic"
+    name, thesis, ships = "vpg-myopic", "VPG-myopic", True
+    config = VpgConfig(gamma=0.2)
 
 
-class VpgNoReward(_PushGraspPolicy):
+class Vpg(PushGraspPolicy):
+    """VPG: push and grasp Q-networks over 16 rotations, Q-learning with gamma 0.5."""
+    name, thesis, ships = "vpg", "VPG", True
+    config = VpgConfig()
+
+
+class VpgNoReward(PushGraspPolicy):
     """VPG ablation: no immediate push reward."""
-    name = "vpg-noreward"
+    name, ships = "vpg-noreward", True
+    config = VpgConfig(push_rewards=False)
 
 
-class VpgNoDepth(_PushGraspPolicy):
+class VpgNoDepth(PushGraspPolicy):
     """VPG ablation: color tower only."""
-    name = "vpg-nodepth"
+    name, ships = "vpg-nodepth", True
+    config = VpgConfig(depth=False)
+
+
+POLICIES = registry((GraspOnly, PgReactive, VpgMyopic, Vpg, VpgNoReward, VpgNoDepth))  # the tables' order
+TABLE_4_1 = ("grasp-only", "pg-reactive", "vpg")  # the policies benchmarks/push_grasp_tables.py runs on random-30
+VARIANTS = {name: cls.config for name, cls in POLICIES.items()}

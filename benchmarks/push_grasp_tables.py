@@ -9,7 +9,6 @@ A policy whose training has not finished (no manifest.json) is listed with the s
 table has the policies whose evaluation in OUT has finished, and names the others."""
 
 import argparse
-import csv
 import json
 import os
 import sys
@@ -18,10 +17,6 @@ from pathlib import Path
 from evaluations import cached_eval, env_version as version_of, fmt, standard_errors, trained_label
 
 ROOT = Path(__file__).resolve().parents[1]
-ORDER = ["grasp-only", "pg-reactive", "vpg-myopic", "vpg", "vpg-noreward", "vpg-nodepth"]
-TABLE_4_1_METHODS = ["grasp-only", "pg-reactive", "vpg"]
-THESIS_NAMES = {"grasp-only": "grasping-only", "pg-reactive": "P+G reactive", "vpg-myopic": "VPG-myopic",
-                "vpg": "VPG"}
 
 
 def evaluate(method: str, cases: str, runs: int, out: Path, run_it: bool = True) -> dict | None:
@@ -32,6 +27,7 @@ def main() -> None:
     sys.path.insert(0, str(ROOT))
     from baselines import vpg as bv
     from baselines.training import default_checkpoint
+    from baselines.trial_and_error import read_log_csv
     from eval import reference as ref
     from eval.push_grasp import training_curves
 
@@ -47,12 +43,9 @@ def main() -> None:
     from generators.envs.push_grasp import ENV_VERSION
 
     steps, curves, unfinished, env_version = {}, {}, {}, {}
-    for m in ORDER:
+    for m in bv.POLICIES:
         folder = default_checkpoint(m).parent
-        rows = []
-        if (folder / "training.csv").is_file():
-            with open(folder / "training.csv") as f:
-                rows = list(csv.DictReader(f))
+        rows = read_log_csv(folder / "training.csv") if (folder / "training.csv").is_file() else []
         if not (folder / "manifest.json").is_file():
             unfinished[m] = len(rows)
             continue
@@ -61,11 +54,11 @@ def main() -> None:
         env_version[m] = version_of(manifest)
         if rows:  # a shipped reference model comes without its training log
             curves[m] = training_curves([r["primitive"] for r in rows], [r["grasp_success"] == "1" for r in rows])
-    trained = [m for m in ORDER if m in steps]
+    trained = [m for m in bv.POLICIES if m in steps]
     (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
     bv.plot_learning_curve(ROOT / "benchmarks" / "figures" / "push-grasp-learning-curves.png", curves)
     chall = {m: evaluate(m, "challenging", a.runs, out, not a.no_eval) for m in trained}
-    rand = {m: evaluate(m, "random-30", a.runs30, out, not a.no_eval) for m in TABLE_4_1_METHODS if m in steps}
+    rand = {m: evaluate(m, "random-30", a.runs30, out, not a.no_eval) for m in bv.TABLE_4_1 if m in steps}
     missing = [f"{m} on {c}" for c, d in (("the challenging cases", chall), ("random-30", rand)) for m, r in d.items()
                if r is None]
     chall = {m: r for m, r in chall.items() if r is not None}
@@ -87,7 +80,7 @@ def main() -> None:
             head += " | " + " | ".join(f"{ref.PUSH_GRASP_TITLES[c]}, mean over cases" for c in cols)
         lines = [head + " | thesis |", "|---" * (5 + (3 if means else 0)) + "|"]
         for m, r in results.items():
-            th = thesis.get(THESIS_NAMES.get(m, ""))
+            th = thesis.get(bv.POLICIES[m].thesis or "")
             cells = [fmt(r.get(c)) for c in cols] + ([fmt(r["case_means"].get(c)) for c in cols] if means else [])
             lines.append(f"| {label(m)} | " + " | ".join(cells) + " | "
                          + (" / ".join(fmt(v) for v in th) if th else "—") + " |")

@@ -59,18 +59,33 @@ TRAINING = {
 # the pose pipeline runs on fcn-seg-color's segmentation: scored with it, recorded in its manifest
 DOWNSTREAM = {"fcn-seg-color": [("pose", "pose-icp", "minibench", [("table", "all", "rot_acc"),
                                                                    ("table", "all", "trans_acc")])]}
-POLICIES = {  # the table runs' results.json (relative to --scores-from), the command that made them
-    **{m: (f"pg-tables/{m}-challenging/results.json",
-           f"shelftote eval --task push-grasp --cases challenging --method {m}",
-           ["completion", "grasp_success", "action_efficiency"])
-       for m in ("grasp-only", "pg-reactive", "vpg", "vpg-myopic", "vpg-noreward", "vpg-nodepth")},
-    **{m: (f"throw-tables/{m}-train/results.json", f"shelftote eval --task throw --objects seen --method {m}",
-           ["grasp_success_seen", "throw_success_seen"])
-       for m in ("physics-only", "regression", "regression-pop", "residual-physics", "residual-physics-width")},
-    "residual-physics-drag": ("throw-tables/residual-physics-drag-drag/results.json",
-                              "shelftote eval --task throw --objects balls,seen --drag --method residual-physics-drag",
-                              ["grasp_success_seen", "throw_success_seen"]),
-}
+
+
+def _policies() -> dict:
+    """The shipped policies of the two trial-and-error benchmarks (their `ships` in baselines/vpg.py and
+    baselines/tossing.py): {name: (the table run's results.json relative to --scores-from, the command that made
+    it, the keys recorded)}."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from baselines import tossing, vpg
+
+    out = {m: (f"pg-tables/{m}-challenging/results.json",
+               f"shelftote eval --task push-grasp --cases challenging --method {m}",
+               ["completion", "grasp_success", "action_efficiency"])
+           for m, cls in vpg.POLICIES.items() if cls.ships}
+    for m, cls in tossing.POLICIES.items():
+        if not cls.ships:
+            continue
+        if cls.config.drag:  # trained with air drag: scored with it
+            out[m] = (f"throw-tables/{m}-drag/results.json",
+                      f"shelftote eval --task throw --objects balls,seen --drag --method {m}",
+                      ["grasp_success_seen", "throw_success_seen"])
+        else:
+            out[m] = (f"throw-tables/{m}-train/results.json", f"shelftote eval --task throw --objects seen --method {m}",
+                      ["grasp_success_seen", "throw_success_seen"])
+    return out
+
+
+POLICIES = _policies()
 
 
 def _run(cmd: str, cwd: Path, env: dict) -> None:

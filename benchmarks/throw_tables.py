@@ -16,9 +16,6 @@ from pathlib import Path
 from evaluations import cached_eval, env_version as version_of, fmt, standard_errors, trained_label
 
 ROOT = Path(__file__).resolve().parents[1]
-ORDER = ["regression", "regression-pop", "physics-only", "residual-physics", "residual-physics-width"]
-UNSEEN_BOXES = ["regression-pop", "physics-only", "residual-physics"]
-DRAG = ["physics-only", "residual-physics", "residual-physics-drag"]  # evaluated with air drag on
 
 
 def evaluate(method: str, out: Path, steps: int, extra: list[str], tag: str, run_it: bool = True) -> dict | None:
@@ -29,6 +26,7 @@ def main() -> None:
     sys.path.insert(0, str(ROOT))
     from baselines import tossing
     from baselines.training import default_checkpoint
+    from baselines.trial_and_error import read_log_csv
     from eval import reference as ref
     from eval.throw import training_curves
 
@@ -43,31 +41,31 @@ def main() -> None:
     from generators.envs.toss import ENV_VERSION
 
     trained, curves, unfinished, env_version = {}, {}, {}, {}
-    for m in ORDER + ["residual-physics-drag"]:
+    for m in tossing.POLICIES:
         folder = default_checkpoint(m).parent
+        rows = read_log_csv(folder / "training.csv") if (folder / "training.csv").is_file() else []
         if not (folder / "manifest.json").is_file():
-            ck = folder / "training.json"
-            unfinished[m] = len(json.loads(ck.read_text())["rows"]) if ck.is_file() else 0
+            unfinished[m] = len(rows)
             continue
         manifest = json.loads((folder / "manifest.json").read_text())
         trained[m] = manifest["steps"]
         env_version[m] = version_of(manifest)
-        if (folder / "training.json").is_file():  # a shipped reference model comes without its training log
-            log = json.loads((folder / "training.json").read_text())
-            curves[m] = training_curves([dict(zip(log["fields"], r)) for r in log["rows"]])
+        if rows:  # a shipped reference model comes without its training log
+            curves[m] = training_curves([{k: r[k] == "1" for k in ("grasp_success", "throw_success")} for r in rows])
     (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
     tossing.plot_learning_curve(ROOT / "benchmarks" / "figures" / "throw-learning-curves.png", curves)
     run_it = not a.no_eval
-    res = {m: evaluate(m, out, a.steps, [], "train", run_it) for m in ORDER if m in trained}
+    order = [m for m, cls in tossing.POLICIES.items() if not cls.config.drag]  # Tables 5.1, 5.2
+    res = {m: evaluate(m, out, a.steps, [], "train", run_it) for m in order if m in trained}
     uns = {m: evaluate(m, out, a.steps, ["--objects", "seen", "--boxes", "unseen"], "unseen-boxes", run_it)
-           for m in UNSEEN_BOXES if m in trained}
+           for m in tossing.UNSEEN_BOXES if m in trained}
     drag = {m: evaluate(m, out, a.steps, ["--objects", "balls,seen", "--drag"], "drag", run_it)
-            for m in DRAG if m in trained}
+            for m in tossing.WITH_DRAG if m in trained}
     missing = [f"{m} ({what})" for what, d in (("training boxes", res), ("unseen boxes", uns), ("drag", drag))
                for m, r in d.items() if r is None]
     res, uns, drag = ({m: r for m, r in d.items() if r is not None} for d in (res, uns, drag))
     cols = ref.THROW_COLUMNS
-    names = {"regression-pop": "regression-PoP"}
+    names = {m: cls.thesis or m for m, cls in tossing.POLICIES.items()}
 
     def label(m: str) -> str:
         return trained_label(m, env_version[m], ENV_VERSION)

@@ -28,8 +28,9 @@ optional. One class per task:
   `obs["target"]`, the target box's opening); `obs` has "color", "depth", "target_box", "target";
   `observe(transition)` after each step ({"obs", "action", "next_obs", "info"}).
 
-Methods are found by `--method` as: a name registered in the entry-point group `shelftote.methods`
-(`shelftote methods` lists them), `module:attr`, or `path/to/file.py` (the file's `METHOD`, or its only class
+Methods are found by `--method` as: a name registered in the entry-point group `shelftote.methods`, or in
+a table of methods named in `shelftote.method_tables` (a benchmark's policies: `baselines.vpg.POLICIES`,
+`baselines.tossing.POLICIES`; `shelftote methods` lists them all), `module:attr`, or `path/to/file.py` (the file's `METHOD`, or its only class
 with a `task`). The class is instantiated without arguments.
 """
 
@@ -44,10 +45,42 @@ from pathlib import Path
 from shelftote.errors import InputError
 
 GROUP = "shelftote.methods"
+TABLES = "shelftote.method_tables"  # an entry names a {name: class} table of methods (a benchmark's policies)
 
 
-def registered() -> dict[str, md.EntryPoint]:
-    return {ep.name: ep for ep in md.entry_points(group=GROUP)}
+class _TableEntry:
+    """A method listed in a registered table, loaded like an entry point."""
+
+    def __init__(self, name: str, cls):
+        self.name, self._cls = name, cls
+
+    def load(self):
+        return self._cls
+
+
+def registered() -> dict[str, md.EntryPoint | _TableEntry]:
+    """Every registered method by name: the entries of `shelftote.methods`, and the methods of each table named
+    in `shelftote.method_tables` (a table that fails to load is left out; `shelftote methods` says why)."""
+    reg: dict = {ep.name: ep for ep in md.entry_points(group=GROUP)}
+    for ep in md.entry_points(group=TABLES):
+        try:
+            table = ep.load()
+        except Exception:  # noqa: BLE001  (a broken plug-in should not hide the others)
+            continue
+        for name, cls in table.items():
+            reg.setdefault(name, _TableEntry(name, cls))
+    return reg
+
+
+def broken_tables() -> dict[str, str]:
+    """{entry: why} for the method tables that fail to load."""
+    out = {}
+    for ep in md.entry_points(group=TABLES):
+        try:
+            ep.load()
+        except Exception as e:  # noqa: BLE001
+            out[ep.name] = f"{type(e).__name__}: {e}"
+    return out
 
 
 def _from_file(path: Path):
@@ -110,6 +143,8 @@ def methods_main(argv: list[str]) -> int:
     reg = registered()
     if not reg:
         print("no methods registered")
+    for entry, why in broken_tables().items():
+        print(f"{'(' + entry + ' table)':<22} {'?':<13} (fails to load: {why})")
     for name in sorted(reg):
         try:
             cls = reg[name].load()

@@ -365,16 +365,15 @@ def test_q_targets_and_replay_choice():
     assert noreward.target(0, False, True, nxt) == (pytest.approx(0.4), 0.5)
     reactive = bv.Agent(bv.VARIANTS["pg-reactive"])
     assert reactive.target(0, False, True, None) == (1.0, 1.0) and reactive.target(1, False, False, None) == (0.0, 0.0)
-    log = bv.TrainLog.empty()
-    for p, rew, pred, lab in [(1, 0.0, 0.9, 0.0), (1, 1.0, 0.2, 1.2), (1, 0.0, 0.1, 0.0), (0, 0.0, 0.5, 0.0),
-                              (1, 1.0, 0.0, 1.0)]:
-        for f, v in zip(("primitive", "reward", "predicted", "label"), (p, rew, pred, lab)):
-            getattr(log, f).append(v)
+    rows = [{"primitive": p, "reward": rew, "predicted": pred, "label": lab}
+            for p, rew, pred, lab in [("grasp", 0.0, 0.9, 0.0), ("grasp", 1.0, 0.2, 1.2), ("grasp", 0.0, 0.1, 0.0),
+                                      ("push", 0.0, 0.5, 0.0), ("grasp", 1.0, 0.0, 1.0)]]
     # after the grasp success at step 4: the failed grasps 0 (surprise 0.9) and 2 (0.1) are the candidates,
     # drawn towards the more surprising
-    picks = [bv.replay_pick(log, 1, 1.0, False, np.random.default_rng(s)) for s in range(200)]
+    picks = [bv.replay_pick(rows, np.random.default_rng(s)) for s in range(200)]
     assert set(picks) == {0, 2} and picks.count(0) > picks.count(2)
-    assert bv.replay_pick(log, 0, 0.0, False, np.random.default_rng(0)) is None  # no push with reward 0.5
+    rows[-1] = {"primitive": "push", "reward": 0.0, "predicted": 0.1, "label": 0.0}
+    assert bv.replay_pick(rows, np.random.default_rng(0)) is None  # no push with reward 0.5
 
 
 def test_registered_with_gymnasium():

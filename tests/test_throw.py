@@ -290,8 +290,10 @@ def test_training_resumes(tmp_path):
     tossing.train("regression-pop", tmp_path, 2, cfg, save_every=1, log=said.append)
     m2 = tossing.train("regression-pop", tmp_path, 4, cfg, save_every=1, log=said.append)
     assert any("resuming regression-pop at step 2" in s for s in said) and m2["steps"] == 4
-    log = json.loads((tmp_path / "training.json").read_text())
-    assert len(log["rows"]) == 4
+    from baselines.trial_and_error import read_log_csv
+
+    rows = read_log_csv(tmp_path / "training.csv")
+    assert len(rows) == 4 and [r["step"] for r in rows] == ["0", "1", "2", "3"]
     with pytest.raises(InputError):
         tossing.train("regression-pop", tmp_path, 5, replace(cfg, width=8), log=said.append)
 
