@@ -34,6 +34,12 @@ def front_end_problem() -> str | None:
     return None
 
 
+def doctor_check() -> tuple[str, str, str]:
+    """`shelftote doctor`'s row for the annotation tools (entry-point group `shelftote.checks`)."""
+    problem = front_end_problem()
+    return ("annotation front end", "missing" if problem else "ok", problem or "three.js")
+
+
 class App:
     def __init__(self, root: Path):
         self.root = Path(root).resolve()

@@ -268,12 +268,13 @@ def train(name: str, out: str | Path, steps: int, cfg: TossNetConfig | None = No
     """Trial-and-error training of variant `name` for `steps` grasp-and-throw steps in Toss-v0, in `out` (a
     `trial_and_error.TrainingRun`: checkpoint.pt every `save_every` steps, resumable by running it again with the
     same `out`; training.csv; heightmaps/; model.pt and manifest.json; learning-curve.png)."""
-    from generators.envs.toss import TossConfig, TossEnv
+    from shelftote import environments
 
     if name not in VARIANTS:
         raise InputError(None, f"unknown throw method {name!r}; one of {', '.join(VARIANTS)}")
     cfg = cfg or VARIANTS[name]
-    env = TossEnv(env_config or TossConfig(objects=cfg.objects, boxes=cfg.boxes, drag=cfg.drag))
+    env = environments.make("Toss-v0", env_config or environments.config("Toss-v0", objects=cfg.objects, boxes=cfg.boxes,
+                                                                         drag=cfg.drag))
     agent = Agent(cfg)
     tr = TrainingRun(out, name, cfg, LOG_FIELDS, log)
     resumed = tr.resume(agent, env)

@@ -242,12 +242,13 @@ def train(name: str, out: str | Path, steps: int, cfg: VpgConfig | None = None, 
     cfg.n_objects blocks, in `out` (a `trial_and_error.TrainingRun`: checkpoint.pt every `save_every` steps,
     resumable by running it again with the same `out`; training.csv; heightmaps/; model.pt and manifest.json;
     learning-curve.png)."""
-    from generators.envs.push_grasp import PushGraspConfig, PushGraspEnv
+    from shelftote import environments
 
     if name not in VARIANTS:
         raise InputError(None, f"unknown push-grasp method {name!r}; one of {', '.join(VARIANTS)}")
     cfg = cfg or VARIANTS[name]
-    env = PushGraspEnv(env_config or PushGraspConfig(n_objects=cfg.n_objects, empty_px=300))
+    env = environments.make("PushGrasp-v0", env_config or environments.config("PushGrasp-v0", n_objects=cfg.n_objects,
+                                                                               empty_px=300))
     agent = Agent(cfg)
     tr = TrainingRun(out, name, cfg, LOG_FIELDS, log)
     resumed = tr.resume(agent, env)

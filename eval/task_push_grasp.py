@@ -215,9 +215,7 @@ class PushGraspTask:
         p.add_argument("--seed", type=int, default=0)
 
     def default_dataset(self, args) -> Path:
-        from generators.envs.push_grasp import data_dir
-
-        d = data_dir()
+        d = vpg.data_dir()
         if not (d / "test-cases").is_dir() or not (d / "blocks").is_dir():
             raise InputError(d, "no vpg2018 data here: run `shelftote download vpg2018` (or set SHELFTOTE_VPG_DATA, "
                                 "or pass --dataset)")
@@ -227,7 +225,7 @@ class PushGraspTask:
         self.title = THESIS_TABLES[cases][0] + ", mean %"
 
     def evaluate(self, args, method, out) -> dict:
-        from generators.envs.push_grasp import PushGraspConfig, PushGraspEnv
+        from shelftote import environments
 
         cases = args.cases
         self._set_title(cases)
@@ -244,7 +242,7 @@ class PushGraspTask:
         runs = args.runs or DEFAULT_RUNS[cases]
         if runs < 1:
             raise InputError(None, f"--runs must be at least 1, got {runs}")
-        env = PushGraspEnv(PushGraspConfig(), blocks_dir=data / "blocks")
+        env = environments.make("PushGrasp-v0", blocks_dir=data / "blocks")
         pictures: dict = {}
         journal = None
         if out:

@@ -51,13 +51,13 @@ def _check_action(action, name: str, where: str):
 
 def run_method(method, sets: list[str], boxes: str, steps: int, seed: int, drag: bool) -> tuple[list, dict]:
     """Every step of every set; returns (throw rows, successful grasp points per object in its frame)."""
-    from generators.envs.toss import TossConfig, TossEnv
+    from shelftote import environments
     from shelftote.progress import track
 
     rows: list[T.ThrowRow] = []
     points: dict[str, list] = {}
     for s in sets:
-        env = TossEnv(TossConfig(objects=s, boxes=boxes, drag=drag))
+        env = environments.make("Toss-v0", environments.config("Toss-v0", objects=s, boxes=boxes, drag=drag))
         # from the set's place among all sets, not in this run's list: a set's steps are the same whichever
         # other sets are evaluated beside it
         set_seed = int(np.random.SeedSequence([seed, SETS.index(s)]).generate_state(1)[0])
@@ -133,10 +133,10 @@ class ThrowTask:
         if out:
             T.write_throws_csv(out / "throws.csv", rows)
         self.title = self._title(args.boxes, args.drag)
-        from generators.envs.toss import TossConfig
+        from shelftote import environments
 
         return {"task": self.name, "boxes": args.boxes, "drag": args.drag, "steps_per_set": args.steps,
-                "seed": args.seed, "environment": TossConfig(boxes=args.boxes, drag=args.drag).to_json(),
+                "seed": args.seed, "environment": environments.config("Toss-v0", boxes=args.boxes, drag=args.drag).to_json(),
                 "durations_s": {"grasp": metrics.GRASP_S, "throw": metrics.THROW_S}, "grasp_points": points,
                 **score_log(rows)}
 

@@ -62,13 +62,14 @@ def report(check_vulkan: bool = True) -> tuple[list[tuple[str, str, str]], bool]
     except OSError as e:
         rows.append(("open3d import", "fails", f"{e}; on Debian: apt-get install libusb-1.0-0"))
         core_ok = False
-    try:
-        from annotate.server import front_end_problem
-
-        problem = front_end_problem()
-        rows.append(("annotation front end", "missing" if problem else "ok", problem or "three.js"))
-    except ImportError:
+    checks = {ep.name: ep for ep in md.entry_points(group="shelftote.checks")}  # the other packages' own checks
+    if "annotate" not in checks:
         rows.append(("annotation front end", "missing", "the annotate package is not installed"))
+    for name, ep in sorted(checks.items()):
+        try:
+            rows.append(ep.load()())
+        except Exception as e:  # noqa: BLE001  (one broken check should not hide the others)
+            rows.append((name, "fails", f"{type(e).__name__}: {e}"))
     if check_vulkan:
         ok, detail = vulkan_status()
         rows.append(("vulkan (SAPIEN)", "ok" if ok else "unusable", detail if ok else f"{detail}; {VULKAN_HELP}"))

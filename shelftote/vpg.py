@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +24,16 @@ import numpy as np
 
 from .errors import InputError
 from .textfiles import csv_lines, read_lines
+
+def data_dir() -> Path:
+    """The blocks and test cases: $SHELFTOTE_VPG_DATA, else the downloaded `vpg2018` dataset."""
+    env = os.environ.get("SHELFTOTE_VPG_DATA")
+    if env:
+        return Path(env)
+    from .paths import data_dir as root
+
+    return root() / "vpg2018" / "raw"
+
 
 WORKSPACE_M = ((-0.724, -0.276), (-0.224, 0.224), (-0.0001, 0.4))
 PIXEL_M = 0.002

@@ -378,7 +378,7 @@ def test_q_targets_and_replay_choice():
 
 def test_registered_with_gymnasium():
     gymnasium = pytest.importorskip("gymnasium")
-    import generators.envs  # noqa: F401  (registers on import)
+    import shelftote.environments  # noqa: F401  (registers on import)
     from generators.envs.push_grasp import PushGraspEnv
 
     env = gymnasium.make("PushGrasp-v0")

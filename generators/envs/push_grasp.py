@@ -102,16 +102,6 @@ INTRINSICS = Intrinsics(618.62, 618.62, 319.5, 239.5, 640, 480)
 TABLE_HALF_M = (0.5, 0.5, 0.05)
 
 
-def data_dir() -> Path:
-    """The blocks and test cases: $SHELFTOTE_VPG_DATA, else the downloaded `vpg2018` dataset."""
-    env = os.environ.get("SHELFTOTE_VPG_DATA")
-    if env:
-        return Path(env)
-    from shelftote.paths import data_dir as root
-
-    return root() / "vpg2018" / "raw"
-
-
 def heightmap_spec():
     return tabletop.heightmap_spec(vpg.WORKSPACE_M, vpg.PIXEL_M)
 
@@ -129,6 +119,7 @@ class PushGraspEnv(Tabletop, _Env):
     "color"}]})`, `step((primitive, rotation, y, x))`."""
 
     metadata = {"render_modes": []}
+    Config = PushGraspConfig
     workspace = vpg.WORKSPACE_M
     pixel_m = vpg.PIXEL_M
     intrinsics = INTRINSICS
@@ -137,7 +128,7 @@ class PushGraspEnv(Tabletop, _Env):
 
     def __init__(self, config: PushGraspConfig | None = None, blocks_dir: str | Path | None = None):
         self.cfg = config or PushGraspConfig()
-        self.blocks_dir = Path(blocks_dir) if blocks_dir else data_dir() / "blocks"
+        self.blocks_dir = Path(blocks_dir) if blocks_dir else vpg.data_dir() / "blocks"
         self._meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.scene = None
         self.objects: list = []

@@ -97,6 +97,7 @@ class TossEnv(Tabletop, _Env):
     `step((rotation, y, x, release_speed))`."""
 
     metadata = {"render_modes": []}
+    Config = TossConfig
     workspace = T.WORKSPACE_M
     pixel_m = T.PIXEL_M
     intrinsics = INTRINSICS
