@@ -268,7 +268,9 @@ def main(argv=None) -> None:
     from generators.envs import push_grasp, toss
     from generators.envs.push_grasp import PushGraspEnv
 
-    data = push_grasp.data_dir()
+    from shelftote.vpg import data_dir
+
+    data = data_dir()
     t0 = time.perf_counter()
     env = PushGraspEnv(blocks_dir=data / "blocks")
     r = {"data": data_hash(data), "env_version": [push_grasp.ENV_VERSION, toss.ENV_VERSION],
