@@ -198,6 +198,9 @@ class _AffordanceNet:
         self.checkpoint = Path(checkpoint) if checkpoint else checkpoint_for(self.name)
         self._nets = None
 
+    def weights(self) -> list[Path]:
+        return [self.checkpoint]
+
     def _loaded(self) -> tuple[dict, list]:
         if self._nets is None:
             self._cfg, self._nets = _load_nets(self.checkpoint, self.train_hint)

@@ -233,6 +233,10 @@ class FcnSeg:
                 return p
         return default_checkpoint(self.variant)
 
+    def weights(self) -> list[Path]:
+        """The checkpoints loaded so far (one per environment network)."""
+        return sorted(self._nets)
+
     def _load(self, environment: str = "shelf"):
         path = self._checkpoint_for(environment)
         if path not in self._nets:

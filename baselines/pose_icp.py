@@ -219,6 +219,11 @@ class PoseIcp:
     refine_cameras = False  # bundle-adjust the recorded camera poses first (baselines/camera_refine.py)
     refine_tote = False  # measured harmful on the tote (see camera_refine.py)
 
+    def weights(self) -> list:
+        """The segmentation network's checkpoints (none loaded for the ground-truth-segmentation ablations)."""
+        seg = getattr(self, "_seg", None)
+        return seg.weights() if seg is not None else []
+
     def masks(self, scene, obj_ids: list[int]):
         """{im_id: {obj_id: (HxW bool mask, HxW confidence or None)}} for the scene's objects."""
         from .fcn_seg import FcnSeg

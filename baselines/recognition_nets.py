@@ -394,6 +394,9 @@ class _RecognitionMethod:
         self.name = f"recog-{self.variant}"
         self.checkpoint = Path(checkpoint) if checkpoint else checkpoint_for(CHECKPOINT_NAME)
 
+    def weights(self) -> list[Path]:
+        return [self.checkpoint]
+
     def _model(self) -> Recognizer:
         # one load (and one embedding cache) shared by the variants of a run; a checkpoint rewritten since
         # (retrained in the same process) has another modification time and is loaded again

@@ -15,8 +15,24 @@ def _log(s: str) -> None:
 
 
 def main(argv: list[str]) -> int:
+    print(json.dumps(run(argv)))
+    return 0
+
+
+def run(argv: list[str]) -> dict:
+    """`shelftote train ARGV`'s work; returns the summary `main` prints (out, wall_s and what was trained)."""
+    return _train(parser().parse_args(argv))
+
+
+def train(what: str, **params) -> dict:
+    """`shelftote.train(WHAT, **params)` (shelftote/api.py)."""
+    from shelftote.api import argv_of
+
+    return run([what, *argv_of(params)])
+
+
+def parser() -> argparse.ArgumentParser:
     from . import affordance_fcn, fcn_seg, recognition_nets, tossing, vpg
-    from .training import default_checkpoint
 
     p = argparse.ArgumentParser(prog="shelftote train", description="Train a baseline from scratch on CPU.")
     sub = p.add_subparsers(dest="what", required=True)
@@ -73,7 +89,13 @@ def main(argv: list[str]) -> int:
     s.add_argument("--save-every", type=int, default=50, help="checkpoint every N steps")
     s.add_argument("--out", help="training folder (default: where the registered method looks)")
 
-    a = p.parse_args(argv)
+    return p
+
+
+def _train(a) -> dict:
+    from . import affordance_fcn, fcn_seg, recognition_nets, tossing, vpg
+    from .training import default_checkpoint
+
     if a.what == "throw":
         from dataclasses import replace
 
@@ -84,9 +106,8 @@ def main(argv: list[str]) -> int:
         cfg = replace(tossing.VARIANTS[a.method], seed=a.seed)
         out = Path(a.out) if a.out else default_checkpoint(a.method).parent
         m = tossing.train(a.method, out, a.steps, cfg, save_every=a.save_every, log=_log)
-        print(json.dumps({"out": str(out), "wall_s": m["wall_s"], "steps": m["steps"],
-                          "final_throw_success": m["final_throw_success"]}))
-        return 0
+        return {"out": str(out), "wall_s": m["wall_s"], "steps": m["steps"],
+                "final_throw_success": m["final_throw_success"]}
     if a.what == "push-grasp":
         from dataclasses import replace
 
@@ -97,9 +118,8 @@ def main(argv: list[str]) -> int:
         cfg = replace(vpg.VARIANTS[a.method], n_objects=a.objects, seed=a.seed)
         out = Path(a.out) if a.out else default_checkpoint(a.method).parent
         m = vpg.train(a.method, out, a.steps, cfg, save_every=a.save_every, log=_log)
-        print(json.dumps({"out": str(out), "wall_s": m["wall_s"], "steps": m["steps"], "runs": m["runs"],
-                          "final_grasp_success": m["final_grasp_success"]}))
-        return 0
+        return {"out": str(out), "wall_s": m["wall_s"], "steps": m["steps"], "runs": m["runs"],
+                "final_grasp_success": m["final_grasp_success"]}
     if a.what == "fcn-seg":
         cfg = fcn_seg.TrainConfig(a.variant, a.epochs, a.batch, a.lr, a.fraction, a.seed,
                                   environment=a.environment, workers=a.workers)
@@ -119,5 +139,4 @@ def main(argv: list[str]) -> int:
         out = Path(a.out) if a.out else default_checkpoint(recognition_nets.CHECKPOINT_NAME).parent
         m = recognition_nets.train_from_args(a.data, out, a, log=_log)
         summary = {k: m[k] for k in ("images", "val_threshold")}
-    print(json.dumps({"out": str(out), "wall_s": m["wall_s"], **summary}))
-    return 0
+    return {"out": str(out), "wall_s": m["wall_s"], **summary}

@@ -233,6 +233,9 @@ class TrainedPolicy:
         """sha256 of the trained weights (a resumed evaluation checks it is scoring the same policy)."""
         return hashlib.sha256(self.checkpoint.read_bytes()).hexdigest() if self.checkpoint.is_file() else None
 
+    def weights(self) -> list[Path]:
+        return [self.checkpoint]
+
     def loaded(self) -> dict:
         """The checkpoint ({"config": the configuration dataclass, "state": the weights}), read once."""
         if self._checkpoint is None:

@@ -5,7 +5,6 @@ trials in trials/*.json. Run: python benchmarks/affordance_labels.py [N]"""
 
 import collections
 import json
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -14,9 +13,9 @@ from pathlib import Path
 def main(n: int = 6) -> None:
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "aff"
-        p = subprocess.run(["generators", "run", "affordance", "--scenes", str(n), "--seed", "0", "--out", str(out)],
-                           capture_output=True, text=True, check=True)
-        gen = json.loads(p.stdout.strip().splitlines()[-1])
+        import shelftote
+
+        gen = shelftote.generate("affordance", scenes=n, seed=0, out=out)
         res = {"scenes": n, "s_per_scene": round(gen["wall_s"] / n, 2)}
         for sub, key in (("suction", "seal"), ("parallel-jaw", "reason")):
             trials = [t for f in sorted((out / sub / "trials").glob("*.json")) for t in json.loads(f.read_text())["trials"]]
@@ -36,4 +35,6 @@ def main(n: int = 6) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 6)
+    from evaluations import exit_after
+
+    exit_after(lambda: main(int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 6))

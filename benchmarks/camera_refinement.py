@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import subprocess
 import sys
 from pathlib import Path
 
@@ -27,8 +26,9 @@ def main() -> None:
     cfg = out.with_suffix(".yaml")
     cfg.write_text("shelf_fraction: 1.0\nclutter: ['4-5']\nsensor:\n  calib_rot_deg: 0.0\n  calib_trans_m: 0.0\n"
                    "  view_rot_deg: 0.5\n  view_trans_m: 0.005\n")
-    subprocess.run(["generators", "run", "shelftote", "--scenes", str(a.scenes), "--seed", "77", "--out", str(out),
-                    "--config", str(cfg)], check=True, stdout=subprocess.DEVNULL)
+    import shelftote
+
+    shelftote.generate("shelftote", scenes=a.scenes, seed=77, out=out, config=cfg)
     from baselines.camera_refine import PIVOT, refine_poses
     from baselines.pose_icp import PoseIcpGtSeg
     from eval.task_pose import evaluate_pose, without_ground_truth
@@ -83,4 +83,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.path.insert(0, str(Path(__file__).parent))
+    from evaluations import exit_after
+
+    exit_after(main)

@@ -1,24 +1,67 @@
-"""What the table benchmarks share: one `shelftote eval` run per method and setting, written to its own folder
-and reused when its results.json is there (so a table benchmark resumes, and --no-eval reads only what exists)."""
+"""What the table benchmarks share: one evaluation (`shelftote.evaluate`, in this process) per method and
+setting, written to its own folder and reused when its results.json is there (so a table benchmark resumes, and
+--no-eval reads only what exists)."""
 
 from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 
-def cached_eval(dest: Path, task: str, method: str, args: list[str], run_it: bool = True) -> dict | None:
-    """`shelftote eval --task TASK --method METHOD --out DEST ARGS`'s result, run unless DEST has one; None when
-    it has none and `run_it` is off."""
+def cached_eval(dest: Path, task: str, method: str, params: dict, run_it: bool = True) -> dict | None:
+    """`shelftote.evaluate(TASK, METHOD, out=DEST, **params)`'s result, run unless DEST has one; None when it has
+    none and `run_it` is off."""
     if not (dest / "results.json").is_file():
         if not run_it:
             return None
-        subprocess.run([sys.executable, "-m", "shelftote.cli", "eval", "--task", task, "--method", method,
-                        "--out", str(dest), *args], check=True)
+        import shelftote
+
+        return shelftote.evaluate(task, method, out=dest, **params).result
     return json.loads((dest / "results.json").read_text())["result"]
+
+
+def run_command(cmd: str, cwd: Path, env: dict[str, str] | None = None) -> None:
+    """A recorded `shelftote ...` or `generators ...` command line (as a manifest states it), run in this process
+    in `cwd` with `env`'s variables set, as a user would type it; stops naming the command when it fails."""
+    import contextlib
+    import os
+    import shlex
+
+    argv = shlex.split(cmd)
+    if argv[0] == "shelftote":
+        from shelftote.cli import main as run
+    elif argv[0] == "generators":
+        from generators.cli import main as run
+    else:
+        raise SystemExit(f"{cmd}: not a shelftote or generators command")
+    before, here = {k: os.environ.get(k) for k in (env or {})}, Path.cwd()
+    try:
+        os.environ.update(env or {})
+        os.chdir(cwd)
+        with contextlib.redirect_stdout(None):  # its printed tables; the results are in its files
+            rc = run(argv[1:])
+    finally:
+        os.chdir(here)
+        for k, v in before.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    if rc:
+        raise SystemExit(f"{cmd}: exit {rc}")
+
+
+def exit_after(main) -> None:
+    """Run `main()`, then leave with os._exit once output is flushed: SAPIEN on lavapipe can crash in interpreter
+    teardown after a successful run (as `generators`' own entry point does)."""
+    import os
+    import sys
+
+    main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def fmt(v) -> str:

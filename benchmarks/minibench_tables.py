@@ -12,9 +12,8 @@ benchmark, as a user would with the CLI. `--readme` writes the table into README
 from __future__ import annotations
 
 import argparse
-import json
+import contextlib
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -26,11 +25,18 @@ VARIANTS = [("color", "color", 1.0), ("color+depth", "color+depth", 1.0), ("dept
 POSE = ["pose-icp", "pose-icp-gtseg", "pose-icp-trimmed", "pose-icp-gtseg-trimmed"]
 
 
-def run(args, env):
-    p = subprocess.run(args, env=env, capture_output=True, text=True)
-    if p.returncode != 0:
-        raise SystemExit(f"{' '.join(map(str, args))} failed:\n{p.stderr[-2000:]}")
-    return p
+@contextlib.contextmanager
+def models_in(folder: Path):
+    """Registered methods look for their networks in `folder` (SHELFTOTE_MODELS) inside the block."""
+    before = os.environ.get("SHELFTOTE_MODELS")
+    os.environ["SHELFTOTE_MODELS"] = str(folder)
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop("SHELFTOTE_MODELS")
+        else:
+            os.environ["SHELFTOTE_MODELS"] = before
 
 
 def main() -> None:
@@ -41,38 +47,37 @@ def main() -> None:
     ap.add_argument("--readme", action="store_true")
     a = ap.parse_args()
     work = Path(a.work) if a.work else Path(tempfile.mkdtemp(prefix="shelftote-minibench-"))
-    env = dict(os.environ, SHELFTOTE_MODELS=str(work / "models"))
+    import shelftote
+
+    models = work / "models"
     data = work / "train-data"
     if not (data / "dataset_info.json").is_file() or a.work is None:
         t = time.perf_counter()
-        run(["generators", "run", "shelftote", "--scenes", str(a.train_scenes), "--seed", "100", "--split", "train",
-             "--out", str(data)], env)
+        shelftote.generate("shelftote", scenes=a.train_scenes, seed=100, split="train", out=data)
         print(f"generated {a.train_scenes} training scenes in {time.perf_counter() - t:.0f} s", file=sys.stderr)
     seg, train_s = {}, {}
     for label, variant, fraction in VARIANTS:
         name = f"fcn-seg-{variant.replace('+', '-')}"
-        out = work / "models" / (name if fraction == 1.0 else f"{name}-{fraction}")
+        out = models / (name if fraction == 1.0 else f"{name}-{fraction}")
         t = time.perf_counter()
-        run(["shelftote", "train", "fcn-seg", "--data", str(data), "--variant", variant, "--epochs", str(a.epochs),
-             "--fraction", str(fraction), "--out", str(out)], env)
+        shelftote.train("fcn-seg", data=data, variant=variant, epochs=a.epochs, fraction=fraction, out=out)
         train_s[label] = time.perf_counter() - t
         res_dir = work / "eval" / label.replace(" ", "_").replace("%", "pct").replace(",", "")
         # the registered method looks at SHELFTOTE_MODELS/NAME: point it at this run's network
-        e = dict(env, SHELFTOTE_MODELS=str(out.parent)) if fraction == 1.0 else dict(env)
+        where = out.parent
         if fraction != 1.0:
             stage = work / "stage" / name
             stage.mkdir(parents=True, exist_ok=True)
             for f in ("model.pt", "manifest.json"):
                 (stage / f).write_bytes((out / f).read_bytes())
-            e["SHELFTOTE_MODELS"] = str(stage.parent)
-        run(["shelftote", "eval", "--task", "segmentation", "--method", name, "--out", str(res_dir)], e)
-        seg[label] = json.loads((res_dir / "results.json").read_text())["result"]
+            where = stage.parent
+        with models_in(where):
+            seg[label] = shelftote.evaluate("segmentation", name, out=res_dir).result
         print(f"{label}: F {seg[label]['table']['all']['f_score']:.1f}", file=sys.stderr)
     pose = {}
     for m in POSE:
-        res_dir = work / "eval" / m
-        run(["shelftote", "eval", "--task", "pose", "--method", m, "--out", str(res_dir)], env)
-        pose[m] = json.loads((res_dir / "results.json").read_text())["result"]
+        with models_in(models):
+            pose[m] = shelftote.evaluate("pose", m, out=work / "eval" / m).result
         print(f"{m}: {pose[m]['table']['all']['rot_acc']:.1f} / {pose[m]['table']['all']['trans_acc']:.1f}",
               file=sys.stderr)
 
@@ -106,4 +111,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.path.insert(0, str(Path(__file__).parent))
+    from evaluations import exit_after
+
+    exit_after(main)

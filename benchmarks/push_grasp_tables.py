@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def evaluate(method: str, cases: str, runs: int, out: Path, run_it: bool = True) -> dict | None:
-    return cached_eval(out / f"{method}-{cases}", "push-grasp", method, ["--cases", cases, "--runs", str(runs)], run_it)
+    return cached_eval(out / f"{method}-{cases}", "push-grasp", method, {"cases": cases, "runs": runs}, run_it)
 
 
 def main() -> None:

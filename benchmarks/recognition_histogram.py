@@ -29,20 +29,17 @@ class HistogramMatcher:
 
 def main() -> None:
     import json
-    import subprocess
     import sys
     import tempfile
     from pathlib import Path
 
+    import shelftote
+
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "products"
-        p = subprocess.run(["generators", "run", "products", "--out", str(out), "--workers", "2"],
-                           capture_output=True, text=True, check=True)
-        gen = json.loads(p.stdout.strip().splitlines()[-1])
+        gen = shelftote.generate("products", out=out, workers=2)
         n_img = sum(1 for _ in out.rglob("*.png"))
-        subprocess.run([sys.executable, "-m", "shelftote.cli", "eval", "--task", "recognition", "--method", __file__,
-                        "--dataset", str(out), "--out", str(Path(d) / "r")], capture_output=True, check=True)
-        r = json.loads((Path(d) / "r" / "results.json").read_text())["result"]
+        r = shelftote.evaluate("recognition", __file__, dataset=out).result
     res = {"objects": gen["objects"], "images": n_img, "generate_wall_s": round(gen["wall_s"], 1),
            "images_per_s": round(n_img / gen["wall_s"], 1),
            **{k: round(r[k], 1) for k in ("known", "novel", "mixed", "kvn")}}
@@ -58,4 +55,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from evaluations import exit_after
+
+    exit_after(main)

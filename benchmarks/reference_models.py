@@ -21,14 +21,12 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from evaluations import env_version  # noqa: E402
+from evaluations import env_version, run_command  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "baselines" / "reference_models"
@@ -88,12 +86,6 @@ def _policies() -> dict:
 POLICIES = _policies()
 
 
-def _run(cmd: str, cwd: Path, env: dict) -> None:
-    r = subprocess.run(cmd, shell=True, cwd=cwd, env=env, capture_output=True, text=True)
-    if r.returncode != 0:
-        raise SystemExit(f"{cmd}: exit {r.returncode}\n{r.stderr[-2000:]}")
-
-
 def _pick(result: dict, key):
     v = result
     for k in (key if isinstance(key, tuple) else (key,)):
@@ -103,7 +95,7 @@ def _pick(result: dict, key):
 
 def score(name: str, models: Path, work: Path) -> dict:
     """{method: {key: value}} of NAME's model in `models` (SHELFTOTE_MODELS), scored as SCORING says."""
-    env = {**os.environ, "SHELFTOTE_MODELS": str(models), "SHELFTOTE_NO_REFERENCE_MODELS": "1"}
+    env = {"SHELFTOTE_MODELS": str(models), "SHELFTOTE_NO_REFERENCE_MODELS": "1"}
     out = {}
     for task, method, dataset, keys in TRAINING[name][2] + DOWNSTREAM.get(name, []):
         dest = work / "scores" / name / method
@@ -113,7 +105,7 @@ def score(name: str, models: Path, work: Path) -> dict:
         if dataset != "minibench":
             cmd += f" --dataset {dataset}"
         shutil.rmtree(dest, ignore_errors=True)
-        _run(cmd, work, env)
+        run_command(cmd, work, env)
         r = json.loads((dest / "results.json").read_text())["result"]
         out[method] = {"command": cmd.replace(f" --out {dest}", ""),
                        **{k[-1] if isinstance(k, tuple) else k: _pick(r, k) for k in keys}}
@@ -188,12 +180,12 @@ def check(name: str, work: Path, to_readme: bool = False) -> int:
     work.mkdir(parents=True, exist_ok=True)
     for fname, text in ref.get("data_configs", {}).items():
         (work / fname).write_text(text)
-    env = {**os.environ, "SHELFTOTE_NO_REFERENCE_MODELS": "1"}
+    env = {"SHELFTOTE_NO_REFERENCE_MODELS": "1"}
     marker = ref["data_command"].split("--out ")[-1].split()[0]
     if not (work / marker).exists():
-        _run(ref["data_command"], work, env)
+        run_command(ref["data_command"], work, env)
     models = work / "models"
-    _run(f"{ref['train_command']} --out {models / name}", work, env)
+    run_command(f"{ref['train_command']} --out {models / name}", work, env)
     stage(name, models, work / "staged")
     new = score(name, work / "staged", work)
     worst, lines = 0.0, []

@@ -8,8 +8,6 @@ object flags (deformable, no depth, thin).
 """
 
 import argparse
-import json
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -22,12 +20,10 @@ def main() -> None:
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "ss"
-        subprocess.run(["generators", "run", "selfsup", "--scenes", str(a.scenes), "--seed", "0", "--split", "test",
-                        "--out", str(out)], check=True, capture_output=True)
-        subprocess.run([sys.executable, "-m", "shelftote.cli", "eval", "--task", "segmentation", "--dataset", str(out),
-                        "--predictions", str(out / "predictions" / "selfsup"), "--out", str(Path(d) / "ev")],
-                       check=True, capture_output=True)
-        r = json.loads((Path(d) / "ev" / "results.json").read_text())["result"]
+        import shelftote
+
+        shelftote.generate("selfsup", scenes=a.scenes, seed=0, split="test", out=out)
+        r = shelftote.evaluate("segmentation", dataset=out, predictions=out / "predictions" / "selfsup").result
     t = r["table"]
     parts = {k: t[k] for k in ("all", "deformable", "no_depth", "thin") if t[k].get("n_objects")}
     text = (f"Self-supervised labels (`python benchmarks/selfsup_labels.py --scenes {a.scenes} --readme`: "
@@ -43,4 +39,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from evaluations import exit_after
+
+    exit_after(main)

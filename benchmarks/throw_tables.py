@@ -18,8 +18,8 @@ from evaluations import cached_eval, env_version as version_of, fmt, standard_er
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def evaluate(method: str, out: Path, steps: int, extra: list[str], tag: str, run_it: bool = True) -> dict | None:
-    return cached_eval(out / f"{method}-{tag}", "throw", method, ["--steps", str(steps), *extra], run_it)
+def evaluate(method: str, out: Path, steps: int, extra: dict, tag: str, run_it: bool = True) -> dict | None:
+    return cached_eval(out / f"{method}-{tag}", "throw", method, {"steps": steps, **extra}, run_it)
 
 
 def main() -> None:
@@ -56,10 +56,10 @@ def main() -> None:
     tossing.plot_learning_curve(ROOT / "benchmarks" / "figures" / "throw-learning-curves.png", curves)
     run_it = not a.no_eval
     order = [m for m, cls in tossing.POLICIES.items() if not cls.config.drag]  # Tables 5.1, 5.2
-    res = {m: evaluate(m, out, a.steps, [], "train", run_it) for m in order if m in trained}
-    uns = {m: evaluate(m, out, a.steps, ["--objects", "seen", "--boxes", "unseen"], "unseen-boxes", run_it)
+    res = {m: evaluate(m, out, a.steps, {}, "train", run_it) for m in order if m in trained}
+    uns = {m: evaluate(m, out, a.steps, {"objects": "seen", "boxes": "unseen"}, "unseen-boxes", run_it)
            for m in tossing.UNSEEN_BOXES if m in trained}
-    drag = {m: evaluate(m, out, a.steps, ["--objects", "balls,seen", "--drag"], "drag", run_it)
+    drag = {m: evaluate(m, out, a.steps, {"objects": "balls,seen", "drag": True}, "drag", run_it)
             for m in tossing.WITH_DRAG if m in trained}
     missing = [f"{m} ({what})" for what, d in (("training boxes", res), ("unseen boxes", uns), ("drag", drag))
                for m, r in d.items() if r is None]

@@ -47,8 +47,9 @@ def eval_parser(task_names: list[str], task=None) -> argparse.ArgumentParser:
     return p
 
 
-def eval_main(argv: list[str]) -> int:
-    from . import methods, report, tasks
+def parse_eval_args(argv: list[str]):
+    """(task object, the parsed arguments) of `shelftote eval ARGV`, the dataset resolved to the task's default."""
+    from . import tasks
 
     names = tasks.names()
     pre = argparse.ArgumentParser(add_help=False)
@@ -59,6 +60,13 @@ def eval_main(argv: list[str]) -> int:
     task = task or tasks.get(a.task)
     if a.dataset is None:
         a.dataset = str(task.default_dataset(a))
+    return task, a
+
+
+def eval_main(argv: list[str]) -> int:
+    from . import methods, report
+
+    task, a = parse_eval_args(argv)
     specs = [m for m in a.method.split(",") if m] if a.method else [None]
     loaded = [methods.load(m, a.task) for m in specs] if a.method else [None]  # check them all before running any
     results = []
@@ -66,14 +74,17 @@ def eval_main(argv: list[str]) -> int:
         out = Path(a.out) if a.out else None
         if out and len(specs) > 1:
             out = out / method.name
-        results.append(_evaluate_one(task, a, method, out))
+        r = evaluate_one(task, a, method, out)
+        results.append((r.method, r.result))
     report.print_tables(task, results, width=a.width, thesis=not a.no_thesis)
     if a.out:
         print(f"wrote {a.out}", file=sys.stderr)
     return 0
 
 
-def _evaluate_one(task, a, method, out):
+def evaluate_one(task, a, method, out):
+    """Run one method (or score `a.predictions` when `method` is None) on `task` with the parsed arguments `a`;
+    results.json and report.html into `out` when given. Returns an `eval.api.Result`."""
     from shelftote.errors import InputError
 
     created = bool(out) and not out.exists()
@@ -91,27 +102,23 @@ def _evaluate_one(task, a, method, out):
 
 
 def weights_used(method) -> list[str]:
-    """The checkpoint files a method has loaded (its own `checkpoint`, the networks it and its segmenter
-    cached), so that results.json says whether the user's weights or a shipped reference model ran."""
-    paths = set()
-    for obj in (method, getattr(method, "_seg", None)):
-        if obj is None:
-            continue
-        c = getattr(obj, "checkpoint", None)
-        if isinstance(c, Path):
-            paths.add(c)
-        nets = getattr(obj, "_nets", None)
-        if isinstance(nets, dict):
-            paths |= {k for k in nets if isinstance(k, Path)}
+    """The checkpoint files a method has loaded (its `weights()`, shelftote.protocol), so that results.json says
+    whether the user's weights or a shipped reference model ran."""
+    from shelftote import protocol
+
+    paths = {Path(p) for p in protocol.optional(method, "weights")()}
     return sorted(str(p.resolve()) for p in paths if p.is_file())
 
 
 def _evaluate_into(task, a, method, out):
     from . import report, tasks
+    from .api import Result
 
     label = method.name if method else Path(a.predictions).name
     t0 = time.perf_counter()
-    simulated = getattr(task, "simulated", False)
+    from shelftote import protocol
+
+    simulated = protocol.optional(task, "simulated")
     meta = {"task": a.task, "dataset": a.dataset if simulated else str(Path(a.dataset).resolve())}
     if not simulated:  # a simulated task's episodes are its environment's, not a split's
         meta["split"] = a.split
@@ -131,4 +138,4 @@ def _evaluate_into(task, a, method, out):
         report.write_html(out / "report.html", task, result, label,
                           {k: v for k, v in meta.items() if k != "versions"}
                           | {"versions": ", ".join(f"{k} {v}" for k, v in meta["versions"].items())})
-    return label, result
+    return Result(a.task, label, result, meta, out)

@@ -42,6 +42,7 @@ import importlib.util
 import inspect
 from pathlib import Path
 
+from shelftote import protocol
 from shelftote.errors import InputError
 
 GROUP = "shelftote.methods"
@@ -123,7 +124,8 @@ def load(spec: str, task: str):
         raise InputError(None, f"--method {spec}: creating it failed: {type(e).__name__}: {e}") from None
     if getattr(method, "task", None) != task:
         raise InputError(None, f"method {spec!r} is for task {getattr(method, 'task', None)!r}, not {task!r}")
-    if not hasattr(method, "name"):
+    protocol.check(method, protocol.protocol_of(task), f"method {spec!r}")
+    if not getattr(method, "name", None):
         method.name = spec
     return method
 

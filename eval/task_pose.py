@@ -127,7 +127,9 @@ def run_pose_method(ds: Dataset, split: str, method) -> PoseRows:
     rows = []
     scene_ids = ds.scene_ids(split)
     models = load_models(ds, list(ds.models_info))
-    oracle = bool(getattr(method, "oracle_segmentation", False))
+    from shelftote import protocol
+
+    oracle = bool(protocol.optional(method, "oracle_segmentation"))
     scans: dict = {}
     for sid in track(scene_ids, total=len(scene_ids), description=f"{method.name} pose", unit="scenes"):
         sc = without_ground_truth(ds.scene(split, sid), keep_labels=oracle)

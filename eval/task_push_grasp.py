@@ -246,8 +246,9 @@ class PushGraspTask:
         pictures: dict = {}
         journal = None
         if out:
-            fp = getattr(method, "fingerprint", None)
-            journal = open_journal(out, {"method": method.name, "weights": fp() if callable(fp) else None,
+            from shelftote import protocol
+
+            journal = open_journal(out, {"method": method.name, "weights": protocol.optional(method, "fingerprint")(),
                                          "cases": cases, "seed": args.seed, "max_actions": args.max_actions,
                                          "environment": env.cfg.to_json()})
         rows = run_method(method, case_list(cases, data), runs, args.seed, args.max_actions, env, pictures,

@@ -1,7 +1,7 @@
 """The evaluation's tasks, one module each, found through one registry: the entry-point group `shelftote.tasks`
 (pyproject.toml), so that a new benchmark adds a module and a line there, not a branch in the CLI.
 
-A task is a class with:
+A task follows `shelftote.protocol.Task` (checked when it is loaded):
 
 - `name`, `title` (its table's title), `dataset_help`;
 - `add_eval_arguments(parser)`: its own options of `shelftote eval`;
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import importlib.metadata as md
 
+from shelftote import protocol
 from shelftote.errors import InputError
 
 GROUP = "shelftote.tasks"
@@ -41,7 +42,9 @@ def get(name: str):
         cls = reg[name].load()
     except ImportError as e:
         raise InputError(None, f"task {name!r} cannot be loaded ({e}); is its extra installed?") from None
-    return cls()
+    task = cls()
+    protocol.check(task, protocol.Task, f"task {name!r} ({reg[name].value})")
+    return task
 
 
 def versions() -> dict:

@@ -32,6 +32,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from shelftote.protocol import Generator
 from shelftote import images
 from shelftote.catalog import Catalog
 from shelftote.errors import InputError
@@ -327,7 +328,7 @@ def config_from(path: str | None, overrides: dict) -> AffordanceConfig:
     return cfg
 
 
-class AffordanceGenerator:
+class AffordanceGenerator(Generator):
     """Suction and parallel-jaw labels from physics trials, in the ARC 2017 layout."""
 
     summary = "suction and parallel-jaw grasp labels from simulated trials (ARC 2017 layout, heightmaps)"
@@ -341,7 +342,7 @@ class AffordanceGenerator:
                                           + executor.config_yaml(AffordanceConfig()))
 
     @staticmethod
-    def main(argv: list[str]) -> int:
+    def run(argv: list[str]) -> dict:
         p = argparse.ArgumentParser(prog="generators run affordance")
         p.add_argument("--scenes", type=int)
         p.add_argument("--seed", type=int)
@@ -352,5 +353,4 @@ class AffordanceGenerator:
         a = p.parse_args(argv)
         cfg = config_from(a.config, {"scenes": a.scenes, "seed": a.seed, "suction_trials": a.suction_trials,
                                      "grasp_trials": a.grasp_trials})
-        print(json.dumps(generate(cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite)))
-        return 0
+        return generate(cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite)

@@ -1,7 +1,8 @@
 """The `generators` command line: list, describe and run registered generators.
 
-Generators register as entry points of the group `shelftote.generators` (name -> a class with `describe()`
-and `run(...)`), so third-party packages can add their own. `run` checks for a usable Vulkan device before
+Generators register as entry points of the group `shelftote.generators` (name -> a class following
+`shelftote.protocol.Generator`: `describe()`, `run(argv) -> summary`), so third-party packages can add their
+own. `run` checks for a usable Vulkan device before
 starting anything that renders, and stops at once with what to install when there is none.
 """
 
@@ -11,6 +12,7 @@ import argparse
 import importlib.metadata as md
 import sys
 
+from shelftote import protocol
 from shelftote.errors import InputError
 
 GROUP = "shelftote.generators"
@@ -25,7 +27,9 @@ def _load(name: str):
     if name not in reg:
         known = ", ".join(sorted(reg)) or "none installed"
         raise InputError(None, f"unknown generator {name!r} (known: {known})")
-    return reg[name].load()
+    gen = reg[name].load()
+    protocol.check(gen, protocol.Generator, f"generator {name!r} ({reg[name].value})")
+    return gen
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         if a.command == "describe":
             print(gen.describe())
             return 0
-        if getattr(gen, "needs_render", True):
+        if protocol.optional(gen, "needs_render"):
             from shelftote.doctor import VULKAN_HELP, vulkan_status
 
             ok, detail = vulkan_status()
@@ -72,6 +76,21 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("generators: interrupted", file=sys.stderr)
         return 130
+
+
+def generate(name: str, **params):
+    """`shelftote.generate(NAME, **params)` (shelftote/api.py): `generators run NAME ...` in this process; returns
+    the summary the command prints. A problem with the input raises InputError (the command's one-line errors)."""
+    from shelftote.api import argv_of
+
+    gen = _load(name)
+    if protocol.optional(gen, "needs_render"):
+        from shelftote.doctor import VULKAN_HELP, vulkan_status
+
+        ok, detail = vulkan_status()
+        if not ok:
+            raise InputError(None, f"no usable Vulkan device ({detail}); {VULKAN_HELP}")
+    return gen.run(argv_of(params))
 
 
 def entry() -> None:

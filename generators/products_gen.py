@@ -30,6 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from shelftote.protocol import Generator
 from shelftote import images
 from shelftote.camera import Intrinsics
 from shelftote.catalog import Catalog
@@ -288,7 +289,7 @@ def generate(cfg: ProductsConfig, out, workers: int = 1, backend: str = "local",
             "out": str(out)}
 
 
-class ProductsGenerator:
+class ProductsGenerator(Generator):
     """Product images and observed images of every object, and 1-vs-20 recognition episodes."""
 
     summary = "product-image / observed-image pairs and 1-vs-20 known/novel recognition episodes"
@@ -301,7 +302,7 @@ class ProductsGenerator:
                                           "[--backend local|ray]")
 
     @staticmethod
-    def main(argv: list[str]) -> int:
+    def run(argv: list[str]) -> dict:
         p = argparse.ArgumentParser(prog="generators run products")
         executor.add_run_options(p)
         p.add_argument("--seed", type=int, default=0)
@@ -325,5 +326,4 @@ class ProductsGenerator:
         if bad:
             raise InputError(None, f"--objects: unknown object id {bad[0]} (valid: 1-39)")
         cfg = ProductsConfig(a.seed, a.views, a.observed, a.novel, not a.no_edits, dict(zip(("train", "val", "test"), n)))
-        print(json.dumps(generate(cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite, objects)))
-        return 0
+        return generate(cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite, objects)

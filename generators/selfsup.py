@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from shelftote.protocol import Generator
 from shelftote.constants import N_OBJECTS
 from shelftote import bop, images
 from shelftote.catalog import Catalog
@@ -185,7 +185,7 @@ def generate(out, scenes: int, seed: int = 0, workers: int = 1, backend: str = "
     return {"scenes": scenes, "generated": len(todo), "wall_s": wall, "out": str(out)}
 
 
-class SelfSupGenerator:
+class SelfSupGenerator(Generator):
     """Self-supervised segmentation labels: empty-bin backgrounds and single-object scenes, labelled automatically."""
 
     summary = "self-supervised segmentation labels (2D + 3D background subtraction) beside the true masks"
@@ -197,7 +197,7 @@ class SelfSupGenerator:
                                           "[--objects ID,ID,...] [--split S]")
 
     @staticmethod
-    def main(argv: list[str]) -> int:
+    def run(argv: list[str]) -> dict:
         p = argparse.ArgumentParser(prog="generators run selfsup")
         p.add_argument("--scenes", type=int, default=10)
         p.add_argument("--seed", type=int, default=0)
@@ -211,6 +211,5 @@ class SelfSupGenerator:
             from shelftote.errors import InputError
 
             raise InputError(None, f"--objects must be comma-separated integers, got {a.objects!r}") from None
-        print(json.dumps(generate(a.out, a.scenes, a.seed, a.workers, a.backend, a.ray_address, a.split, a.overwrite,
-                                  objects)))
-        return 0
+        return generate(a.out, a.scenes, a.seed, a.workers, a.backend, a.ray_address, a.split, a.overwrite,
+                                  objects)

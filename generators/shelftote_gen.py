@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
-import json
 import re
 import sys
 from dataclasses import dataclass, field
@@ -14,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shelftote.protocol import Generator
 from shelftote import bop
 from shelftote.catalog import Catalog
 from shelftote.errors import InputError
@@ -200,7 +200,7 @@ MINIBENCH = GenConfig(scenes=6, seed=2016, split="test", use_scans=False,
                             ("tote", "1-3"), ("tote", "4-5"), ("tote", "6+")))
 
 
-class ShelfToteGenerator:
+class ShelfToteGenerator(Generator):
     """Shelf&Tote scenes: shelf bins and the tote, 15 / 18 RGB-D views, poses, masks, occlusion."""
 
     summary = "Shelf&Tote multi-view RGB-D scenes with 6D poses, masks and occlusion (canonical format)"
@@ -215,7 +215,7 @@ class ShelfToteGenerator:
                 "resumes.")
 
     @staticmethod
-    def main(argv: list[str]) -> int:
+    def run(argv: list[str]) -> dict:
         p = argparse.ArgumentParser(prog="generators run shelftote")
         p.add_argument("--scenes", type=int)
         p.add_argument("--seed", type=int)
@@ -225,8 +225,7 @@ class ShelfToteGenerator:
         a = p.parse_args(argv)
         cfg = config_from(a.config, {"scenes": a.scenes, "seed": a.seed, "split": a.split})
         r = generate(cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite)
-        print(json.dumps(r))
-        return 0
+        return r
 
     @staticmethod
     def make_minibench(dest: Path) -> None:

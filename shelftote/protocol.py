@@ -1,0 +1,154 @@
+"""The protocols every plug-in follows, declared in one place: `Method` (a model scored on a dataset), `Policy` (a
+method that acts in an environment), `Task` (a benchmark's evaluation) and `Generator` (a data generator). Each is
+an abstract base class whose abstract members a plug-in must have; the other members have defaults here, so the
+harness never looks a member up by name with a default of its own (`optional` reads them).
+
+A plug-in need not subclass these (a class with the members is accepted, as pycocotools and ManiSkill accept
+duck-typed inputs); `check` runs where a plug-in is registered or loaded (`eval.methods.load`, `eval.tasks.get`,
+`generators`'s loader) and names the first member missing in one line.
+
+Where each kind is registered: methods in the entry-point group `shelftote.methods` (or a table of them in
+`shelftote.method_tables`), tasks in `shelftote.tasks`, generators in `shelftote.generators`, environments in
+`shelftote.environments`. docs/writing-a-method.md and docs/adding-a-task.md walk through them."""
+
+from __future__ import annotations
+
+import abc
+import inspect
+import json
+from pathlib import Path
+
+from .errors import InputError
+
+INTERACTIVE_TASKS = ("push-grasp", "throw")
+
+
+class Method(abc.ABC):
+    """A model scored on a dataset: `task` names the task it is for; `predict(...)`'s input and output are the
+    task's (eval/methods.py lists them per task)."""
+
+    task: str = ""
+    name: str = ""  # default: the name it was loaded by
+    oracle_segmentation: bool = False  # pose only: keep the label images (the "gt seg" ablation)
+
+    @abc.abstractmethod
+    def predict(self, *args):
+        """The task's prediction for one input."""
+
+    def weights(self) -> list[Path]:
+        """The checkpoint files this method has loaded, so that results.json says which weights ran."""
+        return []
+
+
+class Policy(abc.ABC):
+    """A method that acts (push-grasp, throw): `reset(info)` before each run, `act(obs)` -> action,
+    `observe(transition)` after each action (so that it can learn at test time)."""
+
+    task: str = ""
+    name: str = ""
+
+    @abc.abstractmethod
+    def reset(self, info: dict) -> None: ...
+
+    @abc.abstractmethod
+    def act(self, obs: dict): ...
+
+    @abc.abstractmethod
+    def observe(self, transition: dict) -> None: ...
+
+    def fingerprint(self) -> str | None:
+        """A hash of what the policy is (its weights): a resumed evaluation checks it scores the same policy."""
+        return None
+
+    def weights(self) -> list[Path]:
+        return []
+
+
+class Task(abc.ABC):
+    """A benchmark's evaluation, in the phases of pycocotools' cocoeval: `evaluate(args, method, out)` runs the
+    method (or reads `args.predictions`), matches predictions to ground truth, accumulates and summarizes into
+    the result dict; `table` shapes it like the thesis's table."""
+
+    name: str = ""
+    title: str = ""
+    dataset_help: str = "the task's dataset"
+    simulated: bool = False  # episodes come from an environment, not a dataset split
+
+    @abc.abstractmethod
+    def add_eval_arguments(self, parser) -> None: ...
+
+    @abc.abstractmethod
+    def default_dataset(self, args) -> Path: ...
+
+    @abc.abstractmethod
+    def evaluate(self, args, method, out) -> dict: ...
+
+    @abc.abstractmethod
+    def add_score_arguments(self, parser) -> None: ...
+
+    @abc.abstractmethod
+    def score(self, args) -> dict: ...
+
+    @abc.abstractmethod
+    def table(self, result: dict, label: str): ...
+
+    def plots(self, result: dict, label: str) -> list:
+        return []
+
+    def html_extra(self, result: dict) -> str:
+        return ""
+
+
+class Generator(abc.ABC):
+    """A data generator: `describe()` says what it makes and its options; `run(argv)` makes it and returns the
+    summary `generators run` prints as one JSON line."""
+
+    summary: str = ""
+    needs_render: bool = True  # check for a Vulkan device before running
+
+    @staticmethod
+    @abc.abstractmethod
+    def describe() -> str: ...
+
+    @staticmethod
+    @abc.abstractmethod
+    def run(argv: list[str]) -> dict: ...
+
+    @classmethod
+    def main(cls, argv: list[str]) -> int:
+        print(json.dumps(cls.run(argv)))
+        return 0
+
+
+def required(protocol: type) -> list[str]:
+    """The members a plug-in of `protocol` must have."""
+    return sorted(getattr(protocol, "__abstractmethods__", ()))
+
+
+def check(obj, protocol: type, what: str) -> None:
+    """One line naming `what` and the first member of `protocol` it lacks (or has but not callable)."""
+    for member in required(protocol):
+        v = getattr(obj, member, None)
+        if v is None or not callable(v):
+            raise InputError(None, f"{what}: {'not callable: ' if v is not None else 'missing '}{member} "
+                                   f"(a {protocol.__name__} has {', '.join(required(protocol))}; shelftote/protocol.py)")
+    if protocol in (Method, Policy) and not isinstance(getattr(obj, "task", None), str):
+        raise InputError(None, f"{what}: missing task (the name of the task it is for)")
+
+
+def protocol_of(task: str) -> type:
+    """The protocol a method for `task` follows."""
+    return Policy if task in INTERACTIVE_TASKS else Method
+
+
+def optional(obj, member: str):
+    """`obj.member`, or its declared default where `obj` does not subclass the protocol and lacks it."""
+    if hasattr(obj, member):
+        return getattr(obj, member)
+    for protocol in (Method, Policy, Task, Generator):
+        if member in vars(protocol):
+            v = vars(protocol)[member]
+            if inspect.isfunction(v):
+                return v.__get__(obj)  # the default method, bound to obj
+            return v
+    raise AttributeError(member)

@@ -1,0 +1,74 @@
+"""The plug-in protocols (shelftote/protocol.py): a task, method, policy or generator that lacks a declared member
+is refused where it is loaded, in one line naming it and the member."""
+
+import pytest
+
+from shelftote import protocol
+from shelftote.errors import InputError
+
+
+def test_a_method_without_predict_is_refused_at_loading(tmp_path):
+    from eval import methods
+
+    (tmp_path / "m.py").write_text("class Half:\n    task = 'pose'\n\nMETHOD = Half\n")
+    with pytest.raises(InputError) as e:
+        methods.load(str(tmp_path / "m.py"), "pose")
+    assert "missing predict" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_policy_without_observe_is_refused_at_loading(tmp_path):
+    from eval import methods
+
+    (tmp_path / "p.py").write_text("class Half:\n    task = 'push-grasp'\n    def reset(self, c): pass\n"
+                                   "    def act(self, o): return (1, 0, 0, 0)\n")
+    with pytest.raises(InputError, match="missing observe"):
+        methods.load(str(tmp_path / "p.py"), "push-grasp")
+
+
+def test_a_method_object_is_checked_by_the_api():
+    import shelftote
+
+    class NoPredict:
+        task = "suction"
+
+    with pytest.raises(InputError, match="missing predict"):
+        shelftote.evaluate("suction", NoPredict(), dataset=".")
+
+
+def test_a_task_without_a_phase_is_refused():
+    class NoScore:
+        name, title = "x", "x"
+
+        def add_eval_arguments(self, p): ...
+        def default_dataset(self, a): ...
+        def evaluate(self, a, m, o): ...
+        def add_score_arguments(self, p): ...
+        def table(self, r, label): ...
+
+    with pytest.raises(InputError, match="task 'x': missing score"):
+        protocol.check(NoScore(), protocol.Task, "task 'x'")
+
+
+def test_every_registered_plug_in_follows_its_protocol():
+    from eval import methods, tasks
+    from generators import cli as gcli
+
+    for name in tasks.names():
+        tasks.get(name)  # checks
+    for name in gcli.registry():
+        gcli._load(name)
+    reg = methods.registered()
+    for name, ep in reg.items():
+        cls = ep.load()
+        protocol.check(cls, protocol.protocol_of(cls.task), name)
+
+
+def test_declared_defaults_serve_plug_ins_that_do_not_subclass():
+    class Bare:
+        task = "throw"
+
+    assert protocol.optional(Bare(), "fingerprint")() is None
+    assert protocol.optional(Bare(), "weights")() == []
+    assert protocol.optional(Bare(), "oracle_segmentation") is False
+    assert protocol.optional(object(), "simulated") is False
+    assert protocol.required(protocol.Policy) == ["act", "observe", "reset"]
