@@ -1,10 +1,11 @@
-"""Benchmarks write their measured numbers into README.md themselves, between marker lines
+"""Benchmarks write their measured numbers into the documentation themselves, between marker lines
 
     <!-- bench:KEY -->
     ...
     <!-- /bench:KEY -->
 
-so that every measured number in the README comes from the script that measures it (run with `--readme`).
+in README.md or a page of docs/ (most in docs/results.md), so that every measured number comes from the script
+that measures it (run with `--readme`). A key lives in exactly one file.
 """
 
 from __future__ import annotations
@@ -12,11 +13,26 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
 
 
-def update(key: str, text: str, readme: Path = README) -> None:
-    """Replace the block `key` of the README with `text` (the block must exist: it says where the numbers go)."""
+def files() -> list[Path]:
+    return [README, *sorted((ROOT / "docs").rglob("*.md"))]
+
+
+def where(key: str) -> Path:
+    """The one file holding the block `key`."""
+    hits = [p for p in files() if p.is_file() and f"<!-- bench:{key} -->" in p.read_text()]
+    if len(hits) != 1:
+        raise SystemExit(f"block <!-- bench:{key} --> is in {len(hits)} files ({', '.join(map(str, hits)) or 'none'}); "
+                         "it must be in exactly one")
+    return hits[0]
+
+
+def update(key: str, text: str, readme: Path | None = None) -> None:
+    """Replace the block `key` with `text` (the block must exist: it says where the numbers go)."""
+    readme = readme or where(key)
     body = readme.read_text()
     pat = re.compile(rf"(<!-- bench:{re.escape(key)} -->\n).*?(<!-- /bench:{re.escape(key)} -->)", re.S)
     if not pat.search(body):
