@@ -18,6 +18,8 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from urllib.parse import parse_qs, unquote, urlparse
 
+from shelftote.errors import InputError
+
 from . import frontend
 from .store import AffordanceStore, BadRequest, SceneStore
 
@@ -49,8 +51,6 @@ class App:
         has_arc = (self.root / "color-input").is_dir() or (self.root / "heightmap-color").is_dir()
         self.affordance = AffordanceStore(self.root) if has_arc else None
         if self.scenes is None and self.affordance is None:
-            from shelftote.errors import InputError
-
             raise InputError(self.root, "neither a canonical dataset (dataset_info.json) nor an ARC affordance "
                                         "folder (color-input/ or heightmap-color/)")
 
@@ -111,6 +111,8 @@ def make_handler(app: App):
                 self._get()
             except BadRequest as e:
                 self._error(e.status, str(e))
+            except InputError as e:  # a damaged file of the dataset being served: named, in one line
+                self._error(500, e.line())
             except (BrokenPipeError, ConnectionResetError):
                 pass
             except Exception as e:  # never drop the connection: the client gets the reason
@@ -132,11 +134,15 @@ def make_handler(app: App):
                     body = json.loads(self.rfile.read(n) or b"{}")
                 except json.JSONDecodeError as e:
                     raise BadRequest(f"body is not JSON ({e.msg})") from None
+                except RecursionError:
+                    raise BadRequest("body is nested too deeply") from None
                 if not isinstance(body, dict):
                     raise BadRequest("body must be a JSON object")
                 self._post(body)
             except BadRequest as e:
                 self._error(e.status, str(e))
+            except InputError as e:  # a damaged file of the dataset being served: named, in one line
+                self._error(500, e.line())
             except (BrokenPipeError, ConnectionResetError):
                 pass
             except Exception as e:  # never drop the connection: the client gets the reason

@@ -18,7 +18,7 @@ import numpy as np
 
 from shelftote import images
 from shelftote.atomic import atomic_file
-from shelftote.bop import Dataset
+from shelftote.bop import Dataset, read_scene_info
 from shelftote.heightmap import rotate_point, rotation_of
 from shelftote.transforms import inv, rigid_problem
 
@@ -116,14 +116,14 @@ class SceneStore:
         out = []
         for split in self.ds.splits():
             for sid in self.ds.scene_ids(split):
-                info = json.loads((self.ds.scene_dir(split, sid) / "scene_info.json").read_text())
+                info = read_scene_info(self.ds.scene_dir(split, sid))
                 out.append({"split": split, "scene_id": sid, "name": info.get("name", ""),
                             "environment": info["environment"], "n_objects": len(info["objects"])})
         return out
 
     def scene(self, split: str, scene_id: int) -> dict:
         d = self.scene_dir(split, scene_id)
-        info = json.loads((d / "scene_info.json").read_text())
+        info = read_scene_info(d)
         sc = self.ds.scene(split, scene_id)
         frames = [{"im_id": fr.im_id, "K": fr.intrinsics.K.tolist(), "width": fr.intrinsics.width,
                    "height": fr.intrinsics.height, "cam_to_world": fr.cam_to_world.tolist(),
@@ -168,7 +168,7 @@ class SceneStore:
             raise BadRequest(f"obj_to_world is not a rigid transform: {problem}")
         d = self.scene_dir(split, scene_id)
         with _lock(str(d)):
-            info = json.loads((d / "scene_info.json").read_text())
+            info = read_scene_info(d)
             if not 0 <= index < len(info["objects"]):
                 raise BadRequest(f"object index {index} out of range (scene has {len(info['objects'])})")
             before = info["objects"][index].get("obj_to_world")
@@ -183,7 +183,7 @@ class SceneStore:
             if not hist:
                 raise BadRequest("nothing to undo", 409)
             last = hist.pop()
-            info = json.loads((d / "scene_info.json").read_text())
+            info = read_scene_info(d)
             commit(self.root, d, self._apply(d, info, last["index"], last["before"]) | {SAVED[2]: _jsonl(hist)})
         return {"ok": True, "history": len(hist)}
 
@@ -278,7 +278,7 @@ class AffordanceStore:
                 p = self.root / "label" / f"{name}.png"
                 lab = images.read_uint8(p, (H, W)) if p.is_file() else np.full((H, W), UNLABELED, np.uint8)
                 for s in strokes:
-                    x, y, r, value = _stroke(s, ("x", "y", "radius"))
+                    x, y, r, value = _stroke(s, ("x", "y", "radius"), (H, W))
                     cv2.circle(lab, (int(round(x)), int(round(y))), max(1, int(round(r))), int(value), -1)
                 _write_png_atomic(self.root, p, lab)
                 return {"ok": True, "labelled_px": int((lab < UNLABELED).sum())}
@@ -287,9 +287,8 @@ class AffordanceStore:
                 p = self.root / "label" / f"{name}-{r:02d}.png"
                 labs.append(images.read_uint8(p, (H, W)) if p.is_file() else np.full((H, W), UNLABELED, np.uint8))
             for s in strokes:
-                x, y, angle, value = _stroke(s, ("x", "y", "angle_deg"))
-                length = float(s.get("length", 20))
-                width = float(s.get("width", 6))
+                x, y, angle, value = _stroke(s, ("x", "y", "angle_deg"), (H, W))
+                length, width = _extent(s, "length", 20, (H, W)), _extent(s, "width", 6, (H, W))
                 # a closing direction at visual angle a (counter-clockwise) is horizontal in the heightmap turned
                 # counter-clockwise by -a (shelftote.heightmap.rotations' frames): rotation round(-a / 22.5)
                 # a parallel-jaw grasp is symmetric under a half turn: the same label in the opposite rotation
@@ -303,7 +302,8 @@ class AffordanceStore:
             return {"ok": True, "labelled_px": int(sum((l < UNLABELED).sum() for l in labs))}
 
 
-def _stroke(s: dict, keys) -> tuple:
+def _stroke(s: dict, keys, shape: tuple[int, int]) -> tuple:
+    """A stroke's values (x, y inside the image; a radius within its diagonal; any finite angle) and label."""
     if not isinstance(s, dict):
         raise BadRequest("each stroke must be an object")
     try:
@@ -312,10 +312,26 @@ def _stroke(s: dict, keys) -> tuple:
         raise BadRequest(f"a stroke needs numeric {', '.join(keys)}") from None
     if not all(np.isfinite(vals)):
         raise BadRequest("stroke values must be finite")
+    H, W = shape
+    if not (0 <= vals[0] < W and 0 <= vals[1] < H):
+        raise BadRequest(f"stroke at ({vals[0]:g}, {vals[1]:g}) lies outside the {W} x {H} image")
+    if "radius" in keys and not 0 < vals[2] <= np.hypot(H, W):
+        raise BadRequest(f"stroke radius must be in (0, {np.hypot(H, W):.0f}] px, got {vals[2]:g}")
     label = s.get("label")
     if label not in ("positive", "negative", "erase"):
         raise BadRequest(f"stroke label must be positive, negative or erase, got {label!r}")
     return (*vals, {"positive": POSITIVE, "negative": NEGATIVE, "erase": UNLABELED}[label])
+
+
+def _extent(s: dict, key: str, default: float, shape: tuple[int, int]) -> float:
+    """A grasp stroke's length or width in px: finite, positive, at most the image's diagonal."""
+    try:
+        v = float(s.get(key, default))
+    except (TypeError, ValueError):
+        raise BadRequest(f"stroke {key} must be a number") from None
+    if not (np.isfinite(v) and 0 < v <= np.hypot(*shape)):
+        raise BadRequest(f"stroke {key} must be in (0, {np.hypot(*shape):.0f}] px, got {v:g}")
+    return v
 
 
 def _write_png_atomic(root: Path, path: Path, img: np.ndarray) -> None:

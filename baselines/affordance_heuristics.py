@@ -23,7 +23,7 @@ import numpy as np
 from shelftote.geometry import depth_to_points
 from shelftote.heightmap import foreground_mask, rotate_point, rotation_of
 
-from shelftote.constants import N_ROTATIONS as N_ROT
+from shelftote.constants import N_ROTATIONS as N_ROT, ROTATION_STEP_DEG
 
 
 def suction_affordance(color, depth_m, bg_color, bg_depth_m, intrinsics, knn: int = 50, window: int = 25) -> np.ndarray:
@@ -67,7 +67,7 @@ def hill_grasps(height_m: np.ndarray, pixel_m: float = 0.002, finger_w_m: float 
             if (local > 0).sum() <= 0.75 * cell * cell:
                 continue
             med = np.median(local)
-            for theta in np.deg2rad(np.arange(8) * 22.5):
+            for theta in np.deg2rad(np.arange(N_ROT // 2) * ROTATION_STEP_DEG):
                 c, s = np.cos(theta), np.sin(theta)
                 R = np.array([[c, -s], [s, c]])
                 for width_m in np.arange(0.03, 0.111, 0.02):

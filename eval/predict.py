@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shelftote.constants import ROTATION_STEP_DEG
 from shelftote.errors import InputError
 
 KINDS = ("suction", "grasp", "recognition")
@@ -156,7 +157,7 @@ def main(argv: list[str]) -> int:
 
         x, y = rotate_point(float(u), float(v), -int(r), aff.shape[1:])
         picture = grasp_picture(sample["color"], aff, (int(r), y, x))
-        best = {"rotation": int(r), "angle_deg": float(r * 22.5), "x": int(round(x)), "y": int(round(y)),
+        best = {"rotation": int(r), "angle_deg": float(r * ROTATION_STEP_DEG), "x": int(round(x)), "y": int(round(y)),
                 "value": float(aff[r, v, u])}
     else:
         if not (a.query and a.products):
@@ -200,7 +201,7 @@ def grasp_picture(color: np.ndarray, aff: np.ndarray, best: tuple[int, float, fl
     back = np.max([rotate(aff[k].astype(np.float32), -k) for k in range(len(aff))], axis=0)
     img = heat_overlay(color, back)
     r, y, x = best
-    t = np.deg2rad(r * 22.5)
+    t = np.deg2rad(r * ROTATION_STEP_DEG)
     d = np.array([np.cos(t), np.sin(t)]) * 15
     p0 = (int(round(x - d[0])), int(round(y - d[1])))
     p1 = (int(round(x + d[0])), int(round(y + d[1])))

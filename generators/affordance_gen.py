@@ -44,7 +44,7 @@ from .affordance_trials import (GripperConfig, SuctionConfig, World, grasp_physi
 from .cameras import REALSENSE, look_at
 from .sensor import SensorConfig, apply_depth_model, view_cosine
 
-VERSION = 3  # 2: narrower renderer picture formats, Box-Muller depth noise; 3: heightmaps by getHeightmap.m's rules
+VERSION = 3  # what each version changed: docs/generators.md, "Versions"
 N_ROT = 16
 # heightmap frame: x along the tote's long side (world y), y = -world x; origin 0.3 / 0.2 m off the floor centre
 HM_FROM_WORLD = np.array([[0, 1, 0, 0], [-1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float64)
@@ -323,6 +323,9 @@ def config_from(path: str | None, overrides: dict) -> AffordanceConfig:
         executor.check_types(path, cls(), val, f"{k}.")
         raw[k] = cls(**val)
     cfg = AffordanceConfig(**raw)
+    if not cfg.sensor.registered:  # the ARC layout's depth is in the color camera's frame, as the original's
+        raise InputError(path, "sensor.registered: false is not supported by the affordance generator (its depth "
+                               "images are registered to color, as the ARC 2017 sets' are)")
     if cfg.scenes < 0 or cfg.suction_trials < 0 or cfg.grasp_trials < 0:
         raise InputError(path, "scenes and trial counts must be >= 0")
     return cfg

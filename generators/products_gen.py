@@ -38,7 +38,7 @@ from shelftote.errors import InputError
 
 from . import executor
 
-VERSION = 2  # 2: 8-bit color pictures (generators.pictures)
+VERSION = 2  # what each version changed: docs/generators.md, "Versions"
 SIZE = 160  # product and observed images are SIZE x SIZE
 
 

@@ -33,8 +33,7 @@ from shelftote.transforms import apply
 from . import executor
 from .sensor import SensorConfig
 
-VERSION = 4  # 2: narrower renderer picture formats, Box-Muller depth noise, full masks fixed; 3: BOP files;
-# 4: the color camera's exposure set on the empty bin and kept for the object's capture (SensorConfig.auto_exposure)
+VERSION = 4  # what each version changed: docs/generators.md, "Versions"
 
 
 def align_background(color: np.ndarray, bg_color: np.ndarray) -> np.ndarray:
@@ -159,7 +158,7 @@ def generate(out, scenes: int, seed: int = 0, workers: int = 1, backend: str = "
     from shelftote.convert import write_models
 
     out = Path(out)
-    sensor = SensorConfig()
+    sensor = SensorConfig()  # the default sensor model: selfsup takes no --config (its describe() says so)
     for oid in objects:
         if not 1 <= oid <= N_OBJECTS:
             from shelftote.errors import InputError
@@ -194,7 +193,8 @@ class SelfSupGenerator(Generator):
     @staticmethod
     def describe() -> str:
         return (__doc__ or "").strip() + ("\n\nOptions: --scenes N --seed S --out DIR [--workers K] [--backend local|ray] "
-                                          "[--objects ID,ID,...] [--split S]")
+                                          "[--objects ID,ID,...] [--split S]\n\nThe sensor model is the default one "
+                                          "(generators.sensor.SensorConfig()); there is no --config.")
 
     @staticmethod
     def run(argv: list[str]) -> dict:

@@ -109,18 +109,6 @@ def sigma_z(z: np.ndarray) -> np.ndarray:
     return 0.0012 + 0.0019 * (z - 0.4) ** 2
 
 
-def surface_normals(points: np.ndarray) -> np.ndarray:
-    """HxWx3 unit normals of an organised HxWx3 point image (central differences; zeros where undefined)."""
-    dx = np.zeros_like(points)
-    dy = np.zeros_like(points)
-    dx[:, 1:-1] = points[:, 2:] - points[:, :-2]
-    dy[1:-1] = points[2:] - points[:-2]
-    n = np.cross(dx, dy)
-    norm = np.linalg.norm(n, axis=2, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(norm > 0, n / norm, 0.0)
-
-
 def points_view_cosine(points: np.ndarray) -> np.ndarray:
     """HxW |cos| of the angle between each pixel's surface normal (central differences of the organised HxWx3
     camera-frame point image, any axes with the camera at the origin) and its viewing ray (the point itself);
@@ -209,7 +197,7 @@ def apply_depth_model(depth_m: np.ndarray, intr: Intrinsics, no_depth_mask: np.n
         if view_cos is None:
             ray = _signed_rays(intr, 3, False)  # the cached viewing rays
             pts = ray / ray[..., 2:3] * clean[..., None]
-            view_cos = view_cosine(surface_normals(pts.astype(np.float64)).astype(np.float32), intr)
+            view_cos = points_view_cosine(pts)
         # where a normal is undefined (all zeros), cos is 0: only pixels with depth count (the rest stay 0)
         keep &= view_cos >= np.float32(np.cos(np.deg2rad(cfg.grazing_deg)))
         # depth discontinuities: |d/dx| + |d/dy| by central differences, the border replicated

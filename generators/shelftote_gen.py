@@ -21,13 +21,7 @@ from shelftote.errors import InputError
 from . import executor
 from .sensor import SensorConfig
 
-VERSION = 7  # 2: scene_info.json records the workspace box; 3: and the background scan (models/bins/);
-# 4: full masks fixed (shelftote.show.silhouette), 8-bit color and linear-depth pictures, new noise sampling;
-# 5: scene_gt_info.json by BOP's definitions, camera.json, models_eval/, test_targets_bop19.json; 6: registered
-# RealSense depth (a second, depth camera re-projected into the color camera), metal and foam surfaces, the
-# shelf's top lip and foam pads; the scanned products by default, bins colored from their scans; 7: scanned
-# products textured from their scans' points, bin and tote walls textured from their scans, the color camera's
-# exposure set per scene around the real frames' (SensorConfig.auto_exposure)
+VERSION = 7  # what each version changed: docs/generators.md, "Versions"
 LEVELS = ("1-3", "4-5", "6+")
 
 

@@ -14,7 +14,7 @@ import numpy as np
 from . import images
 from .camera import Intrinsics
 from .constants import AFFORDANCE_NEGATIVE as LABEL_NEGATIVE, AFFORDANCE_POSITIVE as LABEL_POSITIVE
-from .constants import AFFORDANCE_UNLABELED as LABEL_UNLABELED, N_ROTATIONS
+from .constants import AFFORDANCE_UNLABELED as LABEL_UNLABELED, N_ROTATIONS, ROTATION_STEP_DEG
 from .errors import InputError
 from .textfiles import read_lines
 from .transforms import rigid_problem
@@ -333,7 +333,7 @@ def grasp_label_grid(good: np.ndarray, bad: np.ndarray, shape: tuple[int, int] =
                 continue
             d = np.array([x1 - x2, y1 - y2]) / np.hypot(x1 - x2, y1 - y2)
             angle = np.rad2deg(np.arctan2(-d[1], d[0])) % 360.0
-            rot = int(_matlab_round(angle / 22.5 + 1))
+            rot = int(_matlab_round(angle / ROTATION_STEP_DEG + 1))
             if rot <= N_ROTATIONS:
                 m[rot - 1, int(cy) - 1, int(cx) - 1] = 1
             m[(rot - 1 + 8) % N_ROTATIONS, int(cy) - 1, int(cx) - 1] = 1
@@ -342,7 +342,7 @@ def grasp_label_grid(good: np.ndarray, bad: np.ndarray, shape: tuple[int, int] =
     g, b = marks(good), marks(bad)
     out = np.full((N_ROTATIONS, side, side), LABEL_UNLABELED, np.uint8)
     for k in range(N_ROTATIONS):
-        angle = 360.0 - k * 22.5
+        angle = 360.0 - k * ROTATION_STEP_DEG
         out[k][imrotate_nearest_crop(b[k], angle) > 0] = LABEL_NEGATIVE
         out[k][imrotate_nearest_crop(g[k], angle) > 0] = LABEL_POSITIVE
     return out

@@ -53,6 +53,20 @@ def reading(path: Path):
         raise InputError(path, f"unexpected content ({what})") from None
 
 
+def read_scene_info(scene_dir: str | Path) -> dict:
+    """A scene folder's `scene_info.json`, checked where it is read: a JSON object with `environment` (a string)
+    and `objects` (a list of objects, each with an integer `obj_id`); one line naming the file otherwise."""
+    path = Path(scene_dir) / "scene_info.json"
+    info = load_json(path)
+    if not isinstance(info.get("environment"), str):
+        raise InputError(path, "unexpected content (missing or non-string 'environment')")
+    objs = info.get("objects")
+    if not isinstance(objs, list) or not all(isinstance(o, dict) and isinstance(o.get("obj_id"), int)
+                                             and not isinstance(o.get("obj_id"), bool) for o in objs):
+        raise InputError(path, "unexpected content ('objects' must be a list of objects with an integer obj_id)")
+    return info
+
+
 def _flat(a) -> list[float]:
     return [float(x) for x in np.asarray(a, dtype=np.float64).reshape(-1)]
 
@@ -288,7 +302,7 @@ class Dataset:
             n_sc = n_fr = 0
             for sid in self.scene_ids(s):
                 d = self.scene_dir(s, sid)
-                info = load_json(d / "scene_info.json")
+                info = read_scene_info(d)
                 cams = load_json(d / "scene_camera.json")
                 n_sc += 1
                 n_fr += len(cams)
@@ -309,7 +323,7 @@ class Dataset:
 def read_scene(scene_dir: str | Path, split: str = "test") -> Scene:
     """Read one canonical scene folder into a `Scene` with lazy images."""
     d = Path(scene_dir)
-    info = load_json(d / "scene_info.json")
+    info = read_scene_info(d)
     cams = load_json(d / "scene_camera.json")
     w, h = info.get("width"), info.get("height")
     shape = (h, w) if w and h else None

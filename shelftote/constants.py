@@ -7,6 +7,7 @@ AFFORDANCE_UNLABELED = 255
 
 # grasp angles: 16 rotations of the heightmap, 22.5 degrees apart
 N_ROTATIONS = 16
+ROTATION_STEP_DEG = 360 / N_ROTATIONS  # 22.5
 
 # the APC 2016 object catalogue (objectNames.mat)
 N_OBJECTS = 39

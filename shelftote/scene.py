@@ -99,7 +99,15 @@ class ObjectInstance:
 
 @dataclass
 class Scene:
-    """A multi-view capture of one shelf bin or the tote."""
+    """A multi-view capture of one shelf bin or the tote.
+
+    `extra` holds what scene_info.json records beyond the BOP fields and this record's own, written back as it is
+    (bop.write_scene). The keys shelftote itself writes or reads: `bin_to_world` (4x4, the bin's or tote's frame),
+    `workspace` ({"min", "max"}: the bin's box in the world frame, m), `background_model` (the bin / tote scan,
+    relative to the dataset), `background_points` (that scan's points in the world frame; added in memory by the
+    pose task, never written), `clutter_level`, `color_exposure` ({"gain"}: the generator's exposure) and
+    `selfsup` ({"object", "environment"}). It stays a mapping, not typed fields, because converted and generated
+    scenes carry different subsets and a user's own converter may add keys that must survive a round trip."""
 
     scene_id: int
     environment: str

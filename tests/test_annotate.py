@@ -192,6 +192,32 @@ def test_malformed_bodies_get_an_answer(tmp_path, server):
         assert 400 <= code < 500 and "error" in json.loads(out), (raw[:10], code, out)
 
 
+def test_hostile_bodies_and_strokes_get_4xx_without_python_text(tmp_path, server):
+    base = server(_arc_folder(tmp_path))
+    code, out = _req(f"{base}/api/affordance/suction/s0", raw=b"[" * 200000 + b"]" * 200000)
+    assert code == 400 and "nested too deeply" in json.loads(out)["error"]
+    for stroke, what in (({"x": 5, "y": 5, "radius": 1e30, "label": "positive"}, "radius"),
+                         ({"x": 1e30, "y": 5, "radius": 3, "label": "positive"}, "outside"),
+                         ({"x": 5, "y": 5, "radius": 0, "label": "positive"}, "radius")):
+        code, out = _req(f"{base}/api/affordance/suction/s0", {"strokes": [stroke]})
+        err = json.loads(out)["error"]
+        assert code == 400 and what in err and "Error" not in err, (stroke, code, err)
+    for extra, what in (({"length": 1e30}, "length"), ({"width": -1}, "width"), ({"length": "x"}, "length")):
+        stroke = {"x": 5, "y": 5, "angle_deg": 0, "label": "positive", **extra}
+        code, out = _req(f"{base}/api/affordance/grasp/h0", {"strokes": [stroke]})
+        err = json.loads(out)["error"]
+        assert code == 400 and what in err and "Error" not in err, (extra, code, err)
+
+
+def test_a_damaged_scene_info_is_named_in_one_line(tmp_path, server):
+    root = _dataset(tmp_path)
+    (root / "test" / "000000" / "scene_info.json").write_text('{"objects": []}')
+    base = server(root)
+    code, out = _req(f"{base}/api/scenes")
+    err = json.loads(out)["error"]
+    assert code == 500 and "scene_info.json" in err and "environment" in err and "KeyError" not in err
+
+
 def test_two_clients_saving_at_once_never_corrupt(tmp_path, server):
     root = _dataset(tmp_path)
     base = server(root)

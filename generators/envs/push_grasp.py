@@ -95,9 +95,7 @@ class PushGraspConfig:
         return {**asdict(self), "version": ENV_VERSION}
 
 
-# 2: the gripper of generators.envs.gripper (guarded descent, RG2 force and speed); random scenes re-dropped until
-# every block lies inside the workspace
-ENV_VERSION = 2
+ENV_VERSION = 2  # what each version changed: docs/tasks/push-grasp.md, "Environment versions"
 INTRINSICS = Intrinsics(618.62, 618.62, 319.5, 239.5, 640, 480)
 TABLE_HALF_M = (0.5, 0.5, 0.05)
 

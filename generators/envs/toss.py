@@ -65,8 +65,7 @@ BIN_WALL_HEIGHT_M = 0.12
 BIN_WALL_M = 0.01
 BIN_MARGIN_M = 0.006
 RELEASES = ("fingers", "ideal")
-# 2: the gripper of generators.envs.gripper (guarded descent, RG2 force and speed, the throw swung in the fingers)
-ENV_VERSION = 2
+ENV_VERSION = 2  # what each version changed: docs/tasks/throw.md, "Environment versions"
 
 
 @dataclass(frozen=True)
