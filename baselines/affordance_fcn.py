@@ -28,7 +28,7 @@ from shelftote.errors import InputError
 from shelftote.heightmap import rotations
 
 from .fcn_seg import fcn_net, prepare
-from .training import checkpoint_for, class_weights, fit_pixelwise_data, load_checkpoint, save_checkpoint
+from .training import checkpoint_for, class_weights, fit_pixelwise_data, fitting, load_checkpoint, save_checkpoint
 
 from shelftote.constants import N_ROTATIONS as N_ROT
 HEIGHT_UNIT_M = 0.3  # heightmaps are capped at 30 cm
@@ -175,16 +175,18 @@ def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=pri
 def _load_nets(checkpoint: Path, hint: str) -> tuple[dict, list]:
     ck = load_checkpoint(checkpoint, hint)
     cfg = ck["config"]
-    if cfg.get("per_angle"):
-        nets = []
-        for r in range(N_ROT):
+    with fitting(checkpoint):
+        if cfg.get("per_angle"):
+            nets = []
+            for r in range(N_ROT):
+                net = fcn_net("color+depth", cfg["width"], 2)
+                net.load_state_dict({k.split(".", 1)[1]: v for k, v in ck["state"].items()
+                                     if k.split(".", 1)[0] == str(r)})
+                nets.append(net.eval())
+        else:
             net = fcn_net("color+depth", cfg["width"], 2)
-            net.load_state_dict({k.split(".", 1)[1]: v for k, v in ck["state"].items() if k.split(".", 1)[0] == str(r)})
-            nets.append(net.eval())
-    else:
-        net = fcn_net("color+depth", cfg["width"], 2)
-        net.load_state_dict(ck["state"])
-        nets = [net.eval()]
+            net.load_state_dict(ck["state"])
+            nets = [net.eval()]
     return cfg, nets
 
 

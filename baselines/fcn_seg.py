@@ -241,8 +241,9 @@ class FcnSeg:
         path = self._checkpoint_for(environment)
         if path not in self._nets:
             ck = load_checkpoint(path, f"fcn-seg --data DIR --variant {self.variant}")
-            net = fcn_net(ck["config"]["variant"], ck["config"]["width"])
-            net.load_state_dict(ck["state"])
+            with training.fitting(path):
+                net = fcn_net(ck["config"]["variant"], ck["config"]["width"])
+                net.load_state_dict(ck["state"])
             self._nets[path] = net.eval()
         return self._nets[path]
 

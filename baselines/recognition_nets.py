@@ -41,10 +41,11 @@ from pathlib import Path
 
 import numpy as np
 
+from shelftote import argtypes
 from shelftote import images
 from shelftote.errors import InputError
 
-from .training import checkpoint_for, load_checkpoint, save_checkpoint
+from .training import checkpoint_for, fitting, load_checkpoint, save_checkpoint
 
 CHECKPOINT_NAME = "recognition"
 VARIANTS = ("nn", "siamese", "two-stream", "two-stream-ge", "n-net", "k-net")
@@ -65,11 +66,11 @@ class RecognitionTrainConfig:
 
 def add_train_args(p) -> None:
     d = RecognitionTrainConfig
-    p.add_argument("--epochs", type=int, default=d.epochs)
-    p.add_argument("--batch", type=int, default=d.batch)
-    p.add_argument("--lr", type=float, default=d.lr)
-    p.add_argument("--width", type=int, default=d.width)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--epochs", type=argtypes.count, default=d.epochs)
+    p.add_argument("--batch", type=argtypes.count, default=d.batch)
+    p.add_argument("--lr", type=argtypes.positive, default=d.lr)
+    p.add_argument("--width", type=argtypes.count, default=d.width)
+    p.add_argument("--seed", type=argtypes.seed, default=0)
     p.add_argument("--variants", default=",".join(VARIANTS),
                    help="comma separated subset of " + ", ".join(VARIANTS) + " (two-stage needs k-net and n-net)")
 
@@ -311,7 +312,8 @@ class Recognizer:
     @classmethod
     def load(cls, checkpoint: Path) -> "Recognizer":
         ck = load_checkpoint(checkpoint, "recognition --data DIR")
-        return cls.from_state(ck["config"], ck["state"])
+        with fitting(checkpoint):
+            return cls.from_state(ck["config"], ck["state"])
 
     def _stream(self, variant: str, stream: str) -> str:
         """Which network embeds `stream` ('obs' or 'prod') images for `variant`."""

@@ -44,7 +44,7 @@ from shelftote.constants import N_ROTATIONS as N_ROT
 from shelftote.errors import InputError
 
 from .rotated_maps import RotatedMaps
-from .training import plot_learning_curves
+from .training import fitting, plot_learning_curves
 from .trial_and_error import (
     LearnerConfig,
     TrainedPolicy,
@@ -331,8 +331,10 @@ class ThrowPolicy(TrainedPolicy):
     def _load(self) -> Agent:
         if self._agent is None:
             ck = self.loaded()
-            self._agent = Agent(ck["config"])
-            self._agent.net.load_state_dict(ck["state"])
+            with fitting(self.checkpoint):
+                agent = Agent(ck["config"])
+                agent.net.load_state_dict(ck["state"])
+            self._agent = agent
         return self._agent
 
     def reset(self, info: dict) -> None:

@@ -9,6 +9,8 @@ import json
 import sys
 from pathlib import Path
 
+from shelftote import argtypes
+
 
 def _log(s: str) -> None:
     print(s, file=sys.stderr, flush=True)
@@ -26,9 +28,9 @@ def run(argv: list[str]) -> dict:
 
 def train(what: str, **params) -> dict:
     """`shelftote.train(WHAT, **params)` (shelftote/api.py)."""
-    from shelftote.api import argv_of
+    from shelftote.api import argv_of, parsed
 
-    return run([what, *argv_of(params)])
+    return _train(parsed(parser().parse_args, [what, *argv_of(params)]))
 
 
 def parser() -> argparse.ArgumentParser:
@@ -42,14 +44,14 @@ def parser() -> argparse.ArgumentParser:
                                                    "APC 2016 training set in its original layout")
     s.add_argument("--split", help="train on this split only")
     s.add_argument("--variant", choices=fcn_seg.VARIANTS, default="color")
-    s.add_argument("--epochs", type=int, default=fcn_seg.TrainConfig.epochs)
-    s.add_argument("--batch", type=int, default=fcn_seg.TrainConfig.batch)
-    s.add_argument("--lr", type=float, default=fcn_seg.TrainConfig.lr)
-    s.add_argument("--fraction", type=float, default=1.0, help="use this fraction of the frames (1 %% / 10 %% ablation)")
+    s.add_argument("--epochs", type=argtypes.count, default=fcn_seg.TrainConfig.epochs)
+    s.add_argument("--batch", type=argtypes.count, default=fcn_seg.TrainConfig.batch)
+    s.add_argument("--lr", type=argtypes.positive, default=fcn_seg.TrainConfig.lr)
+    s.add_argument("--fraction", type=argtypes.fraction, default=1.0, help="use this fraction of the frames (1 %% / 10 %% ablation)")
     s.add_argument("--environment", choices=fcn_seg.ENVIRONMENTS,
                    help="train on this environment's frames only: the original's separate shelf and tote networks")
-    s.add_argument("--workers", type=int, default=0, help="DataLoader worker processes when streaming a large set")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--workers", type=argtypes.nonneg, default=0, help="DataLoader worker processes when streaming a large set")
+    s.add_argument("--seed", type=argtypes.seed, default=0)
     s.add_argument("--out", help="checkpoint folder (default: where the registered method looks)")
 
     for kind, data_help in (("suction", "an ARC-layout suction folder (e.g. generators run affordance's suction/)"),
@@ -58,14 +60,14 @@ def parser() -> argparse.ArgumentParser:
         d = affordance_fcn.AffordanceTrainConfig
         s = sub.add_parser(f"{kind}-fcn", help=f"{kind} affordance FCN (Table 3.1 'ConvNet'); trains on the train split")
         s.add_argument("--data", required=True, help=data_help)
-        s.add_argument("--epochs", type=int, default=d.epochs)
-        s.add_argument("--batch", type=int, default=d.batch)
-        s.add_argument("--lr", type=float, default=d.lr)
-        s.add_argument("--width", type=int, default=32 if kind == "suction" else 16, help="channels of the first stage")
-        s.add_argument("--seed", type=int, default=0)
+        s.add_argument("--epochs", type=argtypes.count, default=d.epochs)
+        s.add_argument("--batch", type=argtypes.count, default=d.batch)
+        s.add_argument("--lr", type=argtypes.positive, default=d.lr)
+        s.add_argument("--width", type=argtypes.count, default=32 if kind == "suction" else 16, help="channels of the first stage")
+        s.add_argument("--seed", type=argtypes.seed, default=0)
         if kind == "grasp":
             s.add_argument("--per-angle", action="store_true", help="the ablation: one network per rotation")
-        s.add_argument("--workers", type=int, default=0, help="DataLoader worker processes reading the images")
+        s.add_argument("--workers", type=argtypes.nonneg, default=0, help="DataLoader worker processes reading the images")
         s.add_argument("--out", help="checkpoint folder (default: where the registered method looks)")
 
     s = sub.add_parser("recognition", help="recognition networks (Table 3.3): all variants and the two-stage threshold")
@@ -76,17 +78,17 @@ def parser() -> argparse.ArgumentParser:
     s = sub.add_parser("push-grasp", help="pushing-for-grasping policies (Tables 4.1-4.2): self-supervised in "
                                           "PushGrasp-v0; resumable (run again with the same --out)")
     s.add_argument("--method", required=True, choices=list(vpg.POLICIES))
-    s.add_argument("--steps", type=int, required=True, help="training actions in all (a resumed run trains up to it)")
-    s.add_argument("--objects", type=int, default=10, help="blocks per random training scene")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--save-every", type=int, default=50, help="checkpoint every N steps")
+    s.add_argument("--steps", type=argtypes.count, required=True, help="training actions in all (a resumed run trains up to it)")
+    s.add_argument("--objects", type=argtypes.count, default=10, help="blocks per random training scene")
+    s.add_argument("--seed", type=argtypes.seed, default=0)
+    s.add_argument("--save-every", type=argtypes.count, default=50, help="checkpoint every N steps")
     s.add_argument("--out", help="training folder (default: where the registered method looks)")
 
     s = sub.add_parser("throw", help="throwing policies (Tables 5.1, 5.2, 5.5): trial and error in Toss-v0; resumable")
     s.add_argument("--method", required=True, choices=list(tossing.POLICIES))
-    s.add_argument("--steps", type=int, required=True, help="grasp-and-throw steps in all (a resumed run trains up to it)")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--save-every", type=int, default=50, help="checkpoint every N steps")
+    s.add_argument("--steps", type=argtypes.count, required=True, help="grasp-and-throw steps in all (a resumed run trains up to it)")
+    s.add_argument("--seed", type=argtypes.seed, default=0)
+    s.add_argument("--save-every", type=argtypes.count, default=50, help="checkpoint every N steps")
     s.add_argument("--out", help="training folder (default: where the registered method looks)")
 
     return p

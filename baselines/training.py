@@ -11,6 +11,7 @@ them and records their scores in their manifests). `SHELFTOTE_NO_REFERENCE_MODEL
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -94,9 +95,26 @@ def load_checkpoint(path: str | Path, train_hint: str) -> dict:
         ck = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # a truncated or foreign file
         raise InputError(path, f"not a shelftote checkpoint ({type(e).__name__}: {e})") from None
-    if isinstance(ck, dict) and "state" in ck:
-        ck["state"] = cast_floats(ck["state"], torch.float32)  # reference models store float16
+    if not (isinstance(ck, dict) and isinstance(ck.get("config"), dict) and isinstance(ck.get("state"), dict)):
+        raise InputError(path, "not a shelftote checkpoint (expected a mapping with a 'config' mapping and a "
+                               "'state' of weights)")
+    ck["state"] = cast_floats(ck["state"], torch.float32)  # reference models store float16
     return ck
+
+
+@contextlib.contextmanager
+def fitting(path: str | Path):
+    """Building networks from a checkpoint's configuration and loading its weights: a configuration that lacks
+    a key or has a wrong value, or weights of other shapes, become one line naming the checkpoint."""
+    try:
+        yield
+    except InputError:
+        raise
+    except KeyError as e:
+        raise InputError(path, f"its configuration lacks {e}") from None
+    except (TypeError, ValueError, RuntimeError) as e:
+        first = str(e).strip().splitlines()[0][:160] if str(e).strip() else type(e).__name__
+        raise InputError(path, f"its configuration or weights do not fit the network ({first})") from None
 
 
 def cast_floats(state, dtype):

@@ -52,7 +52,7 @@ from shelftote.constants import N_ROTATIONS as N_ROT
 from shelftote.errors import InputError
 
 from .rotated_maps import RotatedMaps
-from .training import plot_learning_curves
+from .training import fitting, plot_learning_curves
 from .trial_and_error import (
     LearnerConfig,
     TrainedPolicy,
@@ -318,7 +318,10 @@ class PushGraspPolicy(TrainedPolicy):
     def _load(self) -> Agent:
         if self._agent is None:
             ck = self.loaded()
-            self._agent = Agent(ck["config"], lr=ck["config"].test_lr)
+            with fitting(self.checkpoint):
+                agent = Agent(ck["config"], lr=ck["config"].test_lr)
+                agent.load(ck["state"])  # checked here; each run's reset loads a fresh copy
+            self._agent = agent
         return self._agent
 
     def reset(self, case: dict) -> None:

@@ -33,7 +33,9 @@ def evaluate(task: str, method=None, *, predictions: str | Path | None = None, o
     obj = None if method is None or isinstance(method, (str, Path)) else method
     spec = None if method is None else "<object>" if obj is not None else str(method)
     argv = ["--task", task] + argv_of({"method": spec, "predictions": predictions, "out": out, **params})
-    task_obj, a = parse_eval_args(argv)
+    from shelftote.api import parsed
+
+    task_obj, a = parsed(parse_eval_args, argv)
     if obj is not None:
         if getattr(obj, "task", None) != task:
             from shelftote.errors import InputError

@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from shelftote import argtypes
+
 
 def score_main(argv: list[str]) -> int:
     from . import tasks
@@ -19,7 +21,7 @@ def score_main(argv: list[str]) -> int:
     sub = p.add_subparsers(dest="task", required=True)
     for name in tasks.names():
         task = tasks.get(name)
-        task.add_score_arguments(sub.add_parser(name, help=task.title))
+        task.add_score_arguments(sub.add_parser(name, help=task.title.replace("%", "%%")))
     a = p.parse_args(argv)
     print(json.dumps(json_safe(tasks.get(a.task).score(a))))
     return 0
@@ -41,7 +43,7 @@ def eval_parser(task_names: list[str], task=None) -> argparse.ArgumentParser:
     p.add_argument("--regenerate", action="store_true", help="regenerate the embedded mini benchmark first")
     p.add_argument("--no-thesis", action="store_true", help="leave the thesis's rows out of the printed table "
                                                             "(report.html always has them)")
-    p.add_argument("--width", type=int, default=100, help="terminal table width in columns")
+    p.add_argument("--width", type=argtypes.columns, default=100, help="terminal table width in columns")
     if task is not None:
         task.add_eval_arguments(p)
     return p

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shelftote import argtypes
 from shelftote.constants import ROTATION_STEP_DEG
 from shelftote.errors import InputError
 
@@ -117,7 +118,7 @@ def main(argv: list[str]) -> int:
     p.add_argument("--background-color")
     p.add_argument("--background-depth")
     p.add_argument("--intrinsics", help="3x3 camera matrix, whitespace separated (default: the ARC RealSense's)")
-    p.add_argument("--depth-scale", type=float, default=1e-4, help="meters per depth PNG unit")
+    p.add_argument("--depth-scale", type=argtypes.positive, default=1e-4, help="meters per depth PNG unit")
     p.add_argument("--heightmap-color")
     p.add_argument("--heightmap-depth")
     p.add_argument("--capture", help="an ARC 2017 capture folder (input-K.*, background-K.*, camera-K.*, "
@@ -139,6 +140,11 @@ def main(argv: list[str]) -> int:
     out = Path(a.out)
     if out.exists() and not a.overwrite:
         raise InputError(out, "exists; pass --overwrite to replace it")
+    if a.overwrite:
+        from shelftote.atomic import refuse_clobbering_inputs
+
+        refuse_clobbering_inputs(out, [a.color, a.depth, a.background_color, a.background_depth, a.intrinsics,
+                                       a.heightmap_color, a.heightmap_depth, a.capture, a.query, a.products])
     if task == "suction":
         if not (a.color and a.depth):
             raise InputError(None, "a suction method needs --color and --depth")

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shelftote import argtypes
 from shelftote import vpg
 from shelftote.errors import InputError
 
@@ -95,8 +96,9 @@ def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int
     if journal is not None:
         for ci, case, run in jobs:
             f = journal / f"{ci:03d}-{run:04d}.csv"
-            if f.is_file():
-                per_job[(ci, run)] = vpg.read_actions_csv(f)
+            done = _journal_run(f)
+            if done is not None:
+                per_job[(ci, run)] = done
                 if pictures is not None and run == 0:  # the first heightmap of a case whose run 0 is done
                     obs, _ = env.reset(seed=run_seed(seed, ci, 0), options=_reset_options(case))
                     pictures[case["name"]] = {"color": obs["color"].copy(), "depth": obs["depth"].copy()}
@@ -123,10 +125,41 @@ def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int
             if done:
                 break
         if journal is not None:
-            vpg.write_actions_csv(journal / f"{ci:03d}-{run:04d}.csv", rows)
+            _journal_write(journal / f"{ci:03d}-{run:04d}.csv", rows)
         if log:
             log(f"{where}: {sum(r.grasp_success for r in rows)} of {case['n_objects']} grasped in {step + 1} actions")
     return [r for ci, _, run in jobs for r in per_job[(ci, run)]]
+
+
+def _journal_write(f: Path, rows: list[vpg.ActionRow]) -> None:
+    """A finished run's actions, then its seal (`.sha256`: the CSV's hash and row count), each written whole."""
+    import hashlib
+    import json
+
+    from shelftote.atomic import atomic_file
+
+    vpg.write_actions_csv(f, rows)
+    with atomic_file(f.with_suffix(".sha256")) as out:
+        json.dump({"sha256": hashlib.sha256(f.read_bytes()).hexdigest(), "rows": len(rows)}, out)
+
+
+def _journal_run(f: Path) -> list[vpg.ActionRow] | None:
+    """A run the journal holds whole (its CSV matches its seal), else None (it is run again)."""
+    import hashlib
+    import json
+
+    seal = f.with_suffix(".sha256")
+    if not (f.is_file() and seal.is_file()):
+        return None
+    try:
+        want = json.loads(seal.read_text())
+        data = f.read_bytes()
+        if not isinstance(want, dict) or hashlib.sha256(data).hexdigest() != want.get("sha256"):
+            return None
+        rows = vpg.read_actions_csv(f)
+    except (OSError, ValueError, InputError):
+        return None
+    return rows if len(rows) == want.get("rows") else None
 
 
 def _reset_options(case: dict) -> dict:
@@ -143,7 +176,11 @@ def open_journal(out: Path, key: dict) -> Path:
 
     d = out / "runs.partial"
     cfg = d / "key.json"
-    if d.is_dir() and (not cfg.is_file() or json.loads(cfg.read_text() or "null") != key):
+    try:
+        same = cfg.is_file() and json.loads(cfg.read_text() or "null") == key
+    except (OSError, ValueError):  # unreadable or not JSON: not this evaluation's
+        same = False
+    if d.is_dir() and not same:
         shutil.rmtree(d)
     d.mkdir(parents=True, exist_ok=True)
     if not cfg.is_file():
@@ -210,9 +247,9 @@ class PushGraspTask:
 
     def add_eval_arguments(self, p) -> None:
         p.add_argument("--cases", choices=CASE_SETS, default="challenging")
-        p.add_argument("--runs", type=int, help="runs per case (default: 10 for challenging, 30 for random-N)")
-        p.add_argument("--max-actions", type=int, help="cap on a run's actions (default: 5 per object, at least 50)")
-        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--runs", type=argtypes.count, help="runs per case (default: 10 for challenging, 30 for random-N)")
+        p.add_argument("--max-actions", type=argtypes.count, help="cap on a run's actions (default: 5 per object, at least 50)")
+        p.add_argument("--seed", type=argtypes.seed, default=0)
 
     def default_dataset(self, args) -> Path:
         d = vpg.data_dir()

@@ -15,6 +15,7 @@ import html
 
 import numpy as np
 
+from shelftote import argtypes
 from shelftote import tossing as T
 from shelftote.errors import InputError
 
@@ -102,9 +103,9 @@ class ThrowTask:
     def add_eval_arguments(self, p) -> None:
         p.add_argument("--objects", default=",".join(SETS), help="object sets, comma separated")
         p.add_argument("--boxes", choices=tuple(T.BOXES), default="train")
-        p.add_argument("--steps", type=int, default=1000, help="steps per object set")
+        p.add_argument("--steps", type=argtypes.count, default=1000, help="steps per object set")
         p.add_argument("--drag", action="store_true", help="quadratic air drag on the objects")
-        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--seed", type=argtypes.seed, default=0)
 
     def default_dataset(self, args):
         return "Toss-v0"

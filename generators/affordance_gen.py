@@ -32,6 +32,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from shelftote import argtypes
 from shelftote.protocol import Generator
 from shelftote import images
 from shelftote.catalog import Catalog
@@ -347,11 +348,11 @@ class AffordanceGenerator(Generator):
     @staticmethod
     def run(argv: list[str]) -> dict:
         p = argparse.ArgumentParser(prog="generators run affordance")
-        p.add_argument("--scenes", type=int)
-        p.add_argument("--seed", type=int)
+        p.add_argument("--scenes", type=argtypes.count)
+        p.add_argument("--seed", type=argtypes.seed)
         executor.add_run_options(p)
-        p.add_argument("--suction-trials", type=int)
-        p.add_argument("--grasp-trials", type=int)
+        p.add_argument("--suction-trials", type=argtypes.nonneg)
+        p.add_argument("--grasp-trials", type=argtypes.nonneg)
         p.add_argument("--config")
         a = p.parse_args(argv)
         cfg = config_from(a.config, {"scenes": a.scenes, "seed": a.seed, "suction_trials": a.suction_trials,

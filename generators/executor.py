@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from shelftote import argtypes
 from shelftote.atomic import atomic_file
 from shelftote.errors import InputError
 
@@ -168,7 +169,7 @@ def write_files_atomically(out: Path, index: int, files: dict[str, Callable[[Pat
 def add_run_options(p) -> None:
     """The options every generator's `run` takes: where to write, and how to spread the jobs."""
     p.add_argument("--out", required=True)
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--workers", type=argtypes.count, default=1)
     p.add_argument("--backend", choices=["local", "ray"], default="local")
     p.add_argument("--ray-address")
     p.add_argument("--overwrite", action="store_true", help="discard what --out holds")

@@ -30,6 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from shelftote import argtypes
 from shelftote.protocol import Generator
 from shelftote import images
 from shelftote.camera import Intrinsics
@@ -305,10 +306,10 @@ class ProductsGenerator(Generator):
     def run(argv: list[str]) -> dict:
         p = argparse.ArgumentParser(prog="generators run products")
         executor.add_run_options(p)
-        p.add_argument("--seed", type=int, default=0)
-        p.add_argument("--views", type=int, default=ProductsConfig.views)
-        p.add_argument("--observed", type=int, default=ProductsConfig.observed)
-        p.add_argument("--novel", type=int, default=ProductsConfig.novel)
+        p.add_argument("--seed", type=argtypes.seed, default=0)
+        p.add_argument("--views", type=argtypes.count, default=ProductsConfig.views)
+        p.add_argument("--observed", type=argtypes.count, default=ProductsConfig.observed)
+        p.add_argument("--novel", type=argtypes.nonneg, default=ProductsConfig.novel)
         p.add_argument("--no-edits", action="store_true")
         p.add_argument("--episodes", default="400,100,200", help="episodes per split: train,val,test")
         p.add_argument("--objects", help="only these object ids (the episodes are written once all exist)")

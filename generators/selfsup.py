@@ -22,6 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from shelftote import argtypes
 from shelftote.protocol import Generator
 from shelftote.constants import N_OBJECTS
 from shelftote import bop, images
@@ -199,8 +200,8 @@ class SelfSupGenerator(Generator):
     @staticmethod
     def run(argv: list[str]) -> dict:
         p = argparse.ArgumentParser(prog="generators run selfsup")
-        p.add_argument("--scenes", type=int, default=10)
-        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--scenes", type=argtypes.count, default=10)
+        p.add_argument("--seed", type=argtypes.seed, default=0)
         executor.add_run_options(p)
         p.add_argument("--split", default="train")
         p.add_argument("--objects", help="comma-separated object ids to take turns (default: all 39)")

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shelftote import argtypes
 from shelftote.protocol import Generator
 from shelftote import bop
 from shelftote.catalog import Catalog
@@ -62,12 +63,12 @@ def config_from(path: str | None, overrides: dict) -> GenConfig:
     sknown = {f.name for f in dataclasses.fields(SensorConfig)}
     if not isinstance(sensor, dict) or set(sensor) - sknown:
         raise InputError(path, f"sensor: unknown keys {sorted(set(sensor) - sknown)} (known: {', '.join(sorted(sknown))})")
-    for lv in raw.get("clutter", LEVELS):
-        if lv not in LEVELS:
-            raise InputError(path, f"clutter level {lv!r} is not one of {', '.join(LEVELS)}")
     defaults = GenConfig()
     executor.check_types(path, defaults, {k: v for k, v in raw.items() if k != "sensor"})
     executor.check_types(path, SensorConfig(), sensor, "sensor.")
+    for lv in raw.get("clutter", LEVELS):
+        if lv not in LEVELS:
+            raise InputError(path, f"clutter level {lv!r} is not one of {', '.join(LEVELS)}")
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", raw.get("split", defaults.split)):
         raise InputError(path, f"split must be a plain name (letters, digits, - and _), got {raw['split']!r}")
     if "plan" in raw:
@@ -211,8 +212,8 @@ class ShelfToteGenerator(Generator):
     @staticmethod
     def run(argv: list[str]) -> dict:
         p = argparse.ArgumentParser(prog="generators run shelftote")
-        p.add_argument("--scenes", type=int)
-        p.add_argument("--seed", type=int)
+        p.add_argument("--scenes", type=argtypes.count)
+        p.add_argument("--seed", type=argtypes.seed)
         executor.add_run_options(p)
         p.add_argument("--config", help="YAML file with config keys (see `generators describe shelftote`)")
         p.add_argument("--split")

@@ -38,6 +38,24 @@ def argv_of(params: dict) -> list[str]:
     return argv
 
 
+def parsed(parse, argv: list[str]):
+    """`parse(argv)` (a command's argument parsing), with argparse's refusal (which prints and exits) raised as
+    one InputError line instead, as an API caller expects."""
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err):
+            return parse(argv)
+    except SystemExit as e:
+        if e.code in (0, None):
+            raise
+        lines = [ln for ln in err.getvalue().splitlines() if ln.strip()]
+        msg = lines[-1].split("error: ", 1)[-1] if lines else f"invalid arguments {argv}"
+        raise InputError(None, msg) from None
+
+
 def _entry(name: str):
     eps = {ep.name: ep for ep in md.entry_points(group=GROUP)}
     if name not in eps:

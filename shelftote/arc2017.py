@@ -91,7 +91,11 @@ def read_capture(capture_dir: str | Path) -> tuple[list[dict], np.ndarray]:
             "intrinsics": intr,
             "cam_to_world": read_pose(d / f"camera-{k}.pose.txt"),
         })
-    return views, read_matrix(d / "bin-position.txt", (3,))
+    bin_pos = read_matrix(d / "bin-position.txt", (3,))
+    if not (np.abs(bin_pos) <= 10.0).all():  # meters from the robot's base: the ARC cell is a few meters across
+        raise InputError(d / "bin-position.txt", f"the bin position {bin_pos.tolist()} lies more than 10 m from the "
+                                                 "robot's base (meters expected)")
+    return views, bin_pos
 
 
 # --- the image-matching (recognition) set ---------------------------------------------------------------------

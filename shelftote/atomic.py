@@ -57,6 +57,21 @@ def sweep_stale(dest: Path) -> None:
                         p.unlink()
 
 
+def refuse_clobbering_inputs(dest: str | Path, inputs, flag: str = "--overwrite") -> None:
+    """Before an output folder is replaced: refuse when `dest` is, holds or lies inside any of `inputs` (the same
+    command's input files and folders; None entries skipped), since replacing it would delete them."""
+    from .errors import InputError
+
+    d = Path(dest).resolve()
+    for p in inputs:
+        if p is None:
+            continue
+        q = Path(p).resolve()
+        if d == q or d in q.parents or q in d.parents:
+            how = "is" if d == q else "holds" if d in q.parents else "lies inside"
+            raise InputError(dest, f"{how} the input {p}: {flag} would delete it; choose another output folder")
+
+
 @contextlib.contextmanager
 def atomic_dir(dest: str | Path, overwrite: bool = False) -> Iterator[Path]:
     """Yield a temporary folder beside `dest`; on success it is renamed to `dest`, on error removed. What a

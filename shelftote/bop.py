@@ -17,7 +17,6 @@ Layout (a BOP tool reads it unchanged)::
 
 from __future__ import annotations
 
-import contextlib
 import json
 from pathlib import Path
 from typing import Iterator
@@ -28,7 +27,7 @@ from . import images
 from .camera import Intrinsics
 from .errors import InputError
 from .scene import Frame, ObjectInstance, Scene
-from .textfiles import load_json
+from .textfiles import load_json, reading  # noqa: F401  (reading: bop.reading for its users)
 from .transforms import inv, make, rigid_problem
 
 FORMAT = "shelftote-bop"
@@ -38,19 +37,6 @@ DEPTH_SCALE_MM = 0.1  # depth PNG unit: 0.1 mm, lossless for the original deci-m
 
 def _dump(path: Path, obj) -> None:
     path.write_text(json.dumps(obj, indent=1, sort_keys=False) + "\n")
-
-
-@contextlib.contextmanager
-def reading(path: Path):
-    """Turn a malformed file's KeyError / TypeError / ValueError ... while its content is used into one line
-    naming the file."""
-    try:
-        yield
-    except InputError:
-        raise
-    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
-        what = f"missing key {e}" if isinstance(e, KeyError) else f"{type(e).__name__}: {e}"
-        raise InputError(path, f"unexpected content ({what})") from None
 
 
 def read_scene_info(scene_dir: str | Path) -> dict:

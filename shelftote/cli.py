@@ -8,6 +8,7 @@ import json
 import sys
 from pathlib import Path
 
+from . import argtypes
 from .errors import InputError
 
 
@@ -73,19 +74,18 @@ def _cmd_heightmap(a) -> int:
     import numpy as np
 
     from . import arc2017, images
-    from .atomic import atomic_dir
+    from .atomic import atomic_dir, refuse_clobbering_inputs
     from .heightmap import HeightmapSpec, heightmap
 
-    from .errors import InputError
-
-    out, capture = Path(a.out), Path(a.capture)
-    o, c = out.resolve(), capture.resolve()
-    if o == c or o in c.parents or c in o.parents:
-        raise InputError(out, f"the output folder must not be, hold or lie inside the capture {capture}")
+    out = Path(a.out)
+    refuse_clobbering_inputs(out, [a.capture], "writing the heightmap")
     if out.exists() and (not out.is_dir() or any(out.iterdir())) and not a.overwrite:
         raise InputError(out, "exists and is not empty; pass --overwrite to replace it")
     views, bin_pos = arc2017.read_capture(a.capture)
     color, height = heightmap(views, HeightmapSpec.arc2017(bin_pos), fill_missing=a.fill_missing)
+    if not (color.any() or height.any()):
+        raise InputError(Path(a.capture) / "bin-position.txt", f"no point of the capture falls in the heightmap's "
+                                                               f"workspace around the bin position {bin_pos.tolist()}")
     with atomic_dir(out, overwrite=True) as tmp:
         images.write_color(tmp / "heightmap.color.png", color)
         images.write_png(tmp / "heightmap.depth.png", images.encode_deci_mm(height))
@@ -216,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--objects", help="apc2016: the benchmark's objects.mat (default: found at the benchmark root)")
     s.add_argument("--dataset", help="apc2016-predictions: map scene names to this dataset's scene ids (rows of "
                                      "scenes it does not hold are left out)")
-    s.add_argument("--val-fraction", type=float, default=0.2,
+    s.add_argument("--val-fraction", type=argtypes.share, default=0.2,
                    help="arc2017-image-matching: share of the test images that become validation episodes, where "
                         "the known-vs-novel threshold is chosen (0: none, as the original)")
     s.add_argument("--overwrite", action="store_true")
@@ -232,12 +232,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("show", help="draw a frame with masks, model outlines and axes")
     s.add_argument("dataset")
-    s.add_argument("scene", type=int)
+    s.add_argument("scene", type=argtypes.nonneg)
     s.add_argument("--split")
-    s.add_argument("--frame", type=int)
+    s.add_argument("--frame", type=argtypes.nonneg)
     s.add_argument("--out")
     s.add_argument("--predictions", help="draw the world-frame poses of this pose CSV instead of the ground truth")
-    s.add_argument("--min-score", type=float, default=0.0, help="with --predictions: skip estimates scoring lower")
+    s.add_argument("--min-score", type=argtypes.finite, default=0.0, help="with --predictions: skip estimates scoring lower")
     s.set_defaults(fn=_cmd_show)
 
     s = sub.add_parser("download", help="fetch, verify and convert a registered dataset")

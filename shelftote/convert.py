@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import apc2016, bop, images
-from .atomic import atomic_dir, atomic_file
+from .atomic import atomic_dir, atomic_file, refuse_clobbering_inputs
 from .catalog import Catalog, apc16_to_bop_symmetries
 from .errors import InputError
 from .predictions import confidence_path, pose_csv_text, write_thresholds
@@ -75,6 +75,9 @@ def convert_apc2016(src: str | Path, dest: str | Path, *, models_dir: str | Path
     the same source and options (`overwrite` starts afresh).
     """
     src, dest = Path(src), Path(dest)
+    if overwrite:
+        refuse_clobbering_inputs(dest, [src, models_dir, labels, objects,
+                                        calibration if isinstance(calibration, Path) else None])
     if models_dir is not None and not Path(models_dir).is_dir():
         raise InputError(models_dir, "models folder not found (it should hold objects/NAME.ply scans)")
     catalog = Catalog(models_dir)
@@ -108,7 +111,14 @@ def _convert_scenes(src, dest, root, scene_dirs, catalog, gt, props, labels_p, o
     meshes = _scan_meshes(catalog, gt, names.values())
     # the models first: each scene's scene_gt_info is rendered from them (from the scans; stand-ins are not
     # the objects' shapes)
-    all_ids = sorted({catalog.id_of(o) for d in scene_dirs for o in apc2016.parse_cam_info(d / "cam.info.txt").objects})
+    all_ids = set()
+    for d in scene_dirs:
+        for o in apc2016.parse_cam_info(d / "cam.info.txt").objects:
+            if o not in catalog.names():
+                bad = "not UTF-8 text" if "\ufffd" in o else "not an APC 2016 object name"
+                raise InputError(d / "cam.info.txt", f"unknown object {o!r} in the object list ({bad})", row=3)
+            all_ids.add(catalog.id_of(o))
+    all_ids = sorted(all_ids)
     write_models(dest / "models", catalog, all_ids, props)
     renderer = bop.model_renderer(dest / "models", sources={"scan"}) if gt else None
     splits, obj_ids, n_frames, n_posed, thresholds = set(), set(), 0, 0, {}
@@ -320,6 +330,8 @@ def convert_arc2017_image_matching(src: str | Path, dest: str | Path, *, val_fra
         raise InputError(None, f"--val-fraction must be in [0, 1), got {val_fraction}")
     if dest.exists() and not overwrite:
         raise InputError(dest, "already exists (pass --overwrite to replace it)")
+    if overwrite:
+        refuse_clobbering_inputs(dest, [src])
     test_classes = arc2017.class_folders(data / "test-item-data")
     train_classes = arc2017.class_folders(data / "train-imgs")
     T = len(test_classes)

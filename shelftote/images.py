@@ -44,6 +44,17 @@ def _libpng_messages(said: list[str]):
                     print(line, file=sys.stderr)
 
 
+MAX_PIXELS = 64_000_000  # 8000 x 8000: beyond any camera or heightmap the benchmarks use
+
+
+def png_size(data: np.ndarray) -> tuple[int, int]:
+    """(width, height) a PNG's header claims, (0, 0) for anything that is not a PNG."""
+    b = data[:24].tobytes()
+    if len(b) < 24 or b[:8] != b"\x89PNG\r\n\x1a\n" or b[12:16] != b"IHDR":
+        return 0, 0
+    return int.from_bytes(b[16:20], "big"), int.from_bytes(b[20:24], "big")
+
+
 def _read(path: Path, flags: int) -> np.ndarray:
     """Decode an image file; libpng's own stderr lines never reach the terminal: an unreadable file raises one
     InputError that quotes libpng's error, a readable one's warnings are dropped."""
@@ -55,8 +66,14 @@ def _read(path: Path, flags: int) -> np.ndarray:
     except OSError as e:
         raise InputError(path, f"cannot read ({e.strerror or e})") from None
     said: list[str] = []
+    w, h = png_size(data)
+    if w * h > MAX_PIXELS:  # refuse before decoding: a header can claim any size
+        raise InputError(path, f"the image claims {w} x {h} pixels, more than the {MAX_PIXELS:,} accepted")
     with _libpng_messages(said):
-        img = cv2.imdecode(data, flags) if data.size else None
+        try:
+            img = cv2.imdecode(data, flags) if data.size else None
+        except cv2.error as e:  # OpenCV's own limits (a header claiming more pixels than it decodes)
+            raise InputError(path, f"not a readable image ({str(e).strip().splitlines()[-1][:120]})") from None
     if img is None:
         why = next((m for m in said if "error" in m), None)
         raise InputError(path, "not a readable image" + (f" ({why})" if why else ""))

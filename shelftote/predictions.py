@@ -170,6 +170,8 @@ def _parse_pose_line(line: str, allow_nan: bool, rot_tol: float):
         if not (np.isnan(R).all() and np.isnan(t).all()):
             raise ValueError("R and t must be all NaN (no pose) or all finite, not partly NaN")
     else:
+        if math.isnan(score):  # a NaN score is only "no pose"'s; for a pose it would rank as the lowest silently
+            raise ValueError("score is NaN for a pose (NaN is allowed only with R and t all NaN: no pose)")
         problem = rotation_problem(R, tol=rot_tol)
         if problem:
             raise ValueError(f"R is not a rotation: {problem}")

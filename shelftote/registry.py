@@ -6,7 +6,6 @@ canonical format (None: the layout is kept, e.g. ARC 2017 affordance data)."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,8 +43,15 @@ def load(path: Path | None = None) -> dict[str, DatasetRecord]:
     institute's own mirror, or tests)."""
     import os
 
-    path = path or Path(os.environ.get("SHELFTOTE_REGISTRY") or Path(__file__).with_name("datasets.json"))
-    raw = json.loads(path.read_text())
+    from .textfiles import load_json, reading
+
+    path = Path(path or os.environ.get("SHELFTOTE_REGISTRY") or Path(__file__).with_name("datasets.json"))
+    raw = load_json(path)
+    with reading(path):
+        return _records(raw)
+
+
+def _records(raw: dict) -> dict:
     out = {}
     for d in raw["datasets"]:
         files = tuple(FileRecord(f["name"], tuple(f["urls"]), f.get("size"), f.get("sha256")) for f in d["files"])

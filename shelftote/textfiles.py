@@ -3,6 +3,8 @@ missing file or one that is not UTF-8 text is one line naming it, and a CSV's he
 
 from __future__ import annotations
 
+import contextlib
+
 import json
 from pathlib import Path
 
@@ -48,3 +50,16 @@ def load_json(path: str | Path, kind: type | None = dict):
         raise InputError(path, f"expected a JSON {'object' if kind is dict else kind.__name__} at the top, got "
                                f"{type(out).__name__}")
     return out
+
+
+@contextlib.contextmanager
+def reading(path: Path):
+    """Turn a malformed file's KeyError / TypeError / ValueError ... while its content is used into one line
+    naming the file."""
+    try:
+        yield
+    except InputError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
+        what = f"missing key {e}" if isinstance(e, KeyError) else f"{type(e).__name__}: {e}"
+        raise InputError(path, f"unexpected content ({what})") from None

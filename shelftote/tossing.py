@@ -232,6 +232,8 @@ def read_throws_csv(path) -> list[ThrowRow]:
                 raise ValueError("step must be >= 0, target_box 0-11, landed_box -1-11")
             if gs == "1" and (not obj or not math.isfinite(rs) or not math.isfinite(bs)):
                 raise ValueError("a successful grasp needs its object and finite speeds")
+            if gs == "1" and not (0 < rs <= 20 and 0 < bs <= 20):
+                raise ValueError(f"release and ballistic speeds must be in (0, 20] m/s, got {rs:g} and {bs:g}")
             if gs == "0" and lb != -1:
                 raise ValueError("nothing was thrown (grasp_success 0), so landed_box must be -1")
         except ValueError as e:

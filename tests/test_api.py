@@ -134,8 +134,10 @@ def test_throw_scores_a_log(tmp_path):
 
 
 def test_parameters_go_through_the_commands_parsers(tmp_path):
-    with pytest.raises(SystemExit):  # argparse's own refusal of an unknown option
+    with pytest.raises(InputError, match="unrecognized arguments: --no-such-option 3"):
         shelftote.evaluate("throw", predictions=tmp_path / "x.csv", no_such_option=3)
+    with pytest.raises(InputError, match="--steps: must be at least 1, got 0"):
+        shelftote.evaluate("throw", "physics-only", steps=0)
     assert shelftote.api.argv_of({"max_actions": 5, "no_bop": True, "drag": False, "objects": ["balls", "rods"],
                                   "x": None}) == ["--max-actions", "5", "--no-bop", "--objects", "balls,rods"]
 
@@ -145,7 +147,7 @@ def test_train_and_generate_are_reached_through_entry_points():
 
     names = {ep.name: ep.value for ep in md.entry_points(group="shelftote.api")}
     assert set(names) == {"evaluate", "train", "generate"}
-    with pytest.raises(SystemExit):
+    with pytest.raises(InputError, match="invalid choice: 'no-such-policy'"):
         shelftote.train("push-grasp", method="no-such-policy", steps=1)
     with pytest.raises(InputError, match="unknown generator"):
         shelftote.generate("no-such-generator")

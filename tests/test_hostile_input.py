@@ -1,0 +1,247 @@
+"""Hostile input, third round (the issue's corpus): nothing of the user's deleted, no silent wrong result, no
+traceback; every numeric option checked where it enters."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shelftote.cli import main
+from tests.conftest import shared_path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(argv, capsys):
+    argv = [str(a) for a in argv]
+    try:
+        if argv[0] == "generators":
+            from generators.cli import main as generators_main
+
+            rc = generators_main(argv[1:])
+        else:
+            rc = main(argv)
+    except SystemExit as e:
+        rc = e.code
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def one_line(err: str) -> str:
+    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+    assert "Traceback" not in err and lines, err
+    return lines[-1]
+
+
+def snapshot(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+# --- no deletion of the user's inputs ------------------------------------------------------------------------------
+
+def test_convert_overwrite_never_deletes_its_source(tmp_path, capsys):
+    src = tmp_path / "ow" / "c1"
+    shutil.copytree(shared_path("apc2016", "sample"), src)
+    before = snapshot(src)
+    for dest in (src, src / "scene-0000", src.parent, src / "scene-0000" / "inside"):
+        rc, _, err = run(["convert", "apc2016", src / "scene-0000", dest, "--venue", "competition", "--overwrite"],
+                         capsys)
+        assert rc == 2 and "would delete" in one_line(err), (dest, err)
+        assert snapshot(src) == before
+
+
+def test_predict_overwrite_never_deletes_its_inputs(tmp_path, capsys):
+    d = tmp_path / "ow" / "p2"
+    shutil.copytree(shared_path("arc2017", "suction-demo"), d)
+    (d / "mine.txt").write_text("the user's other file")
+    before = snapshot(d)
+    for out in (d, d.parent, d / "test-image.color.png"):
+        rc, _, err = run(["predict", "--method", "suction-baseline", "--color", d / "test-image.color.png",
+                          "--depth", d / "test-image.depth.png", "--out", out, "--overwrite"], capsys)
+        assert rc == 2 and "would delete" in one_line(err), (out, err)
+        assert snapshot(d) == before
+
+
+# --- numbers checked where they enter ------------------------------------------------------------------------------
+
+def test_no_numeric_option_without_a_checking_type():
+    """Every `add_argument` with a number takes a type from shelftote.argtypes (a count >= 1, a seed, a finite
+    positive rate ...): a new flag with a bare int or float fails here."""
+    offenders = []
+    for pkg in ("shelftote", "eval", "baselines", "generators", "annotate"):
+        for p in (ROOT / pkg).rglob("*.py"):
+            for i, line in enumerate(p.read_text().splitlines(), 1):
+                if re.search(r"\btype=(int|float)\b", line):
+                    offenders.append(f"{p.relative_to(ROOT)}:{i}")
+    assert offenders == []
+
+
+@pytest.mark.parametrize("argv,flag", [
+    (["eval", "--task", "push-grasp", "--predictions", "x.csv", "--runs", "0"], "--runs"),
+    (["eval", "--task", "push-grasp", "--predictions", "x.csv", "--max-actions", "0"], "--max-actions"),
+    (["eval", "--task", "push-grasp", "--predictions", "x.csv", "--max-actions", "-5"], "--max-actions"),
+    (["eval", "--task", "throw", "--predictions", "x.csv", "--steps", "0"], "--steps"),
+    (["eval", "--task", "throw", "--predictions", "x.csv", "--seed", "-1"], "--seed"),
+    (["predict", "--method", "suction-baseline", "--color", "c.png", "--depth", "d.png", "--out", "o",
+      "--depth-scale", "0"], "--depth-scale"),
+    (["predict", "--method", "suction-baseline", "--color", "c.png", "--depth", "d.png", "--out", "o",
+      "--depth-scale", "-1e-4"], "--depth-scale"),
+    (["predict", "--method", "suction-baseline", "--color", "c.png", "--depth", "d.png", "--out", "o",
+      "--depth-scale", "nan"], "--depth-scale"),
+    (["train", "push-grasp", "--method", "vpg", "--steps", "0"], "--steps"),
+    (["train", "fcn-seg", "--data", "x", "--fraction", "0"], "--fraction"),
+    (["train", "fcn-seg", "--data", "x", "--lr", "inf"], "--lr"),
+    (["show", "ds", "-3"], "scene"),
+    (["generators", "run", "shelftote", "--scenes", "0", "--seed", "0", "--out", "g"], "--scenes"),
+    (["generators", "run", "affordance", "--scenes", "2", "--seed", "0", "--out", "g", "--grasp-trials", "-1"],
+     "--grasp-trials"),
+])
+def test_bad_numbers_are_refused_by_the_parser(argv, flag, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = run(argv, capsys)
+    assert rc == 2 and flag in err and "Traceback" not in err, err
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_score_help_works(capsys):
+    rc, out, err = run(["score", "--help"], capsys)
+    assert rc == 0 and "push-grasp" in out, err
+    for t in ("pose", "segmentation", "suction", "grasp", "recognition", "push-grasp", "throw"):
+        rc, out, err = run(["score", t, "--help"], capsys)
+        assert rc == 0, (t, err)
+
+
+# --- silent wrong results ------------------------------------------------------------------------------------------
+
+def test_a_bin_position_far_away_is_refused(tmp_path, capsys):
+    cap = tmp_path / "cap"
+    shutil.copytree(shared_path("arc2017", "parallel-jaw-demo"), cap)
+    (cap / "bin-position.txt").write_text("1e30 1e30 1e30\n")
+    rc, _, err = run(["heightmap", cap, tmp_path / "out"], capsys)
+    assert rc == 2 and "bin-position.txt" in one_line(err) and "10 m" in err
+    assert not (tmp_path / "out").exists()
+    (cap / "bin-position.txt").write_text("5 5 5\n")  # plausible, but no point of the capture near it
+    rc, _, err = run(["heightmap", cap, tmp_path / "out"], capsys)
+    assert rc == 2 and "no point of the capture" in one_line(err)
+
+
+def test_a_negative_release_speed_is_refused(tmp_path, capsys):
+    from shelftote import tossing as T
+
+    p = tmp_path / "throws.csv"
+    T.write_throws_csv(p, [T.ThrowRow("balls", 0, "ball", True, 3, 3, -2.5, 3.0)])
+    rc, _, err = run(["score", "throw", "--throws", p], capsys)
+    assert rc == 2 and "row 2" in one_line(err) and "(0, 20]" in err
+
+
+def test_a_nan_score_for_a_pose_is_refused(tmp_path, capsys):
+    from shelftote.errors import InputError
+    from shelftote.predictions import read_pose_csv
+
+    p = tmp_path / "pred.csv"
+    R = "1 0 0 0 1 0 0 0 1"
+    p.write_text(f"scene_id,im_id,obj_id,score,R,t,time\n0,-1,8,nan,{R},1 2 3,-1\n")
+    with pytest.raises(InputError, match="row 2.*score is NaN for a pose"):
+        read_pose_csv(p)
+    nan9 = " ".join(["nan"] * 9)
+    p.write_text(f"scene_id,im_id,obj_id,score,R,t,time\n0,-1,8,nan,{nan9},nan nan nan,-1\n")
+    assert len(read_pose_csv(p)[0].score) == 1  # no pose: NaN allowed, as before
+
+
+def test_a_journal_run_cut_at_a_line_boundary_is_run_again(tmp_path):
+    from eval.task_push_grasp import _journal_run, _journal_write
+    from shelftote import vpg
+
+    f = tmp_path / "000-0000.csv"
+    rows = [vpg.ActionRow("test-10-obj-00", 0, k, "grasp", 0, 10, 10, True, True) for k in range(4)]
+    _journal_write(f, rows)
+    assert [r.step for r in _journal_run(f)] == [0, 1, 2, 3]
+    lines = f.read_text().splitlines(keepends=True)
+    f.write_text("".join(lines[:-1]))  # one action lost, at a line boundary
+    assert _journal_run(f) is None
+    f.with_suffix(".sha256").write_text("junk")
+    assert _journal_run(f) is None
+
+
+def test_a_junk_journal_key_starts_afresh(tmp_path):
+    from eval.task_push_grasp import open_journal
+
+    d = tmp_path / "runs.partial"
+    d.mkdir()
+    (d / "key.json").write_text("{not json")
+    (d / "000-0000.csv").write_text("stale")
+    out = open_journal(tmp_path, {"method": "m"})
+    assert json.loads((out / "key.json").read_text()) == {"method": "m"} and not (out / "000-0000.csv").exists()
+
+
+# --- tracebacks ----------------------------------------------------------------------------------------------------
+
+def _huge_png(path: Path) -> None:
+    def chunk(t, d):
+        return struct.pack(">I", len(d)) + t + d + struct.pack(">I", zlib.crc32(t + d) & 0xFFFFFFFF)
+
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 100000, 100000, 8, 2, 0, 0, 0))
+                     + chunk(b"IDAT", zlib.compress(b"\x00" * 100)) + chunk(b"IEND", b""))
+
+
+def test_a_png_claiming_a_huge_size_is_refused(tmp_path, capsys):
+    d = tmp_path / "in"
+    shutil.copytree(shared_path("arc2017", "suction-demo"), d)
+    _huge_png(d / "huge.png")
+    for flag in ("--color", "--depth"):
+        args = {"--color": d / "test-image.color.png", "--depth": d / "test-image.depth.png", flag: d / "huge.png"}
+        rc, _, err = run(["predict", "--method", "suction-baseline", "--color", args["--color"], "--depth",
+                          args["--depth"], "--out", tmp_path / "o"], capsys)
+        assert rc == 2 and "huge.png" in one_line(err) and "100000 x 100000" in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_convert_names_an_unknown_or_undecodable_object(tmp_path, capsys):
+    for k, (old, new) in enumerate(((b"creativity_chenille_stems", b"no_such_thing"), (b"creativity", b"creat\xffvity"))):
+        src = tmp_path / f"s{k}"
+        shutil.copytree(shared_path("apc2016", "sample"), src)
+        p = src / "scene-0000" / "cam.info.txt"
+        p.write_bytes(p.read_bytes().replace(old, new))
+        rc, _, err = run(["convert", "apc2016", src / "scene-0000", tmp_path / f"out{k}", "--venue", "competition"],
+                         capsys)
+        line = one_line(err)
+        assert rc == 2 and "cam.info.txt, row 3: unknown object" in line, err
+        assert not (tmp_path / f"out{k}" / "dataset_info.json").exists()
+
+
+@pytest.mark.parametrize("content,what", [({"config": {}, "state": {}}, "lacks"), ([1, 2, 3], "not a shelftote checkpoint"),
+                                          ({"method": "x"}, "not a shelftote checkpoint")])
+def test_a_damaged_checkpoint_is_one_line(tmp_path, capsys, content, what):
+    torch = pytest.importorskip("torch")
+    ck = tmp_path / "model.pt"
+    torch.save(content, ck)
+    from baselines.affordance_fcn import SuctionFcn
+    from shelftote.errors import InputError
+
+    with pytest.raises(InputError, match=what) as e:
+        SuctionFcn(ck)._loaded()
+    assert "model.pt" in str(e.value)
+
+
+def test_a_registry_that_is_not_text_is_one_line(tmp_path, capsys, monkeypatch):
+    (tmp_path / "reg.json").write_bytes(b"\xff\xfe garbage")
+    monkeypatch.setenv("SHELFTOTE_REGISTRY", str(tmp_path / "reg.json"))
+    rc, _, err = run(["download", "--list"], capsys)
+    assert rc == 2 and "reg.json" in one_line(err)
+    (tmp_path / "reg.json").write_text('{"datasets": [{"name": "x"}]}')
+    rc, _, err = run(["download", "--list"], capsys)
+    assert rc == 2 and "reg.json" in one_line(err) and "missing key" in err
+
+
+def test_a_generator_config_of_the_wrong_type_is_one_line(tmp_path, capsys):
+    (tmp_path / "c.yaml").write_text("clutter: 5\n")
+    rc, _, err = run(["generators", "run", "shelftote", "--scenes", "1", "--seed", "0", "--out", tmp_path / "g",
+                      "--config", tmp_path / "c.yaml"], capsys)
+    assert rc == 2 and "c.yaml" in one_line(err) and "clutter" in err
