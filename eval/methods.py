@@ -132,12 +132,16 @@ def load(spec: str, task: str):
 
 def call(method, what: str, where: str, *args):
     """`method.what(*args)`; anything the user's method raises becomes one line naming the method and `where`
-    (the case, run or step), not a traceback."""
+    (the scene, image, episode, case, run or step), not a traceback (SHELFTOTE_DEBUG=1 keeps the traceback)."""
+    import os
+
     try:
         return getattr(method, what)(*args)
     except InputError:
         raise
     except Exception as e:
+        if os.environ.get("SHELFTOTE_DEBUG", "") not in ("", "0"):
+            raise
         raise InputError(None, f"method {method.name!r}, {where}: {what} failed: {type(e).__name__}: {e}") from None
 
 

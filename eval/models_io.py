@@ -33,19 +33,12 @@ def apc16_symmetries(models_info: dict[int, dict], path: Path | str = "models_in
 def model_points(models_dir: Path, obj_ids) -> dict[int, np.ndarray]:
     """obj_id -> every vertex (mm) of `obj_OBJID.ply` (bop_toolkit uses every point of its evaluation models:
     MSSD, MSPD and ADD-S are maxima or minima over them)."""
-    import trimesh
+    from shelftote.meshing import read_mesh
 
     out = {}
     for oid in sorted(set(int(o) for o in obj_ids)):
         p = Path(models_dir) / f"obj_{oid:06d}.ply"
         if not p.is_file():
             raise InputError(p, "file not found (the bop metric needs the model of every scored object)")
-        try:
-            m = trimesh.load(p, process=False, force="mesh")
-        except Exception as e:  # trimesh raises many kinds on damaged files
-            raise InputError(p, f"not a readable PLY mesh ({type(e).__name__}: {e})") from None
-        v = np.asarray(getattr(m, "vertices", np.zeros((0, 3))), dtype=np.float64)
-        if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
-            raise InputError(p, "holds no vertices")
-        out[oid] = v
+        out[oid] = np.asarray(read_mesh(p).vertices, dtype=np.float64)
     return out

@@ -27,6 +27,7 @@ import numpy as np
 from shelftote import argtypes
 from shelftote.constants import ROTATION_STEP_DEG
 from shelftote.errors import InputError
+from .methods import call
 
 KINDS = ("suction", "grasp", "recognition")
 
@@ -149,7 +150,7 @@ def main(argv: list[str]) -> int:
         if not (a.color and a.depth):
             raise InputError(None, "a suction method needs --color and --depth")
         sample = suction_sample(a)
-        aff = _check_map(method.predict(sample), sample["depth_m"].shape, a.method)
+        aff = _check_map(call(method, "predict", "the input", sample), sample["depth_m"].shape, a.method)
         y, x = np.unravel_index(int(np.argmax(aff)), aff.shape)
         from shelftote.show import heat_overlay
 
@@ -157,7 +158,7 @@ def main(argv: list[str]) -> int:
         best = {"x": int(x), "y": int(y), "value": float(aff[y, x])}
     elif task == "grasp":
         sample = grasp_sample(a)
-        aff = _check_map(method.predict(sample), (16, *sample["height_m"].shape), a.method)
+        aff = _check_map(call(method, "predict", "the input", sample), (16, *sample["height_m"].shape), a.method)
         r, v, u = np.unravel_index(int(np.argmax(aff)), aff.shape)  # map r is in rotation r's frame
         from shelftote.heightmap import rotate_point
 
@@ -170,7 +171,7 @@ def main(argv: list[str]) -> int:
             raise InputError(None, "a recognition method needs --query and --products")
         ep, names = recognition_episode(a)
         try:
-            scores, novelty = method.predict(ep)
+            scores, novelty = call(method, "predict", "the query", ep)
             scores = np.asarray(scores, np.float64).reshape(-1)
         except (TypeError, ValueError) as e:
             raise InputError(None, f"method {a.method!r}: predict must return (scores, novelty) ({e})") from None

@@ -18,6 +18,7 @@ from shelftote.errors import InputError
 from shelftote.predictions import read_affordance_pred
 
 from . import affordance, reference as ref
+from .methods import call
 
 
 class _AffordanceTask:
@@ -42,7 +43,7 @@ class _AffordanceTask:
 
     def _checked(self, method, name: str, sample) -> np.ndarray:
         try:
-            pred = np.asarray(method.predict(sample), dtype=np.float64)
+            pred = np.asarray(call(method, "predict", f"image {name}", sample), dtype=np.float64)
         except (TypeError, ValueError) as e:
             raise InputError(None, f"method {method.name!r}, image {name}: predict must return numbers ({e})") from None
         want = sample["color"].shape[:2]

@@ -28,6 +28,7 @@ from shelftote.progress import track
 
 from . import breakdowns, pose_scoring, reference as ref
 from .models_io import apc16_symmetries, model_points, read_models_info
+from .methods import call
 
 
 # --- read ---------------------------------------------------------------------------------------------------
@@ -69,8 +70,7 @@ def attach_background(scene, root, cache: dict | None = None) -> None:
     """Where the scene names a pre-scanned background (`background_model`, a bin or tote scan in the dataset's
     models/bins/, in the bin's frame), put its points in the world frame into `scene.extra["background_points"]`
     (N x 3 meters) for the method."""
-    import trimesh
-
+    from shelftote.meshing import read_mesh
     from shelftote.transforms import apply
 
     rel = scene.extra.get("background_model")
@@ -81,7 +81,7 @@ def attach_background(scene, root, cache: dict | None = None) -> None:
     if path not in cache:
         if not path.is_file():
             raise InputError(path, "file not found (scene_info.json names it as the background scan)")
-        cache[path] = np.asarray(trimesh.load(path, process=False).vertices, dtype=np.float64)
+        cache[path] = np.asarray(read_mesh(path).vertices, dtype=np.float64)
     scene.extra["background_points"] = apply(np.asarray(scene.extra.get("bin_to_world", np.eye(4))), cache[path])
 
 
@@ -135,7 +135,7 @@ def run_pose_method(ds: Dataset, split: str, method) -> PoseRows:
         sc = without_ground_truth(ds.scene(split, sid), keep_labels=oracle)
         attach_background(sc, ds.root, scans)
         t0 = time.perf_counter()
-        ests = method.predict(sc, models)
+        ests = call(method, "predict", f"scene {sid}", sc, models)
         dt = time.perf_counter() - t0
         if ests is None or isinstance(ests, (str, bytes, dict)):
             raise InputError(None, f"method {method.name!r}, scene {sid}: predict must return a list of "
@@ -177,7 +177,7 @@ def bop_views(ds: Dataset, split: str, renderer=None) -> list[pose_scoring.BopVi
     views = []
     for sid in ds.scene_ids(split):
         d = ds.scene_dir(split, sid)
-        cams = load_json(d / "scene_camera.json")
+        cams = bop.read_scene_camera(d)
         gts = bop.read_scene_gt(d)
         info_p = d / "scene_gt_info.json"
         infos = load_json(info_p) if info_p.is_file() else None

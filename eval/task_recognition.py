@@ -17,6 +17,7 @@ from shelftote.episodes import episode_inputs, read_episodes, read_recognition_p
 from shelftote.errors import InputError
 
 from . import recognition, reference as ref
+from .methods import call
 
 
 def score_recognition(episodes_path, pred_path, lenient=False) -> dict:
@@ -57,7 +58,7 @@ def run_recognition_method(root: Path, method, pred_path: Path) -> None:
     lines = ["episode_id,scores,novelty"]
     for e, ep in episode_inputs(root, ("val", "test")):
         try:
-            s, nov = method.predict(ep)
+            s, nov = call(method, "predict", f"episode {e['id']}", ep)
             s = np.asarray(s, dtype=np.float64).reshape(-1)
             nov = float(nov)
         except (TypeError, ValueError) as err:

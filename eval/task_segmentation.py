@@ -21,6 +21,7 @@ from shelftote.predictions import confidence_path, read_thresholds, write_thresh
 from shelftote.progress import track
 
 from . import breakdowns, reference as ref, segmentation
+from .methods import call
 
 
 def gt_label(frame, scene) -> np.ndarray | None:
@@ -46,7 +47,7 @@ def run_segmentation_method(ds: Dataset, split: str, method, out_dir: Path | Non
         sc = ds.scene(split, sid)
         where = f"method {method.name!r}, scene {sid}"
         try:
-            conf, thr = method.predict(sc)
+            conf, thr = call(method, "predict", f"scene {sid}", sc)
             thresholds[sid] = {int(k): float(v) for k, v in thr.items()}
             items = [(int(im), int(oid), np.asarray(c, dtype=np.float64)) for im, per in conf.items()
                      for oid, c in per.items()]

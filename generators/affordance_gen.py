@@ -346,7 +346,8 @@ class AffordanceGenerator(Generator):
                                           + executor.config_yaml(AffordanceConfig()))
 
     @staticmethod
-    def run(argv: list[str]) -> dict:
+    def parse(argv: list[str]):
+        """The arguments and config checked; returns the generation to run (nothing rendered yet)."""
         p = argparse.ArgumentParser(prog="generators run affordance")
         p.add_argument("--scenes", type=argtypes.count)
         p.add_argument("--seed", type=argtypes.seed)
@@ -357,4 +358,4 @@ class AffordanceGenerator(Generator):
         a = p.parse_args(argv)
         cfg = config_from(a.config, {"scenes": a.scenes, "seed": a.seed, "suction_trials": a.suction_trials,
                                      "grasp_trials": a.grasp_trials})
-        return generate(cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite)
+        return functools.partial(generate, cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite)

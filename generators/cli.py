@@ -1,9 +1,9 @@
 """The `generators` command line: list, describe and run registered generators.
 
 Generators register as entry points of the group `shelftote.generators` (name -> a class following
-`shelftote.protocol.Generator`: `describe()`, `run(argv) -> summary`), so third-party packages can add their
-own. `run` checks for a usable Vulkan device before
-starting anything that renders, and stops at once with what to install when there is none.
+`shelftote.protocol.Generator`: `describe()`, `parse(argv) -> the generation to run`), so third-party packages
+can add their own. `run` checks the arguments and config first, then for a usable Vulkan device before starting
+anything that renders, and stops at once with what to install when there is none.
 """
 
 from __future__ import annotations
@@ -54,6 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         if a.command == "describe":
             print(gen.describe())
             return 0
+        job = gen.parse(a.rest)  # the arguments and config first: their errors are not hidden by the probe
         if protocol.optional(gen, "needs_render"):
             from shelftote.doctor import VULKAN_HELP, vulkan_status
 
@@ -61,7 +62,10 @@ def main(argv: list[str] | None = None) -> int:
             if not ok:
                 print(f"generators: no usable Vulkan device ({detail}); {VULKAN_HELP}", file=sys.stderr)
                 return 2
-        return int(gen.main(a.rest) or 0)
+        import json
+
+        print(json.dumps(job()))
+        return 0
     except InputError as e:
         print(f"generators: {e.line()}", file=sys.stderr)
         return 2
@@ -84,13 +88,14 @@ def generate(name: str, **params):
     from shelftote.api import argv_of
 
     gen = _load(name)
+    job = gen.parse(argv_of(params))
     if protocol.optional(gen, "needs_render"):
         from shelftote.doctor import VULKAN_HELP, vulkan_status
 
         ok, detail = vulkan_status()
         if not ok:
             raise InputError(None, f"no usable Vulkan device ({detail}); {VULKAN_HELP}")
-    return gen.run(argv_of(params))
+    return job()
 
 
 def entry() -> None:

@@ -303,7 +303,8 @@ class ProductsGenerator(Generator):
                                           "[--backend local|ray]")
 
     @staticmethod
-    def run(argv: list[str]) -> dict:
+    def parse(argv: list[str]):
+        """The arguments and config checked; returns the generation to run (nothing rendered yet)."""
         p = argparse.ArgumentParser(prog="generators run products")
         executor.add_run_options(p)
         p.add_argument("--seed", type=argtypes.seed, default=0)
@@ -327,4 +328,4 @@ class ProductsGenerator(Generator):
         if bad:
             raise InputError(None, f"--objects: unknown object id {bad[0]} (valid: 1-39)")
         cfg = ProductsConfig(a.seed, a.views, a.observed, a.novel, not a.no_edits, dict(zip(("train", "val", "test"), n)))
-        return generate(cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite, objects)
+        return functools.partial(generate, cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite, objects)

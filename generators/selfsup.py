@@ -198,7 +198,8 @@ class SelfSupGenerator(Generator):
                                           "(generators.sensor.SensorConfig()); there is no --config.")
 
     @staticmethod
-    def run(argv: list[str]) -> dict:
+    def parse(argv: list[str]):
+        """The arguments and config checked; returns the generation to run (nothing rendered yet)."""
         p = argparse.ArgumentParser(prog="generators run selfsup")
         p.add_argument("--scenes", type=argtypes.count, default=10)
         p.add_argument("--seed", type=argtypes.seed, default=0)
@@ -212,5 +213,5 @@ class SelfSupGenerator(Generator):
             from shelftote.errors import InputError
 
             raise InputError(None, f"--objects must be comma-separated integers, got {a.objects!r}") from None
-        return generate(a.out, a.scenes, a.seed, a.workers, a.backend, a.ray_address, a.split, a.overwrite,
+        return functools.partial(generate, a.out, a.scenes, a.seed, a.workers, a.backend, a.ray_address, a.split, a.overwrite,
                                   objects)

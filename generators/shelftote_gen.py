@@ -210,7 +210,8 @@ class ShelfToteGenerator(Generator):
                 "resumes.")
 
     @staticmethod
-    def run(argv: list[str]) -> dict:
+    def parse(argv: list[str]):
+        """The arguments and config checked; returns the generation to run (nothing rendered yet)."""
         p = argparse.ArgumentParser(prog="generators run shelftote")
         p.add_argument("--scenes", type=argtypes.count)
         p.add_argument("--seed", type=argtypes.seed)
@@ -219,8 +220,7 @@ class ShelfToteGenerator(Generator):
         p.add_argument("--split")
         a = p.parse_args(argv)
         cfg = config_from(a.config, {"scenes": a.scenes, "seed": a.seed, "split": a.split})
-        r = generate(cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite)
-        return r
+        return functools.partial(generate, cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite)
 
     @staticmethod
     def make_minibench(dest: Path) -> None:

@@ -39,6 +39,32 @@ def _dump(path: Path, obj) -> None:
     path.write_text(json.dumps(obj, indent=1, sort_keys=False) + "\n")
 
 
+def read_scene_camera(scene_dir: str | Path) -> dict[str, dict]:
+    """A scene folder's `scene_camera.json`, checked where it is read: image ids as non-negative integer keys
+    (in numeric order), each entry with a finite 3x3 `cam_K` of positive focal lengths and, where given, a finite
+    positive `depth_scale` and finite `cam_R_w2c` / `cam_t_w2c`; one line naming the file and image otherwise."""
+    path = Path(scene_dir) / "scene_camera.json"
+    cams = load_json(path)
+    out = {}
+    for key in cams:
+        if not (isinstance(key, str) and key.isdigit()):
+            raise InputError(path, f"image id {key!r} is not a non-negative integer")
+        c = cams[key]
+        try:
+            K = np.asarray(c["cam_K"], dtype=np.float64).reshape(3, 3)
+            extras = [np.asarray(c[k], dtype=np.float64).reshape(-1) for k in ("cam_R_w2c", "cam_t_w2c") if k in c]
+            scale = float(c.get("depth_scale", 1.0))
+        except (KeyError, TypeError, ValueError) as e:
+            what = f"missing {e}" if isinstance(e, KeyError) else str(e)
+            raise InputError(path, f"image {key}: bad camera entry ({what})") from None
+        if not (np.isfinite(K).all() and K[0, 0] > 0 and K[1, 1] > 0) or not all(np.isfinite(x).all() for x in extras):
+            raise InputError(path, f"image {key}: cam_K, cam_R_w2c and cam_t_w2c must be finite, focal lengths > 0")
+        if not (np.isfinite(scale) and scale > 0):
+            raise InputError(path, f"image {key}: depth_scale must be finite and positive, got {scale}")
+        out[key] = c
+    return dict(sorted(out.items(), key=lambda kv: int(kv[0])))
+
+
 def read_scene_info(scene_dir: str | Path) -> dict:
     """A scene folder's `scene_info.json`, checked where it is read: a JSON object with `environment` (a string)
     and `objects` (a list of objects, each with an integer `obj_id`); one line naming the file otherwise."""
@@ -289,7 +315,7 @@ class Dataset:
             for sid in self.scene_ids(s):
                 d = self.scene_dir(s, sid)
                 info = read_scene_info(d)
-                cams = load_json(d / "scene_camera.json")
+                cams = read_scene_camera(d)
                 n_sc += 1
                 n_fr += len(cams)
                 with reading(d / "scene_info.json"):
@@ -310,7 +336,7 @@ def read_scene(scene_dir: str | Path, split: str = "test") -> Scene:
     """Read one canonical scene folder into a `Scene` with lazy images."""
     d = Path(scene_dir)
     info = read_scene_info(d)
-    cams = load_json(d / "scene_camera.json")
+    cams = read_scene_camera(d)
     w, h = info.get("width"), info.get("height")
     shape = (h, w) if w and h else None
     frames = []
@@ -393,8 +419,7 @@ def model_renderer(models_dir: Path, sources: set[str] | None = None):
     """A shelftote.render.ModelRenderer holding the obj_XXXXXX.ply of `models_dir` (mm): all of them, or those
     whose models_info `source` is in `sources` (a real scene's instances are rendered from their scans only: a
     procedural stand-in is not the object's shape)."""
-    import trimesh
-
+    from .meshing import read_mesh
     from .render import ModelRenderer
 
     info_path = Path(models_dir) / "models_info.json"
@@ -404,7 +429,7 @@ def model_renderer(models_dir: Path, sources: set[str] | None = None):
         oid = int(p.stem.split("_")[1])
         if sources is not None and info.get(oid, {}).get("source") not in sources:
             continue
-        m = trimesh.load(p, process=False, force="mesh")
+        m = read_mesh(p)
         r.add(oid, np.asarray(m.vertices), np.asarray(m.faces))
     return r
 
@@ -468,7 +493,7 @@ def write_gt_info(scene_dir: Path, renderer, depths_mm: dict[int, np.ndarray | N
     scene_camera.json (K), scene_gt.json and depth/ images (`depths_mm`: those images in mm where the caller
     has them; all pixels visible where a view has no depth)."""
     scene_dir = Path(scene_dir)
-    cams = load_json(scene_dir / "scene_camera.json")
+    cams = read_scene_camera(scene_dir)
     gts = read_scene_gt(scene_dir)
     info = load_json(scene_dir / "scene_info.json")
     shape = (info.get("height") or 480, info.get("width") or 640)
@@ -494,6 +519,8 @@ def write_bop_extras(root: Path, models_eval_edge: float = 1 / 40) -> None:
     `test_targets_bop19.json` (per image and object, the instances at least 10 % visible by scene_gt_info)."""
     import trimesh
 
+    from .meshing import read_mesh
+
     root = Path(root)
     models_info = {int(k): v for k, v in load_json(root / "models" / "models_info.json").items()}
     first = None
@@ -501,7 +528,7 @@ def write_bop_extras(root: Path, models_eval_edge: float = 1 / 40) -> None:
     for split in sorted(p.name for p in root.iterdir() if p.is_dir() and p.name in ("train", "val", "test")):
         for d in sorted(p for p in (root / split).iterdir() if p.is_dir() and p.name.isdigit()):
             sid = int(d.name)
-            cams = load_json(d / "scene_camera.json")
+            cams = read_scene_camera(d)
             if first is None and cams:
                 info = load_json(d / "scene_info.json")
                 c = cams[sorted(cams, key=int)[0]]
@@ -533,7 +560,7 @@ def write_bop_extras(root: Path, models_eval_edge: float = 1 / 40) -> None:
     eval_dir.mkdir(exist_ok=True)
     entries = {}
     for oid, info in sorted(models_info.items()):
-        m = trimesh.load(root / "models" / f"obj_{oid:06d}.ply", process=False, force="mesh")
+        m = read_mesh(root / "models" / f"obj_{oid:06d}.ply")
         v, f = trimesh.remesh.subdivide_to_size(m.vertices, m.faces, max_edge=float(info["diameter"]) * models_eval_edge,
                                                  max_iter=20)
         (eval_dir / f"obj_{oid:06d}.ply").write_bytes(trimesh.Trimesh(v, f, process=False).export(file_type="ply"))

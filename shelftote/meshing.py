@@ -25,6 +25,23 @@ from .paths import cache_dir
 PARAMS = {"voxel_m": 0.002, "closing": 2, "sigma_vox": 1.0, "level": 0.35, "taubin": 10, "faces": 20000, "v": 1}
 
 
+def read_mesh(path: str | Path):
+    """A mesh file (a model's PLY) as a trimesh.Trimesh; a missing, damaged or empty one is one line naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    try:
+        m = trimesh.load(path, process=False, force="mesh")
+    except Exception as e:  # noqa: BLE001  (trimesh raises many kinds on damaged files)
+        raise InputError(path, f"not a readable mesh ({type(e).__name__}: {str(e)[:120]})") from None
+    v = np.asarray(getattr(m, "vertices", np.zeros((0, 3))), dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
+        raise InputError(path, "holds no vertices")
+    if not np.isfinite(v).all():
+        raise InputError(path, "has a vertex that is not finite")
+    return m
+
+
 _PLY_SIZES = {b"char": 1, b"uchar": 1, b"int8": 1, b"uint8": 1, b"short": 2, b"ushort": 2, b"int16": 2,
               b"uint16": 2, b"int": 4, b"uint": 4, b"int32": 4, b"uint32": 4, b"float": 4, b"float32": 4,
               b"double": 8, b"float64": 8}

@@ -100,8 +100,9 @@ class Task(abc.ABC):
 
 
 class Generator(abc.ABC):
-    """A data generator: `describe()` says what it makes and its options; `run(argv)` makes it and returns the
-    summary `generators run` prints as one JSON line."""
+    """A data generator: `describe()` says what it makes and its options; `parse(argv)` checks the arguments and
+    the config and returns the generation to run (a callable returning the summary `generators run` prints as
+    one JSON line), so that bad input is refused before anything heavy (a render probe, a SAPIEN scene) starts."""
 
     summary: str = ""
     needs_render: bool = True  # check for a Vulkan device before running
@@ -112,7 +113,11 @@ class Generator(abc.ABC):
 
     @staticmethod
     @abc.abstractmethod
-    def run(argv: list[str]) -> dict: ...
+    def parse(argv: list[str]): ...
+
+    @classmethod
+    def run(cls, argv: list[str]) -> dict:
+        return cls.parse(argv)()
 
     @classmethod
     def main(cls, argv: list[str]) -> int:

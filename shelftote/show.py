@@ -108,13 +108,13 @@ def draw_frame(scene: Scene, frame: Frame, models: dict[int, tuple[np.ndarray, n
 
 def load_models(dataset, obj_ids) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """{obj_id: (vertices in meters, faces)} for the dataset's model files that exist."""
-    import trimesh
+    from .meshing import read_mesh
 
     out = {}
     for oid in set(obj_ids):
         p = Path(dataset.model_path(oid))
         if p.is_file():
-            m = trimesh.load(p, process=False, force="mesh")
+            m = read_mesh(p)
             out[oid] = (np.asarray(m.vertices) / 1000.0, np.asarray(m.faces))
     return out
 

@@ -245,3 +245,57 @@ def test_a_generator_config_of_the_wrong_type_is_one_line(tmp_path, capsys):
     rc, _, err = run(["generators", "run", "shelftote", "--scenes", "1", "--seed", "0", "--out", tmp_path / "g",
                       "--config", tmp_path / "c.yaml"], capsys)
     assert rc == 2 and "c.yaml" in one_line(err) and "clutter" in err
+
+
+@pytest.mark.parametrize("damage,what", [("inf", "must be finite"), ("nonint", "not a non-negative integer"),
+                                         ("ply", "not a readable mesh"), ("noenv", "environment"),
+                                         ("noobjects", "objects")])
+def test_a_damaged_dataset_through_show_and_eval_is_one_line(tmp_path, capsys, damage, what):
+    from tests.test_eval_harness import _tiny_dataset
+
+    ds = _tiny_dataset(tmp_path)
+    scene = ds / "test" / "000000"
+    cams = json.loads((scene / "scene_camera.json").read_text())
+    info = json.loads((scene / "scene_info.json").read_text())
+    if damage == "inf":
+        cams["0"]["cam_K"][0] = float("inf")
+    elif damage == "nonint":
+        cams["x"] = cams.pop("0")
+    elif damage == "ply":
+        sorted((ds / "models").glob("obj_*.ply"))[0].write_bytes(b"ply\nformat garbage\n" + b"\0" * 50)
+    elif damage == "noenv":
+        info.pop("environment")
+    else:
+        info.pop("objects")
+    (scene / "scene_camera.json").write_text(json.dumps(cams))
+    (scene / "scene_info.json").write_text(json.dumps(info))
+    for argv in (["show", ds, 0, "--out", tmp_path / "s.png"],
+                 ["eval", "--task", "pose", "--dataset", ds, "--method", "pose-icp-gtseg", "--no-bop"]):
+        rc, _, err = run(argv, capsys)
+        assert rc == 2 and what in one_line(err), (argv[0], err)
+    assert not (tmp_path / "s.png").exists()
+
+
+@pytest.mark.parametrize("task", ["pose", "segmentation"])
+def test_a_method_that_raises_is_named_with_its_scene(tmp_path, capsys, task):
+    from tests.test_eval_harness import _tiny_dataset
+
+    ds = _tiny_dataset(tmp_path)
+    (tmp_path / "m.py").write_text(f"class Boom:\n    task = {task!r}\n    name = 'boom'\n"
+                                   "    def predict(self, *a):\n        raise RuntimeError('kaput')\n")
+    rc, _, err = run(["eval", "--task", task, "--dataset", ds, "--method", tmp_path / "m.py"], capsys)
+    assert rc == 2 and one_line(err) == "shelftote: method 'boom', scene 0: predict failed: RuntimeError: kaput", err
+
+
+def test_the_config_is_checked_before_the_render_probe(tmp_path, capsys, monkeypatch):
+    import shelftote.doctor
+
+    monkeypatch.setattr(shelftote.doctor, "vulkan_status", lambda: (False, "no device here"))
+    (tmp_path / "c.yaml").write_text("no_such_key: 1\n")
+    rc, _, err = run(["generators", "run", "shelftote", "--scenes", "1", "--seed", "0", "--out", tmp_path / "g",
+                      "--config", tmp_path / "c.yaml"], capsys)
+    assert rc == 2 and "no_such_key" in one_line(err) and "Vulkan" not in err
+    (tmp_path / "c.yaml").write_text("scenes: 1\n")
+    rc, _, err = run(["generators", "run", "shelftote", "--seed", "0", "--out", tmp_path / "g",
+                      "--config", tmp_path / "c.yaml"], capsys)
+    assert rc == 2 and "Vulkan" in one_line(err)  # a valid config: then the probe speaks
