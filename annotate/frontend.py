@@ -33,11 +33,28 @@ def pinned(lock: Path = WEB / "package-lock.json") -> tuple[str, str]:
     return entry["version"], entry["integrity"]
 
 
+# sha256 of each file the page serves, taken from the pinned tarball (whose sha512 package-lock.json holds): a
+# copy is served only when its files are these, so one edited after installation is not
+FILE_SHA256 = {"0.170.0": {
+    "build/three.module.js": "ce1fa418de16a19495a9f72495580e3015d7745c296d3ce0485897f902ddedfb",
+    "examples/jsm/controls/OrbitControls.js": "80efaadea4f8a636a65fb0bd08bfef62f3d93a0bb94e2e7500f23176c5c07f4e",
+    "LICENSE": "4c40a1ef62450b857c3b2aaf294936304cd552d965fbcd9d32d4c5bcf4ba4454",
+}}
+
+
 def installed(folder: Path) -> str | None:
     """The three.js version a folder holds (its package.json, or the marker `install` writes), when it has every
-    file the page needs."""
+    file the page needs, each as the pinned release has it (FILE_SHA256)."""
     if not all((folder / f).is_file() for f in FILES):
         return None
+    version = _version(folder)
+    want = FILE_SHA256.get(version)
+    if want is None or any(hashlib.sha256((folder / f).read_bytes()).hexdigest() != want[f] for f in FILES):
+        return None
+    return version
+
+
+def _version(folder: Path) -> str | None:
     for meta in (folder / "package.json", folder / "VERSION"):
         if meta.is_file():
             text = meta.read_text()
@@ -56,6 +73,8 @@ def find() -> Path | None:
 
 def _check(data: bytes, integrity: str) -> None:
     algo, _, want = integrity.partition("-")
+    if algo != "sha512":  # what npm writes; a weaker algorithm in an edited lock is not accepted
+        raise ValueError(f"package-lock.json's three.js integrity must be sha512-..., got {algo or integrity!r}")
     got = base64.b64encode(hashlib.new(algo, data).digest()).decode()
     if got != want:
         raise ValueError(f"three.js tarball {algo} {got} does not match package-lock.json's {want}")

@@ -52,6 +52,7 @@ def registry(tmp_path):
 def test_install_from_a_registry_checks_the_lock_integrity(registry, tmp_path, monkeypatch):
     url, data, files = registry
     monkeypatch.setattr(frontend, "pinned", lambda lock=None: ("9.9.9", _integrity(data)))
+    monkeypatch.setattr(frontend, "FILE_SHA256", {"9.9.9": {f: hashlib.sha256(b).hexdigest() for f, b in files.items()}})
     monkeypatch.setattr(frontend, "NODE_MODULES", tmp_path / "no-npm-tree")
     monkeypatch.setattr(frontend, "VENDOR", tmp_path / "no-copy")
     dest = frontend.install(tmp_path / "vendor" / "three", registry=url)

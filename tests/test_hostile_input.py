@@ -299,3 +299,18 @@ def test_the_config_is_checked_before_the_render_probe(tmp_path, capsys, monkeyp
     rc, _, err = run(["generators", "run", "shelftote", "--seed", "0", "--out", tmp_path / "g",
                       "--config", tmp_path / "c.yaml"], capsys)
     assert rc == 2 and "Vulkan" in one_line(err)  # a valid config: then the probe speaks
+
+
+def test_the_front_end_is_served_only_as_pinned(tmp_path):
+    from annotate import frontend
+
+    version, integrity = frontend.pinned()
+    assert version in frontend.FILE_SHA256  # a new pin needs its files' hashes too
+    copy = tmp_path / "three"
+    shutil.copytree(frontend.find(), copy)
+    assert frontend.installed(copy) == version
+    js = copy / "build" / "three.module.js"
+    js.write_bytes(js.read_bytes() + b"\n// edited after installation\n")
+    assert frontend.installed(copy) is None
+    with pytest.raises(ValueError, match="must be sha512"):
+        frontend._check(b"data", "md5-" + integrity.split("-", 1)[1])
