@@ -9,6 +9,7 @@ anything that renders, and stops at once with what to install when there is none
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib.metadata as md
 import sys
 
@@ -73,6 +74,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"generators: {e}: already exists", file=sys.stderr)
         return 2
     except OSError as e:  # an unusable --out (a file where a folder should be, no permission ...)
+        if e.errno == errno.ENOSPC:
+            print(f"generators: {e.filename or 'the output'}: no space left on device (the scene or file being "
+                  "written was removed; run it again to resume)", file=sys.stderr)
+            return 2
         if e.filename is None:
             raise
         print(f"generators: {e.filename}: {e.strerror or e}", file=sys.stderr)

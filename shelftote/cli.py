@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import sys
 from pathlib import Path
@@ -314,6 +315,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"shelftote: {e}: already exists", file=sys.stderr)
         return 2
     except OSError as e:  # an unusable path the user gave (a file where a folder should be, no permission ...)
+        if e.errno == errno.ENOSPC:
+            print(f"shelftote: {e.filename or 'the output'}: no space left on device (what was being written was "
+                  "removed)", file=sys.stderr)
+            return 2
         if e.filename is None:
             raise
         print(f"shelftote: {e.filename}: {e.strerror or e}", file=sys.stderr)

@@ -227,9 +227,13 @@ def write_models(models_dir: Path, catalog: Catalog, obj_ids: list[int], propert
     """obj_XXXXXX.ply in millimetres + models_info.json for `obj_ids` (scan meshes where available).
     `properties` ({obj_id: {"symmetry", "deformable", "no_depth", "thin"}}, the benchmark's `objects.mat`)
     replace the catalogue's symmetry and flags; `models_info.json` records which source each came from."""
+    models_dir = Path(models_dir)
+    if not models_dir.exists():  # a new folder appears whole, or not at all
+        with atomic_dir(models_dir) as tmp:
+            write_models(tmp, catalog, obj_ids, properties)
+        return
     from .meshing import scan_mesh
 
-    models_dir.mkdir(parents=True, exist_ok=True)
     entries = {}
     for oid in track(obj_ids, total=len(obj_ids), description="models", unit="models"):
         obj = catalog.by_id(oid)

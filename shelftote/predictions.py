@@ -69,7 +69,11 @@ def _fmt(x: float) -> str:
 
 
 def write_pose_csv(path: str | Path, rows: PoseRows) -> None:
-    Path(path).write_text(pose_csv_text(rows))
+    """The pose CSV, written to a temporary name and renamed when complete (a full disk leaves no part)."""
+    from .atomic import atomic_file
+
+    with atomic_file(path) as f:
+        f.write(pose_csv_text(rows))
 
 
 def pose_csv_text(rows: PoseRows) -> str:

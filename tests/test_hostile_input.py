@@ -314,3 +314,39 @@ def test_the_front_end_is_served_only_as_pinned(tmp_path):
     assert frontend.installed(copy) is None
     with pytest.raises(ValueError, match="must be sha512"):
         frontend._check(b"data", "md5-" + integrity.split("-", 1)[1])
+
+
+def test_a_full_disk_is_one_line_and_leaves_no_part(tmp_path, capsys, monkeypatch):
+    import errno
+    import os
+
+    from tests.test_eval_harness import METHOD_FILE, _tiny_dataset
+
+    ds = _tiny_dataset(tmp_path)
+    (tmp_path / "m.py").write_text(METHOD_FILE)
+    monkeypatch.setenv("SHIFTED_GT_DATASET", str(ds))
+    real = os.fdopen
+
+    class Full:
+        def __init__(self, f):
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            self.f.close()
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    def fdopen(fd, *a, **k):
+        f = real(fd, *a, **k)
+        return Full(f) if ".predictions.csv." in os.readlink(f"/proc/self/fd/{fd}") else f
+
+    monkeypatch.setattr(os, "fdopen", fdopen)
+    rc, _, err = run(["eval", "--task", "pose", "--dataset", ds, "--method", tmp_path / "m.py", "--no-bop",
+                      "--out", tmp_path / "o"], capsys)
+    assert rc == 2 and "no space left on device" in one_line(err), err
+    assert not (tmp_path / "o" / "predictions.csv").exists()
+    assert not [p for p in (tmp_path / "o").glob(".*partial*")] if (tmp_path / "o").exists() else True
