@@ -18,7 +18,7 @@ import numpy as np
 
 from shelftote import images
 from shelftote.atomic import atomic_file
-from shelftote.bop import Dataset, read_scene_info
+from shelftote.bop import ANNOTATION_JOURNAL, Dataset, read_scene_info
 from shelftote.heightmap import rotate_point, rotation_of
 from shelftote.transforms import inv, rigid_problem
 
@@ -56,7 +56,7 @@ def _jsonl(rows: list[dict]) -> str:
     return "".join(json.dumps(h) + "\n" for h in rows)
 
 
-JOURNAL = "annotations/journal.json"
+JOURNAL = ANNOTATION_JOURNAL  # the scene readers of shelftote.bop refuse a scene while it is there
 SAVED = ("scene_gt.json", "scene_info.json", "annotations/history.jsonl")
 
 
@@ -116,15 +116,18 @@ class SceneStore:
         out = []
         for split in self.ds.splits():
             for sid in self.ds.scene_ids(split):
-                info = read_scene_info(self.ds.scene_dir(split, sid))
+                d = self.ds.scene_dir(split, sid)
+                with _lock(str(d)):  # not while this server's own save of it is under way
+                    info = read_scene_info(d)
                 out.append({"split": split, "scene_id": sid, "name": info.get("name", ""),
                             "environment": info["environment"], "n_objects": len(info["objects"])})
         return out
 
     def scene(self, split: str, scene_id: int) -> dict:
         d = self.scene_dir(split, scene_id)
-        info = read_scene_info(d)
-        sc = self.ds.scene(split, scene_id)
+        with _lock(str(d)):  # not while this server's own save of it is under way
+            info = read_scene_info(d)
+            sc = self.ds.scene(split, scene_id)
         frames = [{"im_id": fr.im_id, "K": fr.intrinsics.K.tolist(), "width": fr.intrinsics.width,
                    "height": fr.intrinsics.height, "cam_to_world": fr.cam_to_world.tolist(),
                    "rgb": f"/files/{split}/{scene_id:06d}/rgb/{fr.im_id:06d}.png"} for fr in sc.frames]

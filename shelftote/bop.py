@@ -65,9 +65,17 @@ def read_scene_camera(scene_dir: str | Path) -> dict[str, dict]:
     return dict(sorted(out.items(), key=lambda kv: int(kv[0])))
 
 
+ANNOTATION_JOURNAL = "annotations/journal.json"  # an annotator's save under way (annotate/store.py)
+
+
 def read_scene_info(scene_dir: str | Path) -> dict:
     """A scene folder's `scene_info.json`, checked where it is read: a JSON object with `environment` (a string)
-    and `objects` (a list of objects, each with an integer `obj_id`); one line naming the file otherwise."""
+    and `objects` (a list of objects, each with an integer `obj_id`); one line naming the file otherwise. A scene
+    whose annotation save is unfinished (its journal is there: the annotator was stopped mid-save, or is saving
+    now) is refused in one line rather than read with its files disagreeing."""
+    if (Path(scene_dir) / ANNOTATION_JOURNAL).is_file():
+        raise InputError(Path(scene_dir) / ANNOTATION_JOURNAL, "an annotation save of this scene is unfinished; "
+                         "start `shelftote annotate` on the dataset once (it finishes the save) or try again")
     path = Path(scene_dir) / "scene_info.json"
     info = load_json(path)
     if not isinstance(info.get("environment"), str):

@@ -350,3 +350,23 @@ def test_a_full_disk_is_one_line_and_leaves_no_part(tmp_path, capsys, monkeypatc
     assert rc == 2 and "no space left on device" in one_line(err), err
     assert not (tmp_path / "o" / "predictions.csv").exists()
     assert not [p for p in (tmp_path / "o").glob(".*partial*")] if (tmp_path / "o").exists() else True
+
+
+def test_a_scene_mid_save_is_refused_by_its_readers(tmp_path, capsys):
+    from tests.test_eval_harness import _tiny_dataset
+
+    ds = _tiny_dataset(tmp_path)
+    j = ds / "test" / "000000" / "annotations" / "journal.json"
+    j.parent.mkdir()
+    info = (ds / "test" / "000000" / "scene_info.json").read_text()
+    j.write_text(json.dumps({"scene_info.json": info.replace('"objects"', '"saved": true, "objects"', 1)}))
+    for argv in (["info", ds], ["show", ds, 0, "--out", tmp_path / "s.png"],
+                 ["eval", "--task", "pose", "--dataset", ds, "--method", "pose-icp-gtseg", "--no-bop"]):
+        rc, _, err = run(argv, capsys)
+        assert rc == 2 and "annotation save of this scene is unfinished" in one_line(err), (argv[0], err)
+    from annotate.server import App
+
+    App(ds)  # the annotator finishes the save at its start, and the scene reads again
+    rc, _, err = run(["info", ds], capsys)
+    assert rc == 0 and not j.exists(), err
+    assert json.loads((ds / "test" / "000000" / "scene_info.json").read_text())["saved"] is True
