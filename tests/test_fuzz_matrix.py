@@ -216,9 +216,74 @@ def generator_config(tmp: Path):
     return ["generators", "run", "shelftote", "--config", cfg, "--out", tmp / "out"], {"config": cfg}, tmp / "out"
 
 
+def score_grasp(tmp: Path):
+    from shelftote import images
+
+    labels, pred = tmp / "labels", tmp / "pred"
+    labels.mkdir()
+    pred.mkdir()
+    for r in range(16):
+        lab = np.full((8, 8), 255, np.uint8)
+        lab[2:4, 2:4] = 128 if r == 0 else 0
+        images.write_png(labels / f"000000-{r:02d}.png", lab)
+    np.save(pred / "000000.npy", np.linspace(0, 1, 16 * 64).reshape(16, 8, 8))
+    return (["score", "grasp", "--labels", labels, "--pred", pred],
+            {"label": labels / "000000-00.png", "pred": pred / "000000.npy"}, None)
+
+
+def eval_throw_file(tmp: Path):
+    from shelftote import tossing
+
+    p = tmp / "throws.csv"
+    tossing.write_throws_csv(p, [tossing.ThrowRow("balls", 0, "ball", True, 3, 3, 3.1, 3.0)])
+    return ["eval", "--task", "throw", "--predictions", p, "--out", tmp / "out"], {"throws": p}, tmp / "out"
+
+
+def eval_push_grasp_file(tmp: Path):
+    data = _copy(shared_path("vpg2018"), tmp / "vpg2018")
+    p = tmp / "actions.csv"
+    p.write_text("case,run,step,primitive,rotation,y,x,grasp_success,changed\n"
+                 "test-10-obj-02,0,0,grasp,3,100,100,1,1\n")
+    return (["eval", "--task", "push-grasp", "--dataset", data, "--predictions", p, "--out", tmp / "out"],
+            {"actions": p}, tmp / "out")
+
+
+def export_bop_results(tmp: Path):
+    root = _dataset(tmp)
+    pred = tmp / "pred.csv"
+    pred.write_text("scene_id,im_id,obj_id,score,R,t,time\n" + POSE_ROW + "\n")
+    scene = root / "test" / "000000"
+    return (["export-bop-results", pred, "--dataset", root, "--out", tmp / "out"],
+            {"predictions": pred, "scene_camera": scene / "scene_camera.json"}, tmp / "out")
+
+
 ENTRIES = {f.__name__: f for f in (predict_suction, heightmap, predict_grasp, score_pose, score_recognition,
-                                   score_suction, score_push_grasp, score_throw, convert_predictions,
-                                   eval_pose_file, show, info, convert_apc2016, verify, generator_config)}
+                                   score_suction, score_grasp, score_push_grasp, score_throw, convert_predictions,
+                                   eval_pose_file, eval_throw_file, eval_push_grasp_file, export_bop_results, show,
+                                   info, convert_apc2016, verify, generator_config)}
+
+# Every command that reads a file the user names, and where its damaged-input cases are. A new subcommand must be
+# added to ENTRIES above or here, with the reason.
+ELSEWHERE = {
+    "eval": "eval_pose_file, eval_throw_file, eval_push_grasp_file; the other tasks' readers are the score entries",
+    "score": "score_*",
+    "convert": "convert_apc2016, convert_predictions; arc2017-image-matching in tests/test_image_matching.py",
+    "predict": "predict_suction, predict_grasp; recognition's --query in tests/test_hostile_input.py",
+    "train": "its --data readers are the datasets' (tests/test_torchdata.py, test_fcn_seg.py, test_affordance_fcn.py)",
+    "download": "archives and servers in tests/test_download.py; --mirror in verify",
+    "annotate": "the served dataset's files in tests/test_annotate.py",
+    "methods": "reads no user file", "doctor": "reads no user file",
+}
+
+
+def test_every_command_is_in_the_matrix():
+    from shelftote.cli import _plugins, build_parser
+
+    sub = next(a for a in build_parser()._actions if a.choices and isinstance(a.choices, dict))
+    commands = set(sub.choices) | {ep.name for ep in _plugins()}
+    covered = {e.split("_")[0] if not e.startswith("export") else "export-bop-results" for e in ENTRIES}
+    covered |= {"heightmap", "show", "info", "verify", "convert"}
+    assert sorted(commands - covered - set(ELSEWHERE)) == []
 
 
 @pytest.mark.parametrize("entry", sorted(ENTRIES))
