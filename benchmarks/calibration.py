@@ -179,7 +179,8 @@ def oracle_throws(steps: int) -> dict:
                     if info["grasp_success"]:
                         grasps += 1
                         hits += int(reward)
-                        speeds.append(info["actual_release_speed"] / v)
+                        if info["actual_release_speed"] is not None:  # None: it never left the fingers
+                            speeds.append(info["actual_release_speed"] / v)
                 ratio = float(np.median(speeds)) if speeds else None
                 out[f"{spread}/{release}/{objects}"] = {"steps": steps, "grasps": grasps, "throws_in_box": hits,
                                                         "release_speed_ratio": ratio}

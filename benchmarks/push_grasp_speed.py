@@ -3,9 +3,10 @@
 1. Seconds per primitive action end to end (physics, rendering, heightmap, change detection) in PushGrasp-v0 on a
    random scene of 10 blocks, beside the bare physics loop of the same steps: the seconds spent inside
    scene.step() during them (benchmarks/env_timing.py). Ratio = physics / end to end.
-2. One forward pass of both VPG networks over the 16 rotations (input preparation and output maps included).
+2. One forward pass of both VPG networks over the 16 rotations (input preparation and output maps included), at
+   the native 224 x 224 heightmap and, beside it in the same process, at the 2x downscale of the first policies.
 3. Training steps per hour of `vpg` (action, forward passes, the update and one replayed update), over a short
-   run from scratch.
+   run from scratch, at both resolutions; their ratio is the cost of the native resolution.
 
 Run: python benchmarks/push_grasp_speed.py [N_ACTIONS] [--readme]  (needs SHELFTOTE_VPG_DATA or the vpg2018
 download)."""
@@ -41,23 +42,29 @@ def main(n: int = 30) -> None:
     ts = time_steps(env, snap, scripted, n)
     obs = env.obs
 
-    agent = bv.Agent(bv.VARIANTS["vpg"])
-    agent.maps(obs)
-    t0 = time.perf_counter()
-    for _ in range(5):
-        agent.maps(obs)
-    t_fwd = (time.perf_counter() - t0) / 5
+    from dataclasses import replace
 
-    with tempfile.TemporaryDirectory() as tmp:
-        bv.train("vpg", tmp, 5, save_every=1000, log=lambda s: None)  # warm-up run (scene, gripper, networks)
-    with tempfile.TemporaryDirectory() as tmp:
+    res = {}
+    for scale in (1, 2):  # the native 224 x 224 heightmap, and the 2x downscale of the first policies
+        cfg = replace(bv.VARIANTS["vpg"], frame_scale=scale)
+        agent = bv.Agent(cfg)
+        agent.maps(obs)
         t0 = time.perf_counter()
-        m = bv.train("vpg", tmp, 40, save_every=1000, log=lambda s: None)
-        t_train = (time.perf_counter() - t0) / m["steps"]
+        for _ in range(5):
+            agent.maps(obs)
+        t_fwd = (time.perf_counter() - t0) / 5
+        with tempfile.TemporaryDirectory() as tmp:
+            bv.train("vpg", tmp, 5, cfg, save_every=1000, log=lambda s: None)  # warm-up (scene, gripper, networks)
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            m = bv.train("vpg", tmp, 40, cfg, save_every=1000, log=lambda s: None)
+            t_train = (time.perf_counter() - t0) / m["steps"]
+        res[scale] = {"forward_16_rotations_both_nets_s": round(t_fwd, 3), "train_steps_per_hour": round(3600 / t_train)}
     r = {"actions": ts["steps"], "physics_steps_per_action": round(ts["physics_steps_per_step"], 1),
          "s_per_action": round(ts["s_per_step"], 3), "s_per_action_physics": round(ts["physics_s_per_step"], 3),
-         "ratio": round(ts["ratio"], 3), "forward_16_rotations_both_nets_s": round(t_fwd, 3),
-         "train_steps_per_hour": round(3600 / t_train), "threads": torch.get_num_threads()}
+         "ratio": round(ts["ratio"], 3), **res[1], "downscaled_2x": res[2],
+         "train_cost_ratio": round(res[2]["train_steps_per_hour"] / res[1]["train_steps_per_hour"], 2),
+         "hours_for_2500_steps": round(2500 / res[1]["train_steps_per_hour"], 2), "threads": torch.get_num_threads()}
     print(json.dumps(r))
     if "--readme" in sys.argv:
         sys.path.insert(0, os.path.dirname(__file__))
@@ -67,8 +74,12 @@ def main(n: int = 30) -> None:
                       f"{r['threads']} threads): {r['s_per_action']:.3f} s per primitive action end to end (physics, "
                       f"rendering, heightmap; {r['physics_steps_per_action']:.0f} physics steps), of which the physics "
                       f"engine's own steps {r['s_per_action_physics']:.3f} s (ratio {r['ratio']:.2f}); both "
-                      f"networks over 16 rotations {r['forward_16_rotations_both_nets_s']:.3f} s; `vpg` training "
-                      f"{r['train_steps_per_hour']} steps per hour.")
+                      f"networks over 16 rotations at the native 224 x 224 heightmap "
+                      f"{r['forward_16_rotations_both_nets_s']:.3f} s (2x downscaled, as the first policies: "
+                      f"{r['downscaled_2x']['forward_16_rotations_both_nets_s']:.3f} s); `vpg` training "
+                      f"{r['train_steps_per_hour']} steps per hour at the native resolution against "
+                      f"{r['downscaled_2x']['train_steps_per_hour']} downscaled ({r['train_cost_ratio']:.2f}x the "
+                      f"cost), so the thesis's 2,500 steps take {r['hours_for_2500_steps']:.1f} h.")
     sys.stdout.flush()
     os._exit(0)
 

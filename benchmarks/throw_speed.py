@@ -1,8 +1,9 @@
 """Speed of the throwing benchmark, in one process: seconds per grasp-and-throw step end to end in Toss-v0 (grasp
 physics, the flight and landing, settling, rendering, heightmap) beside the bare physics loop of the same
 flights: the seconds spent inside scene.step() during those steps (benchmarks/env_timing.py; ratio = physics /
-end to end); the network's forward pass over 16 rotations; training steps per hour of `residual-physics` over a
-short run from scratch.
+end to end); the network's forward pass over 16 rotations and training steps per hour of `residual-physics` over
+a short run from scratch, each with the thesis's 20 mm perception cells and, in the same process, the 40 mm of the
+first policies.
 
 Run: python benchmarks/throw_speed.py [N_STEPS] [--readme]"""
 
@@ -39,20 +40,27 @@ def main(n: int = 30) -> None:
     ts = time_steps(env, snap, act, n)
     obs = env.obs
     throws = sum(i["grasp_success"] for i in ts["infos"])  # steps that threw
-    agent = tossing.Agent(tossing.VARIANTS["residual-physics"])
-    agent.maps(obs)
-    t0 = time.perf_counter()
-    for _ in range(5):
+    from dataclasses import replace
+
+    res = {}
+    for cell in (20, 40):  # the thesis's 20 mm perception cells, and the 40 mm of the first policies
+        cfg = replace(tossing.VARIANTS["residual-physics"], cell_mm=cell)
+        agent = tossing.Agent(cfg)
         agent.maps(obs)
-    t_fwd = (time.perf_counter() - t0) / 5
-    with tempfile.TemporaryDirectory() as tmp:
-        tossing.train("residual-physics", tmp, 3, save_every=1000, log=lambda s: None)  # warm-up
-    with tempfile.TemporaryDirectory() as tmp:
-        m = tossing.train("residual-physics", tmp, 30, save_every=1000, log=lambda s: None)
+        t0 = time.perf_counter()
+        for _ in range(5):
+            agent.maps(obs)
+        t_fwd = (time.perf_counter() - t0) / 5
+        with tempfile.TemporaryDirectory() as tmp:
+            tossing.train("residual-physics", tmp, 3, cfg, save_every=1000, log=lambda s: None)  # warm-up
+        with tempfile.TemporaryDirectory() as tmp:
+            m = tossing.train("residual-physics", tmp, 30, cfg, save_every=1000, log=lambda s: None)
+        res[cell] = {"forward_16_rotations_s": round(t_fwd, 3), "train_steps_per_hour": m["steps_per_hour"]}
     r = {"steps": ts["steps"], "throws": int(throws), "physics_steps_per_step": round(ts["physics_steps_per_step"], 1),
          "s_per_step": round(ts["s_per_step"], 3), "s_per_step_physics": round(ts["physics_s_per_step"], 3),
-         "ratio": round(ts["ratio"], 3),
-         "forward_16_rotations_s": round(t_fwd, 3), "train_steps_per_hour": m["steps_per_hour"],
+         "ratio": round(ts["ratio"], 3), **res[20], "cells_40mm": res[40],
+         "train_cost_ratio": round(res[40]["train_steps_per_hour"] / res[20]["train_steps_per_hour"], 2),
+         "hours_for_15000_steps": round(15000 / res[20]["train_steps_per_hour"], 2),
          "threads": torch.get_num_threads()}
     print(json.dumps(r))
     if "--readme" in sys.argv:
@@ -63,8 +71,11 @@ def main(n: int = 30) -> None:
                       f"{r['throws']} of {n} steps threw): {r['s_per_step']:.3f} s per grasp-and-throw step end to end "
                       f"({r['physics_steps_per_step']:.0f} physics steps), of which the physics engine's own steps "
                       f"{r['s_per_step_physics']:.3f} s (ratio {r['ratio']:.2f}); the network over 16 rotations "
-                      f"{r['forward_16_rotations_s']:.3f} s; `residual-physics` training {r['train_steps_per_hour']:.0f} "
-                      "steps per hour.")
+                      f"with the thesis's 20 mm perception cells {r['forward_16_rotations_s']:.3f} s (40 mm, as the "
+                      f"first policies: {r['cells_40mm']['forward_16_rotations_s']:.3f} s); `residual-physics` "
+                      f"training {r['train_steps_per_hour']:.0f} steps per hour at 20 mm against "
+                      f"{r['cells_40mm']['train_steps_per_hour']:.0f} at 40 mm ({r['train_cost_ratio']:.2f}x the cost), "
+                      f"so the thesis's 15,000 steps take {r['hours_for_15000_steps']:.1f} h.")
     sys.stdout.flush()
     os._exit(0)
 

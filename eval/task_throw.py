@@ -69,7 +69,8 @@ def run_method(method, sets: list[str], boxes: str, steps: int, seed: int, drag:
             a = _check_action(call(method, "act", where, obs), method.name, where)
             next_obs, _, _, _, info = env.step(a)
             rows.append(T.ThrowRow(s, step, info["object"], bool(info["grasp_success"]), int(info["target_box"]),
-                                   int(info["landed_box"]), float(info["release_speed"]),
+                                   int(info["landed_box"]),
+                                   float("nan") if info["release_speed"] is None else float(info["release_speed"]),
                                    float(info["ballistic_speed"])))
             if info["grasp_success"] and info.get("grasp_point") is not None:
                 points.setdefault(info["object"], []).append([round(float(v), 4) for v in info["grasp_point"]])

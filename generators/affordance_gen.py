@@ -289,8 +289,11 @@ def write_splits(out: Path, scenes: int) -> None:
     from shelftote.atomic import atomic_file
 
     done = [i for i in range(scenes) if executor.files_done(out, i)]
+    test = [i for i in done if i % 5 == 4]  # every fifth scene, as the original's split
+    if not test and len(done) >= 2:  # a small run (under 5 scenes) still gets a test split: its last scene
+        test = done[-1:]
     for sub in ("suction", "parallel-jaw"):
-        for split, sel in (("train", [i for i in done if i % 5 != 4]), ("test", [i for i in done if i % 5 == 4])):
+        for split, sel in (("train", [i for i in done if i not in test]), ("test", test)):
             with atomic_file(out / sub / f"{split}-split.txt") as f:
                 f.write("".join(f"{i:06d}\n" for i in sel))
 

@@ -16,7 +16,9 @@ import importlib.metadata as md
 from .errors import InputError
 
 GROUP = "shelftote.environments"
-MAX_EPISODE_STEPS = {"PushGrasp-v0": None, "Toss-v0": None}  # both end their own episodes (truncated=False)
+# Gymnasium's time limits: PushGrasp-v0's evaluation cap for 10 blocks (5 per block, at least 50), and Toss-v0's
+# test length per object set (the thesis's 1,000 steps; its episodes never end by themselves)
+MAX_EPISODE_STEPS = {"PushGrasp-v0": 50, "Toss-v0": 1000}
 
 
 def registered() -> dict[str, md.EntryPoint]:

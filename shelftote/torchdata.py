@@ -133,6 +133,8 @@ class _ArcSplit(_Transformed):
         self.root, self.split = Path(root), split
         self.transform, self.target_transform = transform, target_transform
         self.names = arc2017.split_names(self.root, self.kind, split)
+        if not self.names:
+            raise InputError(self.root / f"{split}-split.txt", f"the {split} split of this {self.kind} set is empty")
 
     def __len__(self) -> int:
         return len(self.names)
@@ -143,7 +145,8 @@ class SuctionImages(_ArcSplit):
     `generators run affordance`'s `suction/`).
 
     Item: `(inputs, label)`: inputs {"color": HxWx3 uint8 RGB, "depth_m": HxW float32, "bg_color",
-    "bg_depth_m" (the empty-bin capture), "intrinsics"}; label HxW uint8 (128 good, 0 bad, 255 unlabeled)."""
+    "bg_depth_m" (the empty-bin capture), "intrinsics" (the 3x3 camera matrix), "image_size" ([width, height])};
+    label HxW uint8 (128 good, 0 bad, 255 unlabeled)."""
 
     kind = "suction"
 
@@ -151,6 +154,9 @@ class SuctionImages(_ArcSplit):
         from . import arc2017
 
         inputs, labels = arc2017.suction_sample(self.root, self.names[i])
+        intr = inputs["intrinsics"]  # as arrays, so that default_collate batches it
+        inputs["intrinsics"] = np.asarray(intr.K, dtype=np.float64)
+        inputs["image_size"] = np.array([intr.width, intr.height], dtype=np.int64)
         return inputs, labels()
 
     def label(self, i: int) -> np.ndarray:
@@ -193,20 +199,23 @@ class RecognitionEpisodes(_Transformed):
 
     Item: `(inputs, answer_index)`: inputs {"query": HxWx3 uint8 RGB (the observed image), "candidate_ids":
     [obj ids], "candidates": per candidate, the list of its product images (HxWx3 uint8)} — what a recognition
-    method's `predict` receives; answer_index: the position of the query's object among the candidates.
+    method's `predict` receives; answer_index: the position of the query's object among the candidates. `split`:
+    any split of `episodes.json` (train, val, test). Batches collate where the episodes have the same
+    structure (a generated set: every candidate with the same number of product images of one size); the ARC set's
+    candidates have different numbers and sizes of product images, so there use batch_size=None or a collate_fn.
     `episodes[i]`: item i's entry of `episodes.json`."""
 
     def __init__(self, root: str | Path, split: str = "test", transform: Callable | None = None,
                  target_transform: Callable | None = None):
         from .episodes import read_episodes
 
-        if split not in ("val", "test"):
-            raise InputError(None, f"split must be val or test, got {split!r}")
         self.root, self.split = Path(root), split
         self.transform, self.target_transform = transform, target_transform
-        self.episodes = [e for e in read_episodes(self.root / "episodes.json") if e["split"] == split]
+        episodes = read_episodes(self.root / "episodes.json")
+        self.episodes = [e for e in episodes if e["split"] == split]
         if not self.episodes:
-            raise InputError(self.root / "episodes.json", f"no {split} episodes")
+            have = sorted({e["split"] for e in episodes})
+            raise InputError(self.root / "episodes.json", f"no {split} episodes (its splits: {', '.join(have)})")
 
     def __len__(self) -> int:
         return len(self.episodes)
@@ -219,3 +228,26 @@ class RecognitionEpisodes(_Transformed):
         cands = [[read(c)] if isinstance(c, str) else [read(x) for x in c] for c in e["candidate_images"]]
         return {"query": read(e["query_image"]), "candidate_ids": list(e["candidates"]),
                 "candidates": cands}, int(e["answer_index"])
+
+
+def to_tensors(inputs):
+    """A transform: the images of an item's inputs as float32 torch tensors, channels first: colour (HxWx3 uint8:
+    `color`, `bg_color`, `hha`, `query`, product images) as 3xHxW in [0, 1]; depth and height (`depth_m`,
+    `bg_depth_m`, `height_m`) as 1xHxW meters; other arrays (the camera matrix) as tensors of their own shape;
+    anything else as it is. `SegmentationFrames(root, transform=to_tensors)`."""
+    if isinstance(inputs, dict):
+        return {k: _map(v) if k in _MAPS else to_tensors(v) for k, v in inputs.items()}
+    if isinstance(inputs, list):
+        return [to_tensors(v) for v in inputs]
+    if isinstance(inputs, np.ndarray):
+        if inputs.ndim == 3 and inputs.shape[2] == 3 and inputs.dtype == np.uint8:
+            return torch.from_numpy(np.ascontiguousarray(inputs.transpose(2, 0, 1))).float() / 255.0
+        return torch.from_numpy(np.ascontiguousarray(inputs))
+    return inputs
+
+
+_MAPS = ("depth_m", "bg_depth_m", "height_m")
+
+
+def _map(a: np.ndarray):
+    return torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))[None]

@@ -61,5 +61,53 @@ def test_recognition_episodes(tmp_path):
         e["answer_index"]]
     assert inputs["query"].ndim == 3 and len(inputs["candidates"]) == len(e["candidates"])
     assert all(img.ndim == 3 for views in inputs["candidates"] for img in views)
-    with pytest.raises(InputError, match="val or test"):
-        RecognitionEpisodes(tmp_path / "p", "train")
+    with pytest.raises(InputError, match="no train episodes .its splits: test, val."):
+        RecognitionEpisodes(tmp_path / "p", "train")  # the converted ARC set has no train episodes
+
+
+def test_default_collate_batches_every_dataset_with_workers(tmp_path):
+    """DataLoader(batch_size=2) with default_collate, at 0 and 2 workers, the same batches, for the suction,
+    grasp and segmentation datasets (intrinsics as arrays), with the to-tensor transform."""
+    from shelftote import bop
+    from shelftote.catalog import Catalog
+    from shelftote.convert import write_models
+    from shelftote.torchdata import SegmentationFrames, to_tensors
+    from tests.helpers import tiny_scene
+
+    root = _suction_set(tmp_path / "s", n=5)
+    parallel_jaw_tree(tmp_path / "pj", n=5)
+    seg = tmp_path / "seg"
+    bop.write_scene(seg / "test" / "000000", tiny_scene(0))
+    bop.write_dataset_info(seg, "tiny", ["test"])
+    write_models(seg / "models", Catalog(), [8, 22, 29])
+    for ds in (SuctionImages(root, "train"), GraspHeightmaps(tmp_path / "pj", "train"), SegmentationFrames(seg),
+               SuctionImages(root, "train", transform=to_tensors)):
+        a, b = _batches(ds, 0), _batches(ds, 2)
+        assert a and len(a) == len(b)
+        for x, y in zip(a, b):
+            xi, yi = x[0], y[0]
+            for k, v in xi.items():
+                assert (torch.equal(v, yi[k]) if isinstance(v, torch.Tensor) else v == yi[k]), k
+    inputs, _ = _batches(SuctionImages(root, "train", transform=to_tensors), 0)[0]
+    assert inputs["color"].shape == (2, 3, 480, 640) and inputs["color"].dtype == torch.float32
+    assert inputs["depth_m"].shape == (2, 1, 480, 640) and inputs["intrinsics"].shape == (2, 3, 3)
+
+
+def test_an_empty_split_names_the_split(tmp_path):
+    root = _suction_set(tmp_path / "s", n=5)
+    (root / "test-split.txt").write_text("")
+    with pytest.raises(InputError, match="test split of this suction set is empty"):
+        SuctionImages(root, "test")
+
+
+def test_a_small_affordance_run_still_gets_a_test_split(tmp_path, monkeypatch):
+    pytest.importorskip("sapien")
+    from generators import affordance_gen, executor
+
+    monkeypatch.setattr(executor, "files_done", lambda out, i: True)
+    for n, test in ((3, ["000002"]), (5, ["000004"]), (10, ["000004", "000009"]), (1, [])):
+        affordance_gen.write_splits(tmp_path / str(n), n)
+        for sub in ("suction", "parallel-jaw"):
+            got = (tmp_path / str(n) / sub / "test-split.txt").read_text().split()
+            train = (tmp_path / str(n) / sub / "train-split.txt").read_text().split()
+            assert got == test and len(train) == n - len(test), (n, sub, got)

@@ -116,7 +116,7 @@ class PushGraspEnv(Tabletop, _Env):
     """See the module doc. `reset(seed, options={"case": path} | {"n_objects": N} | {"objects": [{"mesh", "pose",
     "color"}]})`, `step((primitive, rotation, y, x))`."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
     Config = PushGraspConfig
     workspace = vpg.WORKSPACE_M
     pixel_m = vpg.PIXEL_M
@@ -124,8 +124,11 @@ class PushGraspEnv(Tabletop, _Env):
     table_half = TABLE_HALF_M
     collision_cache = "vpg-collision"
 
-    def __init__(self, config: PushGraspConfig | None = None, blocks_dir: str | Path | None = None):
+    def __init__(self, config: PushGraspConfig | None = None, blocks_dir: str | Path | None = None,
+                 render_mode: str | None = None):
         self.cfg = config or PushGraspConfig()
+        self.render_mode = self._check_render_mode(render_mode)
+        self.rng = None
         self.blocks_dir = Path(blocks_dir) if blocks_dir else vpg.data_dir() / "blocks"
         self._meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.scene = None
@@ -168,7 +171,7 @@ class PushGraspEnv(Tabletop, _Env):
         if gymnasium is not None:
             super().reset(seed=seed)
         options = options or {}
-        self.rng = np.random.default_rng(seed)
+        self.rng = self._reset_rng(seed)
         self._build()
         self.objects, self.kinds, self.placed = [], [], []
         self.redrops = 0

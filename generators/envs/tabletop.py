@@ -125,6 +125,28 @@ class Tabletop:
     def heightmap_spec(self):
         return heightmap_spec(self.workspace, self.pixel_m)
 
+    @classmethod
+    def _check_render_mode(cls, render_mode: str | None) -> str | None:
+        if render_mode is not None and render_mode not in cls.metadata["render_modes"]:
+            from shelftote.errors import InputError
+
+            raise InputError(None, f"render_mode must be one of {cls.metadata['render_modes']} or None, "
+                                   f"got {render_mode!r}")
+        return render_mode
+
+    def _reset_rng(self, seed: int | None) -> np.random.Generator:
+        """The episode's random state, as Gymnasium's reset defines it: a seed starts it afresh; without one the
+        environment goes on from where its last seeded state left off (a fresh one the first time)."""
+        if seed is not None or getattr(self, "rng", None) is None:
+            return np.random.default_rng(seed)
+        return self.rng
+
+    def render(self):
+        """With render_mode "rgb_array": the camera's last color image (HxWx3 uint8), before the heightmap."""
+        if self.render_mode != "rgb_array":
+            return None
+        return None if getattr(self, "_camera_rgb", None) is None else self._camera_rgb.copy()
+
     def _observe(self) -> dict:
         from shelftote.heightmap import heightmap
 
@@ -133,6 +155,7 @@ class Tabletop:
         self.scene.update_render()
         self.camera.take_picture()
         pic = convert_pictures(fetch_pictures(self.camera))
+        self._camera_rgb = pic["color"]
         depth = pic["depth"]
         if self.cfg.sensor:
             from generators.sensor import SensorConfig, apply_depth_model

@@ -95,7 +95,7 @@ class TossEnv(Tabletop, _Env):
     """See the module doc. `reset(seed, options={"objects": SET, "boxes": "train"|"unseen", "n_copies": 12})`,
     `step((rotation, y, x, release_speed))`."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
     Config = TossConfig
     workspace = T.WORKSPACE_M
     pixel_m = T.PIXEL_M
@@ -103,8 +103,10 @@ class TossEnv(Tabletop, _Env):
     table_half = (0.48, 0.38, 0.15)
     collision_cache = "toss-collision"
 
-    def __init__(self, config: TossConfig | None = None):
+    def __init__(self, config: TossConfig | None = None, render_mode: str | None = None):
         self.cfg = config or TossConfig()
+        self.render_mode = self._check_render_mode(render_mode)
+        self.rng = None
         self._check(self.cfg.objects, self.cfg.boxes, self.cfg.release)
         self.scene = None
         self.objects: list = []
@@ -115,7 +117,9 @@ class TossEnv(Tabletop, _Env):
 
             H, W = T.HEIGHTMAP_SHAPE
             self.observation_space = spaces.Dict({"color": spaces.Box(0, 255, (H, W, 3), np.uint8),
-                                                  "depth": spaces.Box(0.0, 0.3, (H, W), np.float32)})
+                                                  "depth": spaces.Box(0.0, 0.3, (H, W), np.float32),
+                                                  "target_box": spaces.Discrete(len(T.BOXES["train"])),
+                                                  "target": spaces.Box(-5.0, 5.0, (3,), np.float64)})
             self.action_space = spaces.Box(np.array([0, 0, 0, 0], np.float32), np.array([15, H - 1, W - 1, 10], np.float32))
 
     @staticmethod
@@ -222,7 +226,7 @@ class TossEnv(Tabletop, _Env):
         self._check(self.cfg_objects, self.cfg_boxes)
         if self.n_copies < 1:
             raise InputError(None, f"n_copies must be at least 1, got {self.n_copies}")
-        self.rng = np.random.default_rng(seed)
+        self.rng = self._reset_rng(seed)
         self.objects, self.kinds = [], []
         self._build()
         self._fill()
@@ -360,7 +364,7 @@ class TossEnv(Tabletop, _Env):
             out = self.swing(e, name, rel, speed)
         out["grasp_point"] = np.linalg.inv(rel)[:3, 3].tolist()  # the grasp point in the object's frame
         v = out.get("release_velocity")
-        out["actual_release_speed"] = float(np.linalg.norm(v)) if v is not None else float("nan")
+        out["actual_release_speed"] = float(np.linalg.norm(v)) if v is not None else None  # None: never let go
         return out
 
     def ideal_grasp(self, k: int | None = None, along_m: float = 0.0) -> tuple[int, int, int]:
@@ -412,7 +416,7 @@ class TossEnv(Tabletop, _Env):
         info = {"grasp_success": bool(success), "object": "", "target_box": self.target_box, "target": target.tolist(),
                 "descent_stopped_on": self.gripper().stopped_on,
                 "landed_box": -1, "grasp_point": None,
-                "release_speed": float("nan"), "ballistic_speed": T.ballistic_speed(T.release_point(target), target),
+                "release_speed": None, "ballistic_speed": T.ballistic_speed(T.release_point(target), target),
                 "landing": None, "rest": None, "refilled": False}
         if success and k is not None:
             info["object"] = self.kinds[k][0]
