@@ -2,7 +2,8 @@
 
 Each item (an estimate, or a scene-object pair) carries its scene's venue, environment and clutter (number of
 objects), its object's occlusion (fraction, averaged over views; None = unknown) and flags. As in `getError.m`:
-clutter 1-3 / 4-5 / 6+; occlusion < 5 % / 5-30 % / >= 30 %. `warehouse` includes the competition scenes, which
+clutter 1-3 / 4-5 / 6+; occlusion < 5 % / 5-30 % / >= 30 %, where an unknown occlusion (the original's nanmean
+over views that are all NaN) lands in the >= 30 % column, as the original's if / elseif / else does. `warehouse` includes the competition scenes, which
 were recorded in the warehouse (the original's "not office" branch); synthetic scenes belong to neither.
 """
 
@@ -30,7 +31,7 @@ def masks(venue, environment, clutter, occlusion, deformable, no_depth, thin) ->
         "clutter_6": clutter >= 6,
         "occl_lt5": occ < 0.05,
         "occl_5_30": (occ >= 0.05) & (occ < 0.30),
-        "occl_gt30": occ >= 0.30,
+        "occl_gt30": ~(occ < 0.30),  # as getError.m's else branch: an unknown occlusion (NaN) falls through here
         "deformable": np.asarray(deformable, bool),
         "no_depth": np.asarray(no_depth, bool),
         "thin": np.asarray(thin, bool),

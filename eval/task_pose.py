@@ -153,15 +153,20 @@ def run_pose_method(ds: Dataset, split: str, method) -> PoseRows:
 
 
 def check_predictions_against(ds: Dataset, split: str, est: PoseRows, path) -> None:
-    """Predictions for scenes the split does not hold, or objects not in the models, are errors (as in
-    `shelftote score`)."""
+    """Predictions for scenes the split does not hold, or of objects that are neither in the models nor in the
+    APC 2016 catalogue, are errors (as in `shelftote score`). A catalogue object the dataset has no model of (a
+    partial dataset: a prediction of an object none of its scenes holds) is kept: as `getError.m` skips a
+    prediction without a label, it is counted in `n_no_gt` and scored nowhere."""
+    from shelftote.constants import N_OBJECTS
+
     scenes = set(ds.scene_ids(split))
     for i in range(len(est)):
         if int(est.scene_id[i]) not in scenes:
             raise InputError(path, f"scene {int(est.scene_id[i])} is not in split {split!r} of {ds.root}",
                              row=int(est.row[i]))
-        if ds.models_info and int(est.obj_id[i]) not in ds.models_info:
-            raise InputError(path, f"unknown object id {int(est.obj_id[i])} (not in models_info.json)",
+        oid = int(est.obj_id[i])
+        if ds.models_info and oid not in ds.models_info and not 1 <= oid <= N_OBJECTS:
+            raise InputError(path, f"unknown object id {oid} (not in models_info.json nor the APC 2016 catalogue)",
                              row=int(est.row[i]))
 
 
@@ -304,13 +309,16 @@ def _mean_scene_time(est: PoseRows) -> float | None:
 # --- score files --------------------------------------------------------------------------------------------
 
 def _check_known(path, est: PoseRows, gt: PoseRows, models_info: dict, lenient: bool, problems: list):
-    """Unknown objects (not in models_info) and scenes (not in GT) are errors (or skipped when lenient)."""
+    """Unknown objects (neither in models_info nor in the APC 2016 catalogue) and scenes (not in GT) are errors
+    (or skipped when lenient); a catalogue object without a model is kept (no label: `n_no_gt`, as getError.m)."""
+    from shelftote.constants import N_OBJECTS
+
     scenes = set(gt.scene_id.tolist())
     keep = np.ones(len(est), bool)
     for i in range(len(est)):
         msg = None
-        if int(est.obj_id[i]) not in models_info:
-            msg = f"unknown object id {int(est.obj_id[i])} (not in models_info.json)"
+        if int(est.obj_id[i]) not in models_info and not 1 <= int(est.obj_id[i]) <= N_OBJECTS:
+            msg = f"unknown object id {int(est.obj_id[i])} (not in models_info.json nor the APC 2016 catalogue)"
         elif int(est.scene_id[i]) not in scenes:
             msg = f"unknown scene id {int(est.scene_id[i])} (not in the ground truth)"
         if msg:

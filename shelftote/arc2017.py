@@ -85,9 +85,9 @@ def read_capture(capture_dir: str | Path) -> tuple[list[dict], np.ndarray]:
         intr = read_intrinsics(d / f"camera-{k}.intrinsics.txt", shape[1], shape[0])
         views.append({
             "color": color,
-            "depth_m": images.read_depth_deci_mm(d / f"input-{k}.depth.png", shape),
+            "depth_m": images.read_depth_deci_mm(d / f"input-{k}.depth.png", shape, np.float64),  # as MATLAB
             "bg_color": images.read_color(d / f"background-{k}.color.png", shape),
-            "bg_depth_m": images.read_depth_deci_mm(d / f"background-{k}.depth.png", shape),
+            "bg_depth_m": images.read_depth_deci_mm(d / f"background-{k}.depth.png", shape, np.float64),
             "intrinsics": intr,
             "cam_to_world": read_pose(d / f"camera-{k}.pose.txt"),
         })

@@ -49,7 +49,8 @@ def _cmd_convert(a) -> int:
             print(f"note: labels.mat names {len(r['label_scenes_not_found'])} scenes that were not converted, e.g. "
                   f"{r['label_scenes_not_found'][0]!r}", file=sys.stderr)
     elif a.format == "arc2017-image-matching":
-        r = convert.convert_arc2017_image_matching(a.src, a.dest, val_fraction=a.val_fraction, overwrite=a.overwrite)
+        r = convert.convert_arc2017_image_matching(a.src, a.dest, val_fraction=a.val_fraction, overwrite=a.overwrite,
+                                                   train_products_as_candidates=a.with_train_products)
         print(f"converted {r['classes']} classes ({r['known']} known, {r['novel']} novel), {r['train_images']} "
               f"training images, {r['episodes']} episodes ({r['val']} val, {r['test']} test) -> {r['dest']}")
     else:
@@ -220,6 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--val-fraction", type=argtypes.share, default=0.2,
                    help="arc2017-image-matching: share of the test images that become validation episodes, where "
                         "the known-vs-novel threshold is chosen (0: none, as the original)")
+    s.add_argument("--with-train-products", action="store_true",
+                   help="arc2017-image-matching: show known candidates' training product images too (the original's "
+                        "evaluateModel.m shows the test product images only)")
     s.add_argument("--overwrite", action="store_true")
     s.set_defaults(fn=_cmd_convert)
 

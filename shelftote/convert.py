@@ -303,7 +303,7 @@ def convert_apc2016_predictions(mat: str | Path, out_csv: str | Path, dataset: s
 
 
 def convert_arc2017_image_matching(src: str | Path, dest: str | Path, *, val_fraction: float = 0.2,
-                                   overwrite: bool = False) -> dict:
+                                   overwrite: bool = False, train_products_as_candidates: bool = False) -> dict:
     """The ARC 2017 image-matching set (the `data/` folder of `image-matching-dataset.zip`, or the folder
     holding it) -> the products layout that `shelftote eval --task recognition` and `shelftote train
     recognition` read: `observed/ID-CLASS/*.png`, `products/ID-CLASS/*`, `objects.json`, `episodes.json`.
@@ -313,7 +313,9 @@ def convert_arc2017_image_matching(src: str | Path, dest: str | Path, *, val_fra
     and of `train-imgs/` (a training class whose lower-case name is a test class's is that class; the others get
     ids T+1...); a test class is known when it is a training class. Each test image is a 1-vs-N episode whose
     candidates are its row of `test-other-objects-list.txt` (20 objects in the original) and whose candidates'
-    images are their product images (`test-product-imgs.txt`, and `train-product-imgs.txt` for known classes).
+    images are their product images as `evaluateModel.m` shows them: those of `test-product-imgs.txt` (with
+    `train_products_as_candidates` also those of `train-product-imgs.txt` for known classes, our option; the
+    training product images are copied into products/ either way, for `shelftote train recognition`).
     Observed images (train and test) are cropped to x 120-520, y 30-430, as the original's loaders crop them.
 
     The original has no validation split: it chose its known-vs-novel threshold on the test images themselves
@@ -362,10 +364,10 @@ def convert_arc2017_image_matching(src: str | Path, dest: str | Path, *, val_fra
 
     test_ids = list(range(1, T + 1))
     tests = paired("test-imgs.txt", "test-labels.txt", test_ids)
-    products = paired("test-product-imgs.txt", "test-product-labels.txt", test_ids)
+    products = [(*p, "test") for p in paired("test-product-imgs.txt", "test-product-labels.txt", test_ids)]
     trains = paired("train-imgs.txt", "train-labels.txt", train_ids)
-    if (data / "train-product-imgs.txt").is_file():
-        products += paired("train-product-imgs.txt", "train-product-labels.txt", train_ids)
+    if (data / "train-product-imgs.txt").is_file():  # for training; candidates only with train_products_as_candidates
+        products += [(*p, "train") for p in paired("train-product-imgs.txt", "train-product-labels.txt", train_ids)]
     cands = arc2017.read_candidate_rows(data / "test-other-objects-list.txt", T)
     if len(cands) != len(tests):
         raise InputError(data / "test-other-objects-list.txt", f"has {len(cands)} rows for {len(tests)} test images")
@@ -378,9 +380,11 @@ def convert_arc2017_image_matching(src: str | Path, dest: str | Path, *, val_fra
         return f"{oid:03d}-{names[oid]}"
 
     with atomic_dir(dest, overwrite=overwrite) as tmp:
-        product_images: dict[int, list[str]] = {}
+        product_images: dict[int, list[str]] = {}  # every product image, by object (training reads them all)
+        candidate_images: dict[int, list[str]] = {}  # those an episode shows (the original: the test list's)
         seen = set()
-        for path, oid, _ in track(products, total=len(products), description="product images", unit="images"):
+        for path, oid, _, source in track(products, total=len(products), description="product images",
+                                          unit="images"):
             if path.resolve() in seen:
                 continue
             seen.add(path.resolve())
@@ -388,8 +392,10 @@ def convert_arc2017_image_matching(src: str | Path, dest: str | Path, *, val_fra
             (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(path, tmp / rel)
             product_images.setdefault(oid, []).append(rel)
+            if source == "test" or train_products_as_candidates:
+                candidate_images.setdefault(oid, []).append(rel)
         for row, c in enumerate(cands, start=1):
-            lacking = [i for i in c if i not in product_images]
+            lacking = [i for i in c if i not in candidate_images]
             if lacking:
                 raise InputError(data / "test-other-objects-list.txt", f"candidate {lacking[0]} "
                                  f"({names[lacking[0]]}) has no product image", row=row)
@@ -417,7 +423,7 @@ def convert_arc2017_image_matching(src: str | Path, dest: str | Path, *, val_fra
             split_files[split].append(rel)
             episodes.append({"id": k, "split": split, "query_image": rel, "query_object": oid,
                              "query_known": oid in known, "candidates": c,
-                             "candidate_images": [product_images[i] for i in c], "answer_index": c.index(oid)})
+                             "candidate_images": [candidate_images[i] for i in c], "answer_index": c.index(oid)})
         with atomic_file(tmp / "objects.json") as f:
             json.dump({"known": known, "novel": novel, "observed": split_files,
                        "product_images": {str(k): v for k, v in sorted(product_images.items())},

@@ -212,8 +212,11 @@ def encode_apc2016_depth(depth_m: np.ndarray) -> np.ndarray:
     return (((d >> 13) | (d << 3)) & 0xFFFF).astype(np.uint16)
 
 
-def decode_deci_mm(raw: np.ndarray) -> np.ndarray:
-    """ARC 2017 depth PNG (plain uint16 deci-millimetres) -> float32 meters."""
+def decode_deci_mm(raw: np.ndarray, dtype=np.float32) -> np.ndarray:
+    """ARC 2017 depth PNG (plain uint16 deci-millimetres) -> meters, float32 by default; float64 where the
+    original decoded in double (`getHeightmap.m`'s `double(imread(...)) / 10000`)."""
+    if np.dtype(dtype) == np.float64:
+        return raw.astype(np.float64) / 10000.0
     return (raw.astype(np.float32) / 10000.0).astype(np.float32)
 
 
@@ -233,8 +236,8 @@ def read_deci_mm_apc2016(path: str | Path, shape=None) -> np.ndarray:
     return unshift_apc2016_depth(read_uint16(path, shape))
 
 
-def read_depth_deci_mm(path: str | Path, shape=None) -> np.ndarray:
-    return decode_deci_mm(read_uint16(path, shape))
+def read_depth_deci_mm(path: str | Path, shape=None, dtype=np.float32) -> np.ndarray:
+    return decode_deci_mm(read_uint16(path, shape), dtype)
 
 
 def read_affordance_label(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndarray:

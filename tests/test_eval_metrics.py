@@ -207,3 +207,12 @@ def test_suction_clipping_as_evaluate_m():
     assert smooth_suction(p)[20, 20] > smooth_suction(r)[20, 20]  # kept, not clipped to 0.9999
     assert smooth_suction(q)[20, 20] == pytest.approx(smooth_suction(r)[20, 20])
     assert smooth_suction(-p).min() == 0
+
+
+def test_an_unknown_occlusion_lands_in_the_last_column_as_getError_does():
+    from eval.breakdowns import masks
+
+    m = masks(["office"] * 4, ["shelf"] * 4, [2] * 4, [0.01, 0.1, 0.5, None], [False] * 4, [False] * 4, [False] * 4)
+    assert m["occl_lt5"].tolist() == [True, False, False, False]
+    assert m["occl_5_30"].tolist() == [False, True, False, False]
+    assert m["occl_gt30"].tolist() == [False, False, True, True]  # NaN: the else branch

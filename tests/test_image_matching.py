@@ -109,3 +109,18 @@ def test_bad_list_files(matching, tmp_path, edit, message):
     p = shelftote_cli("convert", "arc2017-image-matching", tree, tmp_path / "out")
     assert p.returncode == 2 and message in p.stderr and name in p.stderr, p.stderr
     assert p.stderr.count("\n") == 1 and not (tmp_path / "out").exists()
+
+
+def test_candidates_show_the_test_product_images_as_evaluateModel_does(tmp_path):
+    """The fixture gives every test class 2 test product images and each known class one training product image:
+    by default every candidate shows its 2 (the original's protocol); the option adds the known ones' third."""
+    root = tmp_path / "image-matching"
+    matching_tree(root)
+    convert_arc2017_image_matching(root, tmp_path / "p")
+    convert_arc2017_image_matching(root, tmp_path / "q", train_products_as_candidates=True)
+    for dest, known_views in (("p", 2), ("q", 3)):
+        eps = json.loads((tmp_path / dest / "episodes.json").read_text())["episodes"]
+        for e in eps:
+            for c, v in zip(e["candidates"], e["candidate_images"]):
+                assert len(v) == 2 or (dest == "q" and len(v) == known_views), (dest, c, v)
+        assert any(len(v) == known_views for e in eps for v in e["candidate_images"])

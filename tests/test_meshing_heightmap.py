@@ -166,3 +166,14 @@ def test_default_rule_is_getheightmap_m_exactly():
     assert np.array_equal(h, want_h.astype(np.float32))
     c2, h2 = heightmap(views, HeightmapSpec.arc2017(bin_pos), rule="highest")
     assert ((h2 > 0) != (h > 0)).sum() > 100 and (c2 != color).any()
+
+
+def test_capture_depth_is_decoded_in_double_as_getHeightmap_does():
+    from shelftote import arc2017, images
+    from tests.conftest import shared_path
+
+    d = shared_path("arc2017", "parallel-jaw-demo")
+    views, _ = arc2017.read_capture(d)
+    raw = images.read_uint16(d / "input-0.depth.png")
+    assert views[0]["depth_m"].dtype == np.float64
+    assert np.array_equal(views[0]["depth_m"], raw.astype(np.float64) / 10000.0)
