@@ -112,7 +112,18 @@ def weights_used(method) -> list[str]:
     return sorted(str(p.resolve()) for p in paths if p.is_file())
 
 
+def _threads() -> int:
+    """The CPU threads the numbers were computed with (torch's, where a method used torch)."""
+    import os
+
+    torch = sys.modules.get("torch")
+    return int(torch.get_num_threads()) if torch is not None else int(os.environ.get("OMP_NUM_THREADS") or
+                                                                       os.cpu_count() or 1)
+
+
 def _evaluate_into(task, a, method, out):
+    from shelftote.hashing import file_sha256, tree_sha256
+
     from . import report, tasks
     from .api import Result
 
@@ -134,6 +145,12 @@ def _evaluate_into(task, a, method, out):
     weights = weights_used(method) if method is not None else []
     if weights:
         meta["weights"] = weights
+        meta["weights_sha256"] = {w: file_sha256(w) for w in weights}
+    if not simulated:  # what the numbers were measured on: every file of the dataset, images included
+        content = tree_sha256(a.dataset)
+        meta["dataset_content_sha256"] = content["sha256"]
+        meta["dataset_files"], meta["dataset_bytes"] = content["files"], content["bytes"]
+    meta["threads"] = _threads()
     meta["versions"] = tasks.versions()
     if out:
         report.write_json(out / "results.json", {"result": result, "config": meta})

@@ -20,7 +20,7 @@ def _same(cli_out, api_out):
 
     def norm(v):
         if isinstance(v, dict):
-            return {k: norm(x) for k, x in v.items() if not ("wall_s" in k or "time_s" in k)}
+            return {k: norm(x) for k, x in v.items() if not ("wall_s" in k or "time_s" in k or k == "threads")}
         if isinstance(v, list):
             return [norm(x) for x in v]
         return "nan" if isinstance(v, float) and math.isnan(v) else v
