@@ -74,9 +74,22 @@ def env_version(manifest: dict) -> int:
     return manifest.get("environment", {}).get("version", 1)
 
 
-def trained_label(method: str, version: int, current: int) -> str:
-    """A table row's name: the method, and the environment version it was trained in where that is not `current`."""
-    return method if version == current else f"{method} (trained in environment version {version})"
+def trained_label(method: str, version: int, current: int, note: str = "") -> str:
+    """A table row's name: the method, the environment version it was trained in where that is not `current`,
+    and `note` (how its networks differ from the current definition, e.g. their input resolution)."""
+    parts = ([f"trained in environment version {version}"] if version != current else []) + ([note] if note else [])
+    return method if not parts else f"{method} ({'; '.join(parts)})"
+
+
+def resolution_note(manifest: dict) -> str:
+    """'' for a policy at the originals' resolution; else what it saw (configurations written before the
+    resolution fields existed were trained at the old one, as `baselines.training.config_from` reads them)."""
+    cfg = manifest.get("config", {})
+    if "learning" in cfg and cfg.get("frame_scale", 2) != 1:  # a push-grasp policy
+        return "heightmap 2x downscaled"
+    if "throw" in cfg and cfg.get("cell_mm", 40) != 20:  # a throwing policy
+        return f"{cfg.get('cell_mm', 40)} mm cells"
+    return ""
 
 
 def standard_errors(p: float, n: int, q: float, m: int) -> str:

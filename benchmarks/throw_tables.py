@@ -13,7 +13,8 @@ import os
 import sys
 from pathlib import Path
 
-from evaluations import cached_eval, env_version as version_of, fmt, standard_errors, trained_label
+from evaluations import (cached_eval, env_version as version_of, fmt, resolution_note, standard_errors,
+                         trained_label)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,7 +41,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     from generators.envs.toss import ENV_VERSION
 
-    trained, curves, unfinished, env_version = {}, {}, {}, {}
+    trained, curves, unfinished, env_version, notes = {}, {}, {}, {}, {}
     for m in tossing.POLICIES:
         folder = default_checkpoint(m).parent
         rows = read_log_csv(folder / "training.csv") if (folder / "training.csv").is_file() else []
@@ -50,6 +51,7 @@ def main() -> None:
         manifest = json.loads((folder / "manifest.json").read_text())
         trained[m] = manifest["steps"]
         env_version[m] = version_of(manifest)
+        notes[m] = resolution_note(manifest)
         if rows:  # a shipped reference model comes without its training log
             curves[m] = training_curves([{k: r[k] == "1" for k in ("grasp_success", "throw_success")} for r in rows])
     (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
@@ -68,7 +70,7 @@ def main() -> None:
     names = {m: cls.thesis or m for m, cls in tossing.POLICIES.items()}
 
     def label(m: str) -> str:
-        return trained_label(m, env_version[m], ENV_VERSION)
+        return trained_label(m, env_version[m], ENV_VERSION, notes[m])
 
     def table(key, thesis):
         lines = ["| method | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
