@@ -165,6 +165,10 @@ def bop_targets(views: list[BopView], visib_min: float = 0.1) -> dict[tuple[int,
     return out
 
 
+PROBE = 256  # points of a model whose errors bound each symmetry's maximum from below (_PoseCache._min_max)
+CHUNK = 8  # symmetries whose exact maxima are computed together
+
+
 class _PoseCache:
     """Per object: model points (mm), their KD-tree and their images under every symmetry (S x N x 3), so that
     a pair's ADD-S is one tree query and its MSSD / MSPD one broadcast, with the values of the reference
@@ -178,6 +182,8 @@ class _PoseCache:
         Rs = np.stack([s["R"] for s in syms])
         ts = np.stack([np.asarray(s["t"]).reshape(3) for s in syms])
         self.sym_pts = np.einsum("sij,nj->sni", Rs, pts) + ts[:, None, :]
+        far = np.argsort(-np.linalg.norm(pts - pts.mean(axis=0), axis=1), kind="stable")[:PROBE // 2]
+        self.probe = np.unique(np.concatenate([far, np.linspace(0, len(pts) - 1, PROBE // 2).astype(np.int64)]))
 
     def add(self, Re, te_, Rg, tg) -> float:
         return float(np.linalg.norm((self.pts @ Re.T + te_) - (self.pts @ Rg.T + tg), axis=1).mean())
@@ -188,14 +194,43 @@ class _PoseCache:
 
     def mssd(self, Re, te_, Rg, tg) -> float:
         e_in_gt = ((self.pts @ Re.T + te_) - tg) @ Rg  # ||R_g^T (e - t_g) - S x||
-        return float(np.sqrt(((e_in_gt[None] - self.sym_pts) ** 2).sum(axis=2)).max(axis=1).min())
+
+        def dist(syms, idx):
+            return np.sqrt(((e_in_gt[idx][None] - self.sym_pts[syms][:, idx]) ** 2).sum(axis=2))
+
+        return self._min_max(dist)
 
     def mspd(self, Re, te_, Rg, tg, K) -> float:
         pe_ = (self.pts @ Re.T + te_) @ K.T
         pe_ = pe_[:, :2] / pe_[:, 2:3]
-        pg = (self.sym_pts @ Rg.T + tg) @ K.T
-        pg = pg[..., :2] / pg[..., 2:3]
-        return float(np.sqrt(((pe_[None] - pg) ** 2).sum(axis=2)).max(axis=1).min())
+
+        def dist(syms, idx):
+            pg = (self.sym_pts[syms][:, idx] @ Rg.T + tg) @ K.T
+            pg = pg[..., :2] / pg[..., 2:3]
+            return np.sqrt(((pe_[idx][None] - pg) ** 2).sum(axis=2))
+
+        return self._min_max(dist)
+
+    def _min_max(self, dist) -> float:
+        """min over symmetries s of max over points x of dist(s, x), exactly as the whole S x N array gives it,
+        without computing every row: each row's max over a probe of points (the farthest from the centroid,
+        where the maximum is usually attained, and every k-th) is a lower bound of its max; rows are taken in
+        the order of their bounds, whole, in chunks, until the next bound is no lower than the best whole row;
+        the rows left have a max at least their bound, so none is lower. Each row's values are computed by the
+        same arithmetic as the whole array's, so the minimum is the same float."""
+        S, N = self.sym_pts.shape[:2]
+        every = np.arange(N)
+        if S <= CHUNK or N <= 2 * PROBE:  # few symmetries or points: the whole array is cheaper
+            return float(dist(np.arange(S), every).max(axis=1).min())
+        bound = dist(np.arange(S), self.probe).max(axis=1)
+        order = np.argsort(bound, kind="stable")
+        best = np.inf
+        for k in range(0, S, CHUNK):
+            rows = order[k:k + CHUNK]
+            if bound[rows[0]] >= best:
+                break
+            best = min(best, float(dist(rows, every).max(axis=1).min()))
+        return best
 
 
 ERROR_KINDS = ("vsd", "mssd", "mspd", "add", "adi")

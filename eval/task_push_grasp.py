@@ -52,6 +52,16 @@ def case_objects(cases: str) -> dict[str, int]:
     raise InputError(None, f"--cases must be one of {', '.join(CASE_SETS)}, got {cases!r}")
 
 
+def vpg_data(folder: Path) -> Path:
+    """The folder holding blocks/ and test-cases/: `folder`, or the `raw/` inside a `shelftote download vpg2018`
+    destination."""
+    for d in (folder, folder / "raw"):
+        if (d / "blocks").is_dir() and (d / "test-cases").is_dir():
+            return d
+    raise InputError(folder, "holds no vpg2018 data (blocks/ and test-cases/, here or in raw/): run `shelftote "
+                             "download vpg2018` and pass its folder")
+
+
 def case_list(cases: str, data: Path | None) -> list[dict]:
     if cases == "challenging":
         out = []
@@ -275,10 +285,11 @@ class PushGraspTask:
             if not callable(getattr(method, attr, None)):
                 raise InputError(None, f"method {method.name!r} has no {attr}(); a push-grasp method has reset(case), "
                                        "act(obs) and observe(transition)")
-        data = Path(args.dataset)
+        data = vpg_data(Path(args.dataset))
         runs = args.runs or DEFAULT_RUNS[cases]
         if runs < 1:
             raise InputError(None, f"--runs must be at least 1, got {runs}")
+        case_files = case_list(cases, data)  # read first: a bad case file stops before anything is written
         env = environments.make("PushGrasp-v0", blocks_dir=data / "blocks")
         pictures: dict = {}
         journal = None
@@ -288,8 +299,14 @@ class PushGraspTask:
             journal = open_journal(out, {"method": method.name, "weights": protocol.optional(method, "fingerprint")(),
                                          "cases": cases, "seed": args.seed, "max_actions": args.max_actions,
                                          "environment": env.cfg.to_json()})
-        rows = run_method(method, case_list(cases, data), runs, args.seed, args.max_actions, env, pictures,
-                          journal=journal)
+        try:
+            rows = run_method(method, case_files, runs, args.seed, args.max_actions, env, pictures, journal=journal)
+        except BaseException:
+            if journal is not None and not any(journal.glob("*.csv")):  # nothing finished to resume from
+                import shutil
+
+                shutil.rmtree(journal, ignore_errors=True)
+            raise
         env.close()
         self._pictures = {k: heightmap_picture(v["color"], v["depth"]) for k, v in pictures.items()}
         if out:

@@ -216,3 +216,35 @@ def test_an_unknown_occlusion_lands_in_the_last_column_as_getError_does():
     assert m["occl_lt5"].tolist() == [True, False, False, False]
     assert m["occl_5_30"].tolist() == [False, True, False, False]
     assert m["occl_gt30"].tolist() == [False, False, True, True]  # NaN: the else branch
+
+
+@pytest.mark.parametrize("model", ["ellipsoid", "ring"])  # a ring: every symmetry ties
+def test_pruned_symmetry_search_equals_the_whole_array_to_the_bit(model):
+    """MSSD and MSPD by _PoseCache (symmetries pruned by lower bounds) are the same floats as the min over the
+    whole S x N array of distances, on dense models with continuous and discrete symmetries, near and far."""
+    from eval.pose_scoring import _PoseCache
+
+    rng = np.random.default_rng(5)
+    if model == "ring":
+        a = rng.uniform(0, 2 * np.pi, 6000)
+        pts = np.stack([60 * np.cos(a), 60 * np.sin(a), rng.normal(0, 1, 6000)], 1)
+    else:
+        pts = rng.normal(0, 40, (6000, 3)) * [1, 0.5, 2]
+    K = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])
+    for info in ({"diameter": 200.0, "symmetries_continuous": [{"axis": [0, 0, 1], "offset": [0, 0, 0]}]},
+                 {"diameter": 200.0, "symmetries_discrete": [np.diag([1, -1, -1, 1.0]).ravel().tolist()]}):
+        syms = pose.symmetry_transformations(info)
+        c = _PoseCache(pts, syms)
+        for near in (True, False):
+            Rg = Rotation.random(random_state=rng.integers(1 << 30)).as_matrix()
+            Re = (Rotation.from_rotvec(rng.normal(0, 0.05, 3)).as_matrix() @ Rg if near else
+                  Rotation.random(random_state=rng.integers(1 << 30)).as_matrix())
+            te_, tg = rng.normal(0, 3, 3) + [0, 0, 800], np.array([0.0, 0, 800])
+            e_in_gt = ((pts @ Re.T + te_) - tg) @ Rg
+            whole_mssd = float(np.sqrt(((e_in_gt[None] - c.sym_pts) ** 2).sum(axis=2)).max(axis=1).min())
+            pe_ = (pts @ Re.T + te_) @ K.T
+            pe_ = pe_[:, :2] / pe_[:, 2:3]
+            pg = (c.sym_pts @ Rg.T + tg) @ K.T
+            pg = pg[..., :2] / pg[..., 2:3]
+            whole_mspd = float(np.sqrt(((pe_[None] - pg) ** 2).sum(axis=2)).max(axis=1).min())
+            assert c.mssd(Re, te_, Rg, tg) == whole_mssd and c.mspd(Re, te_, Rg, tg, K) == whole_mspd

@@ -370,3 +370,19 @@ def test_a_scene_mid_save_is_refused_by_its_readers(tmp_path, capsys):
     rc, _, err = run(["info", ds], capsys)
     assert rc == 0 and not j.exists(), err
     assert json.loads((ds / "test" / "000000" / "scene_info.json").read_text())["saved"] is True
+
+
+def test_push_grasp_takes_the_download_folder_and_leaves_nothing_when_it_fails(tmp_path, capsys):
+    dl = tmp_path / "vpg2018"
+    shutil.copytree(shared_path("vpg2018"), dl / "raw")
+    from eval.task_push_grasp import vpg_data
+
+    assert vpg_data(dl) == dl / "raw" and vpg_data(dl / "raw") == dl / "raw"
+    (tmp_path / "m.py").write_text("class Bad:\n    task = 'push-grasp'\n    def reset(self, c): pass\n"
+                                   "    def act(self, o): raise RuntimeError('no')\n    def observe(self, t): pass\n")
+    rc, _, err = run(["eval", "--task", "push-grasp", "--dataset", dl, "--method", tmp_path / "m.py", "--runs", 1,
+                      "--out", tmp_path / "o"], capsys)
+    assert rc == 2 and "act failed: RuntimeError: no" in one_line(err)
+    assert not (tmp_path / "o").exists()  # no runs.partial left behind, and the folder made for it removed
+    rc, _, err = run(["eval", "--task", "push-grasp", "--dataset", tmp_path, "--method", tmp_path / "m.py"], capsys)
+    assert rc == 2 and "holds no vpg2018 data" in one_line(err)
