@@ -252,7 +252,10 @@ def bop_errors(views: list[BopView], est: PoseRows, models: dict[int, np.ndarray
             by_target[key + (int(est.obj_id[i]),)].append(i)
     caches: dict[int, _PoseCache] = {}
     records = []
-    for (sid, im, oid), rows in sorted(by_target.items()):
+    from shelftote.progress import track
+
+    for (sid, im, oid), rows in track(sorted(by_target.items()), total=len(by_target), description="BOP errors",
+                                      unit="targets"):
         v = view_of[(sid, im)]
         top = sorted(rows, key=lambda r: -est.score[r])[: targets[(sid, im)][oid]]  # stable: file order on ties
         if oid not in caches:

@@ -289,6 +289,9 @@ def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True)
            "n_beyond_instances": int(pose_scoring.beyond_instances(gt, est).sum()),
            "mean_time_s_per_scene": _mean_scene_time(est)}
     if with_bop and (ds.root / "models").is_dir():
+        a = table.get("all", {})
+        print(f"apc16: rot {a.get('rot_acc', float('nan')):.1f} % / trans {a.get('trans_acc', float('nan')):.1f} % "
+              f"over {a.get('n_scored', 0)} estimates; the BOP 2019 protocol per view next", file=sys.stderr)
         pts, renderer, folder = _bop_models(ds)
         views = bop_views(ds, split, renderer)
         view_est = per_view_estimates(ds, split, est)
