@@ -234,8 +234,8 @@ class FcnSeg:
         return default_checkpoint(self.variant)
 
     def weights(self) -> list[Path]:
-        """The checkpoints loaded so far (one per environment network)."""
-        return sorted(self._nets)
+        """The checkpoints loaded so far (one per environment network), or before any, those it would load."""
+        return sorted(self._nets) or sorted({self._checkpoint_for(e) for e in ("shelf", "tote")})
 
     def _load(self, environment: str = "shelf"):
         path = self._checkpoint_for(environment)

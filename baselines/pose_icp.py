@@ -218,11 +218,15 @@ class PoseIcp:
     min_confidence = 0.0  # conf-10 / conf-70 keep estimates scoring above 0.1 / 0.7
     refine_cameras = False  # bundle-adjust the recorded camera poses first (baselines/camera_refine.py)
     refine_tote = False  # measured harmful on the tote (see camera_refine.py)
+    oracle_segmentation = False
 
     def weights(self) -> list:
-        """The segmentation network's checkpoints (none loaded for the ground-truth-segmentation ablations)."""
-        seg = getattr(self, "_seg", None)
-        return seg.weights() if seg is not None else []
+        """The segmentation network's checkpoints (none for the ground-truth-segmentation ablations)."""
+        if self.oracle_segmentation:
+            return []
+        from .fcn_seg import FcnSeg
+
+        return (getattr(self, "_seg", None) or FcnSeg()).weights()
 
     def masks(self, scene, obj_ids: list[int]):
         """{im_id: {obj_id: (HxW bool mask, HxW confidence or None)}} for the scene's objects."""

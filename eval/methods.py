@@ -156,7 +156,32 @@ def methods_main(argv: list[str]) -> int:
             cls = reg[name].load()
             task = getattr(cls, "task", "?")
             doc = (inspect.getdoc(cls) or "").splitlines()[0:1]
-        except Exception as e:  # a broken plugin should not hide the others
-            task, doc = "?", [f"(fails to load: {e})"]
+            weights = _weights_line(cls)
+        except Exception as e:  # noqa: BLE001  (a broken plugin should not hide the others)
+            task, doc, weights = "?", [f"(fails to load: {e})"], ""
         print(f"{name:<22} {task:<13} {doc[0] if doc else ''}")
+        if weights:
+            print(f"{'':<36} weights: {weights}")
     return 0
+
+
+def _weights_line(cls) -> str:
+    """Which weights a method would load: the user's own, the shipped reference model, or none yet."""
+    from pathlib import Path
+
+    from shelftote import protocol
+
+    try:
+        paths = [Path(p) for p in protocol.optional(cls(), "weights")()]
+    except Exception:  # noqa: BLE001  (constructing it failed: say nothing rather than stop the listing)
+        return ""
+    ref = Path(__file__).resolve().parents[1] / "baselines" / "reference_models"
+    out = []
+    for p in paths:
+        if not p.is_file():
+            out.append(f"none yet ({p}; `shelftote train`)")
+        elif ref in p.resolve().parents:
+            out.append(f"the shipped reference model {p.parent.name}")
+        else:
+            out.append(f"yours, {p}")
+    return "; ".join(out)

@@ -36,7 +36,8 @@ class Method(abc.ABC):
         """The task's prediction for one input."""
 
     def weights(self) -> list[Path]:
-        """The checkpoint files this method has loaded, so that results.json says which weights ran."""
+        """The checkpoint files this method uses: those it has loaded, or before it loads any, those it would
+        (`shelftote methods` shows them; results.json records the ones that ran)."""
         return []
 
 

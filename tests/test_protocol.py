@@ -72,3 +72,21 @@ def test_declared_defaults_serve_plug_ins_that_do_not_subclass():
     assert protocol.optional(Bare(), "oracle_segmentation") is False
     assert protocol.optional(object(), "simulated") is False
     assert protocol.required(protocol.Policy) == ["act", "observe", "reset"]
+
+
+def test_methods_names_the_weights_each_would_load(capsys, monkeypatch, tmp_path):
+    from eval import methods
+
+    monkeypatch.setenv("SHELFTOTE_MODELS", str(tmp_path))
+    methods.methods_main([])
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    at = next(i for i, ln in enumerate(lines) if ln.startswith("vpg "))
+    assert "weights: the shipped reference model vpg" in lines[at + 1]
+    at = next(i for i, ln in enumerate(lines) if ln.startswith("pose-icp "))
+    assert "fcn-seg-color" in lines[at + 1]
+    monkeypatch.setenv("SHELFTOTE_NO_REFERENCE_MODELS", "1")
+    methods.methods_main([])
+    lines = capsys.readouterr().out.splitlines()
+    at = next(i for i, ln in enumerate(lines) if ln.startswith("vpg "))
+    assert "none yet" in lines[at + 1] and "shelftote train" in lines[at + 1]
