@@ -78,6 +78,7 @@ def test_methods_names_the_weights_each_would_load(capsys, monkeypatch, tmp_path
     from eval import methods
 
     monkeypatch.setenv("SHELFTOTE_MODELS", str(tmp_path))
+    monkeypatch.setenv("SHELFTOTE_NO_REFERENCE_MODELS", "0")  # the suite turns the fallback off; here it is on
     methods.methods_main([])
     out = capsys.readouterr().out
     lines = out.splitlines()
