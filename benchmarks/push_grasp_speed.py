@@ -8,7 +8,7 @@
 3. Training steps per hour of `vpg` (action, forward passes, the update and one replayed update), over a short
    run from scratch, at both resolutions; their ratio is the cost of the native resolution.
 
-Run: python benchmarks/push_grasp_speed.py [N_ACTIONS] [--readme]  (needs SHELFTOTE_VPG_DATA or the vpg2018
+Run: python benchmarks/push_grasp_speed.py [N_ACTIONS] [--threads N] [--readme]  (needs SHELFTOTE_VPG_DATA or the vpg2018
 download)."""
 
 import json
@@ -26,13 +26,20 @@ def scripted(obs, k):
     return (0 if k % 2 else 1, k % 16, int(y), int(x))
 
 
+def _threads() -> int:
+    """--threads N (default: every core)."""
+    if "--threads" in sys.argv:
+        return int(sys.argv[sys.argv.index("--threads") + 1])
+    return os.cpu_count() or 1
+
+
 def main(n: int = 30) -> None:
     import torch
 
     from baselines import vpg as bv
     from generators.envs.push_grasp import PushGraspEnv
 
-    torch.set_num_threads(os.cpu_count() or 1)
+    torch.set_num_threads(_threads())
     env = PushGraspEnv()
     obs, _ = env.reset(seed=3, options={"n_objects": 10})
     snap = env.snapshot()
@@ -70,7 +77,7 @@ def main(n: int = 30) -> None:
         sys.path.insert(0, os.path.dirname(__file__))
         import readme
 
-        readme.update("push-grasp-speed", f"Speed (`python benchmarks/push_grasp_speed.py {n} --readme`, "
+        readme.update("push-grasp-speed", f"Speed (`python benchmarks/push_grasp_speed.py {n} --threads {r['threads']} --readme`, "
                       f"{r['threads']} threads): {r['s_per_action']:.3f} s per primitive action end to end (physics, "
                       f"rendering, heightmap; {r['physics_steps_per_action']:.0f} physics steps), of which the physics "
                       f"engine's own steps {r['s_per_action_physics']:.3f} s (ratio {r['ratio']:.2f}); both "

@@ -5,7 +5,7 @@ end to end); the network's forward pass over 16 rotations and training steps per
 a short run from scratch, each with the thesis's 20 mm perception cells and, in the same process, the 40 mm of the
 first policies.
 
-Run: python benchmarks/throw_speed.py [N_STEPS] [--readme]"""
+Run: python benchmarks/throw_speed.py [N_STEPS] [--threads N] [--readme]"""
 
 import json
 import os
@@ -16,6 +16,13 @@ import time
 import numpy as np
 
 
+def _threads() -> int:
+    """--threads N (default: every core)."""
+    if "--threads" in sys.argv:
+        return int(sys.argv[sys.argv.index("--threads") + 1])
+    return os.cpu_count() or 1
+
+
 def main(n: int = 30) -> None:
     import torch
 
@@ -23,7 +30,7 @@ def main(n: int = 30) -> None:
     from generators.envs.toss import TossConfig, TossEnv
     from shelftote import tossing as T
 
-    torch.set_num_threads(os.cpu_count() or 1)
+    torch.set_num_threads(_threads())
     env = TossEnv(TossConfig(objects="seen"))
     obs, _ = env.reset(seed=5)
     snap = env.snapshot()
@@ -67,7 +74,7 @@ def main(n: int = 30) -> None:
         sys.path.insert(0, os.path.dirname(__file__))
         import readme
 
-        readme.update("throw-speed", f"Speed (`python benchmarks/throw_speed.py {n} --readme`, {r['threads']} threads, "
+        readme.update("throw-speed", f"Speed (`python benchmarks/throw_speed.py {n} --threads {r['threads']} --readme`, {r['threads']} threads, "
                       f"{r['throws']} of {n} steps threw): {r['s_per_step']:.3f} s per grasp-and-throw step end to end "
                       f"({r['physics_steps_per_step']:.0f} physics steps), of which the physics engine's own steps "
                       f"{r['s_per_step_physics']:.3f} s (ratio {r['ratio']:.2f}); the network over 16 rotations "
