@@ -30,7 +30,8 @@ other grasp label, ranked by surprise |predicted - label| of its grasp, drawn wi
 the training boxes. Testing (`shelftote eval --task throw`): no exploration, no learning.
 
 The thesis's perception module is a 7-layer ResNet trained from scratch on a GPU; these networks are smaller,
-sized for 2 CPU cores."""
+sized for 2 CPU cores. The heightmap enters at 10 mm pixels; the perception module's features are cells of
+`cell_mm` (20 mm, the thesis's; policies trained before that field existed have 40 mm cells, and keep them)."""
 
 from __future__ import annotations
 
