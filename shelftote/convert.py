@@ -282,7 +282,10 @@ def convert_apc2016_predictions(mat: str | Path, out_csv: str | Path, dataset: s
         held = [n for n in names if n in by_name]
         if not held:
             raise InputError(mat, f"none of its {len(names)} scene names is in {dataset} (its scenes are named "
-                                  f"e.g. {next(iter(by_name), 'nothing')!r}, predictions.mat's e.g. {names[0]!r})")
+                                  f"e.g. {next(iter(by_name), 'nothing')!r}, predictions.mat's e.g. {names[0]!r}); "
+                                  "a scene converted from its own folder is named by that folder: convert the "
+                                  "benchmark's tree, or take the sample by `shelftote download apc2016-sample`, "
+                                  "which gives it its benchmark name")
         left_out = {"predictions": sum(e["scene"] not in by_name for e in entries),
                     "scenes": len(names) - len(held)}
         entries = [e for e in entries if e["scene"] in by_name]

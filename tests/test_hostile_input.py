@@ -386,3 +386,12 @@ def test_push_grasp_takes_the_download_folder_and_leaves_nothing_when_it_fails(t
     assert not (tmp_path / "o").exists()  # no runs.partial left behind, and the folder made for it removed
     rc, _, err = run(["eval", "--task", "push-grasp", "--dataset", tmp_path, "--method", tmp_path / "m.py"], capsys)
     assert rc == 2 and "holds no vpg2018 data" in one_line(err)
+
+
+def test_predictions_for_a_folder_converted_on_its_own_name_the_download_route(tmp_path, capsys):
+    rc, _, err = run(["convert", "apc2016", shared_path("apc2016", "sample", "scene-0000"), tmp_path / "ds",
+                      "--venue", "competition"], capsys)
+    assert rc == 0, err
+    rc, _, err = run(["convert", "apc2016-predictions", shared_path("apc2016", "evaluation", "predictions.mat"),
+                      tmp_path / "p.csv", "--dataset", tmp_path / "ds"], capsys)
+    assert rc == 2 and "shelftote download apc2016-sample" in one_line(err)
