@@ -81,7 +81,7 @@ def attach_background(scene, root, cache: dict | None = None) -> None:
     if path not in cache:
         if not path.is_file():
             raise InputError(path, "file not found (scene_info.json names it as the background scan)")
-        cache[path] = np.asarray(read_mesh(path).vertices, dtype=np.float64)
+        cache[path] = np.asarray(read_mesh(path, points=True).vertices, dtype=np.float64)
     scene.extra["background_points"] = apply(np.asarray(scene.extra.get("bin_to_world", np.eye(4))), cache[path])
 
 

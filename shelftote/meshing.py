@@ -25,13 +25,14 @@ from .paths import cache_dir
 PARAMS = {"voxel_m": 0.002, "closing": 2, "sigma_vox": 1.0, "level": 0.35, "taubin": 10, "faces": 20000, "v": 1}
 
 
-def read_mesh(path: str | Path):
-    """A mesh file (a model's PLY) as a trimesh.Trimesh; a missing, damaged or empty one is one line naming it."""
+def read_mesh(path: str | Path, points: bool = False):
+    """A mesh file (a model's PLY) as a trimesh.Trimesh, or with `points` any PLY whose vertices are wanted (a
+    scan's point cloud too); a missing, damaged or empty one is one line naming it."""
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "file not found")
     try:
-        m = trimesh.load(path, process=False, force="mesh")
+        m = trimesh.load(path, process=False) if points else trimesh.load(path, process=False, force="mesh")
     except Exception as e:  # noqa: BLE001  (trimesh raises many kinds on damaged files)
         raise InputError(path, f"not a readable mesh ({type(e).__name__}: {str(e)[:120]})") from None
     v = np.asarray(getattr(m, "vertices", np.zeros((0, 3))), dtype=np.float64)
