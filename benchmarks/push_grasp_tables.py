@@ -43,7 +43,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     from generators.envs.push_grasp import ENV_VERSION
 
-    steps, curves, unfinished, env_version, notes = {}, {}, {}, {}, {}
+    steps, curves, unfinished, env_version, resolution = {}, {}, {}, {}, {}
     for m in bv.POLICIES:
         folder = default_checkpoint(m).parent
         rows = read_log_csv(folder / "training.csv") if (folder / "training.csv").is_file() else []
@@ -53,7 +53,7 @@ def main() -> None:
         manifest = json.loads((folder / "manifest.json").read_text())
         steps[m] = manifest["steps"]
         env_version[m] = version_of(manifest)
-        notes[m] = resolution_note(manifest)
+        resolution[m] = resolution_note(manifest)
         if rows:  # a shipped reference model comes without its training log
             curves[m] = training_curves([r["primitive"] for r in rows], [r["grasp_success"] == "1" for r in rows])
     trained = [m for m in bv.POLICIES if m in steps]
@@ -74,7 +74,7 @@ def main() -> None:
             f"{n[0]}-{n[-1]} runs"
 
     def label(m: str) -> str:
-        return trained_label(m, env_version[m], ENV_VERSION, notes[m])
+        return trained_label(m, env_version[m], ENV_VERSION, resolution[m])
 
     def table(results, thesis, means: bool = False):
         head = "| method | " + " | ".join(ref.PUSH_GRASP_TITLES[c] for c in cols)

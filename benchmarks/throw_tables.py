@@ -41,7 +41,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     from generators.envs.toss import ENV_VERSION
 
-    trained, curves, unfinished, env_version, notes = {}, {}, {}, {}, {}
+    trained, curves, unfinished, env_version, resolution = {}, {}, {}, {}, {}
     for m in tossing.POLICIES:
         folder = default_checkpoint(m).parent
         rows = read_log_csv(folder / "training.csv") if (folder / "training.csv").is_file() else []
@@ -51,7 +51,7 @@ def main() -> None:
         manifest = json.loads((folder / "manifest.json").read_text())
         trained[m] = manifest["steps"]
         env_version[m] = version_of(manifest)
-        notes[m] = resolution_note(manifest)
+        resolution[m] = resolution_note(manifest)
         if rows:  # a shipped reference model comes without its training log
             curves[m] = training_curves([{k: r[k] == "1" for k in ("grasp_success", "throw_success")} for r in rows])
     (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
@@ -70,7 +70,7 @@ def main() -> None:
     names = {m: cls.thesis or m for m, cls in tossing.POLICIES.items()}
 
     def label(m: str) -> str:
-        return trained_label(m, env_version[m], ENV_VERSION, notes[m])
+        return trained_label(m, env_version[m], ENV_VERSION, resolution[m])
 
     def table(key, thesis):
         lines = ["| method | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
