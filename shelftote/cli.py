@@ -172,11 +172,28 @@ def _cmd_download(a) -> int:
         print(f"shelftote: {e}", file=sys.stderr)
         return 1
     # the path to use: the converted dataset where the record converts, else the files as they came
-    for sub in ("canonical", "extracted", "raw"):
-        if (root / sub).is_dir():
-            print(root / sub)
-            break
+    use = next((root / sub for sub in ("canonical", "products", "extracted", "raw") if (root / sub).is_dir()), root)
+    print(use)
+    print(_download_summary(root), file=sys.stderr)
     return 0
+
+
+def _download_summary(root: Path) -> str:
+    """One line: what the download holds, from its manifest (files, bytes, integrity, what it converted to)."""
+    try:
+        m = json.loads((root / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return f"{root.name}: downloaded to {root}"
+    files = m.get("files", {})
+    size = sum(f.get("size", 0) for f in files.values())
+    published = sum(str(f.get("integrity", "")).startswith("published") for f in files.values())
+    conv = m.get("converted") or {}
+    made = ", ".join(f"{v} {k}" for k, v in conv.items() if k not in ("format", "path"))
+    return (f"{m.get('name', root.name)}: {len(files)} file{'s' if len(files) != 1 else ''}, {size / 1e6:.1f} MB "
+            f"({'all' if published == len(files) else f'{published} of {len(files)}'} checked against published hashes"
+            f"{'' if published == len(files) else ', the others recorded now'}), "
+            f"{m.get('source', '')} source" + (f"; converted to {conv.get('format')}: {made}" if conv else "") +
+            f"; in {root}")
 
 
 def _cmd_verify(a) -> int:

@@ -395,3 +395,14 @@ def test_unpublished_archive_hash_recorded_on_first_download_then_verified(tmp_p
         assert p.returncode == 1 and "sha256 mismatch (as recorded on its first download)" in p.stderr
     finally:
         srv.close()
+
+
+def test_a_download_ends_with_a_one_line_summary(tmp_path, capsys):
+    from shelftote.cli import main
+    from tests.conftest import shared_path
+
+    assert main(["download", "vpg2018", "--dest", str(tmp_path / "d"), "--mirror", str(shared_path("vpg2018").parent)]) == 0
+    out = capsys.readouterr()
+    assert out.out.strip() == str(tmp_path / "d" / "vpg2018" / "raw")
+    line = out.err.strip().splitlines()[-1]
+    assert line.startswith("vpg2018: 20 files,") and "checked against published hashes" in line
