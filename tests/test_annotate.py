@@ -415,6 +415,7 @@ def test_affordance_painter_writes_arc_labels(tmp_path, server, browser):
     assert ov[112, 160, 1] > 150 and ov[112, 160, 3] > 0 and ov[5, 5, 3] == 0
     # back two steps to 45 degrees: horizontal after turning the image by -45, i.e. rotation 6 (and 14)
     body.send_keys(",,")
+    time.sleep(0.3)  # the key presses handled before the click, also on a loaded machine
     click_at(160, 112)
     browser.find_element(By.ID, "paint-save").click()
     _wait_text(browser.find_element(By.ID, "paint-status"), "saved 1 strokes")
