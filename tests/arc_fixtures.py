@@ -95,3 +95,24 @@ def parallel_jaw_tree(root: Path, n: int = 5, seed: int = 0) -> dict:
     (root / "test-split.txt").write_text("\n".join(test) + "\n")
     (root / "train-split.txt").write_text("\n".join(nm for nm in names if nm not in test) + "\n")
     return {"names": names, "test": test, "grasps": grasps}
+
+
+def tiny_suction_tree(root: Path) -> Path:
+    """A 2-image ARC-layout suction folder (48x64): a bright square whose centre pixel (24, 34) is labelled
+    positive in image s0 and negative in s1, everything else unlabelled."""
+    import cv2
+
+    for sub in ("color-input", "depth-input", "color-background", "depth-background", "camera-intrinsics", "label"):
+        (root / sub).mkdir(parents=True)
+    for k in range(2):
+        color = np.zeros((48, 64, 3), np.uint8)
+        color[20:28, 30:38] = 255  # a bright square, labelled positive in image 0 and negative in image 1
+        cv2.imwrite(str(root / "color-input" / f"s{k}.png"), color)
+        cv2.imwrite(str(root / "color-background" / f"s{k}.png"), np.zeros_like(color))
+        for sub in ("depth-input", "depth-background"):
+            cv2.imwrite(str(root / sub / f"s{k}.png"), np.full((48, 64), 8000, np.uint16))
+        (root / "camera-intrinsics" / f"s{k}.txt").write_text("600 0 32\n0 600 24\n0 0 1\n")
+        lab = np.full((48, 64), 255, np.uint8)
+        lab[24, 34] = 128 if k == 0 else 0
+        cv2.imwrite(str(root / "label" / f"s{k}.png"), lab)
+    return root

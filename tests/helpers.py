@@ -61,3 +61,21 @@ def shelftote_cli(*args, env=None) -> subprocess.CompletedProcess:
     """`shelftote ARGS...` in a child process (text output captured; `env` replaces the environment)."""
     return subprocess.run([sys.executable, "-m", "shelftote.cli", *map(str, args)], capture_output=True, text=True,
                           env=env)
+
+
+def run_in_process(argv, capsys):
+    """`shelftote ARGV` (or `generators ...`) in this process: (exit code, stdout, stderr)."""
+    argv = [str(a) for a in argv]
+    try:
+        if argv[0] == "generators":
+            from generators.cli import main as generators_main
+
+            rc = generators_main(argv[1:])
+        else:
+            from shelftote.cli import main
+
+            rc = main(argv)
+    except SystemExit as e:
+        rc = e.code
+    out = capsys.readouterr()
+    return rc, out.out, out.err

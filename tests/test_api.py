@@ -5,7 +5,6 @@ import json
 import math
 import os
 
-import numpy as np
 import pytest
 
 import shelftote
@@ -61,22 +60,9 @@ def test_pose_with_a_method_file_and_an_option(tmp_path, monkeypatch):
 
 def test_suction_with_a_method_object(tmp_path):
     """A method object in hand, not a registered name: the in-process way."""
-    import cv2
+    from tests.arc_fixtures import tiny_suction_tree
 
-    root = tmp_path / "suction"
-    for sub in ("color-input", "depth-input", "color-background", "depth-background", "camera-intrinsics", "label"):
-        (root / sub).mkdir(parents=True)
-    for k in range(2):
-        color = np.zeros((48, 64, 3), np.uint8)
-        color[20:28, 30:38] = 255
-        cv2.imwrite(str(root / "color-input" / f"s{k}.png"), color)
-        cv2.imwrite(str(root / "color-background" / f"s{k}.png"), np.zeros_like(color))
-        for sub in ("depth-input", "depth-background"):
-            cv2.imwrite(str(root / sub / f"s{k}.png"), np.full((48, 64), 8000, np.uint16))
-        (root / "camera-intrinsics" / f"s{k}.txt").write_text("600 0 32\n0 600 24\n0 0 1\n")
-        lab = np.full((48, 64), 255, np.uint8)
-        lab[24, 34] = 128 if k == 0 else 0
-        cv2.imwrite(str(root / "label" / f"s{k}.png"), lab)
+    root = tiny_suction_tree(tmp_path / "suction")
     from baselines.affordance_heuristics import SuctionBaseline
 
     r = _both(tmp_path, "suction", ["--dataset", root, "--method", "suction-baseline"],

@@ -1,6 +1,5 @@
 import json
 
-import numpy as np
 import pytest
 
 from shelftote import bop
@@ -153,22 +152,9 @@ class Brightness:
 
 
 def test_suction_and_grasp_eval_on_arc_layout(tmp_path):
-    import cv2
+    from tests.arc_fixtures import tiny_suction_tree
 
-    root = tmp_path / "suction"
-    for sub in ("color-input", "depth-input", "color-background", "depth-background", "camera-intrinsics", "label"):
-        (root / sub).mkdir(parents=True)
-    for k in range(2):
-        color = np.zeros((48, 64, 3), np.uint8)
-        color[20:28, 30:38] = 255  # a bright square, labelled positive in image 0 and negative in image 1
-        cv2.imwrite(str(root / "color-input" / f"s{k}.png"), color)
-        cv2.imwrite(str(root / "color-background" / f"s{k}.png"), np.zeros_like(color))
-        for sub in ("depth-input", "depth-background"):
-            cv2.imwrite(str(root / sub / f"s{k}.png"), np.full((48, 64), 8000, np.uint16))
-        (root / "camera-intrinsics" / f"s{k}.txt").write_text("600 0 32\n0 600 24\n0 0 1\n")
-        lab = np.full((48, 64), 255, np.uint8)
-        lab[24, 34] = 128 if k == 0 else 0
-        cv2.imwrite(str(root / "label" / f"s{k}.png"), lab)
+    root = tiny_suction_tree(tmp_path / "suction")
     (tmp_path / "m.py").write_text(SUCTION_METHOD)
     p = shelftote_cli("eval", "--task", "suction", "--dataset", root, "--method", tmp_path / "m.py", "--out", tmp_path / "o")
     assert p.returncode == 0, p.stderr

@@ -16,27 +16,12 @@ import numpy as np
 import pytest
 
 from shelftote.cli import main
-
 from tests.conftest import shared_path
+from tests.helpers import run_in_process as run
 
 BINARY = {".png", ".mat", ".npy", ".ply"}
 DAMAGES = ["missing", "empty", "garbage", "folder", "half"]
 GARBAGE = b"\xff\xfe\x00\x80garbage\x81\x82" * 7
-
-
-def run(argv, capsys):
-    argv = [str(a) for a in argv]
-    try:
-        if argv[0] == "generators":
-            from generators.cli import main as generators_main
-
-            rc = generators_main(argv[1:])
-        else:
-            rc = main(argv)
-    except SystemExit as e:
-        rc = e.code
-    out = capsys.readouterr()
-    return rc, out.out, out.err
 
 
 def damage(path: Path, how: str) -> None:

@@ -10,28 +10,12 @@ import struct
 import zlib
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from shelftote.cli import main
 from tests.conftest import shared_path
+from tests.helpers import run_in_process as run
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def run(argv, capsys):
-    argv = [str(a) for a in argv]
-    try:
-        if argv[0] == "generators":
-            from generators.cli import main as generators_main
-
-            rc = generators_main(argv[1:])
-        else:
-            rc = main(argv)
-    except SystemExit as e:
-        rc = e.code
-    out = capsys.readouterr()
-    return rc, out.out, out.err
 
 
 def one_line(err: str) -> str:
