@@ -62,26 +62,22 @@ class _TableEntry:
 def registered() -> dict[str, md.EntryPoint | _TableEntry]:
     """Every registered method by name: the entries of `shelftote.methods`, and the methods of each table named
     in `shelftote.method_tables` (a table that fails to load is left out; `shelftote methods` says why)."""
+    return _registry()[0]
+
+
+def _registry() -> tuple[dict, dict[str, str]]:
+    """(every registered method by name, {table entry: why} for the method tables that fail to load)."""
     reg: dict = {ep.name: ep for ep in md.entry_points(group=GROUP)}
+    broken = {}
     for ep in md.entry_points(group=TABLES):
         try:
             table = ep.load()
-        except Exception:  # noqa: BLE001  (a broken plug-in should not hide the others)
+        except Exception as e:  # noqa: BLE001  (a broken plug-in should not hide the others)
+            broken[ep.name] = f"{type(e).__name__}: {e}"
             continue
         for name, cls in table.items():
             reg.setdefault(name, _TableEntry(name, cls))
-    return reg
-
-
-def broken_tables() -> dict[str, str]:
-    """{entry: why} for the method tables that fail to load."""
-    out = {}
-    for ep in md.entry_points(group=TABLES):
-        try:
-            ep.load()
-        except Exception as e:  # noqa: BLE001
-            out[ep.name] = f"{type(e).__name__}: {e}"
-    return out
+    return reg, broken
 
 
 def _from_file(path: Path):
@@ -146,10 +142,10 @@ def call(method, what: str, where: str, *args):
 
 
 def methods_main(argv: list[str]) -> int:
-    reg = registered()
+    reg, broken = _registry()
     if not reg:
         print("no methods registered")
-    for entry, why in broken_tables().items():
+    for entry, why in broken.items():
         print(f"{'(' + entry + ' table)':<22} {'?':<13} (fails to load: {why})")
     for name in sorted(reg):
         try:

@@ -55,17 +55,9 @@ def main(argv: list[str] | None = None) -> int:
         if a.command == "describe":
             print(gen.describe())
             return 0
-        job = gen.parse(a.rest)  # the arguments and config first: their errors are not hidden by the probe
-        if protocol.optional(gen, "needs_render"):
-            from shelftote.doctor import VULKAN_HELP, vulkan_status
-
-            ok, detail = vulkan_status()
-            if not ok:
-                print(f"generators: no usable Vulkan device ({detail}); {VULKAN_HELP}", file=sys.stderr)
-                return 2
         import json
 
-        print(json.dumps(job()))
+        print(json.dumps(_checked_job(gen, a.rest)()))
         return 0
     except InputError as e:
         print(f"generators: {e.line()}", file=sys.stderr)
@@ -92,15 +84,20 @@ def generate(name: str, **params):
     the summary the command prints. A problem with the input raises InputError (the command's one-line errors)."""
     from shelftote.api import argv_of
 
-    gen = _load(name)
-    job = gen.parse(argv_of(params))
+    return _checked_job(_load(name), argv_of(params))()
+
+
+def _checked_job(gen, argv: list[str]):
+    """The generation `gen.parse(argv)` returns, once its arguments and config are checked and, for a generator
+    that renders, a usable Vulkan device found (the arguments first: their errors are not hidden by the probe)."""
+    job = gen.parse(argv)
     if protocol.optional(gen, "needs_render"):
         from shelftote.doctor import VULKAN_HELP, vulkan_status
 
         ok, detail = vulkan_status()
         if not ok:
             raise InputError(None, f"no usable Vulkan device ({detail}); {VULKAN_HELP}")
-    return job()
+    return job
 
 
 def entry() -> None:
