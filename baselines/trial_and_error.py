@@ -23,7 +23,6 @@ and its metrics (`eval/push_grasp.py`, `eval/throw.py`)."""
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import time
 from dataclasses import asdict, dataclass
@@ -231,7 +230,9 @@ class TrainedPolicy:
 
     def fingerprint(self) -> str | None:
         """sha256 of the trained weights (a resumed evaluation checks it is scoring the same policy)."""
-        return hashlib.sha256(self.checkpoint.read_bytes()).hexdigest() if self.checkpoint.is_file() else None
+        from shelftote.hashing import file_sha256
+
+        return file_sha256(self.checkpoint) if self.checkpoint.is_file() else None
 
     def weights(self) -> list[Path]:
         return [self.checkpoint]

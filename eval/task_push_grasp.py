@@ -143,28 +143,28 @@ def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int
 
 def _journal_write(f: Path, rows: list[vpg.ActionRow]) -> None:
     """A finished run's actions, then its seal (`.sha256`: the CSV's hash and row count), each written whole."""
-    import hashlib
     import json
 
     from shelftote.atomic import atomic_file
+    from shelftote.hashing import file_sha256
 
     vpg.write_actions_csv(f, rows)
     with atomic_file(f.with_suffix(".sha256")) as out:
-        json.dump({"sha256": hashlib.sha256(f.read_bytes()).hexdigest(), "rows": len(rows)}, out)
+        json.dump({"sha256": file_sha256(f), "rows": len(rows)}, out)
 
 
 def _journal_run(f: Path) -> list[vpg.ActionRow] | None:
     """A run the journal holds whole (its CSV matches its seal), else None (it is run again)."""
-    import hashlib
     import json
+
+    from shelftote.hashing import file_sha256
 
     seal = f.with_suffix(".sha256")
     if not (f.is_file() and seal.is_file()):
         return None
     try:
         want = json.loads(seal.read_text())
-        data = f.read_bytes()
-        if not isinstance(want, dict) or hashlib.sha256(data).hexdigest() != want.get("sha256"):
+        if not isinstance(want, dict) or file_sha256(f) != want.get("sha256"):
             return None
         rows = vpg.read_actions_csv(f)
     except (OSError, ValueError, InputError):

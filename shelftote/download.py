@@ -13,7 +13,6 @@ plain folder path all work."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -28,6 +27,7 @@ from pathlib import Path
 
 from .atomic import atomic_file
 from .errors import InputError
+from .hashing import file_sha256
 from .paths import data_dir
 from .registry import DatasetRecord, FileRecord, get, load
 
@@ -55,14 +55,6 @@ def dataset_dir(dest: Path, name: str) -> Path:
 
 def is_present(dest: Path, name: str) -> bool:
     return (dataset_dir(dest, name) / MANIFEST).is_file()
-
-
-def _sha256_of(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def mirror_base(mirror: str) -> str:
@@ -130,7 +122,7 @@ def fetch(url: str, target: Path, size: int | None, sha256: str | None, opt: Opt
                 part.unlink()
             last_error = _Retryable(f"{url}: got {got_size} bytes, expected {size}")
             continue
-        if sha256 is not None and _sha256_of(part) != sha256:
+        if sha256 is not None and file_sha256(part) != sha256:
             part.unlink()  # corrupted: never keep a bad file, under any name we would resume from
             raise DownloadError(f"{url}: sha256 mismatch (the file is corrupted or the source changed); "
                                 "deleted it, run again to download it afresh")
@@ -218,7 +210,7 @@ def _content_length(resp) -> int | None:
 def _verified(path: Path, size: int | None, sha256: str | None) -> bool:
     if size is not None and path.stat().st_size != size:
         return False
-    return sha256 is None or _sha256_of(path) == sha256
+    return sha256 is None or file_sha256(path) == sha256
 
 
 # --- archives -----------------------------------------------------------------------------------------------
@@ -341,7 +333,7 @@ def download(name: str, opt: Options) -> Path:
         r = convert_arc2017_image_matching(src, root / "products", overwrite=True, **rec.convert_options)
         converted = {"format": "products", "path": "products", **{k: r[k] for k in ("classes", "episodes")}}
     manifest = {"name": name, "title": rec.title, "license": rec.license, "source": "mirror" if mirror else "canonical",
-                "files": {fr.name: {"size": (raw / fr.name).stat().st_size, "sha256": _sha256_of(raw / fr.name),
+                "files": {fr.name: {"size": (raw / fr.name).stat().st_size, "sha256": file_sha256(raw / fr.name),
                                     # the registry's published size and hash, or ours, recorded now: later
                                     # `verify` runs check against it (trust on first download)
                                     "integrity": "published" if fr.sha256 else f"recorded on first download {today}"}
@@ -380,7 +372,7 @@ def verify(name: str, dest: Path) -> list[str]:
             problems.append(f"{p}: no size or hash recorded for it; download it again to record them")
         elif want_size is not None and p.stat().st_size != want_size:
             problems.append(f"{p}: {p.stat().st_size} bytes, expected {want_size}{where}")
-        elif _sha256_of(p) != want:
+        elif file_sha256(p) != want:
             problems.append(f"{p}: sha256 mismatch{where}")
     return problems
 
