@@ -4,8 +4,10 @@ setting, written to its own folder and reused when its results.json is there (so
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
 from pathlib import Path
 
 
@@ -21,11 +23,24 @@ def cached_eval(dest: Path, task: str, method: str, params: dict, run_it: bool =
     return json.loads((dest / "results.json").read_text())["result"]
 
 
+@contextlib.contextmanager
+def environment(**variables: str):
+    """Inside the block these environment variables are set (SHELFTOTE_MODELS, ...); after it, as they were."""
+    before = {k: os.environ.get(k) for k in variables}
+    os.environ.update(variables)
+    try:
+        yield
+    finally:
+        for k, v in before.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def run_command(cmd: str, cwd: Path, env: dict[str, str] | None = None) -> None:
     """A recorded `shelftote ...` or `generators ...` command line (as a manifest states it), run in this process
     in `cwd` with `env`'s variables set, as a user would type it; stops naming the command when it fails."""
-    import contextlib
-    import os
     import shlex
 
     argv = shlex.split(cmd)
@@ -35,19 +50,14 @@ def run_command(cmd: str, cwd: Path, env: dict[str, str] | None = None) -> None:
         from generators.cli import main as run
     else:
         raise SystemExit(f"{cmd}: not a shelftote or generators command")
-    before, here = {k: os.environ.get(k) for k in (env or {})}, Path.cwd()
-    try:
-        os.environ.update(env or {})
-        os.chdir(cwd)
-        with contextlib.redirect_stdout(None):  # its printed tables; the results are in its files
-            rc = run(argv[1:])
-    finally:
-        os.chdir(here)
-        for k, v in before.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    here = Path.cwd()
+    with environment(**(env or {})):
+        try:
+            os.chdir(cwd)
+            with contextlib.redirect_stdout(None):  # its printed tables; the results are in its files
+                rc = run(argv[1:])
+        finally:
+            os.chdir(here)
     if rc:
         raise SystemExit(f"{cmd}: exit {rc}")
 

@@ -12,8 +12,6 @@ benchmark, as a user would with the CLI. `--readme` writes the table into README
 from __future__ import annotations
 
 import argparse
-import contextlib
-import os
 import sys
 import tempfile
 import time
@@ -25,20 +23,6 @@ VARIANTS = [("color", "color", 1.0), ("color+depth", "color+depth", 1.0), ("dept
 POSE = ["pose-icp", "pose-icp-gtseg", "pose-icp-trimmed", "pose-icp-gtseg-trimmed"]
 
 
-@contextlib.contextmanager
-def models_in(folder: Path):
-    """Registered methods look for their networks in `folder` (SHELFTOTE_MODELS) inside the block."""
-    before = os.environ.get("SHELFTOTE_MODELS")
-    os.environ["SHELFTOTE_MODELS"] = str(folder)
-    try:
-        yield
-    finally:
-        if before is None:
-            os.environ.pop("SHELFTOTE_MODELS")
-        else:
-            os.environ["SHELFTOTE_MODELS"] = before
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--train-scenes", type=int, default=40)
@@ -48,6 +32,9 @@ def main() -> None:
     a = ap.parse_args()
     work = Path(a.work) if a.work else Path(tempfile.mkdtemp(prefix="shelftote-minibench-"))
     import shelftote
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from evaluations import environment
 
     models = work / "models"
     data = work / "train-data"
@@ -71,12 +58,12 @@ def main() -> None:
             for f in ("model.pt", "manifest.json"):
                 (stage / f).write_bytes((out / f).read_bytes())
             where = stage.parent
-        with models_in(where):
+        with environment(SHELFTOTE_MODELS=str(where)):
             seg[label] = shelftote.evaluate("segmentation", name, out=res_dir).result
         print(f"{label}: F {seg[label]['table']['all']['f_score']:.1f}", file=sys.stderr)
     pose = {}
     for m in POSE:
-        with models_in(models):
+        with environment(SHELFTOTE_MODELS=str(models)):
             pose[m] = shelftote.evaluate("pose", m, out=work / "eval" / m).result
         print(f"{m}: {pose[m]['table']['all']['rot_acc']:.1f} / {pose[m]['table']['all']['trans_acc']:.1f}",
               file=sys.stderr)

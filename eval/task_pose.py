@@ -187,7 +187,7 @@ def bop_views(ds: Dataset, split: str, renderer=None) -> list[pose_scoring.BopVi
         info_p = d / "scene_gt_info.json"
         infos = load_json(info_p) if info_p.is_file() else None
         width = load_json(d / "scene_info.json").get("width") or 640
-        for key in sorted(cams, key=int):
+        for key in cams:  # bop.read_scene_camera: in image-id order
             im = int(key)
             K = np.asarray(cams[key]["cam_K"], dtype=np.float64).reshape(3, 3)
             scale = float(cams[key].get("depth_scale", 1.0))

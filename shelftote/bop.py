@@ -348,7 +348,7 @@ def read_scene(scene_dir: str | Path, split: str = "test") -> Scene:
     w, h = info.get("width"), info.get("height")
     shape = (h, w) if w and h else None
     frames = []
-    for key in sorted(cams, key=int):
+    for key in cams:  # read_scene_camera: in image-id order
         c = cams[key]
         im_id = int(key)
         try:
@@ -506,7 +506,7 @@ def write_gt_info(scene_dir: Path, renderer, depths_mm: dict[int, np.ndarray | N
     info = load_json(scene_dir / "scene_info.json")
     shape = (info.get("height") or 480, info.get("width") or 640)
     out = {}
-    for key in sorted(cams, key=int):
+    for key in cams:  # read_scene_camera: in image-id order
         im = int(key)
         K = np.asarray(cams[key]["cam_K"], dtype=np.float64).reshape(3, 3)
         p = scene_dir / "depth" / f"{im:06d}.png"
@@ -539,7 +539,7 @@ def write_bop_extras(root: Path, models_eval_edge: float = 1 / 40) -> None:
             cams = read_scene_camera(d)
             if first is None and cams:
                 info = load_json(d / "scene_info.json")
-                c = cams[sorted(cams, key=int)[0]]
+                c = next(iter(cams.values()))  # the first image (read_scene_camera's order)
                 K = np.asarray(c["cam_K"]).reshape(3, 3)
                 first = {"cx": float(K[0, 2]), "cy": float(K[1, 2]), "depth_scale": float(c.get("depth_scale", 1.0)),
                          "fx": float(K[0, 0]), "fy": float(K[1, 1]), "height": int(info.get("height") or 480),
