@@ -163,13 +163,12 @@ class TrainingRun:
         torch.set_rng_state(ck["torch_rng"])
         self.rows, self.wall0 = list(ck["log"]), float(ck["wall_s"])
         obs, _ = env.restore(ck["scene"])
-        self.start = len(self.rows)
-        self.t0 = time.perf_counter()
-        self.say(f"resuming {self.name} at step {self.start} from {self.ck_path}")
+        self.say(f"resuming {self.name} at step {len(self.rows)} from {self.ck_path}")
         return {"extra": ck["extra"], "obs": obs}
 
     def started(self) -> None:
-        """Mark the start of the steps timed for `steps_per_hour` (after any set-up such as pre-training)."""
+        """Mark the start of the steps timed for `steps_per_hour`: after the resume, or after any set-up such
+        as pre-training (the trainers call it either way)."""
         self.start = len(self.rows)
         self.t0 = time.perf_counter()
 
@@ -213,8 +212,8 @@ class TrainingRun:
 class TrainedPolicy:
     """A trained variant as an eval method: `task`, `name`, `config` (the variant's training configuration),
     `thesis` (its name in the thesis's tables, or None), `ships` (a reference model is shipped), `train_hint` (the
-    `shelftote train` arguments that make its checkpoint). A subclass supplies `make_agent(cfg, checkpoint dict)`
-    and the eval protocol's `reset`, `act`, `observe`."""
+    `shelftote train` arguments that make its checkpoint). A subclass builds its agent from `loaded()`
+    and supplies the eval protocol's `reset`, `act`, `observe`."""
 
     task = ""
     name = ""
