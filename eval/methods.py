@@ -145,8 +145,9 @@ def methods_main(argv: list[str]) -> int:
     reg, broken = _registry()
     if not reg:
         print("no methods registered")
+    w = max([22, *(len(n) for n in reg), *(len(e) + 8 for e in broken)])  # the name column fits the longest
     for entry, why in broken.items():
-        print(f"{'(' + entry + ' table)':<22} {'?':<13} (fails to load: {why})")
+        print(f"{'(' + entry + ' table)':<{w}} {'?':<13} (fails to load: {why})")
     for name in sorted(reg):
         try:
             cls = reg[name].load()
@@ -155,9 +156,9 @@ def methods_main(argv: list[str]) -> int:
             weights = _weights_line(cls)
         except Exception as e:  # noqa: BLE001  (a broken plugin should not hide the others)
             task, doc, weights = "?", [f"(fails to load: {e})"], ""
-        print(f"{name:<22} {task:<13} {doc[0] if doc else ''}")
+        print(f"{name:<{w}} {task:<13} {doc[0] if doc else ''}")
         if weights:
-            print(f"{'':<36} weights: {weights}")
+            print(f"{'':<{w + 14}} weights: {weights}")
     return 0
 
 

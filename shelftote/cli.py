@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import errno
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -332,6 +333,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as e:
         print(f"shelftote: {e.line()}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader stopped early (`shelftote methods | head`): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second complaint at exit
+        return 0
     except FileExistsError as e:
         print(f"shelftote: {e}: already exists", file=sys.stderr)
         return 2

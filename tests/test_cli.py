@@ -36,3 +36,28 @@ def test_show_gives_an_object_one_color_whatever_the_order():
     sc.objects = list(reversed(sc.objects))  # as predictions sorted by score would order them
     b = {k: tuple(v) for k, v in object_colors(sc).items()}
     assert a == b and len(set(a.values())) == len(a)
+
+
+def test_a_reader_that_stops_early_gets_no_traceback(monkeypatch):
+    """`shelftote methods | head -1`: the listing stops quietly, status 0, when its reader closes the pipe."""
+    import os
+
+    from shelftote import cli
+
+    r, w = os.pipe()
+
+    class ClosedPipe:  # what print meets once head has exited
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            pass
+
+        def fileno(self):
+            return w
+
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    try:
+        assert cli.main(["methods"]) == 0
+    finally:
+        os.close(r), os.close(w)
