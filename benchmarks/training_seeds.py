@@ -1,0 +1,112 @@
+"""The thesis's two central comparisons over training seeds (issue 29): VPG against grasp-only on completion of
+the 11 challenging cases, and residual physics against physics-only on throwing rods and hammers. Each policy is
+trained once per seed (`shelftote train ... --seed N --out MODELS_N/METHOD`); this script evaluates every
+(policy, seed) it is given, reports each seed, the mean and the spread over seeds, and whether the direction
+holds in each seed and pooled over them, with both rates, their counts and the difference in standard errors.
+
+    python benchmarks/training_seeds.py OUT --comparison push-grasp --models 0=MODELS_0 1=MODELS_1 2=MODELS_2 --readme
+
+MODELS_N is a folder as SHELFTOTE_MODELS names one (METHOD/model.pt and manifest.json inside); the seed a policy
+was trained with is read from its manifest and must be N. Evaluations are cached in OUT/seed-N/METHOD-SET (run
+again to add seeds). The block written is `seeds-push-grasp` or `seeds-throw`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+from pathlib import Path
+
+from evaluations import cached_eval, environment, standard_errors
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# comparison: (a, b, what the evaluation is given, [(title, rate key, count of what the rate is over)])
+COMPARISONS = {
+    "push-grasp": ("vpg", "grasp-only", {"cases": "challenging", "runs": 3},
+                   [("completion of the challenging cases", lambda r: (r["completion"], r["runs"]), "runs")]),
+    "throw": ("residual-physics", "physics-only", {"objects": "rods,hammers", "steps": 300},
+              [(f"throw success on {s}", (lambda s: lambda r: (r["per_set"][s]["throw_success"],
+                                                               r["per_set"][s]["grasps"]))(s), "throws")
+               for s in ("rods", "hammers")]),
+}
+
+
+def evaluate(comparison: str, method: str, seed: int, models: Path, out: Path) -> dict:
+    a, b, params, _ = COMPARISONS[comparison]
+    man = json.loads((models / method / "manifest.json").read_text())
+    if int(man.get("seed", man.get("config", {}).get("seed", -1))) != seed:
+        raise SystemExit(f"{models / method}: trained with seed {man.get('seed')}, not {seed}")
+    with environment(SHELFTOTE_MODELS=str(models), SHELFTOTE_NO_REFERENCE_MODELS="1"):
+        tag = params.get("cases", params.get("objects", "")).replace(",", "-")
+        r = cached_eval(out / f"seed-{seed}" / f"{method}-{tag}", comparison, method, params)
+    return {"result": r, "steps": man.get("steps")}
+
+
+def summarise(comparison: str, results: dict) -> tuple[dict, list[str]]:
+    """{rate title: {method: {seed: (rate, n)}}} and the lines of the block."""
+    a, b, _, rates = COMPARISONS[comparison]
+    table, lines = {}, []
+    seeds = sorted(results)
+    for title, rate, unit in rates:
+        per = {m: {s: rate(results[s][m]["result"]) for s in seeds} for m in (a, b)}
+        table[title] = per
+        rows = [f"| seed | {a} | {b} | {a} above {b} |", "|---|---|---|---|"]
+        for s in seeds:
+            (pa, na), (pb, nb) = per[a][s], per[b][s]
+            rows.append(f"| {s} | {pa:.1f} ({na} {unit}) | {pb:.1f} ({nb} {unit}) | "
+                        f"{'yes' if pa > pb else 'no'}, {standard_errors(pa / 100, na, pb / 100, nb)} |")
+
+        def mean_sd(m):
+            v = [per[m][s][0] for s in seeds]
+            return statistics.fmean(v), (statistics.stdev(v) if len(v) > 1 else 0.0), min(v), max(v)
+
+        ma, mb = mean_sd(a), mean_sd(b)
+        rows.append(f"| mean ± sd (min-max) | {ma[0]:.1f} ± {ma[1]:.1f} ({ma[2]:.1f}-{ma[3]:.1f}) | "
+                    f"{mb[0]:.1f} ± {mb[1]:.1f} ({mb[2]:.1f}-{mb[3]:.1f}) | |")
+        # pooled over seeds: the rates of all runs (throws) together
+        na, nb = (sum(per[m][s][1] for s in seeds) for m in (a, b))
+        pa = sum(per[a][s][0] * per[a][s][1] for s in seeds) / max(na, 1) / 100
+        pb = sum(per[b][s][0] * per[b][s][1] for s in seeds) / max(nb, 1) / 100
+        held = sum(per[a][s][0] > per[b][s][0] for s in seeds)
+        lines += [f"{title.capitalize()}, {len(seeds)} training seed{'s' if len(seeds) > 1 else ''}:", "",
+                  *rows, "",
+                  f"{a} above {b}: in {held} of {len(seeds)} seeds; pooled {'yes' if pa > pb else 'no'} "
+                  f"({100 * pa:.1f} against {100 * pb:.1f} over {na} and {nb} {unit}, "
+                  f"{standard_errors(pa, na, pb, nb)}).", ""]
+    return table, lines
+
+
+def main() -> None:
+    sys.path.insert(0, str(ROOT))
+    p = argparse.ArgumentParser()
+    p.add_argument("out", type=Path)
+    p.add_argument("--comparison", choices=sorted(COMPARISONS), required=True)
+    p.add_argument("--models", nargs="+", required=True, help="SEED=FOLDER, one per training seed")
+    p.add_argument("--readme", action="store_true")
+    a = p.parse_args()
+    first, second, params, _ = COMPARISONS[a.comparison]
+    folders = {}
+    for item in a.models:
+        seed, _, folder = item.partition("=")
+        if not seed.isdigit() or not folder:
+            raise SystemExit(f"--models {item!r}: expected SEED=FOLDER")
+        folders[int(seed)] = Path(folder)
+    results = {s: {m: evaluate(a.comparison, m, s, f, a.out) for m in (first, second)} for s, f in sorted(folders.items())}
+    table, lines = summarise(a.comparison, results)
+    steps = sorted({r["steps"] for per in results.values() for r in per.values()})
+    print(json.dumps({"steps": steps, "table": {t: {m: {str(s): v for s, v in d.items()} for m, d in per.items()}
+                                                for t, per in table.items()}}))
+    if a.readme:
+        import readme
+
+        how = ", ".join(f"{k} {v}" for k, v in params.items())
+        head = (f"Over training seeds (`python benchmarks/training_seeds.py OUT --comparison {a.comparison} --models "
+                f"SEED=FOLDER ... --readme`): each policy trained {'/'.join(map(str, steps))} steps per seed, "
+                f"evaluated with {how}.\n\n")
+        readme.update(f"seeds-{a.comparison}", head + "\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,37 @@
+"""benchmarks/training_seeds.py's summary of a comparison over training seeds: per seed, mean and spread,
+and the direction per seed and pooled over the seeds' runs, on hand-made results."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+import training_seeds as ts  # noqa: E402
+
+
+def _r(completion, runs=33):
+    return {"result": {"completion": completion, "runs": runs}, "steps": 2500}
+
+
+def test_per_seed_spread_and_pooled_direction():
+    results = {0: {"vpg": _r(100.0), "grasp-only": _r(0.0)},
+               1: {"vpg": _r(50.0), "grasp-only": _r(60.0)}}
+    table, lines = ts.summarise("push-grasp", results)
+    per = table["completion of the challenging cases"]
+    assert per["vpg"] == {0: (100.0, 33), 1: (50.0, 33)}
+    text = "\n".join(lines)
+    assert "| 0 | 100.0 (33 runs) | 0.0 (33 runs) | yes" in text and "| 1 | 50.0 (33 runs) | 60.0 (33 runs) | no" in text
+    assert "| mean ± sd (min-max) | 75.0 ± 35.4 (50.0-100.0) | 30.0 ± 42.4 (0.0-60.0) |" in text
+    # pooled: 49.5 of 66 runs against 19.8 of 66
+    assert "vpg above grasp-only: in 1 of 2 seeds; pooled yes (75.0 against 30.0 over 66 and 66 runs" in text
+
+
+def test_throw_rates_are_over_throws_per_set():
+    def t(rods, hammers):
+        return {"result": {"per_set": {"rods": {"throw_success": rods, "grasps": 200},
+                                       "hammers": {"throw_success": hammers, "grasps": 100}}}, "steps": 15000}
+
+    table, lines = ts.summarise("throw", {0: {"residual-physics": t(90.0, 80.0), "physics-only": t(85.0, 82.0)}})
+    assert table["throw success on rods"]["residual-physics"] == {0: (90.0, 200)}
+    text = "\n".join(lines)
+    assert "Throw success on hammers, 1 training seed:" in text and "in 0 of 1 seeds; pooled no" in text
