@@ -138,7 +138,7 @@ def _train(a) -> dict:
         m = affordance_fcn.train(a.data, out, cfg, log=_log)
         summary = {"images": m["images"], "items": m["items"]}
     else:
-        out = Path(a.out) if a.out else default_checkpoint(recognition_nets.CHECKPOINT_NAME).parent
+        out = Path(a.out) if a.out else default_checkpoint(recognition_nets.checkpoint_name(a.trunk)).parent
         m = recognition_nets.train_from_args(a.data, out, a, log=_log)
         summary = {k: m[k] for k in ("images", "val_threshold")}
     return {"out": str(out), "wall_s": m["wall_s"], **summary}

@@ -37,6 +37,8 @@ SEG_DATA = "generators run shelftote --config procedural.yaml --scenes 40 --seed
 AFF_DATA = "generators run affordance --scenes 60 --seed 7 --suction-trials 100 --grasp-trials 100 --out aff"
 PROD_DATA = "generators run products --seed 7 --observed 40 --out products"
 
+RECOGNITION = ("recog-nn", "recog-siamese", "recog-two-stream", "recog-two-stream-ge", "recog-n-net", "recog-k-net",
+               "recog-two-stage")
 # NAME: (data command, train command, [(task, method, dataset, keys)]): dataset "minibench" = the default
 TRAINING = {
     **{f"fcn-seg-{v.replace('+', '-')}": (SEG_DATA, f"shelftote train fcn-seg --data train-data --variant {v}", [
@@ -51,8 +53,11 @@ TRAINING = {
                               ["top1", "top1pct", "top5pct", "top10pct"])]),
     "recognition": (PROD_DATA, "shelftote train recognition --data products --epochs 30 --width 16",
                     [("recognition", m, "products", ["kvn", "known", "novel", "mixed"])
-                     for m in ("recog-nn", "recog-siamese", "recog-two-stream", "recog-two-stream-ge", "recog-n-net",
-                               "recog-k-net", "recog-two-stage")]),
+                     for m in RECOGNITION]),
+    "recognition-pretrained": (PROD_DATA, "shelftote train recognition --data products --epochs 30 --trunk "
+                                          "efficientnet-lite0",
+                               [("recognition", f"{m}-pretrained", "products", ["kvn", "known", "novel", "mixed"])
+                                for m in RECOGNITION]),
 }
 # the pose pipeline runs on fcn-seg-color's segmentation: scored with it, recorded in its manifest
 DOWNSTREAM = {"fcn-seg-color": [("pose", "pose-icp", "minibench", [("table", "all", "rot_acc"),
