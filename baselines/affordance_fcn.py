@@ -24,15 +24,24 @@ from pathlib import Path
 
 import numpy as np
 
+from shelftote.constants import N_ROTATIONS as N_ROT
 from shelftote.errors import InputError
 from shelftote.heightmap import rotations
 
-from .fcn_seg import fcn_net, prepare
-from .training import checkpoint_for, class_weights, fit_pixelwise_data, fitting, load_checkpoint, save_checkpoint
+from .fcn_seg import fcn_net, prepare, trunk_fcn
+from .training import (
+    checkpoint_for,
+    class_weights,
+    config_from,
+    fit_pixelwise_data,
+    fitting,
+    load_checkpoint,
+    save_checkpoint,
+)
 
-from shelftote.constants import N_ROTATIONS as N_ROT
 HEIGHT_UNIT_M = 0.3  # heightmaps are capped at 30 cm
-from shelftote.constants import AFFORDANCE_NEGATIVE as NEGATIVE, AFFORDANCE_POSITIVE as POSITIVE
+from shelftote.constants import AFFORDANCE_NEGATIVE as NEGATIVE
+from shelftote.constants import AFFORDANCE_POSITIVE as POSITIVE
 
 
 @dataclass(frozen=True)
@@ -46,6 +55,20 @@ class AffordanceTrainConfig:
     scale: int = 4  # input downsampling: 4 for 640x480 images, 2 for 224x320 heightmaps
     per_angle: bool = False  # grasp only: one network per rotation (the ablation)
     workers: int = 0  # DataLoader worker processes (the batches do not depend on their number)
+    trunk: str = "scratch"  # or a name in baselines.trunks.TRUNKS: frozen ImageNet towers, a trained decoder
+
+
+def affordance_net(cfg: AffordanceTrainConfig):
+    """The untrained network of a configuration: `fcn_net`'s two towers from scratch, or on a frozen trunk."""
+    if cfg.trunk == "scratch":
+        return fcn_net("color+depth", cfg.width, 2)
+    return trunk_fcn(cfg.trunk, cfg.width, 2)
+
+
+def method_name(cfg: AffordanceTrainConfig) -> str:
+    """The method (and checkpoint folder) a configuration trains."""
+    base = {"suction": "suction-fcn", "grasp": "grasp-fcn-per-angle" if cfg.per_angle else "grasp-fcn"}[cfg.kind]
+    return base if cfg.trunk == "scratch" else f"{base}-pretrained"
 
 
 def pool_labels(label: np.ndarray, scale: int) -> np.ndarray:
@@ -145,7 +168,7 @@ def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=pri
     if cfg.per_angle:
         states, history = [], []
         for r in range(N_ROT):
-            net = fcn_net("color+depth", cfg.width, 2)
+            net = affordance_net(cfg)
             sel = np.nonzero(rots == r)[0]
             if len(sel) == 0 or not (Y[sel] == 1).any():
                 log(f"rotation {r}: no positive labels; its network stays untrained")
@@ -158,7 +181,7 @@ def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=pri
             states.append(net.state_dict())
         state = {f"{r}.{k}": v for r, s in enumerate(states) for k, v in s.items()}
     else:
-        net = fcn_net("color+depth", cfg.width, 2)
+        net = affordance_net(cfg)
         history = fit_pixelwise_data(net, data_items, class_weights(Y, 2), **common, vflip=True)
         state = net.state_dict()
     digest = hashlib.sha256("\n".join(names).encode())  # every file of the training images, in a fixed order
@@ -166,25 +189,31 @@ def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=pri
         for n in names:
             for p in sorted(sub.glob(f"{n}*")):
                 digest.update(p.read_bytes())
-    method = {"suction": "suction-fcn", "grasp": "grasp-fcn-per-angle" if cfg.per_angle else "grasp-fcn"}[cfg.kind]
-    return save_checkpoint(out, method, asdict(cfg), state,
+    manifest_extra = {}
+    if cfg.trunk != "scratch":  # which ImageNet weights the decoder was trained on
+        from .trunks import spec
+
+        manifest_extra["trunk_sha256"] = spec(cfg.trunk).sha256
+    return save_checkpoint(out, method_name(cfg), asdict(cfg), state,
                            {"data": str(root.resolve()), "data_sha256": digest.hexdigest(), "images": len(names),
-                            "items": len(Y), "wall_s": round(time.perf_counter() - t0, 1), "loss": history})
+                            "items": len(Y), "wall_s": round(time.perf_counter() - t0, 1), "loss": history,
+                            **manifest_extra})
+
 
 
 def _load_nets(checkpoint: Path, hint: str) -> tuple[dict, list]:
     ck = load_checkpoint(checkpoint, hint)
-    cfg = ck["config"]
+    cfg = config_from(AffordanceTrainConfig, ck["config"], checkpoint)
     with fitting(checkpoint):
-        if cfg.get("per_angle"):
+        if cfg.per_angle:
             nets = []
             for r in range(N_ROT):
-                net = fcn_net("color+depth", cfg["width"], 2)
+                net = affordance_net(cfg)
                 net.load_state_dict({k.split(".", 1)[1]: v for k, v in ck["state"].items()
                                      if k.split(".", 1)[0] == str(r)})
                 nets.append(net.eval())
         else:
-            net = fcn_net("color+depth", cfg["width"], 2)
+            net = affordance_net(cfg)
             net.load_state_dict(ck["state"])
             nets = [net.eval()]
     return cfg, nets
@@ -228,7 +257,7 @@ class SuctionFcn(_AffordanceNet):
         import torch
 
         cfg, nets = self._loaded()
-        c, d = prepare(sample["color"], sample["depth_m"], cfg["scale"])
+        c, d = prepare(sample["color"], sample["depth_m"], cfg.scale)
         with torch.no_grad():
             return self._positive(nets[0](c[None], d[None]), sample["color"].shape[:2])[0]
 
@@ -244,7 +273,7 @@ class GraspFcn(_AffordanceNet):
         import torch
 
         cfg, nets = self._loaded()
-        C, D = heightmap_inputs(sample["color"], sample["height_m"], cfg["scale"])
+        C, D = heightmap_inputs(sample["color"], sample["height_m"], cfg.scale)
         with torch.no_grad():
             if len(nets) == 1:
                 logits = nets[0](C, D)
@@ -258,3 +287,18 @@ class GraspFcnPerAngle(GraspFcn):
 
     name = "grasp-fcn-per-angle"
     train_hint = "grasp-fcn --per-angle --data DIR/parallel-jaw"
+
+
+class SuctionFcnPretrained(SuctionFcn):
+    """Suction FCN on frozen ImageNet-pretrained towers (EfficientNet-Lite0; the thesis's were ResNet-101), a
+    trained decoder; input downsampled 2x."""
+
+    name = "suction-fcn-pretrained"
+    train_hint = "suction-fcn --trunk efficientnet-lite0 --data DIR/suction"
+
+
+class GraspFcnPretrained(GraspFcn):
+    """Grasp FCN on frozen ImageNet-pretrained towers (EfficientNet-Lite0), 16 rotations, a trained decoder."""
+
+    name = "grasp-fcn-pretrained"
+    train_hint = "grasp-fcn --trunk efficientnet-lite0 --data DIR/parallel-jaw"

@@ -30,7 +30,12 @@ import numpy as np
 from shelftote.errors import InputError
 
 from . import training
-from .training import fit_pixelwise_data, load_checkpoint, sampled_class_weights, save_checkpoint
+from .training import (
+    fit_pixelwise_data,
+    load_checkpoint,
+    sampled_class_weights,
+    save_checkpoint,
+)
 
 N_CLASSES = 40
 SCALE = 4  # input downsampling
@@ -112,6 +117,45 @@ def fcn_net(variant: str, width: int, n_classes: int = N_CLASSES):
             return up(self.head(x), size=rgb.shape[-2:], mode="bilinear", align_corners=False)
 
     return FCN()
+
+
+def trunk_fcn(trunk: str, width: int, n_classes: int = N_CLASSES):
+    """`fcn_net`'s two-tower network (same inputs and outputs) with frozen ImageNet-pretrained towers: the trunk
+    (`baselines.trunks`) sees the color image, and the depth cloned into three channels as the thesis fed its
+    ResNet towers; a trained decoder takes both towers' features at strides 4, 8, 16 and 32 (1x1 projections,
+    top-down bilinear upsampling and sums, two 3x3 convolutions) to logits at the input's resolution. The trunk
+    is not a registered submodule: it is neither trained nor saved (its weights are the package's), and it stays
+    in eval mode while the decoder trains."""
+    import torch
+    from torch import nn
+
+    from .trunks import trunk as load_trunk
+
+    tr = load_trunk(trunk)
+    with torch.no_grad():  # the channels of each stage, from a dummy pass
+        chans = {s: f.shape[1] for s, f in tr.stages(torch.zeros(1, 3, 64, 64)).items() if s >= 4}
+
+    class TrunkFCN(nn.Module):
+        def __init__(self):
+            super().__init__()
+            object.__setattr__(self, "trunk", tr)
+            self.lateral = nn.ModuleDict({str(s): nn.Conv2d(2 * c, width, 1) for s, c in chans.items()})
+            self.smooth = nn.Sequential(nn.Conv2d(width, width, 3, 1, 1, bias=False), nn.BatchNorm2d(width),
+                                        nn.ReLU(inplace=True), nn.Conv2d(width, width, 3, 1, 1, bias=False),
+                                        nn.BatchNorm2d(width), nn.ReLU(inplace=True))
+            self.head = nn.Conv2d(width, n_classes, 1)
+
+        def forward(self, rgb, depth):
+            up = nn.functional.interpolate
+            d3 = (depth.expand(-1, 3, -1, -1) * 2.0 - 1.0).clamp(-1.0, 1.0)  # depth in units -> [-1, 1]
+            fc, fd = self.trunk.stages(rgb), self.trunk.stages(d3)
+            x = None
+            for s in sorted(chans, reverse=True):  # 32, 16, 8, 4
+                lat = self.lateral[str(s)](torch.cat([fc[s], fd[s]], 1))
+                x = lat if x is None else lat + up(x, size=lat.shape[-2:], mode="bilinear", align_corners=False)
+            return up(self.head(self.smooth(x)), size=rgb.shape[-2:], mode="bilinear", align_corners=False)
+
+    return TrunkFCN()
 
 
 def prepare(color: np.ndarray, depth_m: np.ndarray, scale: int = SCALE, depth_unit_m: float = 1.5):
