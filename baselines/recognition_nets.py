@@ -354,8 +354,10 @@ def train(data: str | Path, out: str | Path, cfg: RecognitionTrainConfig, log=pr
     """Train the variants in `cfg.variants` on the known objects of a products set; choose the two-stage
     threshold on its validation episodes (when k-net and n-net are both trained)."""
     bad = [v for v in cfg.variants if v not in VARIANTS]
-    if bad or not cfg.variants:
-        raise InputError(None, f"unknown recognition variant {bad[0] if bad else ''!r}; choose from {', '.join(VARIANTS)}")
+    if not cfg.variants:
+        raise InputError(None, f"--variants names none; choose from {', '.join(VARIANTS)}")
+    if bad:
+        raise InputError(None, f"unknown recognition variant {bad[0]!r}; choose from {', '.join(VARIANTS)}")
     t0 = time.perf_counter()
     root = Path(data)
     trunk = None

@@ -42,7 +42,7 @@ def parser() -> argparse.ArgumentParser:
     s = sub.add_parser("fcn-seg", help="FCN segmentation (Table 2.1)")
     s.add_argument("--data", required=True, help="a canonical dataset with label images (e.g. generated), or the "
                                                    "APC 2016 training set in its original layout")
-    s.add_argument("--split", help="train on this split only")
+    s.add_argument("--split", type=argtypes.split_name, help="train on this split only")
     s.add_argument("--variant", choices=fcn_seg.VARIANTS, default="color")
     s.add_argument("--epochs", type=argtypes.count, default=fcn_seg.TrainConfig.epochs)
     s.add_argument("--batch", type=argtypes.count, default=fcn_seg.TrainConfig.batch)

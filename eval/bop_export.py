@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from shelftote import argtypes
 from shelftote.bop import Dataset
 from shelftote.errors import InputError
 from shelftote.predictions import PoseRows, pose_csv_text
@@ -67,7 +68,7 @@ def main(argv: list[str]) -> int:
                                             "expects (METHOD_DATASET-SPLIT.csv)")
     p.add_argument("pred", help="a pose CSV (world-frame rows im_id -1, or per-image rows)")
     p.add_argument("--dataset", required=True, help="the canonical dataset the estimates are for")
-    p.add_argument("--split", default="test")
+    p.add_argument("--split", type=argtypes.split_name, default="test")
     p.add_argument("--method", help="method name in the file name (default: the CSV's name)")
     p.add_argument("--dataset-name", help="dataset name in the file name, as registered in bop_toolkit's "
                                           "dataset_params (default: the dataset's name)")

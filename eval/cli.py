@@ -38,7 +38,7 @@ def eval_parser(task_names: list[str], task=None) -> argparse.ArgumentParser:
     g.add_argument("--method", help="registered name, module:attr or path/to/file.py; several, comma separated, "
                                     "share one table (e.g. a method and its ablations)")
     g.add_argument("--predictions", help="a prediction file/folder in the documented format")
-    p.add_argument("--split", default="test")
+    p.add_argument("--split", type=argtypes.split_name, default="test")
     p.add_argument("--out", help="output folder (one subfolder per method when there are several)")
     p.add_argument("--regenerate", action="store_true", help="regenerate the embedded mini benchmark first")
     p.add_argument("--no-thesis", action="store_true", help="leave the thesis's rows out of the printed table "

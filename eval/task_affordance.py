@@ -8,16 +8,16 @@ rotation: thresholds, TP / FP), accumulate (`pooled_precision`), summarize (`tab
 
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from shelftote import arc2017
+from shelftote import arc2017, argtypes
 from shelftote.errors import InputError
 from shelftote.predictions import read_affordance_pred
 
-from . import affordance, reference as ref
+from . import affordance
+from . import reference as ref
 from .methods import call
 
 
@@ -79,7 +79,7 @@ class _AffordanceTask:
     def add_score_arguments(self, s) -> None:
         s.add_argument("--labels", required=True, help="an ARC-layout folder (scored on --split) or a label folder")
         s.add_argument("--pred", required=True, help="folder of NAME.npy predictions")
-        s.add_argument("--split", default="test")
+        s.add_argument("--split", type=argtypes.split_name, default="test")
 
     def score(self, a) -> dict:
         labels, pred_dir = Path(a.labels), Path(a.pred)

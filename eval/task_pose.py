@@ -21,15 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
+from shelftote import argtypes
 from shelftote.bop import Dataset
 from shelftote.errors import InputError
 from shelftote.predictions import PoseRows, read_pose_csv, write_pose_csv
 from shelftote.progress import track
 
-from . import breakdowns, pose_scoring, reference as ref
-from .models_io import apc16_symmetries, model_points, read_models_info
+from . import breakdowns, pose_scoring
+from . import reference as ref
 from .methods import call
-
+from .models_io import apc16_symmetries, model_points, read_models_info
 
 # --- read ---------------------------------------------------------------------------------------------------
 
@@ -458,7 +459,7 @@ class PoseTask:
         s.add_argument("--pred", required=True, help="estimates BOP pose CSV")
         s.add_argument("--models-info", help="models_info.json (obj_OBJID.ply beside it for bop); default with a "
                                              "dataset: its models/models_info.json")
-        s.add_argument("--split", default="test", help="with a dataset as --gt: which split")
+        s.add_argument("--split", type=argtypes.split_name, default="test", help="with a dataset as --gt: which split")
         s.add_argument("--metric", choices=["apc16", "bop"], default="apc16")
         s.add_argument("--errors", help="write one row per scored estimate (and GT instance) to this CSV")
         s.add_argument("--intrinsics", help="3x3 camera matrix file, for MSPD of per-image poses in CSV files")

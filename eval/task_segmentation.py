@@ -14,13 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from shelftote import images
+from shelftote import argtypes, images
 from shelftote.bop import Dataset
 from shelftote.errors import InputError
 from shelftote.predictions import confidence_path, read_thresholds, write_thresholds
 from shelftote.progress import track
 
-from . import breakdowns, reference as ref, segmentation
+from . import breakdowns, segmentation
+from . import reference as ref
 from .methods import call
 
 
@@ -197,7 +198,7 @@ class SegmentationTask:
     def add_score_arguments(self, s) -> None:
         s.add_argument("--dataset", required=True, help="the canonical dataset with the label images")
         s.add_argument("--pred", required=True, help="a segmentation prediction folder (thresholds.json, maps)")
-        s.add_argument("--split", default="test")
+        s.add_argument("--split", type=argtypes.split_name, default="test")
         s.add_argument("--no-coco", action="store_true")
 
     def score(self, a) -> dict:

@@ -12,6 +12,7 @@ import argparse
 import errno
 import importlib.metadata as md
 import sys
+from pathlib import Path
 
 from shelftote import protocol
 from shelftote.errors import InputError
@@ -62,8 +63,10 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as e:
         print(f"generators: {e.line()}", file=sys.stderr)
         return 2
-    except FileExistsError as e:
-        print(f"generators: {e}: already exists", file=sys.stderr)
+    except FileExistsError as e:  # a file where a folder is to be made, or a result not to be overwritten
+        where = e.filename or e
+        what = "is a file, not a folder" if e.filename and Path(e.filename).is_file() else "already exists"
+        print(f"generators: {where}: {what}", file=sys.stderr)
         return 2
     except OSError as e:  # an unusable --out (a file where a folder should be, no permission ...)
         if e.errno == errno.ENOSPC:

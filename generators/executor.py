@@ -272,6 +272,22 @@ def _report(prog, task, n_done, total, t0, frames_per_scene: float | None = None
         print(f"generate: {n_done}/{total} scenes, {n_done / dt:.2f} scenes/s", file=sys.stderr)
 
 
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """A cluster address (HOST:PORT or ray://HOST:PORT; "auto" is Ray's own lookup) that nothing answers at is one
+    line at once, not Ray's minute of retries."""
+    import socket
+
+    if address == "auto":
+        return
+    host, _, port = address.split("://", 1)[-1].rpartition(":")
+    if not host or not port.isdigit():
+        raise InputError(None, f"--ray-address {address!r}: expected HOST:PORT (or ray://HOST:PORT, or auto)")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as e:
+        raise InputError(None, f"--ray-address {address}: no Ray cluster answers there ({e.strerror or e})") from None
+
+
 def _run_ray(job, todo, workers, address, initializer, tick) -> None:
     try:
         import ray
@@ -280,6 +296,7 @@ def _run_ray(job, todo, workers, address, initializer, tick) -> None:
     started = False
     if not ray.is_initialized():
         if address:
+            _check_reachable(address)
             ray.init(address=address, log_to_driver=False)
         else:
             ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)

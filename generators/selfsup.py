@@ -22,13 +22,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from shelftote import argtypes
-from shelftote.protocol import Generator
-from shelftote.constants import N_OBJECTS
-from shelftote import bop, images
+from shelftote import argtypes, bop, images
 from shelftote.catalog import Catalog
+from shelftote.constants import N_OBJECTS
 from shelftote.geometry import depth_to_points, fuse_views
 from shelftote.predictions import confidence_path, write_thresholds
+from shelftote.protocol import Generator
 from shelftote.transforms import apply
 
 from . import executor
@@ -110,8 +109,8 @@ def scene_kind(index: int, objects: tuple[int, ...] = ()) -> tuple[str, int]:
 
 def make_scene(index: int, seed: int, sensor: SensorConfig, split: str, objects: tuple[int, ...] = ()):
     """(scene with one object and true labels, {im_id: automatic label}) for scene `index`."""
-    from scipy.spatial import cKDTree
     import open3d as o3d
+    from scipy.spatial import cKDTree
 
     from .shelf_scene import Layout, Placement, load_assets, render_scene, sample_layout
 
@@ -204,7 +203,7 @@ class SelfSupGenerator(Generator):
         p.add_argument("--scenes", type=argtypes.count, default=10)
         p.add_argument("--seed", type=argtypes.seed, default=0)
         executor.add_run_options(p)
-        p.add_argument("--split", default="train")
+        p.add_argument("--split", type=argtypes.split_name, default="train")
         p.add_argument("--objects", help="comma-separated object ids to take turns (default: all 39)")
         a = p.parse_args(argv)
         try:

@@ -13,11 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from shelftote import argtypes
-from shelftote.protocol import Generator
-from shelftote import bop
+from shelftote import argtypes, bop
 from shelftote.catalog import Catalog
 from shelftote.errors import InputError
+from shelftote.protocol import Generator
 
 from . import executor
 from .sensor import SensorConfig
@@ -217,7 +216,7 @@ class ShelfToteGenerator(Generator):
         p.add_argument("--seed", type=argtypes.seed)
         executor.add_run_options(p)
         p.add_argument("--config", help="YAML file with config keys (see `generators describe shelftote`)")
-        p.add_argument("--split")
+        p.add_argument("--split", type=argtypes.split_name)
         a = p.parse_args(argv)
         cfg = config_from(a.config, {"scenes": a.scenes, "seed": a.seed, "split": a.split})
         return functools.partial(generate, cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite)
@@ -242,9 +241,8 @@ class ShelfToteGenerator(Generator):
 
 def _minibench_main(dest: str) -> int:
     import os
-    import sys
-
     import shutil
+    import sys
 
     # generated beside `dest` (resumable) and renamed into place when complete: a killed run never leaves a
     # mini benchmark that looks finished; an older one at `dest` is replaced only then

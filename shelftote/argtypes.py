@@ -85,3 +85,12 @@ def columns(s: str) -> int:
     if v < 40:
         raise argparse.ArgumentTypeError(f"must be at least 40 columns, got {v}")
     return v
+
+
+def split_name(s: str) -> str:
+    """A dataset split's name (train, test, val, ...): a plain name, since it becomes a folder (no '..', no '/')."""
+    import re
+
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", s):
+        raise argparse.ArgumentTypeError(f"a split is a plain name (letters, digits, - and _), got {s!r}")
+    return s

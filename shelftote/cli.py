@@ -256,7 +256,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("show", help="draw a frame with masks, model outlines and axes")
     s.add_argument("dataset")
     s.add_argument("scene", type=argtypes.nonneg)
-    s.add_argument("--split")
+    s.add_argument("--split", type=argtypes.split_name)
     s.add_argument("--frame", type=argtypes.nonneg)
     s.add_argument("--out")
     s.add_argument("--predictions", help="draw the world-frame poses of this pose CSV instead of the ground truth")
@@ -336,8 +336,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader stopped early (`shelftote methods | head`): not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second complaint at exit
         return 0
-    except FileExistsError as e:
-        print(f"shelftote: {e}: already exists", file=sys.stderr)
+    except FileExistsError as e:  # a file where a folder is to be made, or a result not to be overwritten
+        where = e.filename or e
+        what = "is a file, not a folder" if e.filename and Path(e.filename).is_file() else "already exists"
+        print(f"shelftote: {where}: {what}", file=sys.stderr)
         return 2
     except OSError as e:  # an unusable path the user gave (a file where a folder should be, no permission ...)
         if e.errno == errno.ENOSPC:

@@ -200,7 +200,7 @@ def test_convert_names_an_unknown_or_undecodable_object(tmp_path, capsys):
         assert not (tmp_path / f"out{k}" / "dataset_info.json").exists()
 
 
-@pytest.mark.parametrize("content,what", [({"config": {}, "state": {}}, "lacks"), ([1, 2, 3], "not a shelftote checkpoint"),
+@pytest.mark.parametrize("content,what", [({"config": {}, "state": {}}, "do not fit the network"), ([1, 2, 3], "not a shelftote checkpoint"),
                                           ({"method": "x"}, "not a shelftote checkpoint")])
 def test_a_damaged_checkpoint_is_one_line(tmp_path, capsys, content, what):
     torch = pytest.importorskip("torch")
@@ -379,3 +379,55 @@ def test_predictions_for_a_folder_converted_on_its_own_name_the_download_route(t
     rc, _, err = run(["convert", "apc2016-predictions", shared_path("apc2016", "evaluation", "predictions.mat"),
                       tmp_path / "p.csv", "--dataset", tmp_path / "ds"], capsys)
     assert rc == 2 and "shelftote download apc2016-sample" in one_line(err)
+
+
+# --- the options the flag matrix listed as gaps (tests/test_flag_matrix.py) ----------------------------------------
+
+GAP_CASES = {  # option -> (argv with {file} = an existing file, {tmp} = the test's folder; what the line says)
+    **{f"generators run {g} --out": (["generators", "run", g, "--out", "{file}", *extra], "is a file, not a folder")
+       for g, extra in (("products", ["--objects", "1"]), ("affordance", ["--scenes", "1"]),
+                        ("selfsup", ["--scenes", "1"]), ("shelftote", ["--scenes", "1"]))},
+    **{f"generators run {g} --ray-address": (["generators", "run", g, "--out", "{tmp}/o", "--backend", "ray",
+                                              "--ray-address", "127.0.0.1:1", *extra],
+                                             "--ray-address 127.0.0.1:1: no Ray cluster answers there")
+       for g, extra in (("products", ["--objects", "1"]), ("affordance", ["--scenes", "1"]),
+                        ("selfsup", ["--scenes", "1"]), ("shelftote", ["--scenes", "1"]))},
+    "generators run products --episodes": (["generators", "run", "products", "--out", "{tmp}/o", "--episodes", "1,2"],
+                                           "--episodes must be three counts"),
+    "generators run products --objects": (["generators", "run", "products", "--out", "{tmp}/o", "--objects", "x"],
+                                          "--objects integers"),
+    **{f"generators run {g} --split": (["generators", "run", g, "--out", "{tmp}/o", "--scenes", "1", "--split", "../x"],
+                                       "a split is a plain name") for g in ("shelftote", "selfsup")},
+    "eval[*] --split": (["eval", "--task", "segmentation", "--method", "fcn-seg-color", "--split", "../x"],
+                        "a split is a plain name"),
+    "train fcn-seg --split": (["train", "fcn-seg", "--data", "{tmp}", "--split", "a/b"], "a split is a plain name"),
+    "train recognition --variants": (["train", "recognition", "--data", "{tmp}", "--variants", ",,", "--out", "{tmp}/m"],
+                                     "--variants names none"),
+    "train recognition --data": (["train", "recognition", "--data", "{tmp}", "--out", "{tmp}/m"], "objects.json"),
+    "train push-grasp --out": (["train", "push-grasp", "--method", "vpg", "--steps", "1", "--out", "{file}"],
+                               "Not a directory"),
+    "train throw --out": (["train", "throw", "--method", "physics-only", "--steps", "1", "--out", "{file}"],
+                          "Not a directory"),
+    "train fcn-seg --data": (["train", "fcn-seg", "--data", "{tmp}", "--out", "{tmp}/m"], "not a shelftote dataset"),
+    "train suction-fcn --data": (["train", "suction-fcn", "--data", "{tmp}", "--out", "{tmp}/m"], "{tmp}"),
+    "train grasp-fcn --data": (["train", "grasp-fcn", "--data", "{tmp}", "--out", "{tmp}/m"], "{tmp}"),
+    "eval[throw] --objects": (["eval", "--task", "throw", "--method", "physics-only", "--objects", "nosuch",
+                               "--out", "{tmp}/e"], "--objects takes balls, cubes"),
+}
+
+
+@pytest.mark.parametrize("option", sorted(GAP_CASES))
+def test_a_hostile_value_of_each_former_gap_is_one_line(option, tmp_path, capsys):
+    if option.startswith("generators") or "throw" in option or "push-grasp" in option:
+        pytest.importorskip("sapien")
+    if "--ray-address" in option:
+        pytest.importorskip("ray")
+    (tmp_path / "afile").write_text("not a folder")
+    argv, what = GAP_CASES[option]
+    fill = lambda s: s.replace("{file}", str(tmp_path / "afile")).replace("{tmp}", str(tmp_path))  # noqa: E731
+    before = snapshot(tmp_path)
+    rc, _, err = run([fill(a) for a in argv], capsys)
+    assert rc == 2 and fill(what) in one_line(err), (option, err)
+    assert (tmp_path / "afile").read_text() == "not a folder"  # what was there is untouched
+    if "--out" in option or "--data" in option:
+        assert {k: v for k, v in snapshot(tmp_path).items() if k in before} == before
