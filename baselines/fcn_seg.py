@@ -30,12 +30,7 @@ import numpy as np
 from shelftote.errors import InputError
 
 from . import training
-from .training import (
-    fit_pixelwise_data,
-    load_checkpoint,
-    sampled_class_weights,
-    save_checkpoint,
-)
+from .training import config_from, fit_pixelwise_data, load_checkpoint, sampled_class_weights, save_checkpoint
 
 N_CLASSES = 40
 SCALE = 4  # input downsampling
@@ -55,6 +50,20 @@ class TrainConfig:
     width: int = 32
     environment: str | None = None  # shelf | tote: the original's separate networks
     workers: int = 0  # DataLoader worker processes when streaming
+    trunk: str = "scratch"  # or a name in baselines.trunks.TRUNKS: frozen ImageNet towers (color, color+depth)
+    scale: int = SCALE  # input downsampling
+
+
+TRUNK_VARIANTS = ("color", "color+depth")
+
+
+def segmentation_net(cfg: TrainConfig):
+    """The untrained network of a configuration: `fcn_net` from scratch, or `trunk_fcn` on a frozen trunk."""
+    if cfg.trunk == "scratch":
+        return fcn_net(cfg.variant, cfg.width)
+    if cfg.variant not in TRUNK_VARIANTS:
+        raise InputError(None, f"a pretrained trunk takes the variants {', '.join(TRUNK_VARIANTS)}, not {cfg.variant!r}")
+    return trunk_fcn(cfg.trunk, cfg.width, N_CLASSES, with_depth=depth_input(cfg.variant) == "depth")
 
 
 def uses_color(variant: str) -> bool:
@@ -119,13 +128,13 @@ def fcn_net(variant: str, width: int, n_classes: int = N_CLASSES):
     return FCN()
 
 
-def trunk_fcn(trunk: str, width: int, n_classes: int = N_CLASSES):
+def trunk_fcn(trunk: str, width: int, n_classes: int = N_CLASSES, with_depth: bool = True):
     """`fcn_net`'s two-tower network (same inputs and outputs) with frozen ImageNet-pretrained towers: the trunk
     (`baselines.trunks`) sees the color image, and the depth cloned into three channels as the thesis fed its
     ResNet towers; a trained decoder takes both towers' features at strides 4, 8, 16 and 32 (1x1 projections,
     top-down bilinear upsampling and sums, two 3x3 convolutions) to logits at the input's resolution. The trunk
     is not a registered submodule: it is neither trained nor saved (its weights are the package's), and it stays
-    in eval mode while the decoder trains."""
+    in eval mode while the decoder trains. Without `with_depth`, the color tower alone."""
     import torch
     from torch import nn
 
@@ -139,7 +148,8 @@ def trunk_fcn(trunk: str, width: int, n_classes: int = N_CLASSES):
         def __init__(self):
             super().__init__()
             object.__setattr__(self, "trunk", tr)
-            self.lateral = nn.ModuleDict({str(s): nn.Conv2d(2 * c, width, 1) for s, c in chans.items()})
+            k = 2 if with_depth else 1
+            self.lateral = nn.ModuleDict({str(s): nn.Conv2d(k * c, width, 1) for s, c in chans.items()})
             self.smooth = nn.Sequential(nn.Conv2d(width, width, 3, 1, 1, bias=False), nn.BatchNorm2d(width),
                                         nn.ReLU(inplace=True), nn.Conv2d(width, width, 3, 1, 1, bias=False),
                                         nn.BatchNorm2d(width), nn.ReLU(inplace=True))
@@ -147,11 +157,12 @@ def trunk_fcn(trunk: str, width: int, n_classes: int = N_CLASSES):
 
         def forward(self, rgb, depth):
             up = nn.functional.interpolate
-            d3 = (depth.expand(-1, 3, -1, -1) * 2.0 - 1.0).clamp(-1.0, 1.0)  # depth in units -> [-1, 1]
-            fc, fd = self.trunk.stages(rgb), self.trunk.stages(d3)
+            towers = [self.trunk.stages(rgb)]
+            if with_depth:  # depth in its units, cloned into three channels in [-1, 1]
+                towers.append(self.trunk.stages((depth.expand(-1, 3, -1, -1) * 2.0 - 1.0).clamp(-1.0, 1.0)))
             x = None
             for s in sorted(chans, reverse=True):  # 32, 16, 8, 4
-                lat = self.lateral[str(s)](torch.cat([fc[s], fd[s]], 1))
+                lat = self.lateral[str(s)](torch.cat([t[s] for t in towers], 1))
                 x = lat if x is None else lat + up(x, size=lat.shape[-2:], mode="bilinear", align_corners=False)
             return up(self.head(self.smooth(x)), size=rgb.shape[-2:], mode="bilinear", align_corners=False)
 
@@ -197,16 +208,16 @@ def label_target(label: np.ndarray, scale: int = SCALE):
 class _Items:
     """(color, second tower, label) tensors of a SegmentationFrames subset, for the training loop."""
 
-    def __init__(self, frames, indices: list[int], variant: str):
-        self.frames, self.indices, self.variant = frames, indices, variant
+    def __init__(self, frames, indices: list[int], variant: str, scale: int = SCALE):
+        self.frames, self.indices, self.variant, self.scale = frames, indices, variant, scale
 
     def __len__(self) -> int:
         return len(self.indices)
 
     def __getitem__(self, k: int):
         inputs, label = self.frames.raw(self.indices[k])
-        c, d = network_inputs(inputs, self.variant)
-        return c, d, label_target(label)
+        c, d = network_inputs(inputs, self.variant, self.scale)
+        return c, d, label_target(label, self.scale)
 
 
 def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None = None, log=print) -> dict:
@@ -228,7 +239,8 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None
     keep = max(1, int(round(cfg.fraction * n)))
     indices = [int(i) for i in sorted(rng.choice(n, keep, replace=False))]
     t0 = time.perf_counter()
-    items = _Items(frames, indices, cfg.variant)
+    net = segmentation_net(cfg)  # before the data: a variant the trunk cannot take is refused at once
+    items = _Items(frames, indices, cfg.variant, cfg.scale)
     if len(items) <= IN_MEMORY_MAX_FRAMES:  # decode once, keep in memory
         cols = list(zip(*(items[k] for k in range(len(items)))))
         items = torch.utils.data.TensorDataset(*(torch.stack(c) for c in cols))
@@ -239,7 +251,6 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None
         objs = np.array([frames.objects[i] for i in indices])
         counts = {o: int((objs == o).sum()) for o in set(objs.tolist())}
         sample_weights = torch.tensor([1.0 / counts[o] for o in objs.tolist()], dtype=torch.float64)
-    net = fcn_net(cfg.variant, cfg.width)
     history = fit_pixelwise_data(net, items, weights, epochs=cfg.epochs, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
                                  log=log, workers=cfg.workers, sample_weights=sample_weights)
     return save_checkpoint(out, "fcn-seg", asdict(cfg), net.state_dict(),
@@ -248,12 +259,13 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None
                             "wall_s": round(time.perf_counter() - t0, 1), "loss": history})
 
 
-def checkpoint_name(variant: str, environment: str | None = None) -> str:
-    return f"fcn-seg-{variant.replace('+', '-')}" + (f"-{environment}" if environment else "")
+def checkpoint_name(variant: str, environment: str | None = None, trunk: str = "scratch") -> str:
+    return (f"fcn-seg-{variant.replace('+', '-')}" + ("" if trunk == "scratch" else "-pretrained")
+            + (f"-{environment}" if environment else ""))
 
 
-def default_checkpoint(variant: str, environment: str | None = None) -> Path:
-    return training.default_checkpoint(checkpoint_name(variant, environment))
+def default_checkpoint(variant: str, environment: str | None = None, trunk: str = "scratch") -> Path:
+    return training.default_checkpoint(checkpoint_name(variant, environment, trunk))
 
 
 class FcnSeg:
@@ -261,9 +273,10 @@ class FcnSeg:
 
     task = "segmentation"
     variant = "color"
+    trunk = "scratch"
 
     def __init__(self, checkpoint: str | Path | None = None):
-        self.name = f"fcn-seg-{self.variant}"
+        self.name = f"fcn-seg-{self.variant}" + ("" if self.trunk == "scratch" else "-pretrained")
         self.checkpoint = Path(checkpoint) if checkpoint else None
         self._nets: dict = {}
 
@@ -271,11 +284,11 @@ class FcnSeg:
         if self.checkpoint is not None:
             return self.checkpoint
         # the user's own environment network, their shared one, then the reference models in the same order
-        names = [checkpoint_name(self.variant, environment), checkpoint_name(self.variant)]
+        names = [checkpoint_name(self.variant, environment, self.trunk), checkpoint_name(self.variant, None, self.trunk)]
         for p in [training.default_checkpoint(n) for n in names] + [training.reference_checkpoint(n) for n in names]:
             if p is not None and p.is_file():
                 return p
-        return default_checkpoint(self.variant)
+        return default_checkpoint(self.variant, None, self.trunk)
 
     def weights(self) -> list[Path]:
         """The checkpoints loaded so far (one per environment network), or before any, those it would load."""
@@ -284,11 +297,15 @@ class FcnSeg:
     def _load(self, environment: str = "shelf"):
         path = self._checkpoint_for(environment)
         if path not in self._nets:
-            ck = load_checkpoint(path, f"fcn-seg --data DIR --variant {self.variant}")
+            ck = load_checkpoint(path, f"fcn-seg --data DIR --variant {self.variant}" + (
+                f" --trunk {self.trunk}" if self.trunk != "scratch" else ""))
+            cfg = config_from(TrainConfig, ck["config"], path)
+            if cfg.trunk != self.trunk:
+                raise InputError(path, f"holds a network on the {cfg.trunk!r} trunk, not {self.name}'s {self.trunk!r}")
             with training.fitting(path):
-                net = fcn_net(ck["config"]["variant"], ck["config"]["width"])
+                net = segmentation_net(cfg)
                 net.load_state_dict(ck["state"])
-            self._nets[path] = net.eval()
+            self._nets[path] = (net.eval(), cfg.scale)
         return self._nets[path]
 
     def probabilities(self, frame, obj_ids: list[int], environment: str = "shelf",
@@ -296,14 +313,14 @@ class FcnSeg:
         """(1 + k) x H x W softmax over background and the scene's objects (the APC task lists them)."""
         import torch
 
-        net = self._load(environment)
+        net, scale = self._load(environment)
         inputs = {"color": frame.color, "depth_m": frame.depth}
         if depth_input(self.variant) == "hha":
             from shelftote.hha import fill_holes, hha
 
             inputs["hha"] = hha(fill_holes(inputs["depth_m"]), frame.intrinsics, frame.cam_to_world,
                                 np.eye(4) if bin_to_world is None else bin_to_world, environment)
-        c, d = network_inputs(inputs, self.variant)
+        c, d = network_inputs(inputs, self.variant, scale)
         with torch.no_grad():
             logits = net(c[None], d[None])[0]
         sel = torch.tensor([0] + list(obj_ids))
@@ -350,3 +367,17 @@ class FcnSegColorHha(FcnSeg):
     """FCN segmentation, color and HHA towers (the thesis's color+depth network)."""
 
     variant = "color+hha"
+
+
+class FcnSegColorPretrained(FcnSeg):
+    """FCN segmentation, color, on the frozen ImageNet-pretrained trunk (EfficientNet-Lite0; the thesis's FCN was
+    ImageNet VGG-16), a trained decoder; input downsampled 2x."""
+
+    trunk = "efficientnet-lite0"
+
+
+class FcnSegColorDepthPretrained(FcnSeg):
+    """FCN segmentation, color+depth, on frozen ImageNet-pretrained color and depth towers (EfficientNet-Lite0)."""
+
+    variant = "color+depth"
+    trunk = "efficientnet-lite0"
