@@ -48,6 +48,14 @@ TRAINING = {
                     [("suction", "suction-fcn", "aff/suction", ["top1", "top1pct", "top5pct", "top10pct"])]),
     "grasp-fcn": (AFF_DATA, "shelftote train grasp-fcn --data aff/parallel-jaw --epochs 15",
                   [("grasp", "grasp-fcn", "aff/parallel-jaw", ["top1", "top1pct", "top5pct", "top10pct"])]),
+    "suction-fcn-pretrained": (AFF_DATA, "shelftote train suction-fcn --data aff/suction --epochs 30 --trunk "
+                                         "efficientnet-lite0",
+                               [("suction", "suction-fcn-pretrained", "aff/suction",
+                                 ["top1", "top1pct", "top5pct", "top10pct"])]),
+    "grasp-fcn-pretrained": (AFF_DATA, "shelftote train grasp-fcn --data aff/parallel-jaw --epochs 15 --trunk "
+                                       "efficientnet-lite0",
+                             [("grasp", "grasp-fcn-pretrained", "aff/parallel-jaw",
+                               ["top1", "top1pct", "top5pct", "top10pct"])]),
     "grasp-fcn-per-angle": (AFF_DATA, "shelftote train grasp-fcn --data aff/parallel-jaw --epochs 15 --per-angle",
                             [("grasp", "grasp-fcn-per-angle", "aff/parallel-jaw",
                               ["top1", "top1pct", "top5pct", "top10pct"])]),
