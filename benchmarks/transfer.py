@@ -50,6 +50,9 @@ def main() -> None:
     ap.add_argument("--shared", default=str(ROOT.parent / "shared" / "data"))
     ap.add_argument("--model", action="append", required=True, help="LABEL=PATH/model.pt (fcn-seg checkpoints)")
     ap.add_argument("--readme", action="store_true")
+    ap.add_argument("--block", default="transfer", choices=["transfer", "transfer-pretrained"],
+                    help="the docs block to write: the sensor-model experiment, or from scratch against the "
+                         "pretrained trunk (per object)")
     a = ap.parse_args()
     scene_dir = Path(a.shared) / "apc2016" / "sample" / "scene-0000"
     cat = Catalog()
@@ -77,14 +80,37 @@ def main() -> None:
     for spec in a.model:
         label, path = spec.split("=", 1)
         ck = load_checkpoint(Path(path), "fcn-seg")
-        m = type("Seg", (FcnSeg,), {"variant": ck["config"]["variant"]})(checkpoint=path)
+        m = type("Seg", (FcnSeg,), {"variant": ck["config"]["variant"],
+                                    "trunk": ck["config"].get("trunk", "scratch")})(checkpoint=path)
         conf, th = m.predict(scene)
         masks = {(k, n): conf[k][ids[n]] > th[ids[n]] for k in conf for n in names}
         models[label] = masks
         results[label] = score(masks)
     print(json.dumps(results, indent=1))
-    figure(scene, names, ids, gt, orig, models, ROOT / "benchmarks" / "figures" / "transfer.png")
-    if a.readme:
+    fig = "transfer.png" if a.block == "transfer" else "transfer-pretrained.png"
+    figure(scene, names, ids, gt, orig, models, ROOT / "benchmarks" / "figures" / fig)
+    if a.readme and a.block == "transfer-pretrained":
+        sys.path.insert(0, str(Path(__file__).parent))
+        import readme
+
+        from shelftote.hashing import file_sha256
+
+        head = "| masks | " + " | ".join(names) + " | mean P / R / F | F vs original's masks |"
+        rows = [head, "|" + "---|" * (len(names) + 3)]
+        for label, r in results.items():
+            m = r["mean"]
+            rows.append(f"| {label} | " + " | ".join(f"{r[n]['f']}" for n in names)
+                        + f" | {m['precision']} / {m['recall']} / {m['f']} | "
+                        + ("-" if label == "original system" else f"{m['f_vs_original']}") + " |")
+        shas = ", ".join(f"{s.split('=', 1)[0]} {file_sha256(s.split('=', 1)[1])[:12]}" for s in a.model)
+        readme.update("transfer-pretrained", (
+            "Segmentation on the real sample scene's 15 views (`python benchmarks/transfer.py --block "
+            "transfer-pretrained --model LABEL=PATH ... --readme`): F-score per object, pixel by pixel against its "
+            "ground-truth labels (`segm/`), over the 15 views; the networks trained on the same 40 generated scenes "
+            f"(procedural products; weights sha256: {shas}); the original APC 2016 system's own masks scored the same "
+            "way.\n\n" + "\n".join(rows) + "\n\n![segmentation on the real sample](benchmarks/figures/"
+            "transfer-pretrained.png)\n"))
+    elif a.readme:
         sys.path.insert(0, str(Path(__file__).parent))
         import readme
 
