@@ -139,6 +139,8 @@ def main() -> None:
             for name, r in result[task].items():
                 rows.append(f"| {name} | {r['top1']} | {r['top1pct']} | {r['top5pct']} | {r['top10pct']} | "
                             f"{r['s_per_sample']} |")
+        import torch
+
         from shelftote.hashing import tree_sha256
 
         fig = Path(__file__).parent / "figures" / "affordance-demo.jpg"
@@ -148,8 +150,9 @@ def main() -> None:
         readme.update("affordance-fcn", f"Table 3.1 on the test split of an affordance set (sha256 "
                       f"{tree_sha256(data)['sha256'][:12]}, {n_test.get('suction')} suction images and "
                       f"{n_test.get('grasp')} heightmaps; `python benchmarks/affordance_fcn.py --data DIR --readme` "
-                      "after the training commands in its docstring; every method timed in one process on this "
-                      "machine's 2 cores; seconds per 640x480 image, per 16-rotation heightmap). `-pretrained`: "
+                      "after the training commands in its docstring; every method timed in one process, torch on "
+                      f"{torch.get_num_threads()} thread(s); seconds per 640x480 image, per 16-rotation heightmap; "
+                      "targets 0.15 s and 1.0 s on 2 cores). `-pretrained`: "
                       "frozen ImageNet EfficientNet-Lite0 towers under a trained decoder:\n\n" + "\n".join(rows)
                       + ("\n\nLeft out: " + "; ".join(f"{k} ({v})" for k, v in left_out.items()) if left_out else "")
                       + "\n\nHeat maps on the real ARC 2017 demo data (suction on the real color image; grasps on a "
