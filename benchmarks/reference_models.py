@@ -44,9 +44,10 @@ TRAINING = {
     **{f"fcn-seg-{v.replace('+', '-')}": (SEG_DATA, f"shelftote train fcn-seg --data train-data --variant {v}", [
         ("segmentation", f"fcn-seg-{v.replace('+', '-')}", "minibench", [("table", "all", "f_score")])])
        for v in ("color", "color+depth", "depth", "color+hha", "hha")},
-    "fcn-seg-color-pretrained": (SEG_DATA, "shelftote train fcn-seg --data train-data --variant color --trunk "
-                                           "efficientnet-lite0",
-                                 [("segmentation", "fcn-seg-color-pretrained", "minibench", [("table", "all", "f_score")])]),
+    **{f"fcn-seg-{v.replace('+', '-')}-pretrained": (
+        SEG_DATA, f"shelftote train fcn-seg --data train-data --variant {v} --trunk efficientnet-lite0",
+        [("segmentation", f"fcn-seg-{v.replace('+', '-')}-pretrained", "minibench", [("table", "all", "f_score")])])
+       for v in ("color", "color+depth")},
     "suction-fcn": (AFF_DATA, "shelftote train suction-fcn --data aff/suction --epochs 30",
                     [("suction", "suction-fcn", "aff/suction", ["top1", "top1pct", "top5pct", "top10pct"])]),
     "grasp-fcn": (AFF_DATA, "shelftote train grasp-fcn --data aff/parallel-jaw --epochs 15",
