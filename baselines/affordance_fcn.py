@@ -24,24 +24,17 @@ from pathlib import Path
 
 import numpy as np
 
+from shelftote.constants import AFFORDANCE_NEGATIVE as NEGATIVE, AFFORDANCE_POSITIVE as POSITIVE
 from shelftote.constants import N_ROTATIONS as N_ROT
 from shelftote.errors import InputError
 from shelftote.heightmap import rotations
 
 from .fcn_seg import fcn_net, prepare, trunk_fcn
-from .training import (
-    checkpoint_for,
-    class_weights,
-    config_from,
-    fit_pixelwise_data,
-    fitting,
-    load_checkpoint,
-    save_checkpoint,
-)
+from .training import (checkpoint_for, class_weights, config_from, fit_pixelwise_data, fitting, load_checkpoint,
+                       save_checkpoint)
+from .trunks import PRETRAINED, SCRATCH, suffix
 
 HEIGHT_UNIT_M = 0.3  # heightmaps are capped at 30 cm
-from shelftote.constants import AFFORDANCE_NEGATIVE as NEGATIVE
-from shelftote.constants import AFFORDANCE_POSITIVE as POSITIVE
 
 
 @dataclass(frozen=True)
@@ -55,12 +48,12 @@ class AffordanceTrainConfig:
     scale: int = 4  # input downsampling: 4 for 640x480 images, 2 for 224x320 heightmaps
     per_angle: bool = False  # grasp only: one network per rotation (the ablation)
     workers: int = 0  # DataLoader worker processes (the batches do not depend on their number)
-    trunk: str = "scratch"  # or a name in baselines.trunks.TRUNKS: frozen ImageNet towers, a trained decoder
+    trunk: str = SCRATCH  # or a name in baselines.trunks.TRUNKS: frozen ImageNet towers, a trained decoder
 
 
 def affordance_net(cfg: AffordanceTrainConfig):
     """The untrained network of a configuration: `fcn_net`'s two towers from scratch, or on a frozen trunk."""
-    if cfg.trunk == "scratch":
+    if cfg.trunk == SCRATCH:
         return fcn_net("color+depth", cfg.width, 2)
     return trunk_fcn(cfg.trunk, cfg.width, 2)
 
@@ -68,7 +61,7 @@ def affordance_net(cfg: AffordanceTrainConfig):
 def method_name(cfg: AffordanceTrainConfig) -> str:
     """The method (and checkpoint folder) a configuration trains."""
     base = {"suction": "suction-fcn", "grasp": "grasp-fcn-per-angle" if cfg.per_angle else "grasp-fcn"}[cfg.kind]
-    return base if cfg.trunk == "scratch" else f"{base}-pretrained"
+    return base + suffix(cfg.trunk)
 
 
 def pool_labels(label: np.ndarray, scale: int) -> np.ndarray:
@@ -190,7 +183,7 @@ def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=pri
             for p in sorted(sub.glob(f"{n}*")):
                 digest.update(p.read_bytes())
     manifest_extra = {}
-    if cfg.trunk != "scratch":  # which ImageNet weights the decoder was trained on
+    if cfg.trunk != SCRATCH:  # which ImageNet weights the decoder was trained on
         from .trunks import spec
 
         manifest_extra["trunk_sha256"] = spec(cfg.trunk).sha256
@@ -198,7 +191,6 @@ def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=pri
                            {"data": str(root.resolve()), "data_sha256": digest.hexdigest(), "images": len(names),
                             "items": len(Y), "wall_s": round(time.perf_counter() - t0, 1), "loss": history,
                             **manifest_extra})
-
 
 
 def _load_nets(checkpoint: Path, hint: str) -> tuple[dict, list]:
@@ -294,11 +286,11 @@ class SuctionFcnPretrained(SuctionFcn):
     trained decoder; input downsampled 2x."""
 
     name = "suction-fcn-pretrained"
-    train_hint = "suction-fcn --trunk efficientnet-lite0 --data DIR/suction"
+    train_hint = f"suction-fcn --trunk {PRETRAINED} --data DIR/suction"
 
 
 class GraspFcnPretrained(GraspFcn):
     """Grasp FCN on frozen ImageNet-pretrained towers (EfficientNet-Lite0), 16 rotations, a trained decoder."""
 
     name = "grasp-fcn-pretrained"
-    train_hint = "grasp-fcn --trunk efficientnet-lite0 --data DIR/parallel-jaw"
+    train_hint = f"grasp-fcn --trunk {PRETRAINED} --data DIR/parallel-jaw"

@@ -31,6 +31,7 @@ from shelftote.errors import InputError
 
 from . import training
 from .training import config_from, fit_pixelwise_data, load_checkpoint, sampled_class_weights, save_checkpoint
+from .trunks import PRETRAINED, SCRATCH, suffix
 
 N_CLASSES = 40
 SCALE = 4  # input downsampling
@@ -50,7 +51,7 @@ class TrainConfig:
     width: int = 32
     environment: str | None = None  # shelf | tote: the original's separate networks
     workers: int = 0  # DataLoader worker processes when streaming
-    trunk: str = "scratch"  # or a name in baselines.trunks.TRUNKS: frozen ImageNet towers (color, color+depth)
+    trunk: str = SCRATCH  # or a name in baselines.trunks.TRUNKS: frozen ImageNet towers (color, color+depth)
     scale: int = SCALE  # input downsampling
 
 
@@ -59,10 +60,11 @@ TRUNK_VARIANTS = ("color", "color+depth")
 
 def segmentation_net(cfg: TrainConfig):
     """The untrained network of a configuration: `fcn_net` from scratch, or `trunk_fcn` on a frozen trunk."""
-    if cfg.trunk == "scratch":
+    if cfg.trunk == SCRATCH:
         return fcn_net(cfg.variant, cfg.width)
     if cfg.variant not in TRUNK_VARIANTS:
-        raise InputError(None, f"a pretrained trunk takes the variants {', '.join(TRUNK_VARIANTS)}, not {cfg.variant!r}")
+        raise InputError(None, f"a pretrained trunk takes the variants {', '.join(TRUNK_VARIANTS)}, "
+                               f"not {cfg.variant!r}")
     return trunk_fcn(cfg.trunk, cfg.width, N_CLASSES, with_depth=depth_input(cfg.variant) == "depth")
 
 
@@ -141,8 +143,7 @@ def trunk_fcn(trunk: str, width: int, n_classes: int = N_CLASSES, with_depth: bo
     from .trunks import trunk as load_trunk
 
     tr = load_trunk(trunk)
-    with torch.no_grad():  # the channels of each stage, from a dummy pass
-        chans = {s: f.shape[1] for s, f in tr.stages(torch.zeros(1, 3, 64, 64)).items() if s >= 4}
+    chans = {s: c for s, c in tr.stage_channels.items() if s >= 4}
 
     class TrunkFCN(nn.Module):
         def __init__(self):
@@ -259,12 +260,11 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None
                             "wall_s": round(time.perf_counter() - t0, 1), "loss": history})
 
 
-def checkpoint_name(variant: str, environment: str | None = None, trunk: str = "scratch") -> str:
-    return (f"fcn-seg-{variant.replace('+', '-')}" + ("" if trunk == "scratch" else "-pretrained")
-            + (f"-{environment}" if environment else ""))
+def checkpoint_name(variant: str, environment: str | None = None, trunk: str = SCRATCH) -> str:
+    return f"fcn-seg-{variant.replace('+', '-')}" + suffix(trunk) + (f"-{environment}" if environment else "")
 
 
-def default_checkpoint(variant: str, environment: str | None = None, trunk: str = "scratch") -> Path:
+def default_checkpoint(variant: str, environment: str | None = None, trunk: str = SCRATCH) -> Path:
     return training.default_checkpoint(checkpoint_name(variant, environment, trunk))
 
 
@@ -273,10 +273,10 @@ class FcnSeg:
 
     task = "segmentation"
     variant = "color"
-    trunk = "scratch"
+    trunk = SCRATCH
 
     def __init__(self, checkpoint: str | Path | None = None):
-        self.name = f"fcn-seg-{self.variant}" + ("" if self.trunk == "scratch" else "-pretrained")
+        self.name = f"fcn-seg-{self.variant}" + suffix(self.trunk)
         self.checkpoint = Path(checkpoint) if checkpoint else None
         self._nets: dict = {}
 
@@ -284,7 +284,7 @@ class FcnSeg:
         if self.checkpoint is not None:
             return self.checkpoint
         # the user's own environment network, their shared one, then the reference models in the same order
-        names = [checkpoint_name(self.variant, environment, self.trunk), checkpoint_name(self.variant, None, self.trunk)]
+        names = [checkpoint_name(self.variant, e, self.trunk) for e in (environment, None)]
         for p in [training.default_checkpoint(n) for n in names] + [training.reference_checkpoint(n) for n in names]:
             if p is not None and p.is_file():
                 return p
@@ -298,7 +298,7 @@ class FcnSeg:
         path = self._checkpoint_for(environment)
         if path not in self._nets:
             ck = load_checkpoint(path, f"fcn-seg --data DIR --variant {self.variant}" + (
-                f" --trunk {self.trunk}" if self.trunk != "scratch" else ""))
+                f" --trunk {self.trunk}" if self.trunk != SCRATCH else ""))
             cfg = config_from(TrainConfig, ck["config"], path)
             if cfg.trunk != self.trunk:
                 raise InputError(path, f"holds a network on the {cfg.trunk!r} trunk, not {self.name}'s {self.trunk!r}")
@@ -373,11 +373,11 @@ class FcnSegColorPretrained(FcnSeg):
     """FCN segmentation, color, on the frozen ImageNet-pretrained trunk (EfficientNet-Lite0; the thesis's FCN was
     ImageNet VGG-16), a trained decoder; input downsampled 2x."""
 
-    trunk = "efficientnet-lite0"
+    trunk = PRETRAINED
 
 
 class FcnSegColorDepthPretrained(FcnSeg):
     """FCN segmentation, color+depth, on frozen ImageNet-pretrained color and depth towers (EfficientNet-Lite0)."""
 
     variant = "color+depth"
-    trunk = "efficientnet-lite0"
+    trunk = PRETRAINED

@@ -67,11 +67,10 @@ def top_classes(net, trunk, img: np.ndarray, k: int = 5) -> list[tuple[int, floa
 
 def nearest_product_accuracy(trunk, data: Path) -> dict:
     """Top-1 object of each observed image's nearest product image (cosine of pooled features)."""
-    from baselines.recognition_nets import to_tensor
+    from baselines.recognition_nets import object_of, to_tensor
     from shelftote import images
 
     o = json.loads((data / "objects.json").read_text())
-    obj_of = lambda rel: int(Path(rel).parent.name.split("-", 1)[0])  # noqa: E731
     prod = [f for fs in o["product_images"].values() for f in fs]
     obs = [f for fs in o["observed"].values() for f in fs]
     read = lambda fs: to_tensor([images.read_color(data / f) for f in fs], SIZE)  # noqa: E731
@@ -82,7 +81,7 @@ def nearest_product_accuracy(trunk, data: Path) -> dict:
     fp /= np.linalg.norm(fp, axis=1, keepdims=True) + 1e-12
     fo /= np.linalg.norm(fo, axis=1, keepdims=True) + 1e-12
     nearest = (fo @ fp.T).argmax(1)
-    correct = np.array([obj_of(prod[j]) == obj_of(f) for j, f in zip(nearest, obs)])
+    correct = np.array([object_of(prod[j]) == object_of(f) for j, f in zip(nearest, obs)])
     return {"top1": round(100 * float(correct.mean()), 1), "observed": len(obs), "product_images": len(prod),
             "objects": len(o["product_images"]), "chance": round(100 / len(o["product_images"]), 1),
             "s_per_image": round(wall / (len(prod) + len(obs)), 4)}

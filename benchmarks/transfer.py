@@ -42,7 +42,7 @@ def prf(tp: int, fp: int, fn: int) -> tuple[float, float, float]:
 
 
 def main() -> None:
-    from baselines.fcn_seg import FcnSeg, load_checkpoint
+    from baselines.fcn_seg import FcnSeg, TrainConfig, config_from, load_checkpoint
     from shelftote import apc2016
     from shelftote.catalog import Catalog
 
@@ -79,9 +79,8 @@ def main() -> None:
     models = {}
     for spec in a.model:
         label, path = spec.split("=", 1)
-        ck = load_checkpoint(Path(path), "fcn-seg")
-        m = type("Seg", (FcnSeg,), {"variant": ck["config"]["variant"],
-                                    "trunk": ck["config"].get("trunk", "scratch")})(checkpoint=path)
+        cfg = config_from(TrainConfig, load_checkpoint(Path(path), "fcn-seg")["config"], path)
+        m = type("Seg", (FcnSeg,), {"variant": cfg.variant, "trunk": cfg.trunk})(checkpoint=path)
         conf, th = m.predict(scene)
         masks = {(k, n): conf[k][ids[n]] > th[ids[n]] for k in conf for n in names}
         models[label] = masks

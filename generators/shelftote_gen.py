@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
-import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,7 +67,7 @@ def config_from(path: str | None, overrides: dict) -> GenConfig:
     for lv in raw.get("clutter", LEVELS):
         if lv not in LEVELS:
             raise InputError(path, f"clutter level {lv!r} is not one of {', '.join(LEVELS)}")
-    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", raw.get("split", defaults.split)):
+    if not argtypes.is_split_name(raw.get("split", defaults.split)):
         raise InputError(path, f"split must be a plain name (letters, digits, - and _), got {raw['split']!r}")
     if "plan" in raw:
         raw["plan"] = tuple(tuple(p) for p in raw["plan"])

@@ -87,10 +87,15 @@ def columns(s: str) -> int:
     return v
 
 
-def split_name(s: str) -> str:
-    """A dataset split's name (train, test, val, ...): a plain name, since it becomes a folder (no '..', no '/')."""
+def is_split_name(s) -> bool:
+    """A dataset split's name (train, test, val, ...) is a plain name, since it becomes a folder (no '..', no '/')."""
     import re
 
-    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", s):
+    return isinstance(s, str) and re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", s) is not None
+
+
+def split_name(s: str) -> str:
+    """A split's name as an option gives it: see `is_split_name`."""
+    if not is_split_name(s):
         raise argparse.ArgumentTypeError(f"a split is a plain name (letters, digits, - and _), got {s!r}")
     return s
