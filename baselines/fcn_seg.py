@@ -316,10 +316,9 @@ class FcnSeg:
         net, scale = self._load(environment)
         inputs = {"color": frame.color, "depth_m": frame.depth}
         if depth_input(self.variant) == "hha":
-            from shelftote.hha import fill_holes, hha
+            from shelftote.hha import frame_hha
 
-            inputs["hha"] = hha(fill_holes(inputs["depth_m"]), frame.intrinsics, frame.cam_to_world,
-                                np.eye(4) if bin_to_world is None else bin_to_world, environment)
+            inputs["hha"] = frame_hha(frame, np.eye(4) if bin_to_world is None else bin_to_world, environment)
         c, d = network_inputs(inputs, self.variant, scale)
         with torch.no_grad():
             logits = net(c[None], d[None])[0]

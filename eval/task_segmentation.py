@@ -9,6 +9,7 @@ accumulate (`apc16_object_pr`, `apc16_summary` per breakdown; COCOeval), summari
 
 from __future__ import annotations
 
+import json
 import tempfile
 from pathlib import Path
 
@@ -67,8 +68,15 @@ def run_segmentation_method(ds: Dataset, split: str, method, out_dir: Path | Non
     return root
 
 
-def evaluate_segmentation(ds: Dataset, split: str, pred_root: Path, with_coco: bool = True) -> dict:
-    """APC 2016 protocol per (scene, object), breakdowns over those pairs; pooled pixel P/R/F/IoU; COCO AP."""
+def evaluate_segmentation(ds: Dataset, split: str, pred_root: Path, with_coco: bool = True,
+                          coco_out: Path | None = None) -> dict:
+    """APC 2016 protocol per (scene, object), breakdowns over those pairs; pooled pixel P/R/F/IoU; COCO AP.
+
+    COCO's ground truth is the one the APC protocol scores: one mask per object and view from the label images
+    (instances of one product merged, as the labels hold them), images numbered over the split, each naming its
+    scene_id and im_id. With `coco_out`, that ground truth and the predictions scored against it are written
+    there as `coco_gt.json` and `coco_results.json` (the results in its image ids), so that pycocotools run on the
+    two files gives the AP reported here."""
     from shelftote.coco import rle, segm_ap
 
     thresholds = read_thresholds(pred_root)
@@ -110,7 +118,8 @@ def evaluate_segmentation(ds: Dataset, split: str, pred_root: Path, with_coco: b
                                                        "bbox": _bbox(m), "segmentation": rle(m)})
                     if pred[j].any():
                         coco_dt.append({"image_id": image_id, "category_id": oid, "segmentation": rle(pred[j]),
-                                        "score": float(conf[j][pred[j]].mean())})
+                                        "score": float(conf[j][pred[j]].mean()), "bbox": _bbox(pred[j]),
+                                        "scene_id": sid, "im_id": fr.im_id})
         if not counts:
             continue
         counts = np.stack(counts)  # frames x objects x (tp, fp, fn)
@@ -137,6 +146,12 @@ def evaluate_segmentation(ds: Dataset, split: str, pred_root: Path, with_coco: b
            "pixel": segmentation.pixel_prf(*(int(x) for x in pooled)), "n_pairs": len(items)}
     if with_coco and coco_gt["annotations"]:
         out["coco"] = segm_ap(coco_gt, coco_dt)
+        if coco_out is not None:
+            from shelftote.atomic import atomic_file
+
+            for name, obj in (("coco_gt.json", coco_gt), ("coco_results.json", coco_dt)):
+                with atomic_file(Path(coco_out) / name) as f:
+                    json.dump(obj, f)
     return out
 
 
@@ -144,27 +159,6 @@ def _bbox(m: np.ndarray) -> list[float]:
     from shelftote.coco import coco_bbox
 
     return coco_bbox(m)
-
-
-def coco_results(ds: Dataset, split: str, pred_root: Path) -> list[dict]:
-    """A prediction folder as COCO segmentation results (bop_toolkit's BOP'22 layout: scene_id, image_id =
-    the view, category_id = the object, score = the mean confidence inside the mask, RLE), for COCO tools."""
-    from shelftote.coco import coco_bbox, rle
-
-    thresholds = read_thresholds(pred_root)
-    out = []
-    for sid in ds.scene_ids(split):
-        for fr in ds.scene(split, sid).frames:
-            for oid, t in sorted(thresholds.get(sid, {}).items()):
-                p = confidence_path(pred_root, split, sid, fr.im_id, oid)
-                if not p.is_file():
-                    continue
-                c = images.read_uint16(p) / 65535.0
-                m = c > t
-                if m.any():
-                    out.append({"scene_id": sid, "image_id": fr.im_id, "category_id": oid, "score": float(c[m].mean()),
-                                "bbox": coco_bbox(m), "segmentation": rle(m), "time": -1})
-    return out
 
 
 class SegmentationTask:
@@ -181,18 +175,11 @@ class SegmentationTask:
         return mini_benchmark("segmentation", regenerate=args.regenerate)
 
     def evaluate(self, args, method, out) -> dict:
-        import json
-
         ds = Dataset(args.dataset)
         ds.require_split(args.split)
         root = run_segmentation_method(ds, args.split, method, out) if method else Path(args.predictions)
-        result = evaluate_segmentation(ds, args.split, root, with_coco=not args.no_coco)
+        result = evaluate_segmentation(ds, args.split, root, with_coco=not args.no_coco, coco_out=out)
         result["dataset_sha256"] = ds.metadata_hash()
-        if out and not args.no_coco:
-            from shelftote.atomic import atomic_file
-
-            with atomic_file(out / "coco_results.json") as f:
-                json.dump(coco_results(ds, args.split, root), f)
         return result
 
     def add_score_arguments(self, s) -> None:

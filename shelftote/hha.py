@@ -13,7 +13,8 @@ Channels (uint8):
    points, `computeNormalsSquareSupport(depth, depth == 0, 3, ...)`, pointing away from the camera) and the
    world's -z seen in the camera, + 38: a floor seen from above 38, a wall 128; 38 where the depth is missing
    (the original zeroes the angle there before adding 38), 0 where no plane fits (NaN, which uint8 makes 0).
-The runtime pipeline (`runEval.m`) fills 1-pixel holes first (`fill_holes`), then encodes.
+The runtime pipeline (`runEval.m`) reads the depth in double, fills 1-pixel holes (`fill_holes`), then encodes
+(`frame_hha`).
 """
 
 from __future__ import annotations
@@ -34,31 +35,38 @@ def _uint8(x: np.ndarray) -> np.ndarray:
 
 
 def fill_holes(depth_m: np.ndarray) -> np.ndarray:
-    """`fillHoles.m`: a missing pixel whose two opposite neighbours (horizontal, vertical, either diagonal) both
-    have depth gets the mean of each such pair, averaged over the pairs; border pixels from their two
-    neighbours along the border. Single pass (holes wider than a pixel stay)."""
-    d = np.asarray(depth_m, dtype=np.float64).copy()
-    roi = d[1:-1, 1:-1].copy()
-    pairs = [(d[1:-1, :-2], d[1:-1, 2:]), (d[:-2, 1:-1], d[2:, 1:-1]), (d[:-2, :-2], d[2:, 2:]),
-             (d[2:, :-2], d[:-2, 2:])]
-    total = np.zeros_like(roi)
-    count = np.zeros_like(roi)
+    """`fillHoles.m`, in double as the original: an interior pixel without depth takes the mean of its first pair
+    of opposite neighbours that both have depth, tried in the original's order (horizontal, vertical, upper left
+    to lower right, lower left to upper right; each later search runs only on the pixels still empty, so a hole
+    is never an average over pairs); then an edge pixel takes the mean of its two neighbours along the edge.
+    The neighbours are the input's, never pixels filled in the same call: one pass, holes wider than a pixel
+    stay. Returns float64 meters."""
+    src = np.asarray(depth_m, dtype=np.float64)
+    d = src.copy()
+    roi = d[1:-1, 1:-1]  # a view: filled in place
+    pairs = [(src[1:-1, :-2], src[1:-1, 2:]), (src[:-2, 1:-1], src[2:, 1:-1]), (src[:-2, :-2], src[2:, 2:]),
+             (src[2:, :-2], src[:-2, 2:])]
     for a, b in pairs:
         m = (roi == 0) & (a > 0) & (b > 0)
-        total[m] += (a[m] + b[m]) / 2
-        count[m] += 1
-    filled = count > 0
-    roi[filled] = total[filled] / count[filled]
-    d[1:-1, 1:-1] = roi
+        roi[m] = (a[m] + b[m]) / 2
     for col in (0, -1):  # vertical averaging on the left and right edges
-        e, up, lo = d[1:-1, col], d[:-2, col], d[2:, col]
+        e, up, lo = d[1:-1, col], src[:-2, col], src[2:, col]
         m = (e == 0) & (up > 0) & (lo > 0)
         e[m] = (up[m] + lo[m]) / 2
     for row in (0, -1):  # horizontal averaging on the top and bottom edges
-        e, le, ri = d[row, 1:-1], d[row, :-2], d[row, 2:]
+        e, le, ri = d[row, 1:-1], src[row, :-2], src[row, 2:]
         m = (e == 0) & (le > 0) & (ri > 0)
         e[m] = (le[m] + ri[m]) / 2
-    return d.astype(np.float32)
+    return d
+
+
+def frame_hha(frame, bin_to_world: np.ndarray, environment: str) -> np.ndarray:
+    """The HHA image of one view as `runEval.m` made it: the depth as the source stores it read in double
+    (`double(depth) / 10000`; a frame without stored deci-millimetres uses its float depth), `fillHoles.m`, then
+    `getHHA.m`."""
+    raw = frame.depth_deci_mm
+    depth = raw.astype(np.float64) / 10000.0 if raw is not None else frame.depth
+    return hha(fill_holes(depth), frame.intrinsics, frame.cam_to_world, bin_to_world, environment)
 
 
 def _box_sum(x: np.ndarray, r: int) -> np.ndarray:

@@ -101,9 +101,9 @@ class SegmentationFrames(_Transformed):
         env, b2w, fr = self._frames[i]
         inputs = {"color": fr.color, "depth_m": fr.depth, "environment": env}
         if self.with_hha:
-            from .hha import fill_holes, hha
+            from .hha import frame_hha
 
-            inputs["hha"] = hha(fill_holes(inputs["depth_m"]), fr.intrinsics, fr.cam_to_world, b2w, env)
+            inputs["hha"] = frame_hha(fr, b2w, env)
         return inputs, fr.label
 
     def fingerprint(self) -> str:

@@ -136,6 +136,31 @@ def test_segmentation_eval_with_a_method(tmp_path):
     assert r["table"]["all"]["n_defined"] == 0
     assert r["pixel"]["precision"] == 100.0 and r["pixel"]["recall"] == pytest.approx(90.0)
     assert (tmp_path / "o" / "predictions" / "thresholds.json").is_file()
+    assert r["coco"]["ap"] > 0
+
+
+def test_pycocotools_on_the_exported_coco_files_gives_evals_ap(tmp_path):
+    """coco_gt.json and coco_results.json are what eval scored: COCOeval on them alone gives its AP."""
+    import contextlib
+    import io
+
+    from pycocotools.coco import COCO
+    from pycocotools.cocoeval import COCOeval
+
+    ds = _tiny_dataset(tmp_path)
+    (tmp_path / "s.py").write_text(SEG_METHOD)
+    p = shelftote_cli("eval", "--task", "segmentation", "--dataset", ds, "--method", tmp_path / "s.py", "--out", tmp_path / "o")
+    assert p.returncode == 0, p.stderr
+    r = json.loads((tmp_path / "o" / "results.json").read_text())["result"]["coco"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        gt = COCO(str(tmp_path / "o" / "coco_gt.json"))
+        ev = COCOeval(gt, gt.loadRes(str(tmp_path / "o" / "coco_results.json")), "segm")
+        ev.evaluate()
+        ev.accumulate()
+        ev.summarize()
+    assert 100 * ev.stats[0] == pytest.approx(r["ap"], abs=1e-9) and 0 < r["ap"] < 100
+    assert 100 * ev.stats[8] == pytest.approx(r["ar100"], abs=1e-9)
+    assert {(im["scene_id"], im["im_id"]) for im in gt.dataset["images"]} == {(0, 0), (0, 1), (1, 0), (1, 1)}
 
 
 SUCTION_METHOD = '''

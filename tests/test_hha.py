@@ -49,17 +49,38 @@ def test_tilted_plane_normals():
     assert np.allclose(n[30, 40], want, atol=1e-6)
 
 
-def test_fill_holes_by_hand():
-    d = np.ones((5, 5), np.float32)
-    d[2, 2] = 0  # a 1-pixel hole: all four pairs around it are valid, each averaging 1
-    d[1, 2] = 3.0  # the vertical pair of (2, 2) becomes (3 + 1) / 2 = 2; the other three give 1
-    d[0, 2] = 0  # a border hole between two border neighbours
+def test_fill_holes_takes_the_first_valid_pair_in_the_originals_order():
+    """fillHoles.m searches horizontal, vertical, then the two diagonals, each only on the pixels still empty:
+    a hole takes its first valid pair, never an average over pairs."""
+    d = np.ones((5, 5))
+    d[2, 2] = 0
+    d[2, 1], d[2, 3] = 2.0, 4.0  # horizontal pair: 3
+    d[1, 2], d[3, 2] = 8.0, 8.0  # vertical pair: 8, not used
+    assert fill_holes(d)[2, 2] == 3.0
+    d[2, 1] = 0  # no horizontal pair: the vertical one
     out = fill_holes(d)
-    assert out[2, 2] == pytest.approx((2 + 1 + 1 + 1) / 4)
-    assert out[0, 2] == pytest.approx(1.0)
-    wide = np.ones((5, 6), np.float32)
-    wide[2, 2:4] = 0  # two pixels wide: only the vertical and diagonal pairs fill it
-    assert fill_holes(wide)[2, 2] == pytest.approx(1.0)
-    big = np.ones((7, 7), np.float32)
+    assert out[2, 2] == 8.0
+    assert out[2, 1] == 1.0  # (2, 1)'s own horizontal pair is (2, 0) and the hole (2, 2): empty; vertical: 1
+    d[1, 2] = 0  # neither: the first diagonal (1, 1)-(3, 3)
+    d[1, 1], d[3, 3] = 5.0, 7.0
+    assert fill_holes(d)[2, 2] == 6.0
+    d[1, 1] = 0  # only the second diagonal (3, 1)-(1, 3)
+    d[3, 1], d[1, 3] = 9.0, 11.0
+    assert fill_holes(d)[2, 2] == 10.0
+
+
+def test_fill_holes_reads_the_input_not_what_it_filled():
+    d = np.ones((3, 6))
+    d[1, 2:4] = 0  # two pixels wide: no horizontal pair; the vertical ones fill both
+    d[0, 3], d[2, 3] = 3.0, 5.0
+    out = fill_holes(d)
+    assert out[1, 2] == 1.0 and out[1, 3] == 4.0
+    big = np.ones((7, 7))
     big[2:5, 2:5] = 0
     assert fill_holes(big)[3, 3] == 0  # the centre of a 3x3 hole has no valid pair
+    edge = np.ones((5, 5))
+    edge[0, 2], edge[2, 0] = 0, 0  # edge pixels from their neighbours along the edge
+    edge[0, 1], edge[1, 0] = 3.0, 5.0
+    out = fill_holes(edge)
+    assert out[0, 2] == 2.0 and out[2, 0] == 3.0
+    assert out.dtype == np.float64  # in double, as MATLAB
