@@ -27,10 +27,10 @@ sys.path.insert(0, str(ROOT))
 
 def whole(c, Re, te_, Rg, tg, K) -> tuple[float, float]:
     e_in_gt = ((c.pts @ Re.T + te_) - tg) @ Rg
-    mssd = float(np.sqrt(((e_in_gt[None] - c.sym_pts) ** 2).sum(axis=2)).max(axis=1).min())
+    mssd = float(np.sqrt(((e_in_gt[None] - c.symmetric_points()) ** 2).sum(axis=2)).max(axis=1).min())
     pe_ = (c.pts @ Re.T + te_) @ K.T
     pe_ = pe_[:, :2] / pe_[:, 2:3]
-    pg = (c.sym_pts @ Rg.T + tg) @ K.T
+    pg = (c.symmetric_points() @ Rg.T + tg) @ K.T
     pg = pg[..., :2] / pg[..., 2:3]
     return mssd, float(np.sqrt(((pe_[None] - pg) ** 2).sum(axis=2)).max(axis=1).min())
 

@@ -170,18 +170,17 @@ CHUNK = 8  # symmetries whose exact maxima are computed together
 
 
 class _PoseCache:
-    """Per object: model points (mm), their KD-tree and their images under every symmetry (S x N x 3), so that
-    a pair's ADD-S is one tree query and its MSSD / MSPD one broadcast, with the values of the reference
-    functions in `pose.py` (compared in tests/test_eval_metrics.py)."""
+    """Per object: model points (mm), their KD-tree and its symmetries, so that a pair's ADD-S is one tree query
+    and its MSSD / MSPD a few broadcasts over the symmetries a lower bound does not rule out, with the values of
+    the reference functions in `pose.py` (compared in tests/test_eval_metrics.py)."""
 
     def __init__(self, pts: np.ndarray, syms: list[dict]):
         from scipy.spatial import cKDTree
 
         self.pts = pts
         self.tree = cKDTree(pts)
-        Rs = np.stack([s["R"] for s in syms])
-        ts = np.stack([np.asarray(s["t"]).reshape(3) for s in syms])
-        self.sym_pts = np.einsum("sij,nj->sni", Rs, pts) + ts[:, None, :]
+        self.Rs = np.stack([s["R"] for s in syms]).astype(np.float64)
+        self.ts = np.stack([np.asarray(s["t"], dtype=np.float64).reshape(3) for s in syms])
         far = np.argsort(-np.linalg.norm(pts - pts.mean(axis=0), axis=1), kind="stable")[:PROBE // 2]
         self.probe = np.unique(np.concatenate([far, np.linspace(0, len(pts) - 1, PROBE // 2).astype(np.int64)]))
 
@@ -196,7 +195,7 @@ class _PoseCache:
         e_in_gt = ((self.pts @ Re.T + te_) - tg) @ Rg  # ||R_g^T (e - t_g) - S x||
 
         def dist(syms, idx):
-            return np.sqrt(((e_in_gt[idx][None] - self.sym_pts[syms][:, idx]) ** 2).sum(axis=2))
+            return np.sqrt(((e_in_gt[idx][None] - self.symmetric_points(syms, idx)) ** 2).sum(axis=2))
 
         return self._min_max(dist)
 
@@ -205,11 +204,25 @@ class _PoseCache:
         pe_ = pe_[:, :2] / pe_[:, 2:3]
 
         def dist(syms, idx):
-            pg = (self.sym_pts[syms][:, idx] @ Rg.T + tg) @ K.T
+            pg = (self.symmetric_points(syms, idx) @ Rg.T + tg) @ K.T
             pg = pg[..., :2] / pg[..., 2:3]
             return np.sqrt(((pe_[idx][None] - pg) ** 2).sum(axis=2))
 
         return self._min_max(dist)
+
+    def symmetric_points(self, syms: np.ndarray | None = None, idx: np.ndarray | None = None) -> np.ndarray:
+        """S x x: the model points `idx` (default all) under the symmetries `syms` (default all), len(syms) x
+        len(idx) x 3, made only for those asked: elementwise products and sums in a fixed order, so each value is
+        the same float whichever subset it is made in (the whole S x N array of a dense model with a continuous
+        symmetry would be hundreds of MB)."""
+        R = self.Rs if syms is None else self.Rs[syms]
+        t = self.ts if syms is None else self.ts[syms]
+        p = self.pts if idx is None else self.pts[idx]
+        out = R[:, None, :, 0] * p[None, :, None, 0]
+        out += R[:, None, :, 1] * p[None, :, None, 1]
+        out += R[:, None, :, 2] * p[None, :, None, 2]
+        out += t[:, None, :]
+        return out
 
     def _min_max(self, dist) -> float:
         """min over symmetries s of max over points x of dist(s, x), exactly as the whole S x N array gives it,
@@ -218,7 +231,7 @@ class _PoseCache:
         the order of their bounds, whole, in chunks, until the next bound is no lower than the best whole row;
         the rows left have a max at least their bound, so none is lower. Each row's values are computed by the
         same arithmetic as the whole array's, so the minimum is the same float."""
-        S, N = self.sym_pts.shape[:2]
+        S, N = len(self.Rs), len(self.pts)
         every = np.arange(N)
         if S <= CHUNK or N <= 2 * PROBE:  # few symmetries or points: the whole array is cheaper
             return float(dist(np.arange(S), every).max(axis=1).min())

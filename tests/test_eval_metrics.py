@@ -241,10 +241,10 @@ def test_pruned_symmetry_search_equals_the_whole_array_to_the_bit(model):
                   Rotation.random(random_state=rng.integers(1 << 30)).as_matrix())
             te_, tg = rng.normal(0, 3, 3) + [0, 0, 800], np.array([0.0, 0, 800])
             e_in_gt = ((pts @ Re.T + te_) - tg) @ Rg
-            whole_mssd = float(np.sqrt(((e_in_gt[None] - c.sym_pts) ** 2).sum(axis=2)).max(axis=1).min())
+            whole_mssd = float(np.sqrt(((e_in_gt[None] - c.symmetric_points()) ** 2).sum(axis=2)).max(axis=1).min())
             pe_ = (pts @ Re.T + te_) @ K.T
             pe_ = pe_[:, :2] / pe_[:, 2:3]
-            pg = (c.sym_pts @ Rg.T + tg) @ K.T
+            pg = (c.symmetric_points() @ Rg.T + tg) @ K.T
             pg = pg[..., :2] / pg[..., 2:3]
             whole_mspd = float(np.sqrt(((pe_[None] - pg) ** 2).sum(axis=2)).max(axis=1).min())
             assert c.mssd(Re, te_, Rg, tg) == whole_mssd and c.mspd(Re, te_, Rg, tg, K) == whole_mspd
