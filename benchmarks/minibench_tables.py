@@ -1,69 +1,97 @@
-"""Benchmark: the Table 2.1- and 2.2-shaped numbers on the embedded mini benchmark, from scratch.
+"""Benchmark: the Table 2.1- and 2.2-shaped numbers on the embedded mini benchmark, by the shipped networks.
 
-    python benchmarks/minibench_tables.py [--train-scenes 40] [--epochs 8] [--work DIR] [--readme]
+    python benchmarks/minibench_tables.py [--work DIR] [--readme]
 
-Generates the training scenes (`generators run shelftote --seed 100 --split train`), trains every fcn-seg variant
-(color, color+depth, depth, hha, color+hha, and color on 10 % and 1 % of the frames) into a models folder of its
-own, then scores segmentation (APC 2016 F-score, COCO AP) and pose (pose-icp on the color network, the ablations
-pose-icp-gtseg, pose-icp-trimmed, pose-icp-gtseg-trimmed; apc16 accuracies and BOP AR per view) on the mini
-benchmark, as a user would with the CLI. `--readme` writes the table into README.md.
+One definition of each reference network: every fcn-seg variant that ships (color, color+depth, depth, hha,
+color+hha in baselines/reference_models) is scored as shipped, the weights a user of `shelftote eval` gets; the
+data-fraction rows, which do not ship, are trained by the shipped color network's own recipe (its manifest's
+generator command and data configuration, its training configuration with the fraction changed), and the data
+is checked to be the one it was trained on (sha256). Then segmentation (APC 2016 F-score, COCO AP) and pose
+(pose-icp on the shipped color network, the ablations pose-icp-gtseg, pose-icp-trimmed, pose-icp-gtseg-trimmed;
+apc16 accuracies and BOP AR per view) on the mini benchmark, as a user would with the CLI; the block names the
+mini benchmark's content sha256. `--readme` writes the block `minibench-tables`.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import shlex
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-VARIANTS = [("color", "color", 1.0), ("color+depth", "color+depth", 1.0), ("depth", "depth", 1.0),
-            ("hha", "hha", 1.0), ("color+hha", "color+hha", 1.0), ("color, 10 % data", "color", 0.1),
-            ("color, 1 % data", "color", 0.01)]
+SHIPPED = ["color", "color+depth", "depth", "hha", "color+hha"]
+FRACTIONS = [("color, 10 % data", 0.1), ("color, 1 % data", 0.01)]
 POSE = ["pose-icp", "pose-icp-gtseg", "pose-icp-trimmed", "pose-icp-gtseg-trimmed"]
+
+
+def recipe(manifest: dict, work: Path) -> dict:
+    """The generator parameters of a shipped network's training data (its data_command, with its data configs
+    written into `work`)."""
+    ref = manifest["reference"]
+    for name, text in ref.get("data_configs", {}).items():
+        (work / name).write_text(text)
+    tok = shlex.split(ref["data_command"])
+    assert tok[:3] == ["generators", "run", "shelftote"], ref["data_command"]
+    kw = {}
+    for flag, value in zip(tok[3::2], tok[4::2]):
+        key = flag.lstrip("-").replace("-", "_")
+        if key == "out":
+            continue
+        kw[key] = str(work / value) if key == "config" else int(value) if value.isdigit() else value
+    return kw
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--train-scenes", type=int, default=40)
-    ap.add_argument("--epochs", type=int, default=8)
     ap.add_argument("--work", help="keep the training data and models here")
     ap.add_argument("--readme", action="store_true")
     a = ap.parse_args()
     work = Path(a.work) if a.work else Path(tempfile.mkdtemp(prefix="shelftote-minibench-"))
+    work.mkdir(parents=True, exist_ok=True)
     import shelftote
+    from baselines.training import REFERENCE_MODELS
+    from shelftote.torchdata import SegmentationFrames
 
     sys.path.insert(0, str(Path(__file__).parent))
     from evaluations import environment
 
-    models = work / "models"
-    data = work / "train-data"
-    if not (data / "dataset_info.json").is_file() or a.work is None:
-        t = time.perf_counter()
-        shelftote.generate("shelftote", scenes=a.train_scenes, seed=100, split="train", out=data)
-        print(f"generated {a.train_scenes} training scenes in {time.perf_counter() - t:.0f} s", file=sys.stderr)
-    seg, train_s = {}, {}
-    for label, variant, fraction in VARIANTS:
+    seg, train_min, shas = {}, {}, {}
+    for variant in SHIPPED:
         name = f"fcn-seg-{variant.replace('+', '-')}"
-        out = models / (name if fraction == 1.0 else f"{name}-{fraction}")
+        man = json.loads((REFERENCE_MODELS / name / "manifest.json").read_text())
+        train_min[variant] = man["wall_s"] / 60
+        shas[name] = man["reference"]["model_sha256"]
+        with environment(SHELFTOTE_MODELS=str(work / "no-user-models")):
+            seg[variant] = shelftote.evaluate("segmentation", name, out=work / "eval" / name).result
+        print(f"{variant}: F {seg[variant]['table']['all']['f_score']:.1f}", file=sys.stderr)
+    color = json.loads((REFERENCE_MODELS / "fcn-seg-color" / "manifest.json").read_text())
+    data = work / "train-data"
+    if not (data / "dataset_info.json").is_file():
         t = time.perf_counter()
-        shelftote.train("fcn-seg", data=data, variant=variant, epochs=a.epochs, fraction=fraction, out=out)
-        train_s[label] = time.perf_counter() - t
-        res_dir = work / "eval" / label.replace(" ", "_").replace("%", "pct").replace(",", "")
-        # the registered method looks at SHELFTOTE_MODELS/NAME: point it at this run's network
-        where = out.parent
-        if fraction != 1.0:
-            stage = work / "stage" / name
-            stage.mkdir(parents=True, exist_ok=True)
-            for f in ("model.pt", "manifest.json"):
-                (stage / f).write_bytes((out / f).read_bytes())
-            where = stage.parent
-        with environment(SHELFTOTE_MODELS=str(where)):
-            seg[label] = shelftote.evaluate("segmentation", name, out=res_dir).result
+        shelftote.generate("shelftote", out=data, **recipe(color, work))
+        print(f"generated the color network's training data in {time.perf_counter() - t:.0f} s", file=sys.stderr)
+    if SegmentationFrames(data).fingerprint() != color["data_sha256"]:
+        raise SystemExit(f"{data}: not the data the shipped fcn-seg-color was trained on (sha256 differs)")
+    models = work / "models"
+    for label, fraction in FRACTIONS:
+        out = models / f"fcn-seg-color-{fraction}"
+        cfg = {k: v for k, v in color["config"].items() if k in ("epochs", "batch", "lr", "seed")}
+        t = time.perf_counter()
+        shelftote.train("fcn-seg", data=data, variant="color", fraction=fraction, out=out, **cfg)
+        train_min[label] = (time.perf_counter() - t) / 60
+        stage = work / "stage" / f"frac-{fraction}" / "fcn-seg-color"  # the registered method looks at SHELFTOTE_MODELS/NAME
+        stage.mkdir(parents=True, exist_ok=True)
+        for f in ("model.pt", "manifest.json"):
+            (stage / f).write_bytes((out / f).read_bytes())
+        with environment(SHELFTOTE_MODELS=str(stage.parent)):
+            seg[label] = shelftote.evaluate("segmentation", "fcn-seg-color", out=work / "eval" / f"frac-{fraction}").result
         print(f"{label}: F {seg[label]['table']['all']['f_score']:.1f}", file=sys.stderr)
     pose = {}
     for m in POSE:
-        with environment(SHELFTOTE_MODELS=str(models)):
+        with environment(SHELFTOTE_MODELS=str(work / "no-user-models")):
             pose[m] = shelftote.evaluate("pose", m, out=work / "eval" / m).result
         print(f"{m}: {pose[m]['table']['all']['rot_acc']:.1f} / {pose[m]['table']['all']['trans_acc']:.1f}",
               file=sys.stderr)
@@ -75,20 +103,27 @@ def main() -> None:
     for label, r in seg.items():
         t = r["table"]
         rows.append(f"| fcn-seg {label} | {f(t['all']['f_score'])} | {f(t['shelf']['f_score'])} | "
-                    f"{f(t['tote']['f_score'])} | {f(r.get('coco', {}).get('ap'))} | {train_s[label] / 60:.1f} |")
+                    f"{f(t['tote']['f_score'])} | {f(r.get('coco', {}).get('ap'))} | {train_min[label]:.1f} |")
     rows += ["", "| method (Table 2.2 shape) | rot. | trans. | rot. strict | trans. strict | BOP AR | s / scene |",
              "|---|---|---|---|---|---|---|"]
     for m, r in pose.items():
         t, b = r["table"]["all"], r.get("bop", {})
         rows.append(f"| {m} | {f(t['rot_acc'])} | {f(t['trans_acc'])} | {f(t['rot_acc_strict'])} | "
                     f"{f(t['trans_acc_strict'])} | {b.get('ar', float('nan')):.3f} | {r['mean_time_s_per_scene']:.2f} |")
-    text = (f"On the embedded mini benchmark (6 generated scenes; procedural textured products, so not comparable "
-            f"with the thesis's real scenes), fcn-seg trained from scratch on {a.train_scenes} other generated scenes "
-            f"({seg['color']['n_pairs']} scored scene-object pairs), {a.epochs} epochs "
-            f"(`python benchmarks/minibench_tables.py --train-scenes {a.train_scenes} --epochs {a.epochs}`):\n\n"
+    from shelftote.hashing import tree_sha256
+    from shelftote.minibench import mini_benchmark
+
+    content = tree_sha256(mini_benchmark("segmentation"))["sha256"]
+    text = (f"On the embedded mini benchmark (6 generated scenes, content sha256 {content[:12]}; procedural textured "
+            f"products, so not comparable with the thesis's real scenes; {seg['color']['n_pairs']} scored "
+            f"scene-object pairs), by the shipped fcn-seg networks (trained from scratch on 40 other generated "
+            f"scenes, 8 epochs; weights sha256 " + ", ".join(f"{n} {h[:12]}" for n, h in shas.items())
+            + "), the data-fraction rows trained by the color network's recipe "
+            "(`python benchmarks/minibench_tables.py --readme`):\n\n"
             + "\n".join(rows) + "\n\nSegmentation: mean % F-score, APC 2016 protocol. Pose: % within 15 degrees / "
             "5 cm (strict: skipped and missing estimates count as failures), and BOP 2019 AR per view. pose-icp "
-            "runs on the color network; about 30 objects make the mini benchmark's rotation accuracy noisy.")
+            "runs on the shipped color network (the main job's); about 30 objects make the mini benchmark's "
+            "rotation accuracy noisy.")
     print(text)
     if a.readme:
         sys.path.insert(0, str(Path(__file__).parent))

@@ -1,0 +1,82 @@
+"""Benchmark (issue 31): the README's main job end to end, as a user runs it after the mini benchmark exists,
+
+    shelftote eval --task pose --method pose-icp,pose-icp-gtseg --out OUT
+
+timed as one command (start-up and imports included), with each method's phases from its results.json
+(`phase_s`: running the method, apc16 scoring, BOP scoring per view) and the numbers it gives, beside the inputs
+they come from (the mini benchmark's content sha256, the shipped weights' sha256). Target: under 90 s on 2 cores.
+
+    python benchmarks/main_job.py [--readme]
+
+`--readme` writes the block `main-job` (README.md); tests/test_main_job.py runs the same command and holds its
+numbers to that block.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+METHODS = ("pose-icp", "pose-icp-gtseg")
+COMMAND = ["shelftote", "eval", "--task", "pose", "--method", ",".join(METHODS)]
+# what a user's shell would not have set: the shipped models, the default mini benchmark
+UNSET = ("SHELFTOTE_MODELS", "SHELFTOTE_NO_REFERENCE_MODELS", "SHELFTOTE_MINIBENCH")
+
+
+def numbers_line(method: str, r: dict) -> str:
+    """The numbers of one method as the block states them (tests/test_main_job.py reads them back)."""
+    a, b = r["table"]["all"], r.get("bop", {})
+    return (f"{method}: rot {a['rot_acc']:.1f} % / trans {a['trans_acc']:.1f} % over {a['n_scored']} estimates, "
+            f"BOP AR {b.get('ar', float('nan')):.4f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--readme", action="store_true")
+    a = ap.parse_args()
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from shelftote.minibench import mini_benchmark
+
+    mini_benchmark("pose")  # exists before the clock starts, as the target says
+    env = {k: v for k, v in os.environ.items() if k not in UNSET}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "results"
+        t = time.perf_counter()
+        p = subprocess.run(COMMAND + ["--out", str(out)], env=env, capture_output=True, text=True)
+        wall = time.perf_counter() - t
+        if p.returncode != 0:
+            raise SystemExit(f"the main job failed ({p.returncode}): {p.stderr[-2000:]}")
+        res = {m: json.loads((out / m / "results.json").read_text()) for m in METHODS}
+    phases, lines, inside = [], [], 0.0
+    for m in METHODS:
+        ph = res[m]["result"]["phase_s"]
+        inside += sum(ph.values())
+        phases.append(f"{m}: " + ", ".join(f"{k} {ph[k]:.1f} s" for k in ("method", "apc16", "bop")))
+        lines.append(numbers_line(m, res[m]["result"]))
+    cfg = res[METHODS[0]]["config"]
+    weights = cfg.get("weights_sha256", {})
+    text = (f"The main job (`{' '.join(COMMAND)} --out results`, the mini benchmark already made; "
+            f"`python benchmarks/main_job.py --readme`, mini benchmark content sha256 {cfg['dataset_content_sha256'][:12]}, "
+            f"weights {', '.join(f'{Path(w).parent.name} {s[:12]}' for w, s in sorted(weights.items()))}, "
+            f"{cfg.get('threads')} torch threads): {wall:.0f} s end to end (target under 90 s); "
+            + "; ".join(phases) + f"; start-up, imports and reports {wall - inside:.1f} s. It gives "
+            + "; ".join(lines) + ".")
+    print(text)
+    if a.readme:
+        import readme
+
+        readme.update("main-job", text)
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).parent))
+    from evaluations import exit_after
+
+    exit_after(main)

@@ -1,0 +1,43 @@
+"""The README's main job gives the README's numbers: the command run as written, its numbers held to the block
+`benchmarks/main_job.py` wrote (on the same mini benchmark, by content hash, with the same shipped weights)."""
+
+import json
+import os
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.helpers import shelftote_cli
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import main_job  # noqa: E402
+
+
+def _block() -> str:
+    text = (ROOT / "README.md").read_text()
+    m = re.search(r"<!-- bench:main-job -->\n(.*?)\n<!-- /bench:main-job -->", text, re.S)
+    assert m, "README.md has no main-job block (python benchmarks/main_job.py --readme)"
+    return m.group(1)
+
+
+def test_the_main_job_gives_the_readmes_numbers(tmp_path):
+    pytest.importorskip("sapien")
+    block = _block()
+    assert main_job.COMMAND[:4] == ["shelftote", "eval", "--task", "pose"]
+    readme = (ROOT / "README.md").read_text()
+    assert " ".join(main_job.COMMAND) + " --out results" in readme  # the set-up command is the one measured
+    env = {k: v for k, v in os.environ.items() if k not in main_job.UNSET}
+    p = shelftote_cli(*main_job.COMMAND[1:], "--out", tmp_path / "results", env=env)
+    assert p.returncode == 0, p.stderr[-2000:]
+    for m in main_job.METHODS:
+        r = json.loads((tmp_path / "results" / m / "results.json").read_text())
+        assert r["config"]["dataset_content_sha256"][:12] in block, "measured on another mini benchmark"
+        for w, sha in r["config"].get("weights_sha256", {}).items():
+            assert sha[:12] in block, f"measured with other weights than {w}"
+        assert main_job.numbers_line(m, r["result"]) in block
+        assert set(r["result"]["phase_s"]) == {"method", "apc16", "bop"}
+    assert "the BOP 2019 protocol per view next" in p.stderr  # the apc16 numbers come before the long phase
