@@ -41,8 +41,18 @@ def _cmd_convert(a) -> int:
 
     if a.format == "apc2016":
         calib = False if a.no_calibration else (Path(a.calibration) if a.calibration else True)
-        r = convert.convert_apc2016(a.src, a.dest, models_dir=a.models, venue=a.venue, calibration=calib,
-                                    overwrite=a.overwrite, labels=a.labels, objects=a.objects)
+        venue, names = a.venue, None
+        if venue is None:
+            from . import registry
+
+            rec = registry.recognise(a.src, "apc2016")
+            if rec is not None:  # a copy of a registered dataset: its own venue and scene names, as download does
+                venue, names = rec.convert_options.get("venue"), rec.convert_options.get("scene_names")
+                print(f"note: {a.src} holds the registered dataset {rec.name}: converted as `shelftote download "
+                      f"{rec.name}` converts it (venue {venue}; " + ", ".join(f"{k} named {v}" for k, v in names.items())
+                      + ")", file=sys.stderr)
+        r = convert.convert_apc2016(a.src, a.dest, models_dir=a.models, venue=venue, calibration=calib,
+                                    overwrite=a.overwrite, labels=a.labels, objects=a.objects, scene_names=names)
         gt = (f"{r['posed']} posed object instances from {r['labels']}" if r["labels"] else
               "no labels.mat found: no ground-truth poses")
         print(f"converted {r['scenes']} scenes, {r['frames']} frames, {r['objects']} objects ({gt}) -> {r['dest']}")

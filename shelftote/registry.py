@@ -66,3 +66,23 @@ def get(name: str) -> DatasetRecord:
     if name not in reg:
         raise InputError(None, f"unknown dataset {name!r}; known: {', '.join(sorted(reg))} (shelftote download --list)")
     return reg[name]
+
+
+def recognise(folder: str | Path, converter: str) -> DatasetRecord | None:
+    """The registered dataset (of `converter`) that `folder` holds a copy of, by content: the record's files
+    under its named scenes (the keys of its `scene_names` option) present with the record's size and sha256, in
+    `folder` or, where `folder` is one such scene, in that scene. A copy of the APC 2016 sample, say, converts
+    then under the benchmark's own scene names."""
+    from .hashing import file_sha256
+
+    folder = Path(folder)
+    for rec in load().values():
+        names = rec.convert_options.get("scene_names") or {}
+        if rec.converter != converter or not names or rec.archive:
+            continue
+        root, scenes = (folder.parent, {folder.name}) if folder.name in names else (folder, set(names))
+        files = [f for f in rec.files if f.sha256 and f.name.split("/")[0] in scenes]
+        if files and all((root / f.name).is_file() and (f.size is None or (root / f.name).stat().st_size == f.size)
+                         and file_sha256(root / f.name) == f.sha256 for f in files):
+            return rec
+    return None

@@ -166,3 +166,21 @@ def test_cli_convert_info_show(sample_scene, tmp_path):
     assert p.returncode == 0, p.stderr
     img = images.read_color(tmp_path / "f.png")
     assert img.shape == (480, 640, 3)
+
+
+def test_a_copy_of_the_registered_sample_converts_under_its_benchmark_name(sample_scene, tmp_path):
+    """The shared sample folder (or its one scene) converted directly gets the venue and benchmark scene name the
+    download route gives it, so the original system's predictions.mat rows match it."""
+    from tests.conftest import shared_path
+
+    for src, dest in ((sample_scene.parent, tmp_path / "a"), (sample_scene, tmp_path / "b")):
+        p = shelftote_cli("convert", "apc2016", src, dest)
+        assert p.returncode == 0, p.stderr
+        assert "registered dataset apc2016-sample" in p.stderr
+        sc = Dataset(dest).scene("test", 0)
+        assert sc.name == "warehouse/competition/shelf/scene-0006" and sc.venue == "competition"
+    p = shelftote_cli("convert", "apc2016-predictions", shared_path("apc2016", "evaluation", "predictions.mat"),
+                      tmp_path / "pred.csv", "--dataset", tmp_path / "a")
+    assert p.returncode == 0, p.stderr
+    est, _ = read_pose_csv(tmp_path / "pred.csv")
+    assert len(est) == 4  # the scene's four objects
