@@ -352,12 +352,13 @@ class AffordanceGenerator(Generator):
     def parse(argv: list[str]):
         """The arguments and config checked; returns the generation to run (nothing rendered yet)."""
         p = argparse.ArgumentParser(prog="generators run affordance")
-        p.add_argument("--scenes", type=argtypes.count)
-        p.add_argument("--seed", type=argtypes.seed)
+        p.add_argument("--scenes", type=argtypes.count, help="bin scenes to generate (default: the config's)")
+        p.add_argument("--seed", type=argtypes.seed, help="same seed, same bytes (default: the config's)")
         executor.add_run_options(p)
-        p.add_argument("--suction-trials", type=argtypes.nonneg)
-        p.add_argument("--grasp-trials", type=argtypes.nonneg)
-        p.add_argument("--config")
+        p.add_argument("--suction-trials", type=argtypes.nonneg,
+                       help="physics trials of suction per scene (labelled pixels)")
+        p.add_argument("--grasp-trials", type=argtypes.nonneg, help="physics trials of parallel-jaw grasps per scene")
+        p.add_argument("--config", help="YAML file with config keys (see `generators describe affordance`)")
         a = p.parse_args(argv)
         cfg = config_from(a.config, {"scenes": a.scenes, "seed": a.seed, "suction_trials": a.suction_trials,
                                      "grasp_trials": a.grasp_trials})

@@ -9,13 +9,11 @@ anything that renders, and stops at once with what to install when there is none
 from __future__ import annotations
 
 import argparse
-import errno
 import importlib.metadata as md
 import sys
-from pathlib import Path
 
 from shelftote import protocol
-from shelftote.errors import InputError
+from shelftote.errors import InputError, exit_status
 
 GROUP = "shelftote.generators"
 
@@ -39,10 +37,10 @@ def main(argv: list[str] | None = None) -> int:
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="registered generators")
     s = sub.add_parser("describe", help="what a generator makes and its options")
-    s.add_argument("name")
+    s.add_argument("name", help="a generator (generators list)")
     s = sub.add_parser("run", help="run a generator")
-    s.add_argument("name")
-    s.add_argument("rest", nargs=argparse.REMAINDER)
+    s.add_argument("name", help="a generator (generators list)")
+    s.add_argument("rest", nargs=argparse.REMAINDER, help="its options (generators run NAME --help)")
     a = p.parse_args(sys.argv[1:] if argv is None else argv)
     try:
         if a.command == "list":
@@ -60,26 +58,8 @@ def main(argv: list[str] | None = None) -> int:
 
         print(json.dumps(_checked_job(gen, a.rest)()))
         return 0
-    except InputError as e:
-        print(f"generators: {e.line()}", file=sys.stderr)
-        return 2
-    except FileExistsError as e:  # a file where a folder is to be made, or a result not to be overwritten
-        where = e.filename or e
-        what = "is a file, not a folder" if e.filename and Path(e.filename).is_file() else "already exists"
-        print(f"generators: {where}: {what}", file=sys.stderr)
-        return 2
-    except OSError as e:  # an unusable --out (a file where a folder should be, no permission ...)
-        if e.errno == errno.ENOSPC:
-            print(f"generators: {e.filename or 'the output'}: no space left on device (the scene or file being "
-                  "written was removed; run it again to resume)", file=sys.stderr)
-            return 2
-        if e.filename is None:
-            raise
-        print(f"generators: {e.filename}: {e.strerror or e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("generators: interrupted", file=sys.stderr)
-        return 130
+    except (InputError, OSError, KeyboardInterrupt) as e:
+        return exit_status("generators", e, "the scene or file being written was removed; run it again to resume")
 
 
 def generate(name: str, **params):

@@ -168,10 +168,11 @@ def write_files_atomically(out: Path, index: int, files: dict[str, Callable[[Pat
 
 def add_run_options(p) -> None:
     """The options every generator's `run` takes: where to write, and how to spread the jobs."""
-    p.add_argument("--out", required=True)
-    p.add_argument("--workers", type=argtypes.count, default=1)
-    p.add_argument("--backend", choices=["local", "ray"], default="local")
-    p.add_argument("--ray-address")
+    p.add_argument("--out", required=True, help="output folder (a run there with the same config resumes)")
+    p.add_argument("--workers", type=argtypes.count, default=1, help="jobs run side by side (default 1)")
+    p.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local processes, or a Ray cluster (default local)")
+    p.add_argument("--ray-address", help="with --backend ray: the cluster's address (default: start one here)")
     p.add_argument("--overwrite", action="store_true", help="discard what --out holds")
 
 

@@ -307,11 +307,14 @@ class ProductsGenerator(Generator):
         """The arguments and config checked; returns the generation to run (nothing rendered yet)."""
         p = argparse.ArgumentParser(prog="generators run products")
         executor.add_run_options(p)
-        p.add_argument("--seed", type=argtypes.seed, default=0)
-        p.add_argument("--views", type=argtypes.count, default=ProductsConfig.views)
-        p.add_argument("--observed", type=argtypes.count, default=ProductsConfig.observed)
-        p.add_argument("--novel", type=argtypes.nonneg, default=ProductsConfig.novel)
-        p.add_argument("--no-edits", action="store_true")
+        p.add_argument("--seed", type=argtypes.seed, default=0, help="same seed, same bytes (default 0)")
+        p.add_argument("--views", type=argtypes.count, default=ProductsConfig.views,
+                       help=f"product images per object (default {ProductsConfig.views})")
+        p.add_argument("--observed", type=argtypes.count, default=ProductsConfig.observed,
+                       help=f"observed images per object, >= 5 (default {ProductsConfig.observed})")
+        p.add_argument("--novel", type=argtypes.nonneg, default=ProductsConfig.novel,
+                       help=f"objects held out of training as novel (default {ProductsConfig.novel})")
+        p.add_argument("--no-edits", action="store_true", help="no photo-edited copy of each product image")
         p.add_argument("--episodes", default="400,100,200", help="episodes per split: train,val,test")
         p.add_argument("--objects", help="only these object ids (the episodes are written once all exist)")
         a = p.parse_args(argv)

@@ -200,10 +200,10 @@ class SelfSupGenerator(Generator):
     def parse(argv: list[str]):
         """The arguments and config checked; returns the generation to run (nothing rendered yet)."""
         p = argparse.ArgumentParser(prog="generators run selfsup")
-        p.add_argument("--scenes", type=argtypes.count, default=10)
-        p.add_argument("--seed", type=argtypes.seed, default=0)
+        p.add_argument("--scenes", type=argtypes.count, default=10, help="scenes, one object each (default 10)")
+        p.add_argument("--seed", type=argtypes.seed, default=0, help="same seed, same bytes (default 0)")
         executor.add_run_options(p)
-        p.add_argument("--split", type=argtypes.split_name, default="train")
+        p.add_argument("--split", type=argtypes.split_name, default="train", help="split the scenes go to (default train)")
         p.add_argument("--objects", help="comma-separated object ids to take turns (default: all 39)")
         a = p.parse_args(argv)
         try:

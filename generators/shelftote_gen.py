@@ -211,11 +211,11 @@ class ShelfToteGenerator(Generator):
     def parse(argv: list[str]):
         """The arguments and config checked; returns the generation to run (nothing rendered yet)."""
         p = argparse.ArgumentParser(prog="generators run shelftote")
-        p.add_argument("--scenes", type=argtypes.count)
-        p.add_argument("--seed", type=argtypes.seed)
+        p.add_argument("--scenes", type=argtypes.count, help="scenes to generate (default: the config's)")
+        p.add_argument("--seed", type=argtypes.seed, help="same seed, same bytes (default: the config's)")
         executor.add_run_options(p)
         p.add_argument("--config", help="YAML file with config keys (see `generators describe shelftote`)")
-        p.add_argument("--split", type=argtypes.split_name)
+        p.add_argument("--split", type=argtypes.split_name, help="split the scenes go to (default: the config's)")
         a = p.parse_args(argv)
         cfg = config_from(a.config, {"scenes": a.scenes, "seed": a.seed, "split": a.split})
         return functools.partial(generate, cfg, a.out, a.workers, a.backend, a.ray_address, a.overwrite)

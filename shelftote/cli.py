@@ -4,14 +4,12 @@
 from __future__ import annotations
 
 import argparse
-import errno
 import json
-import os
 import sys
 from pathlib import Path
 
 from . import argtypes
-from .errors import InputError
+from .errors import InputError, exit_status
 
 
 def _cmd_info(a) -> int:
@@ -340,29 +338,8 @@ def main(argv: list[str] | None = None) -> int:
             return int(plugin.load()(argv[1:]) or 0)
         args = build_parser().parse_args(argv)
         return int(args.fn(args) or 0)
-    except InputError as e:
-        print(f"shelftote: {e.line()}", file=sys.stderr)
-        return 2
-    except BrokenPipeError:  # the reader stopped early (`shelftote methods | head`): not an error of ours
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second complaint at exit
-        return 0
-    except FileExistsError as e:  # a file where a folder is to be made, or a result not to be overwritten
-        where = e.filename or e
-        what = "is a file, not a folder" if e.filename and Path(e.filename).is_file() else "already exists"
-        print(f"shelftote: {where}: {what}", file=sys.stderr)
-        return 2
-    except OSError as e:  # an unusable path the user gave (a file where a folder should be, no permission ...)
-        if e.errno == errno.ENOSPC:
-            print(f"shelftote: {e.filename or 'the output'}: no space left on device (what was being written was "
-                  "removed)", file=sys.stderr)
-            return 2
-        if e.filename is None:
-            raise
-        print(f"shelftote: {e.filename}: {e.strerror or e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("shelftote: interrupted", file=sys.stderr)
-        return 130
+    except (InputError, OSError, KeyboardInterrupt) as e:
+        return exit_status("shelftote", e)
 
 
 if __name__ == "__main__":

@@ -39,9 +39,11 @@ def test_show_gives_an_object_one_color_whatever_the_order():
 
 
 def test_a_reader_that_stops_early_gets_no_traceback(monkeypatch):
-    """`shelftote methods | head -1`: the listing stops quietly, status 0, when its reader closes the pipe."""
+    """`shelftote methods | head -1` and `generators list | head -1`: the listing stops quietly, status 0, when
+    its reader closes the pipe."""
     import os
 
+    from generators import cli as generators_cli
     from shelftote import cli
 
     r, w = os.pipe()
@@ -59,5 +61,35 @@ def test_a_reader_that_stops_early_gets_no_traceback(monkeypatch):
     monkeypatch.setattr(sys, "stdout", ClosedPipe())
     try:
         assert cli.main(["methods"]) == 0
+        assert generators_cli.main(["list"]) == 0
     finally:
         os.close(r), os.close(w)
+
+
+def _options_without_help(help_text: str) -> list[str]:
+    """Options of an argparse --help listing that have no help text (nothing after the flag and no indented
+    continuation line)."""
+    lines = help_text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.rstrip().endswith(":") and "options" in line)
+    bare = []
+    for i in range(start + 1, len(lines)):
+        line = lines[i]
+        if not line.startswith("  -"):
+            continue
+        words = line.strip().split()
+        flag_part = line.strip().split("  ")[0]
+        has_text = len(line.strip()) > len(flag_part)
+        continued = i + 1 < len(lines) and lines[i + 1].startswith(" " * 8) and not lines[i + 1].strip().startswith("-")
+        if not has_text and not continued:
+            bare.append(words[0])
+    return bare
+
+
+def test_every_generator_option_has_help_text():
+    names = [line.split()[0] for line in subprocess.run([sys.executable, "-m", "generators.cli", "list"],
+                                                         capture_output=True, text=True).stdout.splitlines() if line]
+    assert {"shelftote", "affordance", "products", "selfsup"} <= set(names)
+    for name in names:
+        p = subprocess.run([sys.executable, "-m", "generators.cli", "run", name, "--help"], capture_output=True, text=True)
+        assert p.returncode == 0, p.stderr
+        assert _options_without_help(p.stdout) == [], name
