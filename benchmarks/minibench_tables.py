@@ -97,7 +97,7 @@ def main() -> None:
               file=sys.stderr)
 
     def f(v):
-        return "—" if v is None else f"{v:.1f}"
+        return "—" if v is None or v != v else f"{v:.1f}"
 
     rows = ["| network (Table 2.1 shape) | all | shelf | tote | COCO AP | train min |", "|---|---|---|---|---|---|"]
     for label, r in seg.items():
