@@ -30,6 +30,20 @@ def models_root() -> Path:
 REFERENCE_MODELS = Path(__file__).with_name("reference_models")
 
 
+def doctor_check() -> tuple[str, str, str]:
+    """`shelftote doctor`'s row on model weights (entry-point group shelftote.checks): the reference models
+    shipped, and the user's trained ones, which a method prefers."""
+    shipped = sorted(p.parent for p in REFERENCE_MODELS.glob("*/model.pt")) if REFERENCE_MODELS.is_dir() else []
+    mb = sum((p / "model.pt").stat().st_size for p in shipped) / 1e6
+    root = models_root()
+    mine = sorted(p.parent.name for p in root.glob("*/model.pt")) if root.is_dir() else []
+    off = " (SHELFTOTE_NO_REFERENCE_MODELS: not used)" if os.environ.get("SHELFTOTE_NO_REFERENCE_MODELS") else ""
+    return ("model weights", f"{len(shipped)} shipped",
+            f"reference models {mb:.1f} MB in {REFERENCE_MODELS}{off}; yours in {root}: "
+            + (", ".join(mine) if mine else "none trained yet")
+            + " (a method loads yours first; `shelftote methods` names what each loads)")
+
+
 def default_checkpoint(name: str) -> Path:
     """Where `shelftote train` writes NAME's checkpoint, and where a method looks first."""
     return models_root() / name / "model.pt"

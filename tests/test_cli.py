@@ -18,6 +18,8 @@ def test_doctor_lists_packages():
     p = subprocess.run([sys.executable, "-m", "shelftote.cli", "doctor", "--no-vulkan"], capture_output=True, text=True)
     assert p.returncode == 0, p.stdout + p.stderr
     assert "numpy" in p.stdout and "open3d" in p.stdout
+    weights = next(line for line in p.stdout.splitlines() if line.startswith("model weights"))
+    assert "shipped" in weights and "reference models" in weights and "yours in" in weights
 
 
 def test_generators_cli_lists():
