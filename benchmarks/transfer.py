@@ -10,7 +10,8 @@ scenes with the old one, both run on the real sample scene (warehouse/competitio
     # optionally a third, "real look": the scans and textured bins (C-real.yaml: models_dir: .../apc2016/models)
     python benchmarks/transfer.py ... --model "real look=REAL/model.pt"
 
-Scored per object over the 15 views, pixel by pixel, against
+Scored by the APC 2016 protocol (per view and object P and R, undefined under 200 true-positive pixels; means
+over views, then over objects; F from the mean P and R: what `shelftote eval --task segmentation` reports) against
 - the sample's ground-truth labels (`segm/`, the benchmark's own annotation): precision, recall, F-score;
 - the original APC 2016 system's masks (`masks/`, its FCN's confidences thresholded by its `.thresh.txt`): the
   F-score of agreement. Those are another system's predictions, not ground truth.
@@ -31,18 +32,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def f_counts(pred: np.ndarray, ref: np.ndarray) -> tuple[int, int, int]:
-    return int((pred & ref).sum()), int((pred & ~ref).sum()), int((~pred & ref).sum())
-
-
-def prf(tp: int, fp: int, fn: int) -> tuple[float, float, float]:
-    p = tp / (tp + fp) if tp + fp else 0.0
-    r = tp / (tp + fn) if tp + fn else 0.0
-    return 100 * p, 100 * r, (200 * p * r / (p + r) if p + r else 0.0)
-
-
 def main() -> None:
     from baselines.fcn_seg import FcnSeg, TrainConfig, config_from, load_checkpoint
+    from eval import segmentation
     from shelftote import apc2016
     from shelftote.catalog import Catalog
 
@@ -64,15 +56,21 @@ def main() -> None:
     orig = {(fr.im_id, n): load(fr.im_id, n) / 65535.0 > thr[n] for fr in scene.frames for n in names}
 
     def score(masks) -> dict:
-        out = {}
+        """The APC 2016 protocol, as `shelftote eval --task segmentation` scores: per view and object P and R
+        (undefined under 200 true-positive pixels), each object's mean over its views, and over the objects the
+        mean P and R with F from those means; the agreement with the original's masks the same way."""
+        out, pr, pr_orig = {}, [], []
         for n in names:
-            g = np.array([f_counts(masks[(k, n)], gt[k] == ids[n]) for k in gt]).sum(0)
-            o = np.array([f_counts(masks[(k, n)], orig[(k, n)]) for k in gt]).sum(0)
-            p, r, f = prf(*g)
-            out[n] = {"precision": round(p, 1), "recall": round(r, 1), "f": round(f, 1),
-                      "f_vs_original": round(prf(*o)[2], 1)}
-        out["mean"] = {k: round(float(np.mean([out[n][k] for n in names])), 1)
-                       for k in ("precision", "recall", "f", "f_vs_original")}
+            g = np.array([segmentation.confusion(masks[(k, n)], gt[k] == ids[n]) for k in gt])
+            o = np.array([segmentation.confusion(masks[(k, n)], orig[(k, n)]) for k in gt])
+            pr.append(segmentation.apc16_object_pr(*g.T))
+            pr_orig.append(segmentation.apc16_object_pr(*o.T))
+            p, r = pr[-1]
+            out[n] = {"precision": round(100 * p, 1), "recall": round(100 * r, 1),
+                      "f": round(100 * segmentation.f_score(p, r), 1)}
+        m, mo = segmentation.apc16_summary(pr), segmentation.apc16_summary(pr_orig)
+        out["mean"] = {"precision": round(m["precision"], 1), "recall": round(m["recall"], 1),
+                       "f": round(m["f_score"], 1), "f_vs_original": round(mo["f_score"], 1)}
         return out
 
     results = {"original system": score(orig)}
@@ -98,14 +96,15 @@ def main() -> None:
         rows = [head, "|" + "---|" * (len(names) + 3)]
         for label, r in results.items():
             m = r["mean"]
-            rows.append(f"| {label} | " + " | ".join(f"{r[n]['f']}" for n in names)
+            rows.append(f"| {label} | " + " | ".join("—" if r[n]["f"] != r[n]["f"] else f"{r[n]['f']}" for n in names)
                         + f" | {m['precision']} / {m['recall']} / {m['f']} | "
                         + ("-" if label == "original system" else f"{m['f_vs_original']}") + " |")
         shas = ", ".join(f"{s.split('=', 1)[0]} {file_sha256(s.split('=', 1)[1])[:12]}" for s in a.model)
         readme.update("transfer-pretrained", (
             "Segmentation on the real sample scene's 15 views (`python benchmarks/transfer.py --block "
-            "transfer-pretrained --model LABEL=PATH ... --readme`): F-score per object, pixel by pixel against its "
-            "ground-truth labels (`segm/`), over the 15 views; the networks trained on the same 40 generated scenes "
+            "transfer-pretrained --model LABEL=PATH ... --readme`): F-score per object against its ground-truth "
+            "labels (`segm/`) over the 15 views, and the mean P / R / F over the objects, by the APC 2016 protocol "
+            "(as `shelftote eval --task segmentation` scores); the networks trained on the same 40 generated scenes "
             f"(procedural products; weights sha256: {shas}); the original APC 2016 system's own masks scored the same "
             "way.\n\n" + "\n".join(rows) + "\n\n![segmentation on the real sample](benchmarks/figures/"
             "transfer-pretrained.png)\n"))
@@ -127,8 +126,8 @@ def main() -> None:
             + (", and with the registered depth on 40 scenes with the real look (real look: the scanned products, "
                "the bins textured from their scans, `models_dir`)" if "real look" in results else "")
             + f", generator version {gen_version}; run on the 15 real views of the sample "
-            "scene; pixel precision / recall / F against its ground-truth labels (`segm/`), mean over its 4 "
-            "objects, and the F of agreement with the original APC 2016 system's masks (`masks/` thresholded by "
+            "scene; precision / recall / F against its ground-truth labels (`segm/`) by the APC 2016 protocol "
+            "over its 4 objects (as `shelftote eval --task segmentation` scores), and the F of agreement with the original APC 2016 system's masks (`masks/` thresholded by "
             "`.thresh.txt`: that system's predictions, not ground truth). The original system's own row is its "
             "masks scored against the same labels.\n\n"
             "| masks | precision | recall | F | F vs original's masks |\n|---|---|---|---|---|\n"
