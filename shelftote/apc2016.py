@@ -244,13 +244,27 @@ def read_scene(scene_dir: str | Path, scene_id: int, catalog: Catalog, *, venue:
 
 def attach_masks(scene: Scene, meshes: dict[int, tuple[np.ndarray, np.ndarray]]) -> None:
     """Per-instance full and visible masks of a posed real scene, rendered from the object scans (`meshes`:
-    {obj_id: (vertices m, faces)}; instances without a scan get none). Full: the pixels the posed model covers.
-    Visible: of those, the pixels where the view's `segm` label shows the object, split between duplicates of
-    an object by which one's model is nearer; in views without a label, the pixels where this model is the
-    nearest of the rendered ones. Masks are computed when a frame's masks are first read."""
+    {obj_id: (vertices m, faces)}). Full: the pixels the posed model covers. Visible: of those, the pixels where
+    the view's `segm` label shows the object, split between duplicates of an object by which one's model is
+    nearer; in views without a label, the pixels where this model is the nearest of the rendered ones. An
+    instance without a scan, the only one of its object in the scene, gets a visible mask from the labels alone
+    (where `segm` shows its object) and no full one; a duplicate without a scan gets none (the labels cannot tell
+    the two apart). `scene.extra["mask_sources"]` says which each instance got ("scan", "segm", "none").
+    Masks are computed when a frame's masks are first read."""
     from .render import DepthRenderer, projected_box
 
-    rendered = [(g, inst) for g, inst in scene.posed_objects() if inst.obj_id in meshes]
+    posed = scene.posed_objects()
+    copies = {}
+    for _, inst in posed:
+        copies[inst.obj_id] = copies.get(inst.obj_id, 0) + 1
+    rendered = [(g, inst) for g, inst in posed if inst.obj_id in meshes]
+    from_labels = [(g, inst) for g, inst in posed if inst.obj_id not in meshes and copies[inst.obj_id] == 1]
+    sources = {g: "scan" for g, _ in rendered} | {g: "segm" for g, _ in from_labels}
+    scene.extra["mask_sources"] = {str(g): sources.get(g, "none") for g, _ in posed}
+    for fr in scene.frames:
+        for g, inst in from_labels:
+            fr.mask_sources[g] = (None, lambda fr=fr, oid=inst.obj_id: (fr.label == oid) if fr.label is not None
+                                  else None)
     if not rendered:
         return
     r = DepthRenderer()

@@ -216,8 +216,11 @@ def _write_frame(scene_dir: Path, fr: Frame, posed) -> np.ndarray | None:
         if gt_index not in fr.mask_sources:
             continue
         for sub, visible in (("mask", False), ("mask_visib", True)):
+            m = fr.mask(gt_index, visible=visible)
+            if m is None:  # e.g. no full mask of an instance without a model (its visible one from labels)
+                continue
             (scene_dir / sub).mkdir(exist_ok=True)
-            _write_mask(scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png", fr.mask(gt_index, visible=visible))
+            _write_mask(scene_dir / sub / f"{fr.im_id:06d}_{gt_index:06d}.png", m)
     return depth_mm
 
 
@@ -516,7 +519,23 @@ def write_gt_info(scene_dir: Path, renderer, depths_mm: dict[int, np.ndarray | N
                      if p.is_file() else np.zeros(shape))
         out[key] = gt_info([(g["obj_id"], g["obj_to_cam"][:3, :3], g["obj_to_cam"][:3, 3] * 1000.0)
                             for g in gts.get(im, [])], K, depth, renderer)
+        for g, source in info.get("mask_sources", {}).items():
+            if source == "scan":  # a real scene: visible where its human labels show the object, not a depth test
+                _visible_from_mask(out[key][int(g)], scene_dir / "mask_visib" / f"{im:06d}_{int(g):06d}.png")
     _dump(scene_dir / "scene_gt_info.json", out)
+
+
+def _visible_from_mask(entry: dict, mask_path: Path) -> None:
+    """A scene_gt_info entry's visible part (px_count_visib, visib_fract, bbox_visib) from the instance's
+    mask_visib, where that mask comes from the scene's labels (real scenes): the same pixels as the mask file.
+    Where the rendering has no pixel in the image, nothing is visible."""
+    vis = images.read_uint8(mask_path) > 0 if mask_path.is_file() else None
+    if vis is None or entry["px_count_all"] == 0:
+        return
+    n = int(np.count_nonzero(vis))
+    entry["px_count_visib"] = n
+    entry["visib_fract"] = float(n / entry["px_count_all"])
+    entry["bbox_visib"] = bbox(vis) if n else [-1, -1, -1, -1]
 
 
 def write_bop_extras(root: Path, models_eval_edge: float = 1 / 40) -> None:

@@ -56,10 +56,12 @@ def scene_gt_coco(scene_dir: Path, categories: list[dict]) -> dict:
                 continue
             full = images.read_uint8(fp) > 0 if fp.is_file() else vis
             e = infos.get(key, [{}] * (g + 1))[g] if g < len(infos.get(key, [])) else {}
+            # visib_fract is unknown where no model was rendered (a visible mask from labels alone): not ignored
+            ignore = e.get("px_count_all", 1) > 0 and e.get("visib_fract", 1.0) < 0.1
             out["annotations"].append({"id": ann_id, "image_id": im, "category_id": int(inst["obj_id"]),
                                        "iscrowd": 0, "area": int(vis.sum()), "bbox": coco_bbox(full if full.any() else vis),
                                        "segmentation": rle(vis), "width": w, "height": h,
-                                       "ignore": bool(e.get("visib_fract", 1.0) < 0.1)})
+                                       "ignore": bool(ignore)})
             ann_id += 1
     return out
 

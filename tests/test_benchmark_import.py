@@ -106,13 +106,16 @@ def test_ground_truth_reads_back_as_the_fixture(converted):
 
 def test_masks_rendered_from_the_scans(converted):
     """Only the chenille stems have a scan among the four: they get a full mask (the posed model) and a
-    visible one (where the view's segm label shows them, inside the full mask); the others none, recorded in
-    scene_gt_info as nothing rendered."""
+    visible one (where the view's segm label shows them, inside the full mask), and scene_gt_info counts the same
+    visible pixels as that mask; the others, one of each object, get a visible mask from the labels alone and no
+    full one, recorded in scene_gt_info as nothing rendered; scene_info says which each got."""
     dest, _, _ = converted
     ds = bop.Dataset(dest)
     sc = next(s for s in ds.scenes("test") if s.name == SAMPLE_NAME)
     d = ds.scene_dir("test", sc.scene_id)
     infos = json.loads((d / "scene_gt_info.json").read_text())
+    assert sc.extra["mask_sources"] == {"0": "scan", "1": "segm", "2": "segm", "3": "segm"}
+    ids = [o.obj_id for o in sc.objects if o.obj_to_world is not None]
     n_vis = 0
     for fr in sc.frames:
         full = images.read_uint8(d / "mask" / f"{fr.im_id:06d}_000000.png") > 0
@@ -121,9 +124,17 @@ def test_masks_rendered_from_the_scans(converted):
         n_vis += vis.sum()
         e = infos[str(fr.im_id)][0]  # BOP's definitions: the whole model, also where it leaves the image
         assert e["px_count_all"] >= full.sum() and e["px_count_all"] > 0
-        assert all(infos[str(fr.im_id)][g]["px_count_all"] == 0 for g in (1, 2, 3))  # no scan: not rendered
-        assert not (d / "mask" / f"{fr.im_id:06d}_000001.png").exists()
+        assert e["px_count_visib"] == vis.sum() and e["visib_fract"] == pytest.approx(vis.sum() / e["px_count_all"])
+        assert e["bbox_visib"] == (bop.bbox(vis) if vis.any() else [-1, -1, -1, -1])
+        for g in (1, 2, 3):
+            assert infos[str(fr.im_id)][g]["px_count_all"] == 0  # no scan: not rendered
+            assert not (d / "mask" / f"{fr.im_id:06d}_{g:06d}.png").exists()
+            seen = images.read_uint8(d / "mask_visib" / f"{fr.im_id:06d}_{g:06d}.png") > 0
+            assert np.array_equal(seen, fr.label == ids[g])
     assert n_vis > 15 * 3000  # the stems are seen in every view
+    dup = next(s for s in ds.scenes("test") if s.name == DUP_NAME)  # two tissue boxes, no scan: the labels
+    kleenex = [g for g, o in dup.posed_objects() if o.name == "kleenex_tissue_box"]  # cannot tell them apart
+    assert len(kleenex) == 2 and all(dup.extra["mask_sources"][str(g)] == "none" for g in kleenex)
 
 
 def test_rescoring_gives_the_hand_computed_accuracies(converted, bench, tmp_path):
