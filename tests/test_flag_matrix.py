@@ -73,18 +73,30 @@ COVERED = {
     "train recognition --variants": ("name", "test_a_hostile_value_of_each_former_gap_is_one_line"),
     "train suction-fcn --data": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
     "train throw --out": ("output", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "annotate --host": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "generators run affordance --config": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "generators run selfsup --objects": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "predict --background-color": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "predict --background-depth": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "predict --heightmap-color": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "predict --heightmap-depth": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "predict --products": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "predict --query": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "score segmentation --dataset": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "shelftote convert --calibration": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "shelftote convert --dataset": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "shelftote convert --labels": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "shelftote convert --models": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "shelftote convert --objects": ("input", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "train fcn-seg --out": ("output", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "train grasp-fcn --out": ("output", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "train recognition --out": ("output", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "train suction-fcn --out": ("output", "test_a_hostile_value_of_each_former_gap_is_one_line"),
 }
 
 # Options without a hostile-input case yet. This list may only shrink: an entry moves to COVERED with its test.
 KNOWN_GAPS = {
-    "annotate --host", "export-bop-results --dataset-name", "export-bop-results --method",
-    "export-bop-results --out", "generators run affordance --config", "generators run selfsup --objects",
-    "predict --background-color", "predict --background-depth", "predict --heightmap-color",
-    "predict --heightmap-depth", "predict --products", "predict --query", "score pose --intrinsics",
-    "score segmentation --dataset", "score segmentation --pred", "shelftote convert --calibration",
-    "shelftote convert --dataset", "shelftote convert --labels", "shelftote convert --models",
-    "shelftote convert --objects", "train fcn-seg --out", "train grasp-fcn --out", "train recognition --out",
-    "train suction-fcn --out",
+    "export-bop-results --dataset-name", "export-bop-results --method", "export-bop-results --out", "score pose --intrinsics", "score segmentation --pred",
 }
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import shared_path
+from tests.conftest import SHARED, shared_path
 from tests.helpers import run_in_process as run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -405,14 +405,44 @@ GAP_CASES = {  # option -> (argv with {file} = an existing file, {tmp} = the tes
                                      "--variants names none"),
     "train recognition --data": (["train", "recognition", "--data", "{tmp}", "--out", "{tmp}/m"], "objects.json"),
     "train push-grasp --out": (["train", "push-grasp", "--method", "vpg", "--steps", "1", "--out", "{file}"],
-                               "Not a directory"),
+                               "{file}: is a file, not a folder"),
     "train throw --out": (["train", "throw", "--method", "physics-only", "--steps", "1", "--out", "{file}"],
-                          "Not a directory"),
+                          "{file}: is a file, not a folder"),
     "train fcn-seg --data": (["train", "fcn-seg", "--data", "{tmp}", "--out", "{tmp}/m"], "not a shelftote dataset"),
     "train suction-fcn --data": (["train", "suction-fcn", "--data", "{tmp}", "--out", "{tmp}/m"], "{tmp}"),
     "train grasp-fcn --data": (["train", "grasp-fcn", "--data", "{tmp}", "--out", "{tmp}/m"], "{tmp}"),
     "eval[throw] --objects": (["eval", "--task", "throw", "--method", "physics-only", "--objects", "nosuch",
                                "--out", "{tmp}/e"], "--objects takes balls, cubes"),
+    # a training folder that cannot be made is said before any data is read or step trained
+    **{f"train {w} --out": (["train", w, "--data", "{tmp}", "--out", "{file}/sub"], "{file}: is a file, not a folder")
+       for w in ("fcn-seg", "suction-fcn", "grasp-fcn", "recognition")},
+    "generators run affordance --config": (["generators", "run", "affordance", "--out", "{tmp}/o", "--config", "{file}"],
+                                           "expected a mapping of config keys"),
+    "generators run selfsup --objects": (["generators", "run", "selfsup", "--out", "{tmp}/o", "--objects", "99"],
+                                         "unknown object id 99"),
+    **{f"predict --background-{k}": (["predict", "--method", "suction-baseline", "--color", "{arc}/test-image.color.png",
+                                      "--depth", "{arc}/test-image.depth.png", "--background-color",
+                                      "{file}" if k == "color" else "{arc}/test-background.color.png",
+                                      "--background-depth", "{file}" if k == "depth" else "{arc}/test-background.depth.png",
+                                      "--out", "{tmp}/p"], "{file}: not a readable image") for k in ("color", "depth")},
+    **{f"predict --heightmap-{k}": (["predict", "--method", "grasp-baseline", "--heightmap-color", "{file}",
+                                     "--heightmap-depth", "{file}", "--out", "{tmp}/p"], "{file}: not a readable image")
+       for k in ("color", "depth")},
+    "predict --query": (["predict", "--method", "recog-nn", "--query", "{file}", "--products", "{tmp}",
+                         "--out", "{tmp}/p"], "no product folders with images"),
+    "predict --products": (["predict", "--method", "recog-nn", "--query", "{arc}/test-image.color.png",
+                            "--products", "{file}", "--out", "{tmp}/p"], "{file}: products folder not found"),
+    "score segmentation --dataset": (["score", "segmentation", "--dataset", "{file}", "--pred", "{tmp}"],
+                                     "{file}: dataset folder not found"),
+    "shelftote convert --models": (["convert", "apc2016", "{apc}", "{tmp}/c", "--models", "{file}"],
+                                   "{file}: models folder not found"),
+    **{f"shelftote convert --{k}": (["convert", "apc2016", "{apc}", "{tmp}/c", f"--{k}", "{file}"],
+                                    "{file}: not a readable MATLAB .mat file") for k in ("labels", "objects")},
+    "shelftote convert --calibration": (["convert", "apc2016", "{apc}", "{tmp}/c", "--calibration", "{file}"],
+                                        "{file}, row 1: non-numeric value"),
+    "shelftote convert --dataset": (["convert", "apc2016-predictions", "{apc}/../evaluation/predictions.mat",
+                                     "{tmp}/p.csv", "--dataset", "{file}"], "{file}: dataset folder not found"),
+    "annotate --host": (["annotate", "{dataset}", "--host", "999.999.1.1"], "cannot listen on 999.999.1.1"),
 }
 
 
@@ -424,7 +454,27 @@ def test_a_hostile_value_of_each_former_gap_is_one_line(option, tmp_path, capsys
         pytest.importorskip("ray")
     (tmp_path / "afile").write_text("not a folder")
     argv, what = GAP_CASES[option]
-    fill = lambda s: s.replace("{file}", str(tmp_path / "afile")).replace("{tmp}", str(tmp_path))  # noqa: E731
+    if any("{apc}" in a for a in argv):
+        shared_path("apc2016", "sample")
+    if any("{arc}" in a for a in argv):
+        shared_path("arc2017", "suction-demo")
+    if any("{dataset}" in a for a in argv):  # a small canonical dataset
+        from shelftote import bop
+        from shelftote.atomic import atomic_dir
+        from shelftote.catalog import Catalog
+        from shelftote.convert import write_models
+        from tests.helpers import tiny_scene
+
+        with atomic_dir(tmp_path / "ds") as t:
+            bop.write_scene(t / "test" / "000000", tiny_scene())
+            write_models(t / "models", Catalog(), [8, 22, 29])
+            bop.write_dataset_info(t, "tiny", ["test"])
+
+    def fill(text: str) -> str:
+        return (text.replace("{file}", str(tmp_path / "afile")).replace("{tmp}", str(tmp_path))
+                .replace("{apc}", str(SHARED / "apc2016" / "sample")).replace("{arc}", str(SHARED / "arc2017" / "suction-demo"))
+                .replace("{dataset}", str(tmp_path / "ds")))
+
     before = snapshot(tmp_path)
     rc, _, err = run([fill(a) for a in argv], capsys)
     assert rc == 2 and fill(what) in one_line(err), (option, err)
