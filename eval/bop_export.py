@@ -74,6 +74,8 @@ def main(argv: list[str]) -> int:
                                           "dataset_params (default: the dataset's name)")
     p.add_argument("--out", required=True, help="output folder")
     a = p.parse_args(argv)
+    if Path(a.out).exists() and not Path(a.out).is_dir():
+        raise InputError(a.out, "is a file, not a folder")
     ds = Dataset(a.dataset)
     ds.require_split(a.split)
     est, _ = read_pose_csv(a.pred)
@@ -82,10 +84,13 @@ def main(argv: list[str]) -> int:
     check_predictions_against(ds, a.split, est, a.pred)
     path = write_bop_results(Path(a.out), ds, a.split, est, a.method or Path(a.pred).stem, a.dataset_name)
     print(path)
-    _, dataset, _, _ = parse_bop_result_name(path.name)
-    if dataset != (a.dataset_name or ds.name):
-        import sys
+    import sys
 
+    method, dataset, _, _ = parse_bop_result_name(path.name)
+    if dataset != (a.dataset_name or ds.name):
         print(f"note: bop_toolkit will look for the dataset as {dataset!r} (its file-name rule allows letters and "
               f"digits only); name the dataset folder so, or link it", file=sys.stderr)
+    if method != (a.method or Path(a.pred).stem):
+        print(f"note: the method is named {method!r} in the file name (bop_toolkit's rule allows letters, digits "
+              f"and '-')", file=sys.stderr)
     return 0

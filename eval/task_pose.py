@@ -374,9 +374,9 @@ def score_pose(gt_src, pred_csv, models_info_path, metric: str, errors_csv=None,
             views = pose_scoring.world_views(gt, models_info)
             est_rows = est
             if intrinsics is not None:
-                from shelftote.arc2017 import read_matrix
+                from shelftote.arc2017 import read_intrinsics
 
-                K = read_matrix(intrinsics, (3, 3))
+                K = read_intrinsics(intrinsics).K
                 for v in views:
                     if v.im_id >= 0:
                         v.K = K

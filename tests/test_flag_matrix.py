@@ -92,12 +92,16 @@ COVERED = {
     "train grasp-fcn --out": ("output", "test_a_hostile_value_of_each_former_gap_is_one_line"),
     "train recognition --out": ("output", "test_a_hostile_value_of_each_former_gap_is_one_line"),
     "train suction-fcn --out": ("output", "test_a_hostile_value_of_each_former_gap_is_one_line"),
+    "export-bop-results --dataset-name": ("name", "test_export_bop_results_names_stay_inside_out_and_are_said"),
+    "export-bop-results --method": ("name", "test_export_bop_results_names_stay_inside_out_and_are_said"),
+    "export-bop-results --out": ("output", "test_export_bop_results_names_stay_inside_out_and_are_said"),
+    "score pose --intrinsics": ("input", "test_score_pose_refuses_intrinsics_that_are_no_camera_matrix"),
+    "score segmentation --pred": ("input", "test_score_segmentation_names_a_prediction_folder_without_thresholds"),
 }
 
-# Options without a hostile-input case yet. This list may only shrink: an entry moves to COVERED with its test.
-KNOWN_GAPS = {
-    "export-bop-results --dataset-name", "export-bop-results --method", "export-bop-results --out", "score pose --intrinsics", "score segmentation --pred",
-}
+# Options without a hostile-input case yet (none now). This list may only shrink: an entry moves to COVERED with
+# its test.
+KNOWN_GAPS: set[str] = set()
 
 
 class _Parsed(Exception):

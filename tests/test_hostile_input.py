@@ -481,3 +481,53 @@ def test_a_hostile_value_of_each_former_gap_is_one_line(option, tmp_path, capsys
     assert (tmp_path / "afile").read_text() == "not a folder"  # what was there is untouched
     if "--out" in option or "--data" in option:
         assert {k: v for k, v in snapshot(tmp_path).items() if k in before} == before
+
+
+def _tiny_pose_dataset(tmp_path):
+    from shelftote import bop
+    from shelftote.atomic import atomic_dir
+    from shelftote.catalog import Catalog
+    from shelftote.convert import write_models
+    from tests.helpers import tiny_scene
+
+    with atomic_dir(tmp_path / "ds") as t:
+        bop.write_scene(t / "test" / "000000", tiny_scene())
+        write_models(t / "models", Catalog(), [8, 22, 29])
+        bop.write_dataset_info(t, "tiny", ["test"])
+    (tmp_path / "p.csv").write_text("scene_id,im_id,obj_id,score,R,t,time\n0,-1,8,0.9,1 0 0 0 1 0 0 0 1,0 0 500,-1\n")
+    return tmp_path / "ds", tmp_path / "p.csv"
+
+
+def test_export_bop_results_names_stay_inside_out_and_are_said(tmp_path, capsys):
+    """--method ../x and --dataset-name x-y cannot put the file outside --out or break bop_toolkit's parser: the
+    names are made safe and a note says what bop_toolkit will read; a file as --out is one line."""
+    ds, pred = _tiny_pose_dataset(tmp_path)
+    rc, out, err = run(["export-bop-results", pred, "--dataset", ds, "--method", "../x", "--dataset-name", "x-y",
+                        "--out", tmp_path / "o"], capsys)
+    assert rc == 0 and out.strip() == str(tmp_path / "o" / "x_xy-test.csv")
+    assert "method is named 'x'" in err and "dataset as 'xy'" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ds", "o", "p.csv"]
+    (tmp_path / "afile").write_text("keep")
+    rc, _, err = run(["export-bop-results", pred, "--dataset", ds, "--out", tmp_path / "afile"], capsys)
+    assert rc == 2 and "afile: is a file, not a folder" in one_line(err)
+    assert (tmp_path / "afile").read_text() == "keep"
+
+
+def test_score_pose_refuses_intrinsics_that_are_no_camera_matrix(tmp_path, capsys):
+    """An all-zero (or NaN) --intrinsics gave MSPD recall 0 with exit 0; it is now one line."""
+    ds, _ = _tiny_pose_dataset(tmp_path)
+    gt = tmp_path / "g.csv"
+    gt.write_text("scene_id,im_id,obj_id,score,R,t,time\n0,0,8,0.9,1 0 0 0 1 0 0 0 1,0 0 500,-1\n")
+    for text, what in (("0 0 0\n0 0 0\n0 0 0\n", "not a camera matrix"), ("1 0 0\n0 1 0\n0 0 nan\n", "finite")):
+        (tmp_path / "k.txt").write_text(text)
+        rc, _, err = run(["score", "pose", "--gt", gt, "--pred", gt, "--models-info", ds / "models" / "models_info.json",
+                          "--metric", "bop", "--intrinsics", tmp_path / "k.txt"], capsys)
+        assert rc == 2 and what in one_line(err)
+
+
+def test_score_segmentation_names_a_prediction_folder_without_thresholds(tmp_path, capsys):
+    ds, _ = _tiny_pose_dataset(tmp_path)
+    (tmp_path / "afile").write_text("x")
+    for pred in (tmp_path / "afile", tmp_path):
+        rc, _, err = run(["score", "segmentation", "--dataset", ds, "--pred", pred], capsys)
+        assert rc == 2 and "thresholds.json: file not found" in one_line(err)
