@@ -182,11 +182,9 @@ def train(data: str | Path, out: str | Path, cfg: AffordanceTrainConfig, log=pri
         for n in names:
             for p in sorted(sub.glob(f"{n}*")):
                 digest.update(p.read_bytes())
-    manifest_extra = {}
-    if cfg.trunk != SCRATCH:  # which ImageNet weights the decoder was trained on
-        from .trunks import spec
+    from .trunks import manifest_record
 
-        manifest_extra["trunk_sha256"] = spec(cfg.trunk).sha256
+    manifest_extra = manifest_record(cfg.trunk)  # which ImageNet weights the decoder was trained on
     return save_checkpoint(out, method_name(cfg), asdict(cfg), state,
                            {"data": str(root.resolve()), "data_sha256": digest.hexdigest(), "images": len(names),
                             "items": len(Y), "wall_s": round(time.perf_counter() - t0, 1), "loss": history,

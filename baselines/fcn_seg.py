@@ -31,7 +31,7 @@ from shelftote.errors import InputError
 
 from . import training
 from .training import config_from, fit_pixelwise_data, load_checkpoint, sampled_class_weights, save_checkpoint
-from .trunks import PRETRAINED, SCRATCH, suffix
+from .trunks import PRETRAINED, SCRATCH, manifest_record, suffix
 
 N_CLASSES = 40
 SCALE = 4  # input downsampling
@@ -257,7 +257,8 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, split: str | None
     return save_checkpoint(out, "fcn-seg", asdict(cfg), net.state_dict(),
                            {"data": str(Path(data).resolve()), "data_layout": frames.layout,
                             "data_sha256": frames.fingerprint(), "frames": len(indices),
-                            "wall_s": round(time.perf_counter() - t0, 1), "loss": history})
+                            "wall_s": round(time.perf_counter() - t0, 1), "loss": history,
+                            **manifest_record(cfg.trunk)})
 
 
 def checkpoint_name(variant: str, environment: str | None = None, trunk: str = SCRATCH) -> str:

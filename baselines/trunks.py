@@ -66,6 +66,12 @@ def spec(name: str) -> TrunkSpec:
     return TRUNKS[name]
 
 
+def manifest_record(name: str) -> dict:
+    """What a trained network's manifest records of its trunk: the sha256 of the ImageNet weights it was trained
+    on (nothing from scratch)."""
+    return {} if name == SCRATCH else {"trunk_sha256": spec(name).sha256}
+
+
 def missing(name: str) -> str | None:
     """Why the trunk cannot be loaded here (a package is not installed), or None."""
     import importlib.util

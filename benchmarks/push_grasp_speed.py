@@ -14,8 +14,6 @@ download)."""
 import json
 import os
 import sys
-import tempfile
-import time
 
 import numpy as np
 
@@ -26,47 +24,22 @@ def scripted(obs, k):
     return (0 if k % 2 else 1, k % 16, int(y), int(x))
 
 
-def _threads() -> int:
-    """--threads N (default: every core)."""
-    if "--threads" in sys.argv:
-        return int(sys.argv[sys.argv.index("--threads") + 1])
-    return os.cpu_count() or 1
-
-
 def main(n: int = 30) -> None:
+    from dataclasses import replace
+
     import torch
 
     from baselines import vpg as bv
+    from env_timing import policy_speed, threads, time_steps
     from generators.envs.push_grasp import PushGraspEnv
 
-    torch.set_num_threads(_threads())
+    torch.set_num_threads(threads(sys.argv))
     env = PushGraspEnv()
     obs, _ = env.reset(seed=3, options={"n_objects": 10})
     snap = env.snapshot()
-    sys.path.insert(0, os.path.dirname(__file__))
-    from env_timing import time_steps
-
     ts = time_steps(env, snap, scripted, n)
-    obs = env.obs
-
-    from dataclasses import replace
-
-    res = {}
-    for scale in (1, 2):  # the native 224 x 224 heightmap, and the 2x downscale of the first policies
-        cfg = replace(bv.VARIANTS["vpg"], frame_scale=scale)
-        agent = bv.Agent(cfg)
-        agent.maps(obs)
-        t0 = time.perf_counter()
-        for _ in range(5):
-            agent.maps(obs)
-        t_fwd = (time.perf_counter() - t0) / 5
-        with tempfile.TemporaryDirectory() as tmp:
-            bv.train("vpg", tmp, 5, cfg, save_every=1000, log=lambda s: None)  # warm-up (scene, gripper, networks)
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            m = bv.train("vpg", tmp, 40, cfg, save_every=1000, log=lambda s: None)
-            t_train = (time.perf_counter() - t0) / m["steps"]
-        res[scale] = {"forward_16_rotations_both_nets_s": round(t_fwd, 3), "train_steps_per_hour": round(3600 / t_train)}
+    # the native 224 x 224 heightmap, and the 2x downscale of the first policies
+    res = policy_speed(bv, "vpg", env.obs, {s: replace(bv.VARIANTS["vpg"], frame_scale=s) for s in (1, 2)}, 5, 40)
     r = {"actions": ts["steps"], "physics_steps_per_action": round(ts["physics_steps_per_step"], 1),
          "s_per_action": round(ts["s_per_step"], 3), "s_per_action_physics": round(ts["physics_s_per_step"], 3),
          "ratio": round(ts["ratio"], 3), **res[1], "downscaled_2x": res[2],
@@ -74,7 +47,6 @@ def main(n: int = 30) -> None:
          "hours_for_2500_steps": round(2500 / res[1]["train_steps_per_hour"], 2), "threads": torch.get_num_threads()}
     print(json.dumps(r))
     if "--readme" in sys.argv:
-        sys.path.insert(0, os.path.dirname(__file__))
         import readme
 
         readme.update("push-grasp-speed", f"Speed (`python benchmarks/push_grasp_speed.py {n} --threads {r['threads']} --readme`, "
@@ -82,8 +54,8 @@ def main(n: int = 30) -> None:
                       f"rendering, heightmap; {r['physics_steps_per_action']:.0f} physics steps), of which the physics "
                       f"engine's own steps {r['s_per_action_physics']:.3f} s (ratio {r['ratio']:.2f}); both "
                       f"networks over 16 rotations at the native 224 x 224 heightmap "
-                      f"{r['forward_16_rotations_both_nets_s']:.3f} s (2x downscaled, as the first policies: "
-                      f"{r['downscaled_2x']['forward_16_rotations_both_nets_s']:.3f} s); `vpg` training "
+                      f"{r['forward_16_rotations_s']:.3f} s (2x downscaled, as the first policies: "
+                      f"{r['downscaled_2x']['forward_16_rotations_s']:.3f} s); `vpg` training "
                       f"{r['train_steps_per_hour']} steps per hour at the native resolution against "
                       f"{r['downscaled_2x']['train_steps_per_hour']} downscaled ({r['train_cost_ratio']:.2f}x the "
                       f"cost), so the thesis's 2,500 steps take {r['hours_for_2500_steps']:.1f} h.")
@@ -92,4 +64,5 @@ def main(n: int = 30) -> None:
 
 
 if __name__ == "__main__":
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     main(int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 30)

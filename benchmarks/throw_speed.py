@@ -10,27 +10,21 @@ Run: python benchmarks/throw_speed.py [N_STEPS] [--threads N] [--readme]"""
 import json
 import os
 import sys
-import tempfile
-import time
 
 import numpy as np
 
 
-def _threads() -> int:
-    """--threads N (default: every core)."""
-    if "--threads" in sys.argv:
-        return int(sys.argv[sys.argv.index("--threads") + 1])
-    return os.cpu_count() or 1
-
-
 def main(n: int = 30) -> None:
+    from dataclasses import replace
+
     import torch
 
     from baselines import tossing
+    from env_timing import policy_speed, threads, time_steps
     from generators.envs.toss import TossConfig, TossEnv
     from shelftote import tossing as T
 
-    torch.set_num_threads(_threads())
+    torch.set_num_threads(threads(sys.argv))
     env = TossEnv(TossConfig(objects="seen"))
     obs, _ = env.reset(seed=5)
     snap = env.snapshot()
@@ -41,28 +35,13 @@ def main(n: int = 30) -> None:
         tgt = np.asarray(obs["target"])
         return (k % 16, int(y), int(x), T.ballistic_speed(T.release_point(tgt), tgt))
 
-    sys.path.insert(0, os.path.dirname(__file__))
-    from env_timing import time_steps
 
     ts = time_steps(env, snap, act, n)
     obs = env.obs
     throws = sum(i["grasp_success"] for i in ts["infos"])  # steps that threw
-    from dataclasses import replace
-
-    res = {}
-    for cell in (20, 40):  # the thesis's 20 mm perception cells, and the 40 mm of the first policies
-        cfg = replace(tossing.VARIANTS["residual-physics"], cell_mm=cell)
-        agent = tossing.Agent(cfg)
-        agent.maps(obs)
-        t0 = time.perf_counter()
-        for _ in range(5):
-            agent.maps(obs)
-        t_fwd = (time.perf_counter() - t0) / 5
-        with tempfile.TemporaryDirectory() as tmp:
-            tossing.train("residual-physics", tmp, 3, cfg, save_every=1000, log=lambda s: None)  # warm-up
-        with tempfile.TemporaryDirectory() as tmp:
-            m = tossing.train("residual-physics", tmp, 30, cfg, save_every=1000, log=lambda s: None)
-        res[cell] = {"forward_16_rotations_s": round(t_fwd, 3), "train_steps_per_hour": m["steps_per_hour"]}
+    # the thesis's 20 mm perception cells, and the 40 mm of the first policies
+    res = policy_speed(tossing, "residual-physics", obs,
+                       {c: replace(tossing.VARIANTS["residual-physics"], cell_mm=c) for c in (20, 40)}, 3, 30)
     r = {"steps": ts["steps"], "throws": int(throws), "physics_steps_per_step": round(ts["physics_steps_per_step"], 1),
          "s_per_step": round(ts["s_per_step"], 3), "s_per_step_physics": round(ts["physics_s_per_step"], 3),
          "ratio": round(ts["ratio"], 3), **res[20], "cells_40mm": res[40],
@@ -71,7 +50,6 @@ def main(n: int = 30) -> None:
          "threads": torch.get_num_threads()}
     print(json.dumps(r))
     if "--readme" in sys.argv:
-        sys.path.insert(0, os.path.dirname(__file__))
         import readme
 
         readme.update("throw-speed", f"Speed (`python benchmarks/throw_speed.py {n} --threads {r['threads']} --readme`, {r['threads']} threads, "
@@ -88,4 +66,5 @@ def main(n: int = 30) -> None:
 
 
 if __name__ == "__main__":
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     main(int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 30)

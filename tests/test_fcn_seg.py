@@ -135,6 +135,9 @@ def test_the_pretrained_trunk_variant_trains_its_decoder_and_evaluates(tiny, tmp
     folder = models / "fcn-seg-color-depth-pretrained"
     m = json.loads((folder / "manifest.json").read_text())
     assert m["config"]["trunk"] == "efficientnet-lite0" and m["config"]["scale"] == 2
+    from baselines.trunks import spec
+
+    assert m["trunk_sha256"] == spec("efficientnet-lite0").sha256  # which ImageNet weights it was trained on
     assert m["loss"][-1] < m["loss"][0] and (folder / "model.pt").stat().st_size < 1e6  # the decoder only
     env = dict(os.environ, SHELFTOTE_MODELS=str(models), SHELFTOTE_NO_REFERENCE_MODELS="1")
     p = shelftote_cli("eval", "--task", "segmentation", "--dataset", tiny, "--method", "fcn-seg-color-depth-pretrained",
