@@ -41,3 +41,33 @@ def test_the_main_job_gives_the_readmes_numbers(tmp_path):
         assert main_job.numbers_line(m, r["result"]) in block
         assert set(r["result"]["phase_s"]) == {"method", "apc16", "bop"}
     assert "the BOP 2019 protocol per view next" in p.stderr  # the apc16 numbers come before the long phase
+
+
+def test_pose_icp_gtseg_gives_the_same_estimates_alone_and_after_pose_icp(monkeypatch):
+    """No state of one method leaks into the next in one process (as `--method pose-icp,pose-icp-gtseg` runs them):
+    the oracle-segmentation variant's estimates on the first mini-benchmark scene are the same floats alone and
+    after pose-icp has run on it."""
+    pytest.importorskip("sapien")
+    import numpy as np
+
+    from eval.methods import load
+    from eval.task_pose import attach_background, without_ground_truth
+    from shelftote.bop import Dataset
+    from shelftote.minibench import mini_benchmark
+    from shelftote.show import load_models
+
+    monkeypatch.delenv("SHELFTOTE_NO_REFERENCE_MODELS", raising=False)  # pose-icp on the shipped network
+    ds = Dataset(mini_benchmark("pose"))
+    models = load_models(ds, list(ds.models_info))
+    sid = ds.scene_ids("test")[0]
+
+    def run(name):
+        sc = without_ground_truth(ds.scene("test", sid), keep_labels=name.endswith("gtseg"))
+        attach_background(sc, ds.root, {})
+        return load(name, "pose").predict(sc, models)
+
+    alone = run("pose-icp-gtseg")
+    run("pose-icp")
+    after = run("pose-icp-gtseg")
+    assert [(o, s) for o, _, s in alone] == [(o, s) for o, _, s in after] and len(alone) >= 2
+    assert all(np.array_equal(a, b) for (_, a, _), (_, b, _) in zip(alone, after))
