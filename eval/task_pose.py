@@ -261,7 +261,7 @@ def missing_gt(gt: PoseRows, est: PoseRows, match: pose_scoring.Apc16Match) -> n
 
 def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True) -> dict:
     """apc16 accuracies by the thesis's breakdowns and, with `with_bop`, the BOP 2019 scores per view;
-    `phase_s` holds the seconds each took."""
+    `phase_time_s` holds the seconds each took."""
     t0 = time.perf_counter()
     gt, attrs = pose_ground_truth(ds, split)
     sym = apc16_symmetries(ds.models_info, ds.root / "models" / "models_info.json")
@@ -291,7 +291,7 @@ def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True)
     out = {"task": "pose", "metric": "apc16", "table": table, "per_object": per_object,
            "n_gt": len(gt), "n_est": len(est), "n_missing": int(missing.sum()),
            "n_beyond_instances": int(pose_scoring.beyond_instances(gt, est).sum()),
-           "mean_time_s_per_scene": _mean_scene_time(est), "phase_s": {"apc16": time.perf_counter() - t0}}
+           "mean_time_s_per_scene": _mean_scene_time(est), "phase_time_s": {"apc16": time.perf_counter() - t0}}
     if with_bop and (ds.root / "models").is_dir():
         t0 = time.perf_counter()
         a = table.get("all", {})
@@ -303,7 +303,7 @@ def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True)
         records = pose_scoring.bop_errors(views, view_est, pts, ds.models_info, renderer)
         out["bop"] = {**pose_scoring.bop_scores(views, records, ds.models_info), "models": folder,
                       "per": "view", "vsd_delta_mm": pose_scoring.pe.VSD_DELTA_MM}
-        out["phase_s"]["bop"] = time.perf_counter() - t0
+        out["phase_time_s"]["bop"] = time.perf_counter() - t0
     return out
 
 
@@ -451,7 +451,7 @@ class PoseTask:
             check_predictions_against(ds, args.split, est, args.predictions)
         t_method = time.perf_counter() - t0
         result = evaluate_pose(ds, args.split, est, with_bop=not args.no_bop)
-        result["phase_s"] = {"method" if method else "reading": t_method, **result["phase_s"]}
+        result["phase_time_s"] = {"method" if method else "reading": t_method, **result["phase_time_s"]}
         note_beyond_instances(result, args.predictions or getattr(method, "name", None))
         result["dataset_sha256"] = ds.metadata_hash()
         if out:

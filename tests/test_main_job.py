@@ -39,7 +39,7 @@ def test_the_main_job_gives_the_readmes_numbers(tmp_path):
         for w, sha in r["config"].get("weights_sha256", {}).items():
             assert sha[:12] in block, f"measured with other weights than {w}"
         assert main_job.numbers_line(m, r["result"]) in block
-        assert set(r["result"]["phase_s"]) == {"method", "apc16", "bop"}
+        assert set(r["result"]["phase_time_s"]) == {"method", "apc16", "bop"}
     assert "the BOP 2019 protocol per view next" in p.stderr  # the apc16 numbers come before the long phase
 
 
