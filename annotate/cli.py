@@ -38,6 +38,11 @@ def main(argv: list[str]) -> int:
         raise InputError(None, f"cannot listen on {a.host}:{a.port} ({e.strerror or e})") from None
     host, port = httpd.server_address[:2]
     print(f"shelftote annotate: http://{host}:{port}/  (Ctrl-C to stop)", flush=True)
+    import ipaddress
+
+    if not ipaddress.ip_address(host).is_loopback:
+        print(f"note: listening on {host}, not loopback: whoever reaches this machine on port {port} can read the "
+              "dataset and write its labels", file=sys.stderr, flush=True)
     try:
         while True:
             time.sleep(3600)

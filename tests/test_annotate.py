@@ -424,3 +424,28 @@ def test_affordance_painter_writes_arc_labels(tmp_path, server, browser):
     # in rotation 6's frame the stroke is a horizontal band: wider than tall
     ys, xs = np.nonzero(labs[6] == 128)
     assert np.ptp(xs) > 2 * np.ptp(ys)
+
+
+def test_listening_beyond_loopback_is_said(tmp_path):
+    """--host 0.0.0.0 serves the dataset and takes label writes from every interface: a note says so."""
+    import subprocess
+    import sys
+
+    from shelftote.catalog import Catalog
+    from shelftote.convert import write_models
+    from tests.helpers import tiny_scene
+
+    if front_end_problem():
+        pytest.skip(front_end_problem())
+    with atomic_dir(tmp_path / "ds") as t:
+        bop.write_scene(t / "test" / "000000", tiny_scene())
+        write_models(t / "models", Catalog(), [8, 22, 29])
+        bop.write_dataset_info(t, "tiny", ["test"])
+    p = subprocess.Popen([sys.executable, "-m", "shelftote.cli", "annotate", str(tmp_path / "ds"), "--host", "0.0.0.0",
+                          "--port", "0"], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        line = p.stderr.readline()
+    finally:
+        p.kill()
+        p.wait()
+    assert "not loopback" in line and "write its labels" in line
