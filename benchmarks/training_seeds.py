@@ -41,7 +41,8 @@ def evaluate(comparison: str, method: str, seed: int, models: Path, out: Path) -
     with environment(SHELFTOTE_MODELS=str(models), SHELFTOTE_NO_REFERENCE_MODELS="1"):
         tag = params.get("cases", params.get("objects", "")).replace(",", "-")
         r = cached_eval(out / f"seed-{seed}" / f"{method}-{tag}", comparison, method, params)
-    return {"result": r, "steps": man.get("steps")}
+    final = man.get("final_throw_success" if comparison == "throw" else "final_grasp_success")
+    return {"result": r, "steps": man.get("steps"), "final": final}
 
 
 def summarise(comparison: str, results: dict) -> tuple[dict, list[str]]:
@@ -105,7 +106,12 @@ def main() -> None:
         head = (f"Over training seeds (`python benchmarks/training_seeds.py OUT --comparison {a.comparison} --models "
                 f"SEED=FOLDER ... --readme`): each policy trained {'/'.join(map(str, steps))} steps per seed, "
                 f"evaluated with {how}.\n\n")
-        readme.update(f"seeds-{a.comparison}", head + "\n".join(lines))
+        finals = "; ".join(f"{m} " + ", ".join(f"seed {sd} {100 * results[sd][m]['final']:.1f}" for sd in sorted(results)
+                                            if results[sd][m]["final"] is not None) for m in (first, second))
+        what = "throw" if a.comparison == "throw" else "grasp"
+        tail = (f"\nAt the end of training, {what} success (the training curve's last value, from each manifest): "
+                f"{finals} %; a seed whose policy never learned shows here.") if finals.strip() else ""
+        readme.update(f"seeds-{a.comparison}", head + "\n".join(lines) + tail)
 
 
 if __name__ == "__main__":

@@ -24,6 +24,13 @@ def _block() -> str:
     return m.group(1)
 
 
+def _numbers(text: str, method: str) -> tuple[str, str, str, str]:
+    m = re.search(rf"{re.escape(method)}: rot (\S+) % / trans (\S+) % over (\d+) estimates, BOP AR (\S+?)[;.]?(?:\s|$)",
+                  text)
+    assert m, f"no numbers of {method} in {text!r}"
+    return m.groups()
+
+
 def test_the_main_job_gives_the_readmes_numbers(tmp_path):
     pytest.importorskip("sapien")
     block = _block()
@@ -38,7 +45,12 @@ def test_the_main_job_gives_the_readmes_numbers(tmp_path):
         assert r["config"]["dataset_content_sha256"][:12] in block, "measured on another mini benchmark"
         for w, sha in r["config"].get("weights_sha256", {}).items():
             assert sha[:12] in block, f"measured with other weights than {w}"
-        assert main_job.numbers_line(m, r["result"]) in block
+        ours = _numbers(main_job.numbers_line(m, r["result"]), m)
+        theirs = _numbers(block, m)
+        assert ours[:3] == theirs[:3]  # the apc16 accuracies and their counts, digit for digit
+        # BOP AR: open3d's multithreaded ICP sums in an order the threads decide, so the poses' last digits, and
+        # AR's third decimal, vary with the machine's load (the thresholded apc16 accuracies do not)
+        assert abs(float(ours[3]) - float(theirs[3])) < 0.01
         assert set(r["result"]["phase_time_s"]) == {"method", "apc16", "bop"}
     assert "the BOP 2019 protocol per view next" in p.stderr  # the apc16 numbers come before the long phase
 
