@@ -97,8 +97,10 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _train(a) -> dict:
+    from shelftote.atomic import check_output_folder
+
     from . import affordance_fcn, fcn_seg, recognition_nets, tossing, trunks, vpg
-    from .training import check_out, default_checkpoint
+    from .training import default_checkpoint
 
     if a.what == "throw":
         from dataclasses import replace
@@ -109,7 +111,7 @@ def _train(a) -> dict:
             raise InputError(None, "--steps and --save-every must be at least 1")
         cfg = replace(tossing.VARIANTS[a.method], seed=a.seed)
         out = Path(a.out) if a.out else default_checkpoint(a.method).parent
-        check_out(out)
+        check_output_folder(out)
         m = tossing.train(a.method, out, a.steps, cfg, save_every=a.save_every, log=_log)
         return {"out": str(out), "wall_s": m["wall_s"], "steps": m["steps"],
                 "final_throw_success": m["final_throw_success"]}
@@ -122,7 +124,7 @@ def _train(a) -> dict:
             raise InputError(None, "--steps, --objects and --save-every must be at least 1")
         cfg = replace(vpg.VARIANTS[a.method], n_objects=a.objects, seed=a.seed)
         out = Path(a.out) if a.out else default_checkpoint(a.method).parent
-        check_out(out)
+        check_output_folder(out)
         m = vpg.train(a.method, out, a.steps, cfg, save_every=a.save_every, log=_log)
         return {"out": str(out), "wall_s": m["wall_s"], "steps": m["steps"], "runs": m["runs"],
                 "final_grasp_success": m["final_grasp_success"]}
@@ -131,7 +133,7 @@ def _train(a) -> dict:
                                   environment=a.environment, workers=a.workers, trunk=a.trunk,
                                   scale=fcn_seg.SCALE if a.trunk == trunks.SCRATCH else 2)
         out = Path(a.out) if a.out else fcn_seg.default_checkpoint(a.variant, a.environment, a.trunk).parent
-        check_out(out)
+        check_output_folder(out)
         m = fcn_seg.train(a.data, out, cfg, a.split, log=_log)
         summary = {"frames": m["frames"], "final_loss": m["loss"][-1]}
     elif a.what in ("suction-fcn", "grasp-fcn"):
@@ -141,12 +143,12 @@ def _train(a) -> dict:
         cfg = affordance_fcn.AffordanceTrainConfig(kind, a.epochs, a.batch, a.lr, a.seed, a.width, scale, per_angle,
                                                    a.workers, a.trunk)
         out = Path(a.out) if a.out else default_checkpoint(affordance_fcn.method_name(cfg)).parent
-        check_out(out)
+        check_output_folder(out)
         m = affordance_fcn.train(a.data, out, cfg, log=_log)
         summary = {"images": m["images"], "items": m["items"]}
     else:
         out = Path(a.out) if a.out else default_checkpoint(recognition_nets.checkpoint_name(a.trunk)).parent
-        check_out(out)
+        check_output_folder(out)
         m = recognition_nets.train_from_args(a.data, out, a, log=_log)
         summary = {k: m[k] for k in ("images", "val_threshold")}
     return {"out": str(out), "wall_s": m["wall_s"], **summary}

@@ -62,20 +62,6 @@ def checkpoint_for(name: str) -> Path:
     return own if own.is_file() else (reference_checkpoint(name) or own)
 
 
-def check_out(out: str | Path) -> None:
-    """A training folder that can be made, checked before the data is read or a step is trained: neither it nor
-    a folder above it is a file, and the nearest existing folder can be written."""
-    import os
-
-    for p in (Path(out), *Path(out).absolute().parents):
-        if p.exists():
-            if not p.is_dir():
-                raise InputError(p, "is a file, not a folder")
-            if not os.access(p, os.W_OK | os.X_OK):
-                raise InputError(p, "cannot write here (permission denied)")
-            return
-
-
 def save_checkpoint(out: str | Path, method: str, config: dict, state, manifest: dict) -> dict:
     """Write `out/model.pt` then `out/manifest.json` (each to a temporary name, renamed when complete)."""
     import torch

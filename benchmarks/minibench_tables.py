@@ -65,7 +65,8 @@ def main() -> None:
         train_min[variant] = man["wall_s"] / 60
         shas[name] = man["reference"]["model_sha256"]
         with environment(SHELFTOTE_MODELS=str(work / "no-user-models")):
-            seg[variant] = shelftote.evaluate("segmentation", name, out=work / "eval" / name).result
+            r = shelftote.evaluate("segmentation", name, out=work / "eval" / name)
+        seg[variant], content = r.result, r.config["dataset_content_sha256"]
         print(f"{variant}: F {seg[variant]['table']['all']['f_score']:.1f}", file=sys.stderr)
     color = json.loads((REFERENCE_MODELS / "fcn-seg-color" / "manifest.json").read_text())
     data = work / "train-data"
@@ -110,10 +111,6 @@ def main() -> None:
         t, b = r["table"]["all"], r.get("bop", {})
         rows.append(f"| {m} | {f(t['rot_acc'])} | {f(t['trans_acc'])} | {f(t['rot_acc_strict'])} | "
                     f"{f(t['trans_acc_strict'])} | {b.get('ar', float('nan')):.3f} | {r['mean_time_s_per_scene']:.2f} |")
-    from shelftote.hashing import tree_sha256
-    from shelftote.minibench import mini_benchmark
-
-    content = tree_sha256(mini_benchmark("segmentation"))["sha256"]
     text = (f"On the embedded mini benchmark (6 generated scenes, content sha256 {content[:12]}; procedural textured "
             f"products, so not comparable with the thesis's real scenes; {seg['color']['n_pairs']} scored "
             f"scene-object pairs), by the shipped fcn-seg networks (trained from scratch on 40 other generated "

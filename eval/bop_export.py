@@ -74,8 +74,9 @@ def main(argv: list[str]) -> int:
                                           "dataset_params (default: the dataset's name)")
     p.add_argument("--out", required=True, help="output folder")
     a = p.parse_args(argv)
-    if Path(a.out).exists() and not Path(a.out).is_dir():
-        raise InputError(a.out, "is a file, not a folder")
+    from shelftote.atomic import check_output_folder
+
+    check_output_folder(a.out)
     ds = Dataset(a.dataset)
     ds.require_split(a.split)
     est, _ = read_pose_csv(a.pred)

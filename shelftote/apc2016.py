@@ -253,10 +253,10 @@ def attach_masks(scene: Scene, meshes: dict[int, tuple[np.ndarray, np.ndarray]])
     Masks are computed when a frame's masks are first read."""
     from .render import DepthRenderer, projected_box
 
+    from collections import Counter
+
     posed = scene.posed_objects()
-    copies = {}
-    for _, inst in posed:
-        copies[inst.obj_id] = copies.get(inst.obj_id, 0) + 1
+    copies = Counter(inst.obj_id for _, inst in posed)
     rendered = [(g, inst) for g, inst in posed if inst.obj_id in meshes]
     from_labels = [(g, inst) for g, inst in posed if inst.obj_id not in meshes and copies[inst.obj_id] == 1]
     sources = {g: "scan" for g, _ in rendered} | {g: "segm" for g, _ in from_labels}

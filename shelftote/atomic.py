@@ -72,6 +72,20 @@ def refuse_clobbering_inputs(dest: str | Path, inputs, flag: str = "--overwrite"
             raise InputError(dest, f"{how} the input {p}: {flag} would delete it; choose another output folder")
 
 
+def check_output_folder(out: str | Path) -> None:
+    """An output folder that can be made, checked before any input is read or work done: neither it nor a
+    folder above it is a file, and the nearest existing folder can be written."""
+    from .errors import InputError
+
+    for p in (Path(out), *Path(out).absolute().parents):
+        if p.exists():
+            if not p.is_dir():
+                raise InputError(p, "is a file, not a folder")
+            if not os.access(p, os.W_OK | os.X_OK):
+                raise InputError(p, "cannot write here (permission denied)")
+            return
+
+
 @contextlib.contextmanager
 def atomic_dir(dest: str | Path, overwrite: bool = False) -> Iterator[Path]:
     """Yield a temporary folder beside `dest`; on success it is renamed to `dest`, on error removed. What a

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from .atomic import atomic_file
 from .errors import InputError
-from .hashing import file_sha256
+from .hashing import file_matches, file_sha256
 from .paths import data_dir
 from .registry import DatasetRecord, FileRecord, get, load
 
@@ -102,7 +102,7 @@ class _Bar:
 def fetch(url: str, target: Path, size: int | None, sha256: str | None, opt: Options, label: str = "") -> None:
     """Download `url` to `target`, resuming `target.part`, verifying size and sha256; retries with backoff."""
     target.parent.mkdir(parents=True, exist_ok=True)
-    if target.is_file() and _verified(target, size, sha256):
+    if file_matches(target, size, sha256):
         return
     part = target.with_name(target.name + ".part")
     last_error = None
@@ -205,12 +205,6 @@ def _content_length(resp) -> int | None:
     except ValueError:
         return None
     return n if n >= 0 else None
-
-
-def _verified(path: Path, size: int | None, sha256: str | None) -> bool:
-    if size is not None and path.stat().st_size != size:
-        return False
-    return sha256 is None or file_sha256(path) == sha256
 
 
 # --- archives -----------------------------------------------------------------------------------------------

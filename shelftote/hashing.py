@@ -62,3 +62,12 @@ def file_sha256(path: str | Path) -> str:
     h = hashlib.sha256()
     _update(h, Path(path))
     return h.hexdigest()
+
+
+def file_matches(path: str | Path, size: int | None, sha256: str | None) -> bool:
+    """Whether `path` is a file of the recorded size and sha256 (None: not recorded, not checked); the size is
+    checked first, so a file of another size is not read."""
+    path = Path(path)
+    if not path.is_file() or (size is not None and path.stat().st_size != size):
+        return False
+    return sha256 is None or file_sha256(path) == sha256

@@ -73,7 +73,7 @@ def recognise(folder: str | Path, converter: str) -> DatasetRecord | None:
     under its named scenes (the keys of its `scene_names` option) present with the record's size and sha256, in
     `folder` or, where `folder` is one such scene, in that scene. A copy of the APC 2016 sample, say, converts
     then under the benchmark's own scene names."""
-    from .hashing import file_sha256
+    from .hashing import file_matches
 
     folder = Path(folder)
     for rec in load().values():
@@ -82,7 +82,6 @@ def recognise(folder: str | Path, converter: str) -> DatasetRecord | None:
             continue
         root, scenes = (folder.parent, {folder.name}) if folder.name in names else (folder, set(names))
         files = [f for f in rec.files if f.sha256 and f.name.split("/")[0] in scenes]
-        if files and all((root / f.name).is_file() and (f.size is None or (root / f.name).stat().st_size == f.size)
-                         and file_sha256(root / f.name) == f.sha256 for f in files):
+        if files and all(file_matches(root / f.name, f.size, f.sha256) for f in files):
             return rec
     return None
