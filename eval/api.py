@@ -35,7 +35,7 @@ def evaluate(task: str, method=None, *, predictions: str | Path | None = None, o
     argv = ["--task", task] + argv_of({"method": spec, "predictions": predictions, "out": out, **params})
     from shelftote.api import parsed
 
-    task_obj, a = parsed(parse_eval_args, argv)
+    task_obj, _, par = parsed(parse_eval_args, argv)
     if obj is not None:
         if getattr(obj, "task", None) != task:
             from shelftote.errors import InputError
@@ -49,4 +49,4 @@ def evaluate(task: str, method=None, *, predictions: str | Path | None = None, o
         loaded = obj
     else:
         loaded = methods.load(spec, task) if spec else None
-    return evaluate_one(task_obj, a, loaded, Path(out) if out else None)
+    return evaluate_one(task_obj, par, loaded, Path(out) if out else None)

@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from shelftote import argtypes
+from shelftote import argtypes, params
 
 
 def score_main(argv: list[str]) -> int:
@@ -21,9 +21,10 @@ def score_main(argv: list[str]) -> int:
     sub = p.add_subparsers(dest="task", required=True)
     for name in tasks.names():
         task = tasks.get(name)
-        task.add_score_arguments(sub.add_parser(name, help=task.title.replace("%", "%%")))
+        params.add_arguments(sub.add_parser(name, help=task.title.replace("%", "%%")), task.ScoreParams)
     a = p.parse_args(argv)
-    print(json.dumps(json_safe(tasks.get(a.task).score(a))))
+    task = tasks.get(a.task)
+    print(json.dumps(json_safe(task.score(params.of(task.ScoreParams, a)))))
     return 0
 
 
@@ -38,19 +39,19 @@ def eval_parser(task_names: list[str], task=None) -> argparse.ArgumentParser:
     g.add_argument("--method", help="registered name, module:attr or path/to/file.py; several, comma separated, "
                                     "share one table (e.g. a method and its ablations)")
     g.add_argument("--predictions", help="a prediction file/folder in the documented format")
-    p.add_argument("--split", type=argtypes.split_name, default="test")
+    params.add_arguments(p, params.EvalParams, skip=("dataset", "predictions"))
     p.add_argument("--out", help="output folder (one subfolder per method when there are several)")
-    p.add_argument("--regenerate", action="store_true", help="regenerate the embedded mini benchmark first")
     p.add_argument("--no-thesis", action="store_true", help="leave the thesis's rows out of the printed table "
                                                             "(report.html always has them)")
     p.add_argument("--width", type=argtypes.columns, default=100, help="terminal table width in columns")
     if task is not None:
-        task.add_eval_arguments(p)
+        params.add_arguments(p, task.Params, skip=params.EVAL_COMMON)
     return p
 
 
 def parse_eval_args(argv: list[str]):
-    """(task object, the parsed arguments) of `shelftote eval ARGV`, the dataset resolved to the task's default."""
+    """(task object, the parsed arguments, the task's parameters) of `shelftote eval ARGV`, the dataset resolved
+    to the task's default."""
     from . import tasks
 
     names = tasks.names()
@@ -60,15 +61,16 @@ def parse_eval_args(argv: list[str]):
     task = tasks.get(known.task) if known.task else None
     a = eval_parser(names, task).parse_args(argv)
     task = task or tasks.get(a.task)
-    if a.dataset is None:
-        a.dataset = str(task.default_dataset(a))
-    return task, a
+    par = params.of(task.Params, a)
+    if par.dataset is None:
+        par.dataset = str(task.default_dataset(par))
+    return task, a, par
 
 
 def eval_main(argv: list[str]) -> int:
     from . import methods, report
 
-    task, a = parse_eval_args(argv)
+    task, a, par = parse_eval_args(argv)
     specs = [m for m in a.method.split(",") if m] if a.method else [None]
     loaded = [methods.load(m, a.task) for m in specs] if a.method else [None]  # check them all before running any
     results = []
@@ -76,7 +78,7 @@ def eval_main(argv: list[str]) -> int:
         out = Path(a.out) if a.out else None
         if out and len(specs) > 1:
             out = out / method.name
-        r = evaluate_one(task, a, method, out)
+        r = evaluate_one(task, par, method, out)
         results.append((r.method, r.result))
     report.print_tables(task, results, width=a.width, thesis=not a.no_thesis)
     if a.out:
@@ -84,9 +86,9 @@ def eval_main(argv: list[str]) -> int:
     return 0
 
 
-def evaluate_one(task, a, method, out):
-    """Run one method (or score `a.predictions` when `method` is None) on `task` with the parsed arguments `a`;
-    results.json and report.html into `out` when given. Returns an `eval.api.Result`."""
+def evaluate_one(task, par, method, out):
+    """Run one method (or score `par.predictions` when `method` is None) on `task` with its parameters `par` (a
+    `task.Params`); results.json and report.html into `out` when given. Returns an `eval.api.Result`."""
     from shelftote.errors import InputError
 
     created = bool(out) and not out.exists()
@@ -96,7 +98,7 @@ def evaluate_one(task, a, method, out):
         except OSError as e:
             raise InputError(out, f"cannot create the output folder ({e.strerror or e})") from None
     try:
-        return _evaluate_into(task, a, method, out)
+        return _evaluate_into(task, par, method, out)
     except BaseException:
         if created and out.is_dir() and not any(out.iterdir()):  # made for this run and nothing in it yet
             out.rmdir()
@@ -122,6 +124,7 @@ def _threads() -> int:
 
 
 def _evaluate_into(task, a, method, out):
+    """`a`: the task's parameters (a `task.Params`)."""
     from shelftote.hashing import file_sha256, tree_sha256
 
     from . import report, tasks
@@ -132,12 +135,15 @@ def _evaluate_into(task, a, method, out):
     from shelftote import protocol
 
     simulated = protocol.optional(task, "simulated")
-    meta = {"task": a.task, "dataset": a.dataset if simulated else str(Path(a.dataset).resolve())}
+    meta = {"task": task.name, "dataset": a.dataset if simulated else str(Path(a.dataset).resolve())}
     if not simulated:  # a simulated task's episodes are its environment's, not a split's
         meta["split"] = a.split
     meta["method"] = label
     if a.predictions:
         meta["predictions"] = a.predictions
+    own = params.to_json(a, skip=params.EVAL_COMMON)
+    if own:
+        meta["params"] = own
     result = task.evaluate(a, method, out)
     if "dataset_sha256" in result:
         meta["dataset_sha256"] = result.pop("dataset_sha256")
@@ -157,4 +163,4 @@ def _evaluate_into(task, a, method, out):
         report.write_html(out / "report.html", task, result, label,
                           {k: v for k, v in meta.items() if k != "versions"}
                           | {"versions": ", ".join(f"{k} {v}" for k, v in meta["versions"].items())})
-    return Result(a.task, label, result, meta, out)
+    return Result(task.name, label, result, meta, out)

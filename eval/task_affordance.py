@@ -8,12 +8,14 @@ rotation: thresholds, TP / FP), accumulate (`pooled_precision`), summarize (`tab
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from shelftote import arc2017, argtypes
 from shelftote.errors import InputError
+from shelftote.params import EvalParams, option
 from shelftote.predictions import read_affordance_pred
 
 from . import affordance
@@ -21,15 +23,26 @@ from . import reference as ref
 from .methods import call
 
 
+@dataclass
+class AffordanceParams(EvalParams):
+    pass
+
+
+@dataclass
+class AffordanceScoreParams:
+    labels: str = option(None, "an ARC-layout folder (scored on --split) or a label folder", required=True)
+    pred: str = option(None, "folder of NAME.npy predictions", required=True)
+    split: str = option("test", "with an ARC-layout folder as --labels: which split", parse=argtypes.split_name)
+
+
 class _AffordanceTask:
     name = ""
     kind = ""
     dataset_help = "an ARC 2017-layout folder (real, or generators run affordance's suction/ or parallel-jaw/)"
+    Params = AffordanceParams
+    ScoreParams = AffordanceScoreParams
 
-    def add_eval_arguments(self, p) -> None:
-        pass
-
-    def default_dataset(self, args) -> Path:
+    def default_dataset(self, params) -> Path:
         raise InputError(None, f"no embedded mini benchmark for task {self.name!r} yet; pass --dataset (an ARC "
                                "layout folder: shelftote download arc2017-suction, or generators run affordance)")
 
@@ -53,9 +66,9 @@ class _AffordanceTask:
                                    f"[0, 1] of shape {shape}, got {pred.shape}")
         return pred
 
-    def evaluate(self, args, method, out) -> dict:
-        root = Path(args.dataset)
-        samples = (arc2017.suction_samples if self.kind == "suction" else arc2017.grasp_samples)(root, args.split)
+    def evaluate(self, params, method, out) -> dict:
+        root = Path(params.dataset)
+        samples = (arc2017.suction_samples if self.kind == "suction" else arc2017.grasp_samples)(root, params.split)
         pred_dir = (out / "predictions") if out else None
         if pred_dir:
             pred_dir.mkdir(exist_ok=True)
@@ -67,7 +80,7 @@ class _AffordanceTask:
                 if pred_dir:
                     np.save(pred_dir / f"{name}.npy", pred.astype(np.float32))
                 return pred
-            return read_affordance_pred(Path(args.predictions) / f"{name}.npy", ndim, n_rot)
+            return read_affordance_pred(Path(params.predictions) / f"{name}.npy", ndim, n_rot)
 
         protocol: list = []
         r = affordance.pooled_precision(self._pairs(samples, predict, protocol), smooth=self.kind == "suction")
@@ -76,18 +89,13 @@ class _AffordanceTask:
             r["protocol"] = protocol[0]
         return r
 
-    def add_score_arguments(self, s) -> None:
-        s.add_argument("--labels", required=True, help="an ARC-layout folder (scored on --split) or a label folder")
-        s.add_argument("--pred", required=True, help="folder of NAME.npy predictions")
-        s.add_argument("--split", type=argtypes.split_name, default="test")
-
-    def score(self, a) -> dict:
-        labels, pred_dir = Path(a.labels), Path(a.pred)
+    def score(self, params) -> dict:
+        labels, pred_dir = Path(params.labels), Path(params.pred)
         label_dir = labels / "label" if (labels / "label").is_dir() else labels
         protocol: list = []
 
         def pairs():
-            for name in arc2017.split_names(labels, self.kind, a.split):
+            for name in arc2017.split_names(labels, self.kind, params.split):
                 if self.kind == "suction":
                     from shelftote import images
 

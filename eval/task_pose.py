@@ -17,6 +17,7 @@ import csv
 import dataclasses
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,7 @@ import numpy as np
 from shelftote import argtypes
 from shelftote.bop import Dataset
 from shelftote.errors import InputError
+from shelftote.params import EvalParams, option
 from shelftote.predictions import PoseRows, read_pose_csv, write_pose_csv
 from shelftote.progress import track
 
@@ -427,55 +429,63 @@ def _gt_instance(gt: PoseRows, g: int) -> int:
 
 # --- the task -----------------------------------------------------------------------------------------------
 
+@dataclass
+class PoseParams(EvalParams):
+    no_bop: bool = option(False, "skip the BOP metrics (VSD, MSSD, MSPD per view)")
+
+
+@dataclass
+class PoseScoreParams:
+    gt: str = option(None, "ground truth: a BOP pose CSV, or a canonical dataset folder", required=True)
+    pred: str = option(None, "estimates BOP pose CSV", required=True)
+    models_info: str | None = option(None, "models_info.json (obj_OBJID.ply beside it for bop); default with a "
+                                           "dataset: its models/models_info.json")
+    split: str = option("test", "with a dataset as --gt: which split", parse=argtypes.split_name)
+    metric: str = option("apc16", "apc16: the thesis's rotation/translation errors; bop: VSD, MSSD, MSPD",
+                         choices=["apc16", "bop"])
+    errors: str | None = option(None, "write one row per scored estimate (and GT instance) to this CSV")
+    intrinsics: str | None = option(None, "3x3 camera matrix file, for MSPD of per-image poses in CSV files")
+    lenient: bool = option(False, "skip and count bad rows instead of stopping")
+
+
 class PoseTask:
     name = "pose"
     title = "Table 2.2-shaped: % correct (rotation < 15 deg, translation < 5 cm)"
     dataset_help = "a canonical dataset (default: the embedded mini benchmark)"
+    Params = PoseParams
+    ScoreParams = PoseScoreParams
 
-    def add_eval_arguments(self, p) -> None:
-        p.add_argument("--no-bop", action="store_true", help="skip the BOP metrics (VSD, MSSD, MSPD per view)")
-
-    def default_dataset(self, args) -> Path:
+    def default_dataset(self, params) -> Path:
         from shelftote.minibench import mini_benchmark
 
-        return mini_benchmark("pose", regenerate=args.regenerate)
+        return mini_benchmark("pose", regenerate=params.regenerate)
 
-    def evaluate(self, args, method, out) -> dict:
-        ds = Dataset(args.dataset)
-        ds.require_split(args.split)
+    def evaluate(self, params, method, out) -> dict:
+        ds = Dataset(params.dataset)
+        ds.require_split(params.split)
         t0 = time.perf_counter()
         if method:
-            est = run_pose_method(ds, args.split, method)
+            est = run_pose_method(ds, params.split, method)
         else:
-            est = read_pose_csv(args.predictions)[0]
-            check_predictions_against(ds, args.split, est, args.predictions)
+            est = read_pose_csv(params.predictions)[0]
+            check_predictions_against(ds, params.split, est, params.predictions)
         t_method = time.perf_counter() - t0
-        result = evaluate_pose(ds, args.split, est, with_bop=not args.no_bop)
+        result = evaluate_pose(ds, params.split, est, with_bop=not params.no_bop)
         result["phase_time_s"] = {"method" if method else "reading": t_method, **result["phase_time_s"]}
-        note_beyond_instances(result, args.predictions or getattr(method, "name", None))
+        note_beyond_instances(result, params.predictions or getattr(method, "name", None))
         result["dataset_sha256"] = ds.metadata_hash()
         if out:
             write_pose_csv(out / "predictions.csv", est)
             if "bop" in result:
                 from .bop_export import write_bop_results
 
-                write_bop_results(out, ds, args.split, est, getattr(method, "name", None) or "predictions")
+                write_bop_results(out, ds, params.split, est, getattr(method, "name", None) or "predictions")
         return result
 
-    def add_score_arguments(self, s) -> None:
-        s.add_argument("--gt", required=True, help="ground truth: a BOP pose CSV, or a canonical dataset folder")
-        s.add_argument("--pred", required=True, help="estimates BOP pose CSV")
-        s.add_argument("--models-info", help="models_info.json (obj_OBJID.ply beside it for bop); default with a "
-                                             "dataset: its models/models_info.json")
-        s.add_argument("--split", type=argtypes.split_name, default="test", help="with a dataset as --gt: which split")
-        s.add_argument("--metric", choices=["apc16", "bop"], default="apc16")
-        s.add_argument("--errors", help="write one row per scored estimate (and GT instance) to this CSV")
-        s.add_argument("--intrinsics", help="3x3 camera matrix file, for MSPD of per-image poses in CSV files")
-        s.add_argument("--lenient", action="store_true", help="skip and count bad rows instead of stopping")
-
-    def score(self, a) -> dict:
-        result = score_pose(a.gt, a.pred, a.models_info, a.metric, a.errors, a.intrinsics, a.lenient, a.split)
-        note_beyond_instances(result, a.pred)
+    def score(self, params) -> dict:
+        result = score_pose(params.gt, params.pred, params.models_info, params.metric, params.errors,
+                            params.intrinsics, params.lenient, params.split)
+        note_beyond_instances(result, params.pred)
         return result
 
     def table(self, result: dict, label: str):

@@ -21,15 +21,17 @@ from __future__ import annotations
 
 import base64
 import html
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from shelftote import argtypes
-from shelftote import vpg
+from shelftote import argtypes, vpg
 from shelftote.errors import InputError
+from shelftote.params import EvalParams, option
 
-from . import push_grasp as metrics, reference as ref
+from . import push_grasp as metrics
+from . import reference as ref
 from .methods import call
 
 CASE_SETS = ("challenging", "random-30", "random-10")
@@ -250,18 +252,31 @@ def heightmap_picture(color: np.ndarray, depth: np.ndarray) -> np.ndarray:
     return np.concatenate([color[:, :, ::-1], cv2.applyColorMap(d, cv2.COLORMAP_VIRIDIS)], 1)
 
 
+@dataclass
+class PushGraspParams(EvalParams):
+    cases: str = option("challenging", "which cases: the 11 hand-made arrangements, or random scenes of 30 or 10 "
+                                       "blocks", choices=CASE_SETS)
+    runs: int | None = option(None, "runs per case (default: 10 for challenging, 30 for random-N)",
+                              parse=argtypes.count)
+    max_actions: int | None = option(None, "cap on a run's actions (default: 5 per object, at least 50)",
+                                     parse=argtypes.count)
+    seed: int = option(0, "seed of the runs (the scenes' drops and the policy's randomness)", parse=argtypes.seed)
+
+
+@dataclass
+class PushGraspScoreParams:
+    actions: str = option(None, "actions.csv (shelftote eval --task push-grasp --out)", required=True)
+    cases: str = option("challenging", "the cases the log is of", choices=CASE_SETS)
+
+
 class PushGraspTask:
     name = "push-grasp"
     title = THESIS_TABLES["challenging"][0] + ", mean %"
     dataset_help = "the vpg2018 data (blocks/, test-cases/)"
+    Params = PushGraspParams
+    ScoreParams = PushGraspScoreParams
 
-    def add_eval_arguments(self, p) -> None:
-        p.add_argument("--cases", choices=CASE_SETS, default="challenging")
-        p.add_argument("--runs", type=argtypes.count, help="runs per case (default: 10 for challenging, 30 for random-N)")
-        p.add_argument("--max-actions", type=argtypes.count, help="cap on a run's actions (default: 5 per object, at least 50)")
-        p.add_argument("--seed", type=argtypes.seed, default=0)
-
-    def default_dataset(self, args) -> Path:
+    def default_dataset(self, params) -> Path:
         d = vpg.data_dir()
         if not (d / "test-cases").is_dir() or not (d / "blocks").is_dir():
             raise InputError(d, "no vpg2018 data here: run `shelftote download vpg2018` (or set SHELFTOTE_VPG_DATA, "
@@ -271,22 +286,22 @@ class PushGraspTask:
     def _set_title(self, cases: str) -> None:
         self.title = THESIS_TABLES[cases][0] + ", mean %"
 
-    def evaluate(self, args, method, out) -> dict:
+    def evaluate(self, params, method, out) -> dict:
         from shelftote import environments
 
-        cases = args.cases
+        cases = params.cases
         self._set_title(cases)
         objects = case_objects(cases)
         if method is None:
-            rows = vpg.read_actions_csv(args.predictions)
-            check_log(args.predictions, rows, objects)
+            rows = vpg.read_actions_csv(params.predictions)
+            check_log(params.predictions, rows, objects)
             return {"task": self.name, "cases": cases, **score_log(rows, objects)}
         for attr in ("reset", "act", "observe"):
             if not callable(getattr(method, attr, None)):
                 raise InputError(None, f"method {method.name!r} has no {attr}(); a push-grasp method has reset(case), "
                                        "act(obs) and observe(transition)")
-        data = vpg_data(Path(args.dataset))
-        runs = args.runs or DEFAULT_RUNS[cases]
+        data = vpg_data(Path(params.dataset))
+        runs = params.runs or DEFAULT_RUNS[cases]
         if runs < 1:
             raise InputError(None, f"--runs must be at least 1, got {runs}")
         case_files = case_list(cases, data)  # read first: a bad case file stops before anything is written
@@ -297,10 +312,10 @@ class PushGraspTask:
             from shelftote import protocol
 
             journal = open_journal(out, {"method": method.name, "weights": protocol.optional(method, "fingerprint")(),
-                                         "cases": cases, "seed": args.seed, "max_actions": args.max_actions,
+                                         "cases": cases, "seed": params.seed, "max_actions": params.max_actions,
                                          "environment": env.cfg.to_json()})
         try:
-            rows = run_method(method, case_files, runs, args.seed, args.max_actions, env, pictures, journal=journal)
+            rows = run_method(method, case_files, runs, params.seed, params.max_actions, env, pictures, journal=journal)
         except BaseException:
             if journal is not None and not any(journal.glob("*.csv")):  # nothing finished to resume from
                 import shutil
@@ -319,19 +334,15 @@ class PushGraspTask:
             (out / "first-heightmaps").mkdir(exist_ok=True)
             for k, img in self._pictures.items():
                 cv2.imwrite(str(out / "first-heightmaps" / f"{k}.png"), img)
-        return {"task": self.name, "cases": cases, "runs_per_case": runs, "seed": args.seed,
-                "max_actions": args.max_actions, "environment": env.cfg.to_json(),
+        return {"task": self.name, "cases": cases, "runs_per_case": runs, "seed": params.seed,
+                "max_actions": params.max_actions, "environment": env.cfg.to_json(),
                 "change_threshold_px": env.cfg.change_px, **score_log(rows, objects)}
 
-    def add_score_arguments(self, s) -> None:
-        s.add_argument("--actions", required=True, help="actions.csv (shelftote eval --task push-grasp --out)")
-        s.add_argument("--cases", choices=CASE_SETS, default="challenging")
-
-    def score(self, a) -> dict:
-        objects = case_objects(a.cases)
-        rows = vpg.read_actions_csv(a.actions)
-        check_log(a.actions, rows, objects)
-        return {"cases": a.cases, **score_log(rows, objects)}
+    def score(self, params) -> dict:
+        objects = case_objects(params.cases)
+        rows = vpg.read_actions_csv(params.actions)
+        check_log(params.actions, rows, objects)
+        return {"cases": params.cases, **score_log(rows, objects)}
 
     def table(self, result: dict, label: str):
         cols = ref.PUSH_GRASP_COLUMNS

@@ -9,14 +9,17 @@ summarize (`table`)."""
 from __future__ import annotations
 
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from shelftote.episodes import episode_inputs, read_episodes, read_recognition_pred
 from shelftote.errors import InputError
+from shelftote.params import EvalParams, option
 
-from . import recognition, reference as ref
+from . import recognition
+from . import reference as ref
 from .methods import call
 
 
@@ -71,21 +74,32 @@ def run_recognition_method(root: Path, method, pred_path: Path) -> None:
     pred_path.write_text("\n".join(lines) + "\n")
 
 
+@dataclass
+class RecognitionParams(EvalParams):
+    pass
+
+
+@dataclass
+class RecognitionScoreParams:
+    episodes: str = option(None, "episodes.json of the products folder the predictions are for", required=True)
+    pred: str = option(None, "predictions CSV (episode, the chosen product)", required=True)
+    lenient: bool = option(False, "skip and count bad rows instead of stopping")
+
+
 class RecognitionTask:
     name = "recognition"
     title = "Table 3.3-shaped: recognition, % top-1 accuracy"
     dataset_help = "a products folder with episodes.json (generators run products, or shelftote convert " \
                    "arc2017-image-matching)"
+    Params = RecognitionParams
+    ScoreParams = RecognitionScoreParams
 
-    def add_eval_arguments(self, p) -> None:
-        pass
-
-    def default_dataset(self, args) -> Path:
+    def default_dataset(self, params) -> Path:
         raise InputError(None, "no embedded mini benchmark for task 'recognition' yet; pass --dataset (a products "
                                "folder: generators run products, or shelftote convert arc2017-image-matching)")
 
-    def evaluate(self, args, method, out) -> dict:
-        root = Path(args.dataset)
+    def evaluate(self, params, method, out) -> dict:
+        root = Path(params.dataset)
         if method:
             if out:
                 pred_path = out / "predictions.csv"
@@ -96,17 +110,12 @@ class RecognitionTask:
                     run_recognition_method(root, method, Path(tmp) / "predictions.csv")
                     r = score_recognition(root / "episodes.json", Path(tmp) / "predictions.csv")
         else:
-            r = score_recognition(root / "episodes.json", Path(args.predictions))
+            r = score_recognition(root / "episodes.json", Path(params.predictions))
         r["task"] = "recognition"
         return r
 
-    def add_score_arguments(self, s) -> None:
-        s.add_argument("--episodes", required=True)
-        s.add_argument("--pred", required=True)
-        s.add_argument("--lenient", action="store_true")
-
-    def score(self, a) -> dict:
-        return score_recognition(a.episodes, a.pred, a.lenient)
+    def score(self, params) -> dict:
+        return score_recognition(params.episodes, params.pred, params.lenient)
 
     def table(self, result: dict, label: str):
         cols = ref.RECOGNITION_COLUMNS

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ import numpy as np
 from shelftote import argtypes, images
 from shelftote.bop import Dataset
 from shelftote.errors import InputError
+from shelftote.params import EvalParams, option
 from shelftote.predictions import confidence_path, read_thresholds, write_thresholds
 from shelftote.progress import track
 
@@ -161,36 +163,42 @@ def _bbox(m: np.ndarray) -> list[float]:
     return coco_bbox(m)
 
 
+@dataclass
+class SegmentationParams(EvalParams):
+    no_coco: bool = option(False, "skip COCO mask AP (pycocotools)")
+
+
+@dataclass
+class SegmentationScoreParams:
+    dataset: str = option(None, "the canonical dataset with the label images", required=True)
+    pred: str = option(None, "a segmentation prediction folder (thresholds.json, maps)", required=True)
+    split: str = option("test", "which split of the dataset", parse=argtypes.split_name)
+    no_coco: bool = option(False, "skip COCO mask AP (pycocotools)")
+
+
 class SegmentationTask:
     name = "segmentation"
     title = "Table 2.1-shaped: segmentation, mean % F-score (APC 2016 protocol)"
     dataset_help = "a canonical dataset with label images (default: the embedded mini benchmark)"
+    Params = SegmentationParams
+    ScoreParams = SegmentationScoreParams
 
-    def add_eval_arguments(self, p) -> None:
-        p.add_argument("--no-coco", action="store_true", help="skip COCO mask AP (pycocotools)")
-
-    def default_dataset(self, args) -> Path:
+    def default_dataset(self, params) -> Path:
         from shelftote.minibench import mini_benchmark
 
-        return mini_benchmark("segmentation", regenerate=args.regenerate)
+        return mini_benchmark("segmentation", regenerate=params.regenerate)
 
-    def evaluate(self, args, method, out) -> dict:
-        ds = Dataset(args.dataset)
-        ds.require_split(args.split)
-        root = run_segmentation_method(ds, args.split, method, out) if method else Path(args.predictions)
-        result = evaluate_segmentation(ds, args.split, root, with_coco=not args.no_coco, coco_out=out)
+    def evaluate(self, params, method, out) -> dict:
+        ds = Dataset(params.dataset)
+        ds.require_split(params.split)
+        root = run_segmentation_method(ds, params.split, method, out) if method else Path(params.predictions)
+        result = evaluate_segmentation(ds, params.split, root, with_coco=not params.no_coco, coco_out=out)
         result["dataset_sha256"] = ds.metadata_hash()
         return result
 
-    def add_score_arguments(self, s) -> None:
-        s.add_argument("--dataset", required=True, help="the canonical dataset with the label images")
-        s.add_argument("--pred", required=True, help="a segmentation prediction folder (thresholds.json, maps)")
-        s.add_argument("--split", type=argtypes.split_name, default="test")
-        s.add_argument("--no-coco", action="store_true")
-
-    def score(self, a) -> dict:
-        ds = Dataset(a.dataset)
-        r = evaluate_segmentation(ds, a.split, Path(a.pred), with_coco=not a.no_coco)
+    def score(self, params) -> dict:
+        ds = Dataset(params.dataset)
+        r = evaluate_segmentation(ds, params.split, Path(params.pred), with_coco=not params.no_coco)
         return {"f_score": r["table"]["all"]["f_score"], "precision": r["table"]["all"].get("precision"),
                 "recall": r["table"]["all"].get("recall"), "pixel": r["pixel"], "coco": r.get("coco"),
                 "n_pairs": r["n_pairs"]}

@@ -12,12 +12,14 @@ The method protocol (`task = "throw"`): `reset(info)` before each object set (`i
 from __future__ import annotations
 
 import html
+from dataclasses import dataclass
 
 import numpy as np
 
 from shelftote import argtypes
 from shelftote import tossing as T
 from shelftote.errors import InputError
+from shelftote.params import EvalParams, option
 
 from . import reference as ref
 from . import throw as metrics
@@ -95,20 +97,30 @@ def score_log(rows) -> dict:
             "overall": metrics.summarize(rows)}
 
 
+@dataclass
+class ThrowParams(EvalParams):
+    objects: str = option(",".join(SETS), "object sets, comma separated")
+    boxes: str = option("train", "the 12 boxes' locations: those trained on, or the unseen ones (Table 5.5)",
+                        choices=tuple(T.BOXES))
+    steps: int = option(1000, "steps per object set", parse=argtypes.count)
+    drag: bool = option(False, "quadratic air drag on the objects")
+    seed: int = option(0, "seed of the bin's drops and the policy's randomness", parse=argtypes.seed)
+
+
+@dataclass
+class ThrowScoreParams:
+    throws: str = option(None, "throws.csv (shelftote eval --task throw --out)", required=True)
+
+
 class ThrowTask:
     name = "throw"
     title = "Table 5.1-shaped: throwing success, simulation, %"
     dataset_help = "none (the throwing benchmark is simulated: Toss-v0)"
     simulated = True
+    Params = ThrowParams
+    ScoreParams = ThrowScoreParams
 
-    def add_eval_arguments(self, p) -> None:
-        p.add_argument("--objects", default=",".join(SETS), help="object sets, comma separated")
-        p.add_argument("--boxes", choices=tuple(T.BOXES), default="train")
-        p.add_argument("--steps", type=argtypes.count, default=1000, help="steps per object set")
-        p.add_argument("--drag", action="store_true", help="quadratic air drag on the objects")
-        p.add_argument("--seed", type=argtypes.seed, default=0)
-
-    def default_dataset(self, args):
+    def default_dataset(self, params):
         return "Toss-v0"
 
     def _title(self, boxes: str, drag: bool) -> str:
@@ -118,36 +130,34 @@ class ThrowTask:
             t = self.title.split(",")[0] + ", simulation, %"
         return t + (" (with air drag)" if drag else "")
 
-    def evaluate(self, args, method, out) -> dict:
+    def evaluate(self, params, method, out) -> dict:
         if method is None:
-            rows = T.read_throws_csv(args.predictions)
-            check_log(args.predictions, rows)
-            self.title = self._title(args.boxes, args.drag)
-            return {"task": self.name, "boxes": args.boxes, "drag": args.drag, **score_log(rows)}
+            rows = T.read_throws_csv(params.predictions)
+            check_log(params.predictions, rows)
+            self.title = self._title(params.boxes, params.drag)
+            return {"task": self.name, "boxes": params.boxes, "drag": params.drag, **score_log(rows)}
         for attr in ("reset", "act", "observe"):
             if not callable(getattr(method, attr, None)):
                 raise InputError(None, f"method {method.name!r} has no {attr}(); a throw method has reset(info), "
                                        "act(obs) and observe(transition)")
-        if args.steps < 1:
-            raise InputError(None, f"--steps must be at least 1, got {args.steps}")
-        sets = parse_sets(args.objects)
-        rows, points = run_method(method, sets, args.boxes, args.steps, args.seed, args.drag)
+        if params.steps < 1:
+            raise InputError(None, f"--steps must be at least 1, got {params.steps}")
+        sets = parse_sets(params.objects)
+        rows, points = run_method(method, sets, params.boxes, params.steps, params.seed, params.drag)
         if out:
             T.write_throws_csv(out / "throws.csv", rows)
-        self.title = self._title(args.boxes, args.drag)
+        self.title = self._title(params.boxes, params.drag)
         from shelftote import environments
 
-        return {"task": self.name, "boxes": args.boxes, "drag": args.drag, "steps_per_set": args.steps,
-                "seed": args.seed, "environment": environments.config("Toss-v0", boxes=args.boxes, drag=args.drag).to_json(),
+        return {"task": self.name, "boxes": params.boxes, "drag": params.drag, "steps_per_set": params.steps,
+                "seed": params.seed,
+                "environment": environments.config("Toss-v0", boxes=params.boxes, drag=params.drag).to_json(),
                 "durations_s": {"grasp": metrics.GRASP_S, "throw": metrics.THROW_S}, "grasp_points": points,
                 **score_log(rows)}
 
-    def add_score_arguments(self, s) -> None:
-        s.add_argument("--throws", required=True, help="throws.csv (shelftote eval --task throw --out)")
-
-    def score(self, a) -> dict:
-        rows = T.read_throws_csv(a.throws)
-        check_log(a.throws, rows)
+    def score(self, params) -> dict:
+        rows = T.read_throws_csv(params.throws)
+        check_log(params.throws, rows)
         return score_log(rows)
 
     def table(self, result: dict, label: str):

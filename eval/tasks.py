@@ -4,12 +4,13 @@
 A task follows `shelftote.protocol.Task` (checked when it is loaded):
 
 - `name`, `title` (its table's title), `dataset_help`;
-- `add_eval_arguments(parser)`: its own options of `shelftote eval`;
-- `default_dataset(args)`: the dataset when `--dataset` is not given (the embedded mini benchmark), or raise
+- `Params` and `ScoreParams`: dataclasses of its options of `shelftote eval` (a subclass of
+  shelftote.params.EvalParams) and of `shelftote score TASK`, from which the CLI makes its options;
+- `default_dataset(params)`: the dataset when `--dataset` is not given (the embedded mini benchmark), or raise
   InputError;
-- `evaluate(args, method, out)` -> result dict: run `method` (or read `args.predictions`), match, accumulate, in
-  the three phases of pycocotools' cocoeval; writes the raw predictions under `out` when given;
-- `add_score_arguments(parser)` and `score(args)` -> dict: `shelftote score TASK` on prediction files;
+- `evaluate(params, method, out)` -> result dict: run `method` (or read `params.predictions`), match, accumulate,
+  in the three phases of pycocotools' cocoeval; writes the raw predictions under `out` when given;
+- `score(params)` -> dict: `shelftote score TASK` on prediction files;
 - `table(result, label)` -> (column titles, [(row name, values)]): our rows, then the thesis's, named
   "thesis: ...";
 - `plots(result, label)` -> [(caption, base64 PNG)] and `html_extra(result)` -> HTML for report.html.

@@ -14,6 +14,7 @@ Where each kind is registered: methods in the entry-point group `shelftote.metho
 from __future__ import annotations
 
 import abc
+import dataclasses
 import inspect
 import json
 from pathlib import Path
@@ -66,29 +67,37 @@ class Policy(abc.ABC):
 
 
 class Task(abc.ABC):
-    """A benchmark's evaluation, in the phases of pycocotools' cocoeval: `evaluate(args, method, out)` runs the
-    method (or reads `args.predictions`), matches predictions to ground truth, accumulates and summarizes into
-    the result dict; `table` shapes it like the thesis's table."""
+    """A benchmark's evaluation, in the phases of pycocotools' cocoeval: `evaluate(params, method, out)` runs the
+    method (or reads `params.predictions`), matches predictions to ground truth, accumulates and summarizes into
+    the result dict; `table` shapes it like the thesis's table.
+
+    Its parameters are two dataclasses (shelftote/params.py), from which `shelftote eval` and `shelftote score`
+    make their options: `Params`, a subclass of `params.EvalParams` with the task's own options of `shelftote
+    eval` (results.json records them), and `ScoreParams`, the options of `shelftote score NAME`."""
 
     name: str = ""
     title: str = ""
     dataset_help: str = "the task's dataset"
     simulated: bool = False  # episodes come from an environment, not a dataset split
 
+    @property
     @abc.abstractmethod
-    def add_eval_arguments(self, parser) -> None: ...
+    def Params(self) -> type:
+        """The dataclass of `shelftote eval`'s options for this task (a subclass of params.EvalParams)."""
+
+    @property
+    @abc.abstractmethod
+    def ScoreParams(self) -> type:
+        """The dataclass of `shelftote score NAME`'s options."""
 
     @abc.abstractmethod
-    def default_dataset(self, args) -> Path: ...
+    def default_dataset(self, params) -> Path: ...
 
     @abc.abstractmethod
-    def evaluate(self, args, method, out) -> dict: ...
+    def evaluate(self, params, method, out) -> dict: ...
 
     @abc.abstractmethod
-    def add_score_arguments(self, parser) -> None: ...
-
-    @abc.abstractmethod
-    def score(self, args) -> dict: ...
+    def score(self, params) -> dict: ...
 
     @abc.abstractmethod
     def table(self, result: dict, label: str): ...
@@ -140,6 +149,14 @@ def check(obj, protocol: type, what: str) -> None:
                                    f"(a {protocol.__name__} has {', '.join(required(protocol))}; shelftote/protocol.py)")
     if protocol in (Method, Policy) and not isinstance(getattr(obj, "task", None), str):
         raise InputError(None, f"{what}: missing task (the name of the task it is for)")
+    if protocol is Task:
+        from . import params
+
+        for member, base in (("Params", params.EvalParams), ("ScoreParams", object)):
+            cls = getattr(obj, member)
+            if not (isinstance(cls, type) and dataclasses.is_dataclass(cls) and issubclass(cls, base)):
+                raise InputError(None, f"{what}: {member} is not a dataclass"
+                                       + (" subclassing shelftote.params.EvalParams" if base is not object else ""))
 
 
 def protocol_of(task: str) -> type:

@@ -35,18 +35,45 @@ def test_a_method_object_is_checked_by_the_api():
         shelftote.evaluate("suction", NoPredict(), dataset=".")
 
 
+def _task(**members):
+    from dataclasses import dataclass
+
+    from shelftote.params import EvalParams
+
+    @dataclass
+    class P(EvalParams):
+        pass
+
+    @dataclass
+    class S:
+        pass
+
+    body = {"name": "x", "title": "x", "Params": P, "ScoreParams": S, "default_dataset": lambda self, p: None,
+            "evaluate": lambda self, p, m, o: {}, "score": lambda self, p: {}, "table": lambda self, r, label: ([], [])}
+    body.update(members)
+    return type("T", (), {k: v for k, v in body.items() if v is not None})()
+
+
 def test_a_task_without_a_phase_is_refused():
-    class NoScore:
-        name, title = "x", "x"
-
-        def add_eval_arguments(self, p): ...
-        def default_dataset(self, a): ...
-        def evaluate(self, a, m, o): ...
-        def add_score_arguments(self, p): ...
-        def table(self, r, label): ...
-
+    protocol.check(_task(), protocol.Task, "task 'x'")  # the whole task passes
     with pytest.raises(InputError, match="task 'x': missing score"):
-        protocol.check(NoScore(), protocol.Task, "task 'x'")
+        protocol.check(_task(score=None), protocol.Task, "task 'x'")
+
+
+def test_a_task_without_its_parameters_is_refused():
+    from dataclasses import dataclass
+
+    with pytest.raises(InputError, match="task 'x': missing Params"):
+        protocol.check(_task(Params=None), protocol.Task, "task 'x'")
+
+    @dataclass
+    class NotEval:
+        runs: int = 1
+
+    with pytest.raises(InputError, match="Params is not a dataclass subclassing shelftote.params.EvalParams"):
+        protocol.check(_task(Params=NotEval), protocol.Task, "task 'x'")
+    with pytest.raises(InputError, match="ScoreParams is not a dataclass"):
+        protocol.check(_task(ScoreParams=dict), protocol.Task, "task 'x'")
 
 
 def test_every_registered_plug_in_follows_its_protocol():
