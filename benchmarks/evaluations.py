@@ -8,6 +8,7 @@ import contextlib
 import json
 import math
 import os
+from dataclasses import dataclass, field
 from pathlib import Path
 
 
@@ -106,3 +107,51 @@ def standard_errors(p: float, n: int, q: float, m: int) -> str:
     """How far apart two rates p (over n trials) and q (over m) are, in standard errors of their difference."""
     se = math.sqrt(p * (1 - p) / max(n, 1) + q * (1 - q) / max(m, 1))
     return f"{abs(p - q) / se:.1f} standard errors" if se > 0 else "no spread"
+
+
+@dataclass
+class Trained:
+    """The policies of a benchmark as trained where the methods look ($SHELFTOTE_MODELS/NAME/): the steps of each
+    finished one (manifest.json), its learning curve (from training.csv; a shipped reference model has none), the
+    environment version and resolution it was trained at, and the steps so far of those still training."""
+
+    steps: dict = field(default_factory=dict)
+    curves: dict = field(default_factory=dict)
+    unfinished: dict = field(default_factory=dict)
+    env_version: dict = field(default_factory=dict)
+    resolution: dict = field(default_factory=dict)
+
+    def label(self, method: str, current: int) -> str:
+        return trained_label(method, self.env_version[method], current, self.resolution[method])
+
+
+def trained_policies(policies, curve) -> Trained:
+    """`Trained` of the policy names `policies`; `curve(rows)` turns a training log's rows into its curves."""
+    from baselines.training import default_checkpoint
+    from baselines.trial_and_error import read_log_csv
+
+    t = Trained()
+    for m in policies:
+        folder = default_checkpoint(m).parent
+        rows = read_log_csv(folder / "training.csv") if (folder / "training.csv").is_file() else []
+        if not (folder / "manifest.json").is_file():
+            t.unfinished[m] = len(rows)
+            continue
+        manifest = json.loads((folder / "manifest.json").read_text())
+        t.steps[m] = manifest["steps"]
+        t.env_version[m] = env_version(manifest)
+        t.resolution[m] = resolution_note(manifest)
+        if rows:
+            t.curves[m] = curve(rows)
+    return t
+
+
+def pending_notes(unfinished: dict, missing: list[str]) -> list[str]:
+    """The lines under a table naming the trainings not finished and the evaluations not made."""
+    notes = []
+    if unfinished:
+        notes.append("Not trained to the end yet (steps so far): "
+                     + ", ".join(f"{m} ({n})" for m, n in unfinished.items()) + ".")
+    if missing:
+        notes.append("Not evaluated yet: " + ", ".join(missing) + ".")
+    return notes

@@ -14,8 +14,7 @@ import os
 import sys
 from pathlib import Path
 
-from evaluations import (cached_eval, env_version as version_of, fmt, resolution_note, standard_errors,
-                         trained_label)
+from evaluations import cached_eval, fmt, pending_notes, standard_errors, trained_policies
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -27,8 +26,6 @@ def evaluate(method: str, cases: str, runs: int, out: Path, run_it: bool = True)
 def main() -> None:
     sys.path.insert(0, str(ROOT))
     from baselines import vpg as bv
-    from baselines.training import default_checkpoint
-    from baselines.trial_and_error import read_log_csv
     from eval import reference as ref
     from eval.push_grasp import training_curves
 
@@ -43,19 +40,9 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     from generators.envs.push_grasp import ENV_VERSION
 
-    steps, curves, unfinished, env_version, resolution = {}, {}, {}, {}, {}
-    for m in bv.POLICIES:
-        folder = default_checkpoint(m).parent
-        rows = read_log_csv(folder / "training.csv") if (folder / "training.csv").is_file() else []
-        if not (folder / "manifest.json").is_file():
-            unfinished[m] = len(rows)
-            continue
-        manifest = json.loads((folder / "manifest.json").read_text())
-        steps[m] = manifest["steps"]
-        env_version[m] = version_of(manifest)
-        resolution[m] = resolution_note(manifest)
-        if rows:  # a shipped reference model comes without its training log
-            curves[m] = training_curves([r["primitive"] for r in rows], [r["grasp_success"] == "1" for r in rows])
+    t = trained_policies(bv.POLICIES, lambda rows: training_curves(
+        [r["primitive"] for r in rows], [r["grasp_success"] == "1" for r in rows]))
+    steps, curves, unfinished = t.steps, t.curves, t.unfinished
     trained = [m for m in bv.POLICIES if m in steps]
     (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
     bv.plot_learning_curve(ROOT / "benchmarks" / "figures" / "push-grasp-learning-curves.png", curves)
@@ -74,7 +61,7 @@ def main() -> None:
             f"{n[0]}-{n[-1]} runs"
 
     def label(m: str) -> str:
-        return trained_label(m, env_version[m], ENV_VERSION, resolution[m])
+        return t.label(m, ENV_VERSION)
 
     def table(results, thesis, means: bool = False):
         head = "| method | " + " | ".join(ref.PUSH_GRASP_TITLES[c] for c in cols)
@@ -110,12 +97,7 @@ def main() -> None:
                       f"{'yes' if g('vpg-myopic', 'action_efficiency') < g('vpg', 'action_efficiency') else 'no'} "
                       f"({fmt(g('vpg-myopic', 'action_efficiency'))} against {fmt(g('vpg', 'action_efficiency'))}, "
                       "averaged over completed runs)")
-    notes = []
-    if unfinished:
-        notes.append("Not trained to the end yet (steps so far): "
-                     + ", ".join(f"{m} ({n})" for m, n in unfinished.items()) + ".")
-    if missing:
-        notes.append("Not evaluated yet: " + ", ".join(missing) + ".")
+    notes = pending_notes(unfinished, missing)
     if a.readme:
         sys.path.insert(0, os.path.dirname(__file__))
         import readme

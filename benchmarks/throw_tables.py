@@ -13,8 +13,7 @@ import os
 import sys
 from pathlib import Path
 
-from evaluations import (cached_eval, env_version as version_of, fmt, resolution_note, standard_errors,
-                         trained_label)
+from evaluations import cached_eval, fmt, pending_notes, standard_errors, trained_policies
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -26,8 +25,6 @@ def evaluate(method: str, out: Path, steps: int, extra: dict, tag: str, run_it: 
 def main() -> None:
     sys.path.insert(0, str(ROOT))
     from baselines import tossing
-    from baselines.training import default_checkpoint
-    from baselines.trial_and_error import read_log_csv
     from eval import reference as ref
     from eval.throw import training_curves
 
@@ -41,19 +38,9 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     from generators.envs.toss import ENV_VERSION
 
-    trained, curves, unfinished, env_version, resolution = {}, {}, {}, {}, {}
-    for m in tossing.POLICIES:
-        folder = default_checkpoint(m).parent
-        rows = read_log_csv(folder / "training.csv") if (folder / "training.csv").is_file() else []
-        if not (folder / "manifest.json").is_file():
-            unfinished[m] = len(rows)
-            continue
-        manifest = json.loads((folder / "manifest.json").read_text())
-        trained[m] = manifest["steps"]
-        env_version[m] = version_of(manifest)
-        resolution[m] = resolution_note(manifest)
-        if rows:  # a shipped reference model comes without its training log
-            curves[m] = training_curves([{k: r[k] == "1" for k in ("grasp_success", "throw_success")} for r in rows])
+    t = trained_policies(tossing.POLICIES, lambda rows: training_curves(
+        [{k: r[k] == "1" for k in ("grasp_success", "throw_success")} for r in rows]))
+    trained, curves, unfinished = t.steps, t.curves, t.unfinished
     (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
     tossing.plot_learning_curve(ROOT / "benchmarks" / "figures" / "throw-learning-curves.png", curves)
     run_it = not a.no_eval
@@ -70,7 +57,7 @@ def main() -> None:
     names = {m: cls.thesis or m for m, cls in tossing.POLICIES.items()}
 
     def label(m: str) -> str:
-        return trained_label(m, env_version[m], ENV_VERSION, resolution[m])
+        return t.label(m, ENV_VERSION)
 
     def table(key, thesis):
         lines = ["| method | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
@@ -101,12 +88,7 @@ def main() -> None:
     def steps_of(runs):
         return "/".join(map(str, sorted({s["steps"] for r in runs.values() for s in r["per_set"].values()}))) or "no"
 
-    notes = []
-    if unfinished:
-        notes.append("Not trained to the end yet (steps so far): "
-                     + ", ".join(f"{m} ({n})" for m, n in unfinished.items()) + ".")
-    if missing:
-        notes.append("Not evaluated yet: " + ", ".join(missing) + ".")
+    notes = pending_notes(unfinished, missing)
     summary = {"trained_steps": trained, "unfinished_training": unfinished, "not_evaluated": missing, "throw": {m: {c: r["per_set"][c]["throw_success"] for c in cols}
                                                    for m, r in res.items()},
                "unseen_boxes": {m: r["overall"]["throw_success"] for m, r in uns.items()},
