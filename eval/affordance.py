@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from shelftote.constants import AFFORDANCE_NEGATIVE as NEGATIVE, AFFORDANCE_POSITIVE as POSITIVE
+from shelftote.constants import AFFORDANCE_NEGATIVE as NEGATIVE
+from shelftote.constants import AFFORDANCE_POSITIVE as POSITIVE
 from shelftote.constants import AFFORDANCE_UNLABELED as UNLABELED
+
 LEVELS = {"top1": None, "top1pct": 99.0, "top5pct": 95.0, "top10pct": 90.0}
 
 

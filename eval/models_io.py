@@ -9,6 +9,7 @@ import numpy as np
 
 from shelftote.errors import InputError
 
+
 def read_models_info(path: str | Path) -> dict[int, dict]:
     path = Path(path)
     if not path.is_file():

@@ -12,7 +12,6 @@ import numpy as np
 
 from shelftote.visibility import depth_to_distance, visib_mask_est, visib_mask_gt  # noqa: F401 (re-used by VSD)
 
-
 # --- apc16 --------------------------------------------------------------------------------------------------
 
 def rotm2eul_zyx(R: np.ndarray) -> np.ndarray:

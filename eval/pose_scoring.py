@@ -7,7 +7,7 @@ im_id = -1 for world-frame (multi-view) poses.
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

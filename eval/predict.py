@@ -27,6 +27,7 @@ import numpy as np
 from shelftote import argtypes
 from shelftote.constants import ROTATION_STEP_DEG
 from shelftote.errors import InputError
+
 from .methods import call
 
 KINDS = ("suction", "grasp", "recognition")

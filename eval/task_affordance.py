@@ -24,11 +24,6 @@ from .methods import call
 
 
 @dataclass
-class AffordanceParams(EvalParams):
-    pass
-
-
-@dataclass
 class AffordanceScoreParams:
     labels: str = option(None, "an ARC-layout folder (scored on --split) or a label folder", required=True)
     pred: str = option(None, "folder of NAME.npy predictions", required=True)
@@ -39,7 +34,7 @@ class _AffordanceTask:
     name = ""
     kind = ""
     dataset_help = "an ARC 2017-layout folder (real, or generators run affordance's suction/ or parallel-jaw/)"
-    Params = AffordanceParams
+    Params = EvalParams  # no options of its own
     ScoreParams = AffordanceScoreParams
 
     def default_dataset(self, params) -> Path:

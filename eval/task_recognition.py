@@ -75,11 +75,6 @@ def run_recognition_method(root: Path, method, pred_path: Path) -> None:
 
 
 @dataclass
-class RecognitionParams(EvalParams):
-    pass
-
-
-@dataclass
 class RecognitionScoreParams:
     episodes: str = option(None, "episodes.json of the products folder the predictions are for", required=True)
     pred: str = option(None, "predictions CSV (episode, the chosen product)", required=True)
@@ -91,7 +86,7 @@ class RecognitionTask:
     title = "Table 3.3-shaped: recognition, % top-1 accuracy"
     dataset_help = "a products folder with episodes.json (generators run products, or shelftote convert " \
                    "arc2017-image-matching)"
-    Params = RecognitionParams
+    Params = EvalParams  # no options of its own
     ScoreParams = RecognitionScoreParams
 
     def default_dataset(self, params) -> Path:

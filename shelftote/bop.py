@@ -318,7 +318,7 @@ class Dataset:
         out = {"name": self.name, "root": str(self.root), "splits": {}, "scenes": 0, "frames": 0,
                "objects": 0, "posed": 0, "environments": {}, "venues": {}}
         gt = self.info.get("ground_truth")
-        out["ground_truth_note"] = (None if not gt else f"converted without labels.mat" if not gt.get("labels")
+        out["ground_truth_note"] = (None if not gt else "converted without labels.mat" if not gt.get("labels")
                                     else None)
         obj_ids = set()
         for s in self.splits():

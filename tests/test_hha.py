@@ -1,7 +1,6 @@
 """HHA (getHHA.m) and fillHoles.m, worked out by hand on planes."""
 
 import numpy as np
-import pytest
 
 from shelftote.camera import Intrinsics
 from shelftote.hha import fill_holes, hha, surface_normals

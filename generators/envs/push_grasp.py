@@ -42,7 +42,6 @@ reset, CPU PhysX)."""
 
 from __future__ import annotations
 
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
