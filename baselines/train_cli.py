@@ -82,6 +82,9 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--method", required=True, choices=list(vpg.POLICIES))
     s.add_argument("--steps", type=argtypes.count, required=True, help="training actions in all (a resumed run trains up to it)")
     s.add_argument("--objects", type=argtypes.count, default=10, help="blocks per random training scene")
+    s.add_argument("--heuristic-bootstrap", action="store_true",
+                   help="the original's option: a push or grasp whose last two tries changed nothing is placed by "
+                        "its hand-made rule instead of the network (training only)")
     s.add_argument("--seed", type=argtypes.seed, default=0)
     s.add_argument("--save-every", type=argtypes.count, default=50, help="checkpoint every N steps")
     s.add_argument("--out", help="training folder (default: where the registered method looks)")
@@ -122,7 +125,8 @@ def _train(a) -> dict:
 
         if a.steps < 1 or a.objects < 1 or a.save_every < 1:
             raise InputError(None, "--steps, --objects and --save-every must be at least 1")
-        cfg = replace(vpg.VARIANTS[a.method], n_objects=a.objects, seed=a.seed)
+        cfg = replace(vpg.VARIANTS[a.method], n_objects=a.objects, seed=a.seed,
+                      heuristic_bootstrap=a.heuristic_bootstrap)
         out = Path(a.out) if a.out else default_checkpoint(a.method).parent
         check_output_folder(out)
         m = vpg.train(a.method, out, a.steps, cfg, save_every=a.save_every, log=_log)

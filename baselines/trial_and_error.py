@@ -94,7 +94,7 @@ def log_csv(fields: tuple[str, ...], rows: list[dict]) -> str:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(("step", *fields))
     for s, r in enumerate(rows):
-        w.writerow((s, *(cell(r[k]) for k in fields)))
+        w.writerow((s, *(cell(r.get(k)) for k in fields)))  # a field added since: empty
     return buf.getvalue()
 
 

@@ -24,6 +24,12 @@ rotation and pixel.
   (exponent 2) towards the most surprising.
 - ablations: `vpg-myopic` (gamma 0.2), `vpg-noreward` (push reward 0: pushes learn only from future grasps),
   `vpg-nodepth` (color tower only).
+- `shelftote train push-grasp --heuristic-bootstrap` (the original's `--heuristic_bootstrap`, off by default in
+  both): in training, when the primitive chosen has changed nothing in its last two tries (counts starting at 2
+  and 2, reset on a new scene), the original's hand-made rule places it instead of the network
+  (`heuristic_action`); the step is learned from as any other and logged with `heuristic` 1. The original's code
+  notes it is "typically not necessary and can reduce final performance"; it is here against the collapse of a
+  seed whose grasps never succeed early (benchmarks/heuristic_bootstrap.py).
 
 Optimizer: SGD, momentum 0.9, learning rate 1e-4, weight decay 2e-5 (the original code's value; the thesis
 prints 2^-5). At test time (`shelftote eval --task push-grasp`) the policies keep learning from each action with
@@ -77,6 +83,9 @@ class VpgConfig(LearnerConfig):
     # the networks see the heightmap downscaled by this (1: the native 224 x 224; checkpoints from before the
     # field existed were trained at 2, 112 x 112)
     frame_scale: int = field(default=1, metadata={"absent": 2})
+    # the original's --heuristic_bootstrap (off by default there and here): in training, a primitive whose last
+    # two tries changed nothing is placed by a hand-made rule instead of the network (`heuristic_action`)
+    heuristic_bootstrap: bool = False
 
     @property
     def frames(self) -> RotatedMaps:
@@ -104,6 +113,42 @@ def make_net(cfg: VpgConfig):
     from .fcn_seg import fcn_net
 
     return fcn_net("color+depth" if cfg.depth else "color", cfg.width, 2 if cfg.learning == "reactive" else 1)
+
+
+# --- the original's hand-made push and grasp (its --heuristic_bootstrap) -------------------------------------------
+
+HEURISTIC_REACH_M = 0.05  # the original's 25 pixels at 2 mm: how far beside the pixel its rules look
+HEURISTIC_STEP_M = 0.02  # the height difference they look for
+
+
+def heuristic_action(frames: RotatedMaps, height_m: np.ndarray, primitive: int) -> tuple[int, int, int]:
+    """(rotation, y, x) of the original trainer's push or grasp heuristic on a heightmap (m above the table).
+    In each rotated frame (the action's direction along +x): a push where the height 5 cm ahead is 2 cm above the
+    pixel's (free space before an object), a grasp where the pixel is 2 cm above the heights 5 cm to either side
+    along the closing direction (an object with room for the fingers); the marks summed over a 25 x 25 pixel
+    (5 cm) box, turned back, and the best over rotations and pixels. The frames are the networks' (padded, at
+    `frames.scale`), the heights turned as the networks' inputs are (bilinear)."""
+    import cv2
+
+    from shelftote.heightmap import rotations
+
+    _, d = frames.frame(np.zeros(height_m.shape + (3,), np.uint8), height_m)
+    rot = rotations(d * 0.03 + 0.01)  # the normalized heights back to metres, in the 16 frames
+    k = max(1, int(round(HEURISTIC_REACH_M / (0.002 * frames.scale))))
+    ahead = np.zeros_like(rot)
+    ahead[:, :, :-k] = rot[:, :, k:]
+    if primitive == 0:
+        marks = ahead - rot > HEURISTIC_STEP_M
+    else:
+        behind = np.zeros_like(rot)
+        behind[:, :, k:] = rot[:, :, :-k]
+        marks = (rot - ahead > HEURISTIC_STEP_M) & (rot - behind > HEURISTIC_STEP_M)
+    box = 2 * (k // 2) + 1
+    summed = np.stack([cv2.boxFilter(m.astype(np.float32), -1, (box, box), normalize=False,
+                                     borderType=cv2.BORDER_CONSTANT) for m in marks])
+    values = frames.maps(summed)
+    r, y, x = np.unravel_index(int(np.argmax(values)), values.shape)
+    return int(r), int(y), int(x)
 
 
 # --- the agent ---------------------------------------------------------------------------------------------------
@@ -224,7 +269,7 @@ class Agent:
 # --- training ----------------------------------------------------------------------------------------------------
 
 LOG_FIELDS = ("run", "primitive", "rotation", "y", "x", "grasp_success", "changed", "reward", "label", "predicted",
-              "explored")  # one row per executed training action (the original's transition logs)
+              "explored", "heuristic")  # one row per executed training action (the original's transition logs)
 
 
 def replay_pick(rows: list[dict], rng: np.random.Generator) -> int | None:
@@ -252,8 +297,11 @@ def train(name: str, out: str | Path, steps: int, cfg: VpgConfig | None = None, 
     agent = Agent(cfg)
     tr = TrainingRun(out, name, cfg, LOG_FIELDS, log)
     resumed = tr.resume(agent, env)
+    # the original's no_change_count of pushes and grasps, for the heuristic bootstrap (2 and 2 at the start)
+    no_change = [2, 2]
     if resumed:
         obs, run = resumed["obs"], int(resumed["extra"]["run"])
+        no_change = list(resumed["extra"].get("no_change", no_change))
     else:
         run = 0
         obs, _ = env.reset(seed=int(tr.rng.integers(2**31)))
@@ -261,13 +309,20 @@ def train(name: str, out: str | Path, steps: int, cfg: VpgConfig | None = None, 
     maps = agent.maps(obs)
     for step in tr.steps(steps):
         action, predicted, explored = agent.choose(maps, cfg.explore_prob(step), tr.rng, testing=False)
+        heuristic = cfg.heuristic_bootstrap and no_change[action[0]] >= 2
+        if heuristic:
+            no_change[action[0]] = 0
+            action = (action[0], *heuristic_action(agent.frames, obs["depth"], action[0]))
+            predicted = float(maps[PRIMITIVES[action[0]]][action[1:]])
         tr.store.save(step, obs)
         next_obs, _, done, _, info = env.step(action)
+        no_change[action[0]] = 0 if info["changed"] else no_change[action[0]] + 1
         next_maps = None if done else agent.maps(next_obs)
         label, reward = agent.target(action[0], info["grasp_success"], info["changed"], next_maps)
         tr.rows.append({"run": run, "primitive": PRIMITIVES[action[0]], "rotation": action[1], "y": action[2],
                         "x": action[3], "grasp_success": bool(info["grasp_success"]), "changed": bool(info["changed"]),
-                        "reward": reward, "label": label, "predicted": predicted, "explored": explored})
+                        "reward": reward, "label": label, "predicted": predicted, "explored": explored,
+                        "heuristic": heuristic})
         agent.learn(obs, action, label)
         if cfg.replay:
             k = replay_pick(tr.rows, tr.rng)
@@ -277,12 +332,13 @@ def train(name: str, out: str | Path, steps: int, cfg: VpgConfig | None = None, 
                 r["predicted"] = agent.learn(tr.store.load(k), prev, r["label"])
         if done:
             run += 1
+            no_change = [0, 0]  # as the original, on a new scene
             obs, _ = env.reset(seed=int(tr.rng.integers(2**31)))
             maps = agent.maps(obs)
         else:
             obs, maps = next_obs, next_maps  # as the original: the next choice uses the maps of the target
         if (step + 1) % save_every == 0 or step + 1 == steps:
-            tr.save(agent, env, {"run": run})
+            tr.save(agent, env, {"run": run, "no_change": no_change})
     from eval.push_grasp import training_curves
 
     curves = training_curves([r["primitive"] for r in tr.rows], [r["grasp_success"] for r in tr.rows])
@@ -292,7 +348,7 @@ def train(name: str, out: str | Path, steps: int, cfg: VpgConfig | None = None, 
         "runs": int(run),
         "final_grasp_success": float(curves["grasp_success"][-1]) if n else None,
         "final_push_then_grasp_success": float(curves["push_then_grasp_success"][-1]) if n else None},
-        {"run": run})
+        {"run": run, "no_change": no_change})
 
 
 def plot_learning_curve(path: Path, curves: dict[str, dict]) -> None:

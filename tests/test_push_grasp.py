@@ -445,3 +445,38 @@ def test_a_failing_method_is_one_line_naming_it():
     with pytest.raises(InputError) as e:
         call(Broken(), "act", "case c run 0 step 3", {})
     assert "method 'broken', case c run 0 step 3: act failed: ZeroDivisionError: division by zero" in str(e.value)
+
+
+def test_the_heuristic_push_and_grasp_follow_the_original_rules():
+    """The original's --heuristic_bootstrap rules: a grasp on an object with room for the fingers across its
+    narrow side, a push from free space towards an object 5 cm ahead."""
+    from baselines.vpg import VpgConfig, heuristic_action
+
+    frames = VpgConfig().frames
+    h = np.zeros((224, 224), np.float32)
+    h[100:116, 60:120] = 0.03  # a bar 12 cm along x, 3.2 cm across
+    r, y, x = heuristic_action(frames, h, 1)
+    assert h[y, x] > 0 and r % 8 != 0  # on the bar, closing across it (not along it: no room for the fingers)
+    r, y, x = heuristic_action(frames, h, 0)
+    t = np.deg2rad(r * 22.5)
+    ahead = int(round(y + 25 * np.sin(t))), int(round(x + 25 * np.cos(t)))
+    assert h[y, x] == 0 and h[ahead] > 0  # from free space, the bar 25 pixels (5 cm) ahead
+    assert heuristic_action(frames, np.zeros((224, 224), np.float32), 1)[0] in range(16)  # an empty table: any
+
+
+def test_training_with_the_heuristic_bootstrap_places_the_first_action_by_hand(tmp_path):
+    pytest.importorskip("sapien")
+    pytest.importorskip("torch")
+    os.environ["SHELFTOTE_VPG_DATA"] = str(shared_path("vpg2018"))
+    from dataclasses import replace
+
+    from baselines import vpg as bv
+    from baselines.trial_and_error import read_log_csv
+
+    cfg = replace(bv.VARIANTS["vpg"], n_objects=4, width=4, heuristic_bootstrap=True)
+    bv.train("vpg", tmp_path / "a", 2, cfg, log=lambda s: None)
+    rows = read_log_csv(tmp_path / "a" / "training.csv")
+    assert rows[0]["heuristic"] == "1"  # the counts start at 2 and 2, as the original's
+    plain = replace(cfg, heuristic_bootstrap=False)
+    bv.train("vpg", tmp_path / "b", 1, plain, log=lambda s: None)
+    assert read_log_csv(tmp_path / "b" / "training.csv")[0]["heuristic"] == "0"
