@@ -219,28 +219,30 @@ class PoseIcp:
     refine_cameras = False  # bundle-adjust the recorded camera poses first (baselines/camera_refine.py)
     refine_tote = False  # measured harmful on the tote (see camera_refine.py)
     oracle_segmentation = False
+    segmentation = "FcnSeg"  # the baselines.fcn_seg method whose masks are fitted (fcn-seg-color)
+
+    def _segmenter(self):
+        from . import fcn_seg
+
+        if getattr(self, "_seg", None) is None:
+            self._seg = getattr(fcn_seg, self.segmentation)()
+        return self._seg
 
     def weights(self) -> list:
         """The segmentation network's checkpoints (none for the ground-truth-segmentation ablations)."""
         if self.oracle_segmentation:
             return []
-        from .fcn_seg import FcnSeg
-
-        return (getattr(self, "_seg", None) or FcnSeg()).weights()
+        return self._segmenter().weights()
 
     def masks(self, scene, obj_ids: list[int]):
         """{im_id: {obj_id: (HxW bool mask, HxW confidence or None)}} for the scene's objects."""
-        from .fcn_seg import FcnSeg
-
-        seg = getattr(self, "_seg", None) or FcnSeg()
-        self._seg = seg
+        seg = self._segmenter()
         conf, thr = seg.predict(scene)
         return {im: {oid: (c > thr[oid], c) for oid, c in per.items()} for im, per in conf.items()}
 
     def predict(self, scene, models):
-        import time
-
         import dataclasses
+        import time
 
         t0 = time.perf_counter()
         if self.views:
@@ -394,6 +396,9 @@ PoseIcpConf70 = _variant(PoseIcp, "pose-icp-conf70", "pose-icp keeping estimates
 PoseIcpTrimmed = _variant(PoseIcp, "pose-icp-trimmed",
                           "pose-icp with the thesis's trimmed ICP (closest 90 %, then 45 %, of the pairs).",
                           trimmed_icp=True)
+PoseIcpPretrained = _variant(PoseIcp, "pose-icp-pretrained",
+                             "pose-icp on fcn-seg-color-pretrained (the ImageNet-pretrained trunk's segmentation).",
+                             segmentation="FcnSegColorPretrained")
 PoseIcpGtSegTrimmed = _variant(PoseIcpGtSeg, "pose-icp-gtseg-trimmed",
                                "pose-icp-gtseg with the thesis's trimmed ICP (closest 90 %, then 45 %, of the pairs).",
                                trimmed_icp=True)

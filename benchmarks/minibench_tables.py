@@ -22,9 +22,13 @@ import tempfile
 import time
 from pathlib import Path
 
-SHIPPED = ["color", "color+depth", "depth", "hha", "color+hha"]
+# the shipped networks' rows: (label, registered name)
+SHIPPED = [("color", "fcn-seg-color"), ("color+depth", "fcn-seg-color-depth"), ("depth", "fcn-seg-depth"),
+           ("hha", "fcn-seg-hha"), ("color+hha", "fcn-seg-color-hha"),
+           ("color, pretrained trunk", "fcn-seg-color-pretrained"),
+           ("color+depth, pretrained trunk", "fcn-seg-color-depth-pretrained")]
 FRACTIONS = [("color, 10 % data", 0.1), ("color, 1 % data", 0.01)]
-POSE = ["pose-icp", "pose-icp-gtseg", "pose-icp-trimmed", "pose-icp-gtseg-trimmed"]
+POSE = ["pose-icp", "pose-icp-pretrained", "pose-icp-gtseg", "pose-icp-trimmed", "pose-icp-gtseg-trimmed"]
 
 
 def recipe(manifest: dict, work: Path) -> dict:
@@ -59,8 +63,7 @@ def main() -> None:
     from evaluations import environment
 
     seg, train_min, shas = {}, {}, {}
-    for variant in SHIPPED:
-        name = f"fcn-seg-{variant.replace('+', '-')}"
+    for variant, name in SHIPPED:
         man = json.loads((REFERENCE_MODELS / name / "manifest.json").read_text())
         train_min[variant] = man["wall_s"] / 60
         shas[name] = man["reference"]["model_sha256"]
@@ -113,13 +116,15 @@ def main() -> None:
                     f"{f(t['trans_acc_strict'])} | {b.get('ar', float('nan')):.3f} | {r['mean_time_s_per_scene']:.2f} |")
     text = (f"On the embedded mini benchmark (6 generated scenes, content sha256 {content[:12]}; procedural textured "
             f"products, so not comparable with the thesis's real scenes; {seg['color']['n_pairs']} scored "
-            f"scene-object pairs), by the shipped fcn-seg networks (trained from scratch on 40 other generated "
-            f"scenes, 8 epochs; weights sha256 " + ", ".join(f"{n} {h[:12]}" for n, h in shas.items())
+            f"scene-object pairs), by the shipped fcn-seg networks (trained on 40 other generated scenes, 8 "
+            f"epochs, from scratch or, the pretrained rows, a decoder under the frozen ImageNet-pretrained "
+            f"EfficientNet-Lite0 towers; weights sha256 " + ", ".join(f"{n} {h[:12]}" for n, h in shas.items())
             + "), the data-fraction rows trained by the color network's recipe "
             "(`python benchmarks/minibench_tables.py --readme`):\n\n"
             + "\n".join(rows) + "\n\nSegmentation: mean % F-score, APC 2016 protocol. Pose: % within 15 degrees / "
             "5 cm (strict: skipped and missing estimates count as failures), and BOP 2019 AR per view. pose-icp "
-            "runs on the shipped color network (the main job's); about 30 objects make the mini benchmark's "
+            "runs on the shipped color network (the main job's), pose-icp-pretrained on the color network on the "
+            "pretrained trunk; about 30 objects make the mini benchmark's "
             "rotation accuracy noisy.")
     print(text)
     if a.readme:

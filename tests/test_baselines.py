@@ -186,3 +186,10 @@ def test_trimmed_icp_recovers_a_pose_despite_outliers():
     T = icp_trimmed(model, cloud, np.eye(4))
     assert np.linalg.norm(T[:3, 3] - T_true[:3, 3]) < 0.003
     assert Rotation.from_matrix(T[:3, :3].T @ T_true[:3, :3]).magnitude() < np.deg2rad(1.5)
+
+
+def test_pose_icp_pretrained_fits_the_pretrained_trunks_segmentation():
+    from baselines.pose_icp import PoseIcp, PoseIcpPretrained
+
+    assert PoseIcpPretrained().weights()[0].parent.name == "fcn-seg-color-pretrained"
+    assert PoseIcp().weights()[0].parent.name == "fcn-seg-color"
