@@ -231,12 +231,13 @@ def per_view_estimates(ds: Dataset, split: str, est: PoseRows) -> PoseRows:
     return PoseRows(*(np.array(cols[k]) for k in ("scene_id", "im_id", "obj_id", "score", "R", "t_m", "time", "row")))
 
 
-def _bop_models(ds: Dataset):
-    """(points per object in mm, ModelRenderer): models_eval/ where the dataset has it, else models/."""
+def _bop_models(ds: Dataset, vsd_sampling: str = "bop"):
+    """(points per object in mm, ModelRenderer with `vsd_sampling`): models_eval/ where the dataset has it, else
+    models/."""
     from shelftote.bop import model_renderer
 
     folder = ds.root / ("models_eval" if (ds.root / "models_eval" / "models_info.json").is_file() else "models")
-    return model_points(folder, ds.models_info), model_renderer(folder), folder.name
+    return model_points(folder, ds.models_info), model_renderer(folder, sampling=vsd_sampling), folder.name
 
 
 # --- match, accumulate --------------------------------------------------------------------------------------
@@ -261,8 +262,9 @@ def missing_gt(gt: PoseRows, est: PoseRows, match: pose_scoring.Apc16Match) -> n
     return out
 
 
-def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True) -> dict:
-    """apc16 accuracies by the thesis's breakdowns and, with `with_bop`, the BOP 2019 scores per view;
+def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True, vsd_sampling: str = "bop") -> dict:
+    """apc16 accuracies by the thesis's breakdowns and, with `with_bop`, the BOP 2019 scores per view, VSD's
+    depth rendered with `vsd_sampling` (shelftote.render.SAMPLINGS; "bop": as bop_toolkit's renderer samples);
     `phase_time_s` holds the seconds each took."""
     t0 = time.perf_counter()
     gt, attrs = pose_ground_truth(ds, split)
@@ -299,12 +301,12 @@ def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True)
         a = table.get("all", {})
         print(f"apc16: rot {a.get('rot_acc', float('nan')):.1f} % / trans {a.get('trans_acc', float('nan')):.1f} % "
               f"over {a.get('n_scored', 0)} estimates; the BOP 2019 protocol per view next", file=sys.stderr)
-        pts, renderer, folder = _bop_models(ds)
+        pts, renderer, folder = _bop_models(ds, vsd_sampling)
         views = bop_views(ds, split, renderer)
         view_est = per_view_estimates(ds, split, est)
         records = pose_scoring.bop_errors(views, view_est, pts, ds.models_info, renderer)
         out["bop"] = {**pose_scoring.bop_scores(views, records, ds.models_info), "models": folder,
-                      "per": "view", "vsd_delta_mm": pose_scoring.pe.VSD_DELTA_MM}
+                      "per": "view", "vsd_delta_mm": pose_scoring.pe.VSD_DELTA_MM, "vsd_sampling": vsd_sampling}
         out["phase_time_s"]["bop"] = time.perf_counter() - t0
     return out
 
@@ -341,7 +343,7 @@ def _check_known(path, est: PoseRows, gt: PoseRows, models_info: dict, lenient: 
 
 
 def score_pose(gt_src, pred_csv, models_info_path, metric: str, errors_csv=None, intrinsics=None,
-               lenient: bool = False, split: str = "test") -> dict:
+               lenient: bool = False, split: str = "test", vsd_sampling: str = "bop") -> dict:
     """`gt_src`: a ground-truth pose CSV, or a canonical dataset folder (its `split`: apc16 on world-frame
     poses, bop per view as `shelftote eval` does; `models_info_path` defaults to its models)."""
     ds = None
@@ -367,7 +369,7 @@ def score_pose(gt_src, pred_csv, models_info_path, metric: str, errors_csv=None,
         est_rows = est
     elif metric == "bop":
         if ds is not None:
-            pts, renderer, _ = _bop_models(ds)
+            pts, renderer, _ = _bop_models(ds, vsd_sampling)
             views = bop_views(ds, split, renderer)
             est_rows = per_view_estimates(ds, split, est)
         else:
@@ -429,9 +431,14 @@ def _gt_instance(gt: PoseRows, g: int) -> int:
 
 # --- the task -----------------------------------------------------------------------------------------------
 
+VSD_SAMPLING_HELP = ("where VSD's model depth samples each pixel: bop, as bop_toolkit's OpenGL renderer (half a "
+                     "pixel down and right of OpenCV's centres; the default, so AR equals bop_toolkit's), or centres")
+
+
 @dataclass
 class PoseParams(EvalParams):
     no_bop: bool = option(False, "skip the BOP metrics (VSD, MSSD, MSPD per view)")
+    vsd_sampling: str = option("bop", VSD_SAMPLING_HELP, choices=("bop", "centres"))
 
 
 @dataclass
@@ -446,6 +453,7 @@ class PoseScoreParams:
     errors: str | None = option(None, "write one row per scored estimate (and GT instance) to this CSV")
     intrinsics: str | None = option(None, "3x3 camera matrix file, for MSPD of per-image poses in CSV files")
     lenient: bool = option(False, "skip and count bad rows instead of stopping")
+    vsd_sampling: str = option("bop", VSD_SAMPLING_HELP, choices=("bop", "centres"))
 
 
 class PoseTask:
@@ -470,7 +478,7 @@ class PoseTask:
             est = read_pose_csv(params.predictions)[0]
             check_predictions_against(ds, params.split, est, params.predictions)
         t_method = time.perf_counter() - t0
-        result = evaluate_pose(ds, params.split, est, with_bop=not params.no_bop)
+        result = evaluate_pose(ds, params.split, est, with_bop=not params.no_bop, vsd_sampling=params.vsd_sampling)
         result["phase_time_s"] = {"method" if method else "reading": t_method, **result["phase_time_s"]}
         note_beyond_instances(result, params.predictions or getattr(method, "name", None))
         result["dataset_sha256"] = ds.metadata_hash()
@@ -484,7 +492,7 @@ class PoseTask:
 
     def score(self, params) -> dict:
         result = score_pose(params.gt, params.pred, params.models_info, params.metric, params.errors,
-                            params.intrinsics, params.lenient, params.split)
+                            params.intrinsics, params.lenient, params.split, params.vsd_sampling)
         note_beyond_instances(result, params.pred)
         return result
 

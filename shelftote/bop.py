@@ -426,16 +426,16 @@ BOP_VISIB_DELTA_MM = 15.0  # bop_toolkit calc_gt_info.py's delta
 TARGET_VISIB_MIN = 0.1  # test_targets_bop19: instances at least 10 % visible
 
 
-def model_renderer(models_dir: Path, sources: set[str] | None = None):
+def model_renderer(models_dir: Path, sources: set[str] | None = None, sampling: str = "centres"):
     """A shelftote.render.ModelRenderer holding the obj_XXXXXX.ply of `models_dir` (mm): all of them, or those
     whose models_info `source` is in `sources` (a real scene's instances are rendered from their scans only: a
-    procedural stand-in is not the object's shape)."""
+    procedural stand-in is not the object's shape); `sampling` as ModelRenderer's."""
     from .meshing import read_mesh
     from .render import ModelRenderer
 
     info_path = Path(models_dir) / "models_info.json"
     info = {int(k): v for k, v in load_json(info_path).items()} if info_path.is_file() else {}
-    r = ModelRenderer()
+    r = ModelRenderer(sampling)
     for p in sorted(Path(models_dir).glob("obj_*.ply")):
         oid = int(p.stem.split("_")[1])
         if sources is not None and info.get(oid, {}).get("source") not in sources:

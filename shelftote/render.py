@@ -6,6 +6,12 @@ Rays can be restricted to a box of the image (`roi`), so that a small object cos
 
 Used for what needs model depth rather than a silhouette: per-instance full and visible masks of real scenes
 (`shelftote.apc2016` ground truth) and the VSD pose error (`eval.pose`), as BOP renders both with OpenGL.
+
+`ModelRenderer(sampling="bop")` casts the ray of pixel (u, v) through (u + 1/2, v + 1/2) instead, as bop_toolkit's
+renderers sample: its OpenGL projection maps x = fx X / Z + cx to the window coordinate x, and OpenGL rasterises
+pixel i at the window coordinate i + 1/2 (bop_toolkit_lib/rendering/renderer_vispy.py, `_calc_calib_proj`). Both
+then see the same silhouette pixel for pixel and depths equal to float32 precision (the depth shader interpolates
+eye-space z perspective-correctly, which is the ray's hit depth).
 """
 
 from __future__ import annotations
@@ -115,15 +121,24 @@ def render_object_depth(vertices_m: np.ndarray, faces: np.ndarray, obj_to_cam: n
     return r.render(np.eye(4), intr, roi)[0]
 
 
+# where the ray of pixel (u, v) passes, in OpenCV's image coordinates: (u + offset, v + offset)
+SAMPLINGS = {"centres": 0.0, "bop": 0.5}
+
+
 class ModelRenderer:
     """Depth images of object models at many poses: one ray-casting scene per model, built once in the model's
     own frame; a pose moves the rays, not the mesh. Units are the model's (mm for a dataset's models/), and t
     in the same units. `render(obj_id, R, t, K, width, height)` -> HxW float64 depth (0 = background), rays
-    cast only over the projected box of the model's bounding box."""
+    cast only over the projected box of the model's bounding box. `sampling`: "centres" (pixel centres, OpenCV's
+    convention) or "bop" (as bop_toolkit's OpenGL renderers sample, half a pixel down and right)."""
 
-    def __init__(self):
+    def __init__(self, sampling: str = "centres"):
         import open3d as o3d
 
+        if sampling not in SAMPLINGS:
+            raise ValueError(f"sampling {sampling!r}: one of {', '.join(SAMPLINGS)}")
+        self.sampling = sampling
+        self._offset = SAMPLINGS[sampling]
         self._o3d = o3d
         self._scenes: dict[int, object] = {}
         self._corners: dict[int, np.ndarray] = {}
@@ -147,6 +162,7 @@ class ModelRenderer:
         cache = self.__dict__.setdefault("_dirs", {})
         if key not in cache:
             u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
+            u, v = u + self._offset, v + self._offset
             cache.clear()  # one camera at a time is the common case; keep memory flat
             cache[key] = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)],
                                   axis=-1).astype(np.float32)

@@ -31,8 +31,10 @@ def perturbed_estimates(ds, split: str, seed: int = 0):
 
 
 def reference_ar(root: Path, misc, pose_error, pose_matching, score, inout=None, split: str = "test",
-                 est=None) -> tuple[dict, dict]:
-    """(our bop_scores, bop_toolkit's) on the dataset at `root` for `est` (default `perturbed_estimates`)."""
+                 est=None, renderer=None) -> tuple[dict, dict]:
+    """(our bop_scores, bop_toolkit's) on the dataset at `root` for `est` (default `perturbed_estimates`).
+    bop_toolkit's VSD renders with `renderer(width, height)` (its own renderer's interface: `add_object`,
+    `render_object`), by default ours with bop_toolkit's sampling."""
     from bop_toolkit_lib import inout as bop_inout
 
     from eval import pose as pe
@@ -50,7 +52,7 @@ def reference_ar(root: Path, misc, pose_error, pose_matching, score, inout=None,
         csv = write_bop_results(Path(tmp), ds, split, est, "test")
         ests = inout.load_bop_results(str(csv))
     models_info = inout.load_json(str(root / "models_eval" / "models_info.json"), keys_to_int=True)
-    models, ren_models = {}, ModelRenderer()
+    models, ren_models = {}, ModelRenderer("bop")  # sampling as bop_toolkit's own renderer
     for oid in models_info:
         m = inout.load_ply(str(root / "models_eval" / f"obj_{oid:06d}.ply"))
         models[oid] = m
@@ -72,6 +74,15 @@ def reference_ar(root: Path, misc, pose_error, pose_matching, score, inout=None,
             K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]])
             return {"depth": ren_models.render(obj_id, R, np.asarray(t).ravel(), K, self.w, self.h)}
 
+    made = {}
+
+    def renderers(factory, shape):
+        if shape not in made:
+            made[shape] = factory(shape[1], shape[0])
+            for oid in models_info:
+                made[shape].add_object(oid, str(root / "models_eval" / f"obj_{oid:06d}.ply"))
+        return made[shape]
+
     errors = {k: [] for k in ["mssd", "mspd"] + [f"vsd{i}" for i in range(len(pe.VSD_TAUS))]}
     scene_data = {}
     for scene_id, scene_targets in targets_org.items():
@@ -83,7 +94,7 @@ def reference_ar(root: Path, misc, pose_error, pose_matching, score, inout=None,
         for im_id, im_targets in scene_targets.items():
             K = scene_camera[im_id]["cam_K"]
             depth = inout.load_depth(str(d / "depth" / f"{im_id:06d}.png")) * scene_camera[im_id]["depth_scale"]
-            ren = Ren(depth.shape[1], depth.shape[0])
+            ren = Ren(depth.shape[1], depth.shape[0]) if renderer is None else renderers(renderer, depth.shape)
             for obj_id, target in im_targets.items():
                 obj_ests = ests_org.get(scene_id, {}).get(im_id, {}).get(obj_id, [])
                 top = sorted(enumerate(obj_ests), key=lambda x: x[1]["score"], reverse=True)[: target["inst_count"]]

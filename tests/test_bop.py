@@ -2,6 +2,7 @@ import json
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from shelftote import bop
 from shelftote.atomic import atomic_dir
@@ -173,3 +174,62 @@ def test_gt_info_by_bops_definitions():
     inside = int(np.count_nonzero(r.render(1, np.eye(3), t2, K, 640, 480)))
     assert e["px_count_all"] == whole > inside == e["px_count_visib"]
     assert e["bbox_obj"][0] + e["bbox_obj"][2] > 639
+
+
+def test_bop_sampling_is_pixel_centres_half_a_pixel_on():
+    """ModelRenderer("bop") samples pixel (u, v) at (u + 1/2, v + 1/2), as bop_toolkit's OpenGL renderer does:
+    the same image as pixel-centre sampling with the principal point half a pixel up and left."""
+    import trimesh
+
+    from shelftote.render import ModelRenderer
+
+    m = trimesh.creation.icosphere(2, 50.0)
+    K = np.array([[600.0, 0, 319.5], [0, 600.0, 239.5], [0, 0, 1]])
+    R, t = Rotation.from_euler("xyz", [10, 20, 30], degrees=True).as_matrix(), np.array([13.0, -7.0, 600.0])
+    renders = {}
+    for s in ("bop", "centres"):
+        r = ModelRenderer(s)
+        r.add(1, m.vertices, m.faces)
+        renders[s] = r
+    shifted = K.copy()
+    shifted[:2, 2] -= 0.5
+    a = renders["bop"].render(1, R, t, K, 640, 480)
+    assert np.array_equal(a, renders["centres"].render(1, R, t, shifted, 640, 480))
+    assert not np.array_equal(a, renders["centres"].render(1, R, t, K, 640, 480))
+    with pytest.raises(ValueError, match="sampling"):
+        ModelRenderer("opengl")
+
+
+def test_vsd_depth_equals_bop_toolkits_own_renderer():
+    """Where bop_toolkit's vispy renderer runs (SHELFTOTE_BOP_TOOLKIT, vispy and an OpenGL context, e.g.
+    EGL_PLATFORM=surfaceless PYOPENGL_PLATFORM=egl): the same silhouette pixel for pixel, depth within 0.01 mm."""
+    import os
+    import sys
+
+    import trimesh
+
+    from shelftote.render import ModelRenderer
+
+    path = os.environ.get("SHELFTOTE_BOP_TOOLKIT")
+    if path and path not in sys.path:
+        sys.path.insert(0, path)
+    try:
+        from bop_toolkit_lib.rendering import renderer_vispy
+    except Exception as e:  # noqa: BLE001  (not installed, or no OpenGL context here)
+        pytest.skip(f"bop_toolkit's vispy renderer does not run here ({type(e).__name__})")
+    import tempfile
+
+    m = trimesh.creation.icosphere(2, 50.0)
+    K = np.array([[572.4, 0, 325.3], [0, 573.6, 242.0], [0, 0, 1]])
+    R, t = Rotation.from_euler("xyz", [10, 20, 30], degrees=True).as_matrix(), np.array([13.0, -7.0, 600.0])
+    with tempfile.TemporaryDirectory() as tmp:
+        ply = f"{tmp}/obj_000001.ply"
+        m.export(ply)
+        ren = renderer_vispy.RendererVispy(640, 480, mode="depth")
+        ren.add_object(1, ply)
+        theirs = ren.render_object(1, R, t.reshape(3, 1), K[0, 0], K[1, 1], K[0, 2], K[1, 2])["depth"]
+    ours = ModelRenderer("bop")
+    ours.add(1, m.vertices, m.faces)
+    d = ours.render(1, R, t, K, 640, 480)
+    assert np.array_equal(d > 0, theirs > 0)
+    assert np.abs(d - theirs)[d > 0].max() < 0.01

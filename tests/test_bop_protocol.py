@@ -161,7 +161,24 @@ def test_ar_equals_bop_toolkit_procedure_on_a_generated_dataset(generated):
 
     ours, ref = reference_ar(generated, misc, pose_error, pose_matching, score)
     for k in ("ar_vsd", "ar_mssd", "ar_mspd", "ar"):
-        assert ours[k] == pytest.approx(ref[k], abs=0.005), (k, ours[k], ref[k])
+        assert ours[k] == pytest.approx(ref[k], abs=1e-4), (k, ours[k], ref[k])
+
+
+def test_ar_equals_bop_toolkit_with_its_own_renderer(generated):
+    """The same with bop_toolkit's own vispy renderer in its VSD (where it runs: vispy and an OpenGL context,
+    e.g. EGL_PLATFORM=surfaceless PYOPENGL_PLATFORM=egl): AR within 1e-4, as eval_bop19_pose.py run on our files
+    would give."""
+    misc, pose_error, pose_matching, score = _bop_toolkit()
+    try:
+        from bop_toolkit_lib.rendering import renderer_vispy
+    except Exception as e:  # noqa: BLE001  (vispy missing, or no OpenGL context)
+        pytest.skip(f"bop_toolkit's vispy renderer does not run here ({type(e).__name__})")
+    from tests.bop_reference import reference_ar
+
+    ours, ref = reference_ar(generated, misc, pose_error, pose_matching, score,
+                             renderer=lambda w, h: renderer_vispy.RendererVispy(w, h, mode="depth"))
+    for k in ("ar_vsd", "ar_mssd", "ar_mspd", "ar"):
+        assert ours[k] == pytest.approx(ref[k], abs=1e-4), (k, ours[k], ref[k])
 
 
 def test_scene_gt_info_equals_calc_gt_info(generated):
