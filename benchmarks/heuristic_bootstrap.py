@@ -34,7 +34,7 @@ def summary(rows: list[dict]) -> dict:
             "push_share": round(100 * (len(rows) - len(grasps)) / max(len(rows), 1), 1),
             "heuristic_actions": sum(r.get("heuristic") == "1" for r in rows),
             "heuristic_grasp_successes": sum(r.get("heuristic") == "1" and r["grasp_success"] == "1" for r in grasps),
-            "last_200_grasp_success": round(float(curves["grasp_success"][-1]), 1) if rows else None}
+            "last_200_grasp_success": round(100 * float(curves["grasp_success"][-1]), 1) if rows else None}
 
 
 def main() -> None:
@@ -64,7 +64,8 @@ def main() -> None:
         if len(have) < a.steps or not (folder / "model.pt").is_file():
             bv.train(a.method, folder, a.steps, cfg, log=lambda s: print(s, file=sys.stderr))
         rows = read_log_csv(folder / "training.csv")[:a.steps]
-        res[tag] = {"early": summary(rows[:a.early]), "all": summary(rows)}
+        res[tag] = {"early": summary(rows[:a.early]), "all": summary(rows),
+                    "model_steps": json.loads((folder / "manifest.json").read_text())["steps"]}
         if a.runs:
             stage = out / "stage" / tag
             stage.mkdir(parents=True, exist_ok=True)
@@ -95,9 +96,11 @@ def main() -> None:
         if ev:
             pa, na = ev["bootstrap"]["completion"] / 100, ev["bootstrap"]["runs"]
             pb, nb = ev["plain"]["completion"] / 100, ev["plain"]["runs"]
-            text += (f"\n\nCompletion of the 11 challenging cases ({a.runs} runs each): with the bootstrap "
-                     f"{100 * pa:.1f} % over {na} runs (grasp success {ev['bootstrap']['grasp_success'] or 0:.1f} %), "
-                     f"without {100 * pb:.1f} % over {nb} runs, {standard_errors(pa, na, pb, nb)}.")
+            text += (f"\n\nCompletion of the 11 challenging cases ({a.runs} runs each), each policy as its folder "
+                     f"holds it: with the bootstrap (trained {res['bootstrap']['model_steps']} steps) {100 * pa:.1f} % "
+                     f"over {na} runs (grasp success {ev['bootstrap']['grasp_success'] or 0:.1f} %), without (trained "
+                     f"{res['plain']['model_steps']} steps) {100 * pb:.1f} % over {nb} runs; "
+                     f"{standard_errors(pa, na, pb, nb)}.")
         readme.update("heuristic-bootstrap", text)
 
 
