@@ -46,6 +46,15 @@ class RotatedMaps:
         """Rows and columns of padding before the heightmap in a network frame."""
         return (self.padded - self.h) // 2, (self.padded - self.w) // 2
 
+    def heights(self, height_m: np.ndarray) -> np.ndarray:
+        """The heights (m) in the unrotated network frame, not normalized: S x S float32, 0 in the padding."""
+        import cv2
+
+        h, w, S = self.h, self.w, self.padded
+        py, px = self.pad
+        d = cv2.resize(height_m.astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST)
+        return np.pad(d, ((py, S - h - py), (px, S - w - px)))
+
     def frame(self, color: np.ndarray, height_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The heightmap in the unrotated network frame, normalized: (S x S x 3 colour, S x S heights) float32,
         S = `padded`; `shelftote.heightmap.rotations` turns it into the 16 network inputs."""
@@ -54,10 +63,8 @@ class RotatedMaps:
         h, w, S = self.h, self.w, self.padded
         py, px = self.pad
         c = cv2.resize(color, (w, h), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
-        d = cv2.resize(height_m.astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST)
         c = (np.pad(c, ((py, S - h - py), (px, S - w - px), (0, 0))) - COLOR_MEAN) / COLOR_STD
-        d = (np.pad(d, ((py, S - h - py), (px, S - w - px))) - 0.01) / 0.03
-        return c, d
+        return c, (self.heights(height_m) - 0.01) / 0.03
 
     def maps(self, values: np.ndarray) -> np.ndarray:
         """16 x S x S values in the rotated frames -> 16 x height x width in the heightmap's frame."""

@@ -132,8 +132,7 @@ def heuristic_action(frames: RotatedMaps, height_m: np.ndarray, primitive: int) 
 
     from shelftote.heightmap import rotations
 
-    _, d = frames.frame(np.zeros(height_m.shape + (3,), np.uint8), height_m)
-    rot = rotations(d * 0.03 + 0.01)  # the normalized heights back to metres, in the 16 frames
+    rot = rotations(frames.heights(height_m))  # metres, in the 16 frames
     k = max(1, int(round(HEURISTIC_REACH_M / (0.002 * frames.scale))))
     ahead = np.zeros_like(rot)
     ahead[:, :, :-k] = rot[:, :, k:]

@@ -34,6 +34,9 @@ from . import reference as ref
 from .methods import call
 from .models_io import apc16_symmetries, model_points, read_models_info
 
+VSD_SAMPLING = "bop"  # VSD's model depth sampled as bop_toolkit's renderer samples (shelftote.render.SAMPLINGS)
+
+
 # --- read ---------------------------------------------------------------------------------------------------
 
 def pose_ground_truth(ds: Dataset, split: str) -> tuple[PoseRows, dict]:
@@ -231,7 +234,7 @@ def per_view_estimates(ds: Dataset, split: str, est: PoseRows) -> PoseRows:
     return PoseRows(*(np.array(cols[k]) for k in ("scene_id", "im_id", "obj_id", "score", "R", "t_m", "time", "row")))
 
 
-def _bop_models(ds: Dataset, vsd_sampling: str = "bop"):
+def _bop_models(ds: Dataset, vsd_sampling: str = VSD_SAMPLING):
     """(points per object in mm, ModelRenderer with `vsd_sampling`): models_eval/ where the dataset has it, else
     models/."""
     from shelftote.bop import model_renderer
@@ -262,7 +265,8 @@ def missing_gt(gt: PoseRows, est: PoseRows, match: pose_scoring.Apc16Match) -> n
     return out
 
 
-def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True, vsd_sampling: str = "bop") -> dict:
+def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True,
+                  vsd_sampling: str = VSD_SAMPLING) -> dict:
     """apc16 accuracies by the thesis's breakdowns and, with `with_bop`, the BOP 2019 scores per view, VSD's
     depth rendered with `vsd_sampling` (shelftote.render.SAMPLINGS; "bop": as bop_toolkit's renderer samples);
     `phase_time_s` holds the seconds each took."""
@@ -343,7 +347,7 @@ def _check_known(path, est: PoseRows, gt: PoseRows, models_info: dict, lenient: 
 
 
 def score_pose(gt_src, pred_csv, models_info_path, metric: str, errors_csv=None, intrinsics=None,
-               lenient: bool = False, split: str = "test", vsd_sampling: str = "bop") -> dict:
+               lenient: bool = False, split: str = "test", vsd_sampling: str = VSD_SAMPLING) -> dict:
     """`gt_src`: a ground-truth pose CSV, or a canonical dataset folder (its `split`: apc16 on world-frame
     poses, bop per view as `shelftote eval` does; `models_info_path` defaults to its models)."""
     ds = None
@@ -431,14 +435,19 @@ def _gt_instance(gt: PoseRows, g: int) -> int:
 
 # --- the task -----------------------------------------------------------------------------------------------
 
-VSD_SAMPLING_HELP = ("where VSD's model depth samples each pixel: bop, as bop_toolkit's OpenGL renderer (half a "
-                     "pixel down and right of OpenCV's centres; the default, so AR equals bop_toolkit's), or centres")
+def _vsd_sampling_option():
+    """The option `--vsd-sampling` of `eval --task pose` and `score pose`."""
+    from shelftote.render import SAMPLINGS
+
+    return option(VSD_SAMPLING, "where VSD's model depth samples each pixel: bop, as bop_toolkit's OpenGL renderer "
+                                "(half a pixel down and right of OpenCV's centres; the default, so AR equals "
+                                "bop_toolkit's), or centres", choices=tuple(SAMPLINGS))
 
 
 @dataclass
 class PoseParams(EvalParams):
     no_bop: bool = option(False, "skip the BOP metrics (VSD, MSSD, MSPD per view)")
-    vsd_sampling: str = option("bop", VSD_SAMPLING_HELP, choices=("bop", "centres"))
+    vsd_sampling: str = _vsd_sampling_option()
 
 
 @dataclass
@@ -453,7 +462,7 @@ class PoseScoreParams:
     errors: str | None = option(None, "write one row per scored estimate (and GT instance) to this CSV")
     intrinsics: str | None = option(None, "3x3 camera matrix file, for MSPD of per-image poses in CSV files")
     lenient: bool = option(False, "skip and count bad rows instead of stopping")
-    vsd_sampling: str = option("bop", VSD_SAMPLING_HELP, choices=("bop", "centres"))
+    vsd_sampling: str = _vsd_sampling_option()
 
 
 class PoseTask:
