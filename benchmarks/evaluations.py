@@ -26,9 +26,14 @@ def cached_eval(dest: Path, task: str, method: str, params: dict, run_it: bool =
 
 @contextlib.contextmanager
 def environment(**variables: str):
-    """Inside the block these environment variables are set (SHELFTOTE_MODELS, ...); after it, as they were."""
+    """Inside the block these environment variables are set (SHELFTOTE_MODELS, ...; None: unset); after it, as
+    they were."""
     before = {k: os.environ.get(k) for k in variables}
-    os.environ.update(variables)
+    for k, v in variables.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
     try:
         yield
     finally:

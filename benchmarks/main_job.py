@@ -9,8 +9,11 @@ they come from (the mini benchmark's content sha256, the shipped weights' sha256
 
     python benchmarks/main_job.py [--readme]
 
-`--readme` writes the block `main-job` (README.md); tests/test_main_job.py runs the same command and holds its
-numbers to that block.
+`--readme` writes this machine's line of the block `main-job` (README.md), keeping the lines of other mini
+benchmarks: the mini benchmark is generated on the user's machine, and its bytes depend on the CPU's floating-point
+paths (shelftote/machine.py), so the block holds one line per content sha256, each naming the machine it was
+measured on. tests/test_main_job.py runs the same command and holds its numbers to the line of the mini benchmark
+it got.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 import tempfile
 import time
@@ -65,17 +69,42 @@ def main() -> None:
         lines.append(numbers_line(m, res[m]["result"]))
     cfg = res[METHODS[0]]["config"]
     weights = cfg.get("weights_sha256", {})
-    text = (f"The main job (`{' '.join(COMMAND)} --out results`, the mini benchmark already made; "
-            f"`python benchmarks/main_job.py --readme`, mini benchmark content sha256 {cfg['dataset_content_sha256'][:12]}, "
+    from shelftote import machine
+
+    line = (f"- **mini benchmark {cfg['dataset_content_sha256'][:12]}** ({machine.summary(cfg.get('machine'))}; "
             f"weights {', '.join(f'{Path(w).parent.name} {s[:12]}' for w, s in sorted(weights.items()))}, "
             f"{cfg.get('threads')} torch threads): {wall:.0f} s (target under 90 s; start-up not included); "
             + "; ".join(phases) + f"; tables and reports {wall - inside:.1f} s. It gives "
             + "; ".join(lines) + ".")
-    print(text)
+    print(line)
     if a.readme:
         import readme
 
-        readme.update("main-job", text)
+        readme.update("main-job", block(line, readme.block("main-job")))
+
+
+HEAD = ("The main job (`" + " ".join(COMMAND) + " --out results`, the mini benchmark already made; `python "
+        "benchmarks/main_job.py --readme`), one line per mini benchmark it was measured on: the mini benchmark is "
+        "generated on your machine and its bytes depend on the CPU's floating-point paths "
+        "([Numbers and the machine](docs/evaluation.md#numbers-and-the-machine)), so each line names the "
+        "content sha256 that `results.json` records (`config.dataset_content_sha256`) and the machine.")
+
+
+def lines_of(text: str) -> dict[str, str]:
+    """{content sha256 prefix: line} of a main-job block."""
+    out = {}
+    for ln in text.splitlines():
+        m = re.match(r"- \*\*mini benchmark ([0-9a-f]{12})\*\*", ln)
+        if m:
+            out[m.group(1)] = ln
+    return out
+
+
+def block(line: str, old: str) -> str:
+    """The block with `line` in place of the line of its mini benchmark (or added), the others kept."""
+    lines = lines_of(old)
+    lines[re.match(r"- \*\*mini benchmark ([0-9a-f]{12})", line).group(1)] = line
+    return HEAD + "\n\n" + "\n".join(lines.values())
 
 
 if __name__ == "__main__":

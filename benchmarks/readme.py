@@ -38,3 +38,12 @@ def update(key: str, text: str, readme: Path | None = None) -> None:
     if not pat.search(body):
         raise SystemExit(f"{readme}: no block <!-- bench:{key} --> ... <!-- /bench:{key} --> to write into")
     readme.write_text(pat.sub(lambda m: m.group(1) + text.rstrip("\n") + "\n" + m.group(2), body, count=1))
+
+
+def block(key: str, readme: Path | None = None) -> str:
+    """The text of the block `key` as it stands (for a benchmark that keeps some of it)."""
+    readme = readme or where(key)
+    m = re.search(rf"<!-- bench:{re.escape(key)} -->\n(.*?)<!-- /bench:{re.escape(key)} -->", readme.read_text(), re.S)
+    if not m:
+        raise SystemExit(f"{readme}: no block <!-- bench:{key} --> ... <!-- /bench:{key} -->")
+    return m.group(1).rstrip("\n")

@@ -4,6 +4,7 @@ measured scores, and check that retraining with a manifest's settings gives thos
     # train the candidates (see TRAINING below: the data generators and `shelftote train` commands), then
     python benchmarks/reference_models.py ship --from MODELS --work WORK [--readme]
     python benchmarks/reference_models.py check fcn-seg-color --work WORK     # retrain and compare
+    python benchmarks/reference_models.py rescore [--only NAMES]               # scores on this machine's mini benchmark
 
 `ship` scores every candidate in MODELS (a folder of NAME/model.pt + manifest.json, as `shelftote train --out`
 writes them; the networks' weights stored as float16, scored as stored) the way its task's `shelftote eval`
@@ -12,6 +13,11 @@ benchmark for segmentation and pose; the test split of the generated training se
 throwing policies keep the scores of their table runs, `--scores-from`, since those take hours), copies model.pt
 and the manifest with a `reference` entry (scores, the commands that made the data and the model, the command that
 scored it) into the package, and writes the README block `reference-models`.
+
+The mini benchmark is generated on the user's machine and its bytes depend on the CPU (shelftote/machine.py), so
+a score on it is recorded per content sha256 (`mini_benchmarks` in the manifest's score entry, with the machine);
+`rescore` adds this machine's. tests/test_reference_models.py holds a shipped model to the entry of the mini
+benchmark it gets.
 
 `check` regenerates the data (deterministic for a seed), retrains with the recorded command into WORK, scores the
 new model as `ship` did and prints both; it fails when a score moves by more than TOLERANCE points."""
@@ -114,7 +120,7 @@ def score(name: str, models: Path, work: Path) -> dict:
     """{method: {key: value}} of NAME's model in `models` (SHELFTOTE_MODELS), scored as SCORING says."""
     env = {"SHELFTOTE_MODELS": str(models), "SHELFTOTE_NO_REFERENCE_MODELS": "1"}
     out = {}
-    for task, method, dataset, keys in TRAINING[name][2] + DOWNSTREAM.get(name, []):
+    for task, method, dataset, keys in _scoring(name):
         dest = work / "scores" / name / method
         cmd = f"shelftote eval --task {task} --method {method} --out {dest}"
         if task == "pose":
@@ -123,10 +129,55 @@ def score(name: str, models: Path, work: Path) -> dict:
             cmd += f" --dataset {dataset}"
         shutil.rmtree(dest, ignore_errors=True)
         run_command(cmd, work, env)
-        r = json.loads((dest / "results.json").read_text())["result"]
-        out[method] = {"command": cmd.replace(f" --out {dest}", ""),
-                       **{k[-1] if isinstance(k, tuple) else k: _pick(r, k) for k in keys}}
+        res = json.loads((dest / "results.json").read_text())
+        vals = {k[-1] if isinstance(k, tuple) else k: _pick(res["result"], k) for k in keys}
+        out[method] = {"command": cmd.replace(f" --out {dest}", ""), **vals}
+        if dataset == "minibench":  # generated on this machine: the scores hold on its bytes (shelftote/machine.py)
+            out[method]["mini_benchmarks"] = {res["config"]["dataset_content_sha256"][:12]: _on_this_machine(
+                vals, res["config"])}
     return out
+
+
+def _scoring(name: str) -> list:
+    """[(task, method, dataset, keys)] NAME is scored by: its own task, then the methods built on it."""
+    return TRAINING[name][2] + DOWNSTREAM.get(name, [])
+
+
+def _on_this_machine(vals: dict, config: dict) -> dict:
+    from shelftote import machine
+
+    return {**vals, "machine": machine.summary(config.get("machine"))}
+
+
+def rescore(only: list[str] | None = None) -> None:
+    """Score the shipped models that are scored on the mini benchmark on the one this machine generates, and
+    record those scores in their manifests under its content sha256 (the weights are not touched)."""
+    import tempfile
+
+    names = [n for n in (only or TRAINING) if any(d == "minibench" for _, _, d, _ in _scoring(n))]
+    for name in names:
+        path = SHIPPED / name / "manifest.json"
+        if not path.is_file():
+            print(f"{name}: not shipped; skipped", file=sys.stderr)
+            continue
+        man = json.loads(path.read_text())
+        with tempfile.TemporaryDirectory() as tmp:
+            env = {"SHELFTOTE_MODELS": str(Path(tmp) / "none"), "SHELFTOTE_NO_REFERENCE_MODELS": None}
+            for task, method, dataset, keys in _scoring(name):
+                if dataset != "minibench":
+                    continue
+                dest = Path(tmp) / method
+                entry = man["reference"]["scores"][method]
+                run_command(f"{entry['command']} --out {dest}", Path(tmp), env)
+                res = json.loads((dest / "results.json").read_text())
+                if res["config"].get("weights_sha256") and man["reference"]["model_sha256"] not in \
+                        res["config"]["weights_sha256"].values():
+                    raise SystemExit(f"{name}: {entry['command']} did not run the shipped weights")
+                vals = {k[-1] if isinstance(k, tuple) else k: _pick(res["result"], k) for k in keys}
+                h = res["config"]["dataset_content_sha256"][:12]
+                entry.setdefault("mini_benchmarks", {})[h] = _on_this_machine(vals, res["config"])
+                print(f"{name}: {method} on mini benchmark {h}: {vals}", file=sys.stderr)
+        path.write_text(json.dumps(man, indent=1) + "\n")
 
 
 def _sha256(p: Path) -> str:
@@ -208,7 +259,7 @@ def check(name: str, work: Path, to_readme: bool = False) -> int:
     worst, lines = 0.0, []
     for method, vals in ref["scores"].items():
         for k, v in vals.items():
-            if k == "command" or v is None or new[method].get(k) is None:
+            if k in ("command", "mini_benchmarks") or v is None or new[method].get(k) is None:
                 continue
             d = abs(new[method][k] - v)
             worst = max(worst, d)
@@ -243,7 +294,8 @@ def readme_block() -> str:
         if name in POLICIES:  # the environment version it was trained and scored in
             trained += f" (environment version {env_version(man)})"
 
-        scores = "; ".join(f"{m}: " + ", ".join(f"{k} {v}" for k, v in vals.items() if k != "command")
+        scores = "; ".join(f"{m}: " + ", ".join(f"{k} {v}" for k, v in vals.items()
+                                                if k not in ("command", "mini_benchmarks"))
                            for m, vals in ref["scores"].items())
         rows.append(f"| {name} | {size / 1e6:.1f} | {trained} | {man.get('wall_s', 0) / 60:.1f} | {scores} |")
     head = ("**Reference models** shipped with the package (`baselines/reference_models/`, "
@@ -265,6 +317,9 @@ def main() -> None:
     s.add_argument("--scores-from", type=Path, help="folder of the push-grasp and throw table runs")
     s.add_argument("--readme", action="store_true")
     s.add_argument("--only", help="comma separated names to (re)ship; the others stay as they are")
+    r = sub.add_parser("rescore", help="score the shipped segmentation models on this machine's mini benchmark and "
+                                       "record the scores in their manifests under its content sha256")
+    r.add_argument("--only", help="comma separated names")
     c = sub.add_parser("check")
     c.add_argument("name", choices=sorted(TRAINING))
     c.add_argument("--work", required=True, type=Path)
@@ -272,6 +327,9 @@ def main() -> None:
     a = ap.parse_args()
     if a.cmd == "check":
         raise SystemExit(check(a.name, a.work, a.readme))
+    if a.cmd == "rescore":
+        rescore(a.only.split(",") if a.only else None)
+        return
     ship(a.models, a.work, a.scores_from, a.only.split(",") if a.only else None)
     if a.readme:
         sys.path.insert(0, str(Path(__file__).parent))

@@ -125,6 +125,7 @@ def _threads() -> int:
 
 def _evaluate_into(task, a, method, out):
     """`a`: the task's parameters (a `task.Params`)."""
+    from shelftote import machine
     from shelftote.hashing import file_sha256, tree_sha256
 
     from . import report, tasks
@@ -158,9 +159,11 @@ def _evaluate_into(task, a, method, out):
         meta["dataset_files"], meta["dataset_bytes"] = content["files"], content["bytes"]
     meta["threads"] = _threads()
     meta["versions"] = tasks.versions()
+    meta["machine"] = machine.describe()  # what the bytes of generated data and the floats depend on
     if out:
         report.write_json(out / "results.json", {"result": result, "config": meta})
         report.write_html(out / "report.html", task, result, label,
                           {k: v for k, v in meta.items() if k != "versions"}
-                          | {"versions": ", ".join(f"{k} {v}" for k, v in meta["versions"].items())})
+                          | {"versions": ", ".join(f"{k} {v}" for k, v in meta["versions"].items()),
+                             "machine": machine.summary(meta["machine"])})
     return Result(task.name, label, result, meta, out)

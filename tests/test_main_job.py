@@ -1,5 +1,6 @@
-"""The README's main job gives the README's numbers: the command run as written, its numbers held to the block
-`benchmarks/main_job.py` wrote (on the same mini benchmark, by content hash, with the same shipped weights)."""
+"""The README's main job gives the README's numbers: the command run as written, its numbers held to the line
+`benchmarks/main_job.py` wrote for the mini benchmark this machine generated (by content hash, with the same
+shipped weights); a machine whose CPU makes a mini benchmark the README has no line for skips, naming it."""
 
 import json
 import os
@@ -40,19 +41,26 @@ def test_the_main_job_gives_the_readmes_numbers(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in main_job.UNSET}
     p = shelftote_cli(*main_job.COMMAND[1:], "--out", tmp_path / "results", env=env)
     assert p.returncode == 0, p.stderr[-2000:]
-    for m in main_job.METHODS:
-        r = json.loads((tmp_path / "results" / m / "results.json").read_text())
-        assert r["config"]["dataset_content_sha256"][:12] in block, "measured on another mini benchmark"
+    assert "the BOP 2019 protocol per view next" in p.stderr  # the apc16 numbers come before the long phase
+    results = {m: json.loads((tmp_path / "results" / m / "results.json").read_text()) for m in main_job.METHODS}
+    content = results[main_job.METHODS[0]]["config"]["dataset_content_sha256"][:12]
+    lines = main_job.lines_of(block)
+    if content not in lines:  # a CPU whose floating-point paths make another mini benchmark (shelftote/machine.py)
+        pytest.skip(f"this machine ({results[main_job.METHODS[0]]['config']['machine']['cpu']}) generated mini "
+                    f"benchmark {content}; the README has lines for {', '.join(lines)} only "
+                    "(python benchmarks/main_job.py --readme adds this one)")
+    line = lines[content]
+    for m, r in results.items():
+        assert r["config"]["dataset_content_sha256"][:12] == content  # both methods on the same data
         for w, sha in r["config"].get("weights_sha256", {}).items():
-            assert sha[:12] in block, f"measured with other weights than {w}"
+            assert sha[:12] in line, f"measured with other weights than {w}"
         ours = _numbers(main_job.numbers_line(m, r["result"]), m)
-        theirs = _numbers(block, m)
+        theirs = _numbers(line, m)
         assert ours[:3] == theirs[:3]  # the apc16 accuracies and their counts, digit for digit
-        # BOP AR: open3d's multithreaded ICP sums in an order the threads decide, so the poses' last digits, and
-        # AR's third decimal, vary with the machine's load (the thresholded apc16 accuracies do not)
+        # BOP AR to 0.01: its third decimal has moved between runs on one mini benchmark (the cause is not
+        # isolated; the thresholded apc16 accuracies did not move)
         assert abs(float(ours[3]) - float(theirs[3])) < 0.01
         assert set(r["result"]["phase_time_s"]) == {"method", "apc16", "bop"}
-    assert "the BOP 2019 protocol per view next" in p.stderr  # the apc16 numbers come before the long phase
 
 
 def test_pose_icp_gtseg_gives_the_same_estimates_alone_and_after_pose_icp(monkeypatch):

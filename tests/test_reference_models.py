@@ -66,4 +66,24 @@ def test_the_reference_segmentation_scores_what_its_manifest_says(name, tmp_path
     assert r.returncode == 0, r.stderr
     res = json.loads((tmp_path / "o" / "results.json").read_text())
     assert res["config"]["weights"] == [str((training.REFERENCE_MODELS / name / "model.pt").resolve())]
-    assert res["result"]["table"]["all"]["f_score"] == pytest.approx(score["f_score"], abs=0.051)
+    content = res["config"]["dataset_content_sha256"][:12]
+    if content not in score["mini_benchmarks"]:  # a CPU whose floating-point paths make another mini benchmark
+        pytest.skip(f"this machine ({res['config']['machine']['cpu']}) generated mini benchmark {content}; {name}'s "
+                    f"manifest has scores on {', '.join(score['mini_benchmarks'])} only "
+                    "(python benchmarks/reference_models.py rescore adds this one)")
+    expected = score["mini_benchmarks"][content]["f_score"]
+    assert res["result"]["table"]["all"]["f_score"] == pytest.approx(expected, abs=0.051)
+
+
+def test_every_mini_benchmark_score_names_the_data_it_was_measured_on():
+    """A score on the mini benchmark (generated on the user's machine, so its bytes depend on the CPU) is recorded
+    per content sha256, the first one being the score the README's table shows."""
+    for folder in SHIPPED:
+        for method, vals in json.loads((folder / "manifest.json").read_text())["reference"]["scores"].items():
+            on_mini = any(f"--task {t} " in vals["command"] for t in ("segmentation", "pose"))
+            if not on_mini or "--dataset" in vals["command"]:
+                continue
+            on = vals["mini_benchmarks"]
+            assert on and all(len(h) == 12 and "machine" in v for h, v in on.items()), folder.name
+            first = next(iter(on.values()))
+            assert all(first[k] == v for k, v in vals.items() if k not in ("command", "mini_benchmarks")), folder.name
