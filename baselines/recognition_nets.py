@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from shelftote import argtypes, images
+from shelftote import images
 from shelftote.errors import InputError
 
 from . import trunks
@@ -81,20 +81,6 @@ class RecognitionTrainConfig:
 def checkpoint_name(trunk: str = SCRATCH) -> str:
     """Where the networks of one trunk live: `recognition` from scratch, `recognition-pretrained` otherwise."""
     return CHECKPOINT_NAME + suffix(trunk)
-
-
-def add_train_args(p) -> None:
-    d = RecognitionTrainConfig
-    p.add_argument("--epochs", type=argtypes.count, default=d.epochs)
-    p.add_argument("--batch", type=argtypes.count, default=d.batch)
-    p.add_argument("--lr", type=argtypes.positive, default=d.lr)
-    p.add_argument("--width", type=argtypes.count, default=d.width)
-    p.add_argument("--seed", type=argtypes.seed, default=0)
-    p.add_argument("--variants", default=",".join(VARIANTS),
-                   help="comma separated subset of " + ", ".join(VARIANTS) + " (two-stage needs k-net and n-net)")
-    trunks.add_argument(p, "trained heads on its pooled features")
-    p.add_argument("--copies", type=argtypes.count, default=d.copies,
-                   help="with a trunk: augmented copies of each training image whose features are cached")
 
 
 def _encoder(width: int, dim: int, n_classes: int = 0):

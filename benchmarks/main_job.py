@@ -4,7 +4,8 @@
 
 timed as that command in this process (the interpreter's start-up and the imports, a few seconds, not included),
 with each method's phases from its results.json
-(`phase_time_s`: running the method, apc16 scoring, BOP scoring per view) and the numbers it gives, beside the inputs
+(`phase_time_s`, the task's phases: run (the method), match (apc16's matching and the BOP errors per view, the long
+part), accumulate, summarize) and the numbers it gives, beside the inputs
 they come from (the mini benchmark's content sha256, the shipped weights' sha256). Target: under 90 s on 2 cores.
 
     python benchmarks/main_job.py [--readme]
@@ -65,7 +66,7 @@ def main() -> None:
     for m in METHODS:
         ph = res[m]["result"]["phase_time_s"]
         inside += sum(ph.values())
-        phases.append(f"{m}: " + ", ".join(f"{k} {ph[k]:.1f} s" for k in ("method", "apc16", "bop")))
+        phases.append(f"{m}: " + ", ".join(f"{k} {v:.1f} s" for k, v in ph.items()))
         lines.append(numbers_line(m, res[m]["result"]))
     cfg = res[METHODS[0]]["config"]
     weights = cfg.get("weights_sha256", {})

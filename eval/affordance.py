@@ -50,25 +50,37 @@ def precision(tp: int, fp: int) -> float:
     return 100.0 * tp / (tp + fp) if tp + fp else float("nan")
 
 
-def pooled_precision(pairs, smooth: bool) -> dict:
-    """`pairs`: iterable of (prediction HxW, label HxW). Returns, per level, precision (percent) and the
-    pooled counts; images/rotations without labels are skipped."""
+def match_pair(pred: np.ndarray, label: np.ndarray, smooth: bool) -> dict | None:
+    """One image (or rotation): {level: (TP, FP)} above each level's threshold, or None when its label has no
+    labelled pixel (skipped, as evaluate.m skips it)."""
+    if not has_labels(label):
+        return None
+    p = smooth_suction(pred) if smooth else np.asarray(pred, dtype=np.float64)
+    return {lv: tp_fp(p, label, threshold(p, lv)) for lv in LEVELS}
+
+
+def pool(records) -> dict:
+    """`records`: `match_pair`'s per image or rotation. Per level, precision (percent) of the pooled counts, and
+    the counts; how many were scored and skipped."""
     sums = {lv: [0, 0] for lv in LEVELS}
     n = skipped = 0
-    for pred, label in pairs:
-        if not has_labels(label):
+    for rec in records:
+        if rec is None:
             skipped += 1
             continue
-        p = smooth_suction(pred) if smooth else np.asarray(pred, dtype=np.float64)
         n += 1
-        for lv in LEVELS:
-            tp, fp = tp_fp(p, label, threshold(p, lv))
+        for lv, (tp, fp) in rec.items():
             sums[lv][0] += tp
             sums[lv][1] += fp
     out = {lv: precision(*sums[lv]) for lv in LEVELS}
     out["counts"] = {lv: {"tp": sums[lv][0], "fp": sums[lv][1]} for lv in LEVELS}
     out["n_scored"], out["n_skipped"] = n, skipped
     return out
+
+
+def pooled_precision(pairs, smooth: bool) -> dict:
+    """`pairs`: iterable of (prediction HxW, label HxW). `pool` of `match_pair` over them."""
+    return pool(match_pair(pred, label, smooth) for pred, label in pairs)
 
 
 def proposal_correct(u: float, v: float, angle_deg: float, pos_labels: list[tuple[np.ndarray, float]],

@@ -145,7 +145,7 @@ def _evaluate_into(task, a, method, out):
     own = params.to_json(a, skip=params.EVAL_COMMON)
     if own:
         meta["params"] = own
-    result = task.evaluate(a, method, out)
+    result = protocol.evaluate(task, a, method, out)
     if "dataset_sha256" in result:
         meta["dataset_sha256"] = result.pop("dataset_sha256")
     meta["wall_s"] = round(time.perf_counter() - t0, 3)

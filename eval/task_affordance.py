@@ -3,8 +3,9 @@ evaluator (`evaluate.m`, eval/affordance.py: precision of the pixels above the T
 thresholds, pooled over images). Sets labelled with grasp endpoints (the real ARC set) are scored on the original's
 40 x 40 grid per rotation; others per pixel (eval.affordance.grasp_rotation_pairs).
 
-Phases: read (shelftote.arc2017's one reader of the ARC layout: samples, labels, splits), match (per image or
-rotation: thresholds, TP / FP), accumulate (`pooled_precision`), summarize (`table`)."""
+Phases (shelftote.protocol.Task): run (the predictions, one image at a time, through shelftote.arc2017's one reader
+of the ARC layout: samples, labels, splits), match (per image or rotation: thresholds, TP / FP,
+`affordance.match_pair`), accumulate (`affordance.pool`), summarize."""
 
 from __future__ import annotations
 
@@ -41,9 +42,9 @@ class _AffordanceTask:
         raise InputError(None, f"no embedded mini benchmark for task {self.name!r} yet; pass --dataset (an ARC "
                                "layout folder: shelftote download arc2017-suction, or generators run affordance)")
 
-    def _pairs(self, samples, predict, protocol: list):
-        for name, sample, labels in samples:
-            pred = predict(name, sample)
+    def _pairs(self, predictions, protocol: list):
+        """(prediction, label) per image (suction) or rotation (grasp) of `run`'s (name, prediction, labels)."""
+        for name, pred, labels in predictions:
             if self.kind == "suction":
                 yield pred, labels()
             else:
@@ -61,27 +62,42 @@ class _AffordanceTask:
                                    f"[0, 1] of shape {shape}, got {pred.shape}")
         return pred
 
-    def evaluate(self, params, method, out) -> dict:
+    def run(self, params, method, out):
+        """The predictions, one image at a time (a grasp image's 16 maps are too large to hold for a whole set):
+        an iterator of (name, prediction, labels), the method's checked (and saved under `out`) or the
+        prediction folder's read; consumed by `match`, which so counts the method's time."""
         root = Path(params.dataset)
         samples = (arc2017.suction_samples if self.kind == "suction" else arc2017.grasp_samples)(root, params.split)
         pred_dir = (out / "predictions") if out else None
         if pred_dir:
             pred_dir.mkdir(exist_ok=True)
         ndim, n_rot = (2, None) if self.kind == "suction" else (3, arc2017.N_ROTATIONS)
-
-        def predict(name, sample):
+        for name, sample, labels in samples:
             if method:
                 pred = self._checked(method, name, sample)
                 if pred_dir:
                     np.save(pred_dir / f"{name}.npy", pred.astype(np.float32))
-                return pred
-            return read_affordance_pred(Path(params.predictions) / f"{name}.npy", ndim, n_rot)
+            else:
+                pred = read_affordance_pred(Path(params.predictions) / f"{name}.npy", ndim, n_rot)
+            yield name, pred, labels
 
+    def match(self, params, run) -> tuple[list, str | None]:
+        """(per image, or per rotation of a grasp image: {level: (TP, FP)} or None when unlabelled, the grasp
+        labels' protocol)."""
         protocol: list = []
-        r = affordance.pooled_precision(self._pairs(samples, predict, protocol), smooth=self.kind == "suction")
+        records = [affordance.match_pair(pred, label, smooth=self.kind == "suction")
+                   for pred, label in self._pairs(run, protocol)]
+        return records, protocol[0] if protocol else None
+
+    def accumulate(self, params, matched) -> tuple[dict, str | None]:
+        records, protocol = matched
+        return affordance.pool(records), protocol
+
+    def summarize(self, params, accumulated) -> dict:
+        r, protocol = accumulated
         r["task"] = self.name
         if protocol:
-            r["protocol"] = protocol[0]
+            r["protocol"] = protocol
         return r
 
     def score(self, params) -> dict:

@@ -3,9 +3,9 @@ the original APC 2016 evaluator (`getError.m`: % within 15 degrees / 5 cm, by th
 BOP 2019 protocol per view (the world-frame poses projected into every image: AR = mean of AR_VSD, AR_MSSD,
 AR_MSPD; eval/pose_scoring.py).
 
-Phases, as cocoeval: read (the dataset's ground truth, the method's or file's estimates), match
-(`pose_scoring.apc16_match`, `pose_scoring.bop_errors`), accumulate (`apc16_accumulate` per breakdown,
-`bop_scores`), summarize (`table`).
+Phases (shelftote.protocol.Task, as cocoeval): run (the method's estimates on every scene, or the file's, checked),
+match (`match_pose`: `pose_scoring.apc16_match`, `pose_scoring.bop_errors` per view), accumulate (`accumulate_pose`:
+`apc16_accumulate` per breakdown, `bop_scores`), summarize (`summarize_pose`).
 
 Strict accuracies count as failures what the original skips (NaN poses, confidence <= 0) and the ground-truth
 instances no estimate was given for at all (per scene and object, the instances beyond the number of estimates,
@@ -265,16 +265,43 @@ def missing_gt(gt: PoseRows, est: PoseRows, match: pose_scoring.Apc16Match) -> n
     return out
 
 
-def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True,
-                  vsd_sampling: str = VSD_SAMPLING) -> dict:
-    """apc16 accuracies by the thesis's breakdowns and, with `with_bop`, the BOP 2019 scores per view, VSD's
-    depth rendered with `vsd_sampling` (shelftote.render.SAMPLINGS; "bop": as bop_toolkit's renderer samples);
-    `phase_time_s` holds the seconds each took."""
-    t0 = time.perf_counter()
+@dataclass
+class PoseMatch:
+    """What `match_pose` found: the ground truth and its attributes, each estimate's matched instance (apc16), the
+    instances no estimate took, and, with BOP, the targets per view and the error records."""
+
+    ds: Dataset
+    est: PoseRows
+    gt: PoseRows
+    attrs: dict
+    match: object  # pose_scoring.apc16_match's result
+    missing: np.ndarray
+    bop: dict | None = None  # {"views", "records", "models", "vsd_sampling"}
+
+
+def match_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True,
+               vsd_sampling: str = VSD_SAMPLING) -> PoseMatch:
+    """Each estimate matched to a ground-truth instance by the thesis's rule (getError.m) and, with `with_bop`,
+    the BOP 2019 errors per view (VSD's depth rendered with `vsd_sampling`: shelftote.render.SAMPLINGS; "bop": as
+    bop_toolkit's renderer samples). The apc16 accuracies are printed before the BOP errors, the long part."""
     gt, attrs = pose_ground_truth(ds, split)
     sym = apc16_symmetries(ds.models_info, ds.root / "models" / "models_info.json")
     match = pose_scoring.apc16_match(gt, est, sym)
-    missing = missing_gt(gt, est, match)
+    m = PoseMatch(ds, est, gt, attrs, match, missing_gt(gt, est, match))
+    if with_bop and (ds.root / "models").is_dir():
+        a = pose_scoring.apc16_accumulate(match, np.ones(len(est), bool), int(m.missing.sum()))
+        print(f"apc16: rot {a.get('rot_acc', float('nan')):.1f} % / trans {a.get('trans_acc', float('nan')):.1f} % "
+              f"over {a.get('n_scored', 0)} estimates; the BOP 2019 protocol per view next", file=sys.stderr)
+        pts, renderer, folder = _bop_models(ds, vsd_sampling)
+        views = bop_views(ds, split, renderer)
+        records = pose_scoring.bop_errors(views, per_view_estimates(ds, split, est), pts, ds.models_info, renderer)
+        m.bop = {"views": views, "records": records, "models": folder, "vsd_sampling": vsd_sampling}
+    return m
+
+
+def accumulate_pose(m: PoseMatch) -> dict:
+    """apc16 accuracies by the thesis's breakdowns and per object; BOP's recalls and AR over the views."""
+    gt, est, attrs, match, missing = m.gt, m.est, m.attrs, m.match, m.missing
     # each estimate takes its matched GT's attributes (occlusion); unmatched ones their scene's
     scene_attr = {}
     for i in range(len(gt)):
@@ -285,9 +312,10 @@ def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True,
         v, e, c = scene_attr.get(int(est.scene_id[i]), ("synthetic", "shelf", 0))
         venue.append(v), env.append(e), clutter.append(c)
         occ.append(attrs["occ"][g] if g >= 0 else None)
-    fl = breakdowns.flags(est.obj_id, ds.models_info)
+    info = m.ds.models_info
+    fl = breakdowns.flags(est.obj_id, info)
     bm = breakdowns.masks(venue, env, clutter, occ, fl["deformable"], fl["no_depth"], fl["thin"])
-    gfl = breakdowns.flags(gt.obj_id, ds.models_info)
+    gfl = breakdowns.flags(gt.obj_id, info)
     gm = breakdowns.masks(attrs["venue"], attrs["env"], attrs["clutter"], attrs["occ"], gfl["deformable"],
                           gfl["no_depth"], gfl["thin"])
     table = {col: pose_scoring.apc16_accumulate(match, bm[col], int((missing & gm[col]).sum()))
@@ -296,23 +324,27 @@ def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True,
     for oid in sorted(set(est.obj_id.tolist()) | set(gt.obj_id[missing].tolist())):
         per_object[int(oid)] = pose_scoring.apc16_accumulate(match, est.obj_id == oid,
                                                              int((missing & (gt.obj_id == oid)).sum()))
-    out = {"task": "pose", "metric": "apc16", "table": table, "per_object": per_object,
-           "n_gt": len(gt), "n_est": len(est), "n_missing": int(missing.sum()),
-           "n_beyond_instances": int(pose_scoring.beyond_instances(gt, est).sum()),
-           "mean_time_s_per_scene": _mean_scene_time(est), "phase_time_s": {"apc16": time.perf_counter() - t0}}
-    if with_bop and (ds.root / "models").is_dir():
-        t0 = time.perf_counter()
-        a = table.get("all", {})
-        print(f"apc16: rot {a.get('rot_acc', float('nan')):.1f} % / trans {a.get('trans_acc', float('nan')):.1f} % "
-              f"over {a.get('n_scored', 0)} estimates; the BOP 2019 protocol per view next", file=sys.stderr)
-        pts, renderer, folder = _bop_models(ds, vsd_sampling)
-        views = bop_views(ds, split, renderer)
-        view_est = per_view_estimates(ds, split, est)
-        records = pose_scoring.bop_errors(views, view_est, pts, ds.models_info, renderer)
-        out["bop"] = {**pose_scoring.bop_scores(views, records, ds.models_info), "models": folder,
-                      "per": "view", "vsd_delta_mm": pose_scoring.pe.VSD_DELTA_MM, "vsd_sampling": vsd_sampling}
-        out["phase_time_s"]["bop"] = time.perf_counter() - t0
+    out = {"table": table, "per_object": per_object}
+    if m.bop is not None:
+        b = m.bop
+        out["bop"] = {**pose_scoring.bop_scores(b["views"], b["records"], info), "models": b["models"],
+                      "per": "view", "vsd_delta_mm": pose_scoring.pe.VSD_DELTA_MM, "vsd_sampling": b["vsd_sampling"]}
     return out
+
+
+def summarize_pose(m: PoseMatch, acc: dict) -> dict:
+    """The result dict: the accumulated numbers with the counts."""
+    return {"task": "pose", "metric": "apc16", "table": acc["table"], "per_object": acc["per_object"],
+            "n_gt": len(m.gt), "n_est": len(m.est), "n_missing": int(m.missing.sum()),
+            "n_beyond_instances": int(pose_scoring.beyond_instances(m.gt, m.est).sum()),
+            "mean_time_s_per_scene": _mean_scene_time(m.est), **({"bop": acc["bop"]} if "bop" in acc else {})}
+
+
+def evaluate_pose(ds: Dataset, split: str, est: PoseRows, with_bop: bool = True,
+                  vsd_sampling: str = VSD_SAMPLING) -> dict:
+    """`est` scored on `split`: match, accumulate and summarize in one call (what the task's phases do)."""
+    m = match_pose(ds, split, est, with_bop, vsd_sampling)
+    return summarize_pose(m, accumulate_pose(m))
 
 
 def _mean_scene_time(est: PoseRows) -> float | None:
@@ -477,26 +509,38 @@ class PoseTask:
 
         return mini_benchmark("pose", regenerate=params.regenerate)
 
-    def evaluate(self, params, method, out) -> dict:
+    def run(self, params, method, out) -> tuple[Dataset, PoseRows, str]:
+        """(dataset, estimates, their source's name): the method's estimates on every scene, or the prediction
+        file's checked against the dataset; predictions.csv (and BOP's results file) under `out`."""
         ds = Dataset(params.dataset)
         ds.require_split(params.split)
-        t0 = time.perf_counter()
         if method:
             est = run_pose_method(ds, params.split, method)
         else:
             est = read_pose_csv(params.predictions)[0]
             check_predictions_against(ds, params.split, est, params.predictions)
-        t_method = time.perf_counter() - t0
-        result = evaluate_pose(ds, params.split, est, with_bop=not params.no_bop, vsd_sampling=params.vsd_sampling)
-        result["phase_time_s"] = {"method" if method else "reading": t_method, **result["phase_time_s"]}
-        note_beyond_instances(result, params.predictions or getattr(method, "name", None))
-        result["dataset_sha256"] = ds.metadata_hash()
         if out:
             write_pose_csv(out / "predictions.csv", est)
-            if "bop" in result:
+            if not params.no_bop and (ds.root / "models").is_dir():
                 from .bop_export import write_bop_results
 
                 write_bop_results(out, ds, params.split, est, getattr(method, "name", None) or "predictions")
+        return ds, est, params.predictions or getattr(method, "name", None)
+
+    def match(self, params, run) -> tuple[PoseMatch, str]:
+        ds, est, source = run
+        return match_pose(ds, params.split, est, with_bop=not params.no_bop,
+                          vsd_sampling=params.vsd_sampling), source
+
+    def accumulate(self, params, matched) -> tuple[PoseMatch, dict, str]:
+        m, source = matched
+        return m, accumulate_pose(m), source
+
+    def summarize(self, params, accumulated) -> dict:
+        m, acc, source = accumulated
+        result = summarize_pose(m, acc)
+        note_beyond_instances(result, source)
+        result["dataset_sha256"] = m.ds.metadata_hash()
         return result
 
     def score(self, params) -> dict:

@@ -230,7 +230,13 @@ def repeated_runs(rows: list[vpg.ActionRow]) -> bool | None:
 
 
 def score_log(rows: list[vpg.ActionRow], objects: dict[str, int]) -> dict:
-    stats = metrics.run_stats(rows, objects)
+    """An action log scored: its runs matched (`metrics.run_stats`), then `accumulate_log`."""
+    return accumulate_log(rows, metrics.run_stats(rows, objects))
+
+
+def accumulate_log(rows: list[vpg.ActionRow], stats: list) -> dict:
+    """The runs' rates pooled and per case (and their means over the cases, as the thesis reports them), the
+    repeated runs, and each run's counts."""
     return {**metrics.summarize(stats), "per_case": metrics.per_case(stats), "case_means": metrics.case_means(stats),
             "repeated_runs": repeated_runs(rows),
             "per_run": [{"case": s.case, "run": s.run, "objects": s.objects, "actions": s.actions, "grasps": s.grasps,
@@ -286,7 +292,9 @@ class PushGraspTask:
     def _set_title(self, cases: str) -> None:
         self.title = THESIS_TABLES[cases][0] + ", mean %"
 
-    def evaluate(self, params, method, out) -> dict:
+    def run(self, params, method, out) -> tuple[list, dict]:
+        """(the action log, what the result records of how it was made): the method's runs of every case in the
+        environment (actions.csv and the first heightmaps under `out`), or the given log, checked."""
         from shelftote import environments
 
         cases = params.cases
@@ -295,7 +303,7 @@ class PushGraspTask:
         if method is None:
             rows = vpg.read_actions_csv(params.predictions)
             check_log(params.predictions, rows, objects)
-            return {"task": self.name, "cases": cases, **score_log(rows, objects)}
+            return rows, {}
         for attr in ("reset", "act", "observe"):
             if not callable(getattr(method, attr, None)):
                 raise InputError(None, f"method {method.name!r} has no {attr}(); a push-grasp method has reset(case), "
@@ -334,9 +342,21 @@ class PushGraspTask:
             (out / "first-heightmaps").mkdir(exist_ok=True)
             for k, img in self._pictures.items():
                 cv2.imwrite(str(out / "first-heightmaps" / f"{k}.png"), img)
-        return {"task": self.name, "cases": cases, "runs_per_case": runs, "seed": params.seed,
-                "max_actions": params.max_actions, "environment": env.cfg.to_json(),
-                "change_threshold_px": env.cfg.change_px, **score_log(rows, objects)}
+        return rows, {"runs_per_case": runs, "seed": params.seed, "max_actions": params.max_actions,
+                      "environment": env.cfg.to_json(), "change_threshold_px": env.cfg.change_px}
+
+    def match(self, params, run) -> tuple[list, dict, list]:
+        """Each test run's counts (objects, actions, grasps, successes, completed) from the log."""
+        rows, info = run
+        return rows, info, metrics.run_stats(rows, case_objects(params.cases))
+
+    def accumulate(self, params, matched) -> tuple[dict, dict]:
+        rows, info, stats = matched
+        return info, accumulate_log(rows, stats)
+
+    def summarize(self, params, accumulated) -> dict:
+        info, acc = accumulated
+        return {"task": self.name, "cases": params.cases, **info, **acc}
 
     def score(self, params) -> dict:
         objects = case_objects(params.cases)

@@ -3,11 +3,13 @@ novel candidate products), scored as the ARC 2017 evaluator (`evaluateModel.m`, 
 accuracy over known, novel and all queries; known-vs-novel accuracy with the threshold chosen on the validation
 episodes, and the original's threshold chosen on the test episodes themselves, reported as optimistic.
 
-Phases: read (shelftote.episodes), match (`top1_correct` per episode), accumulate (`accuracies`, thresholds),
-summarize (`table`)."""
+Phases (shelftote.protocol.Task): run (the method on every val and test episode, its answers as a prediction
+CSV, or the given CSV), match (`match_recognition`: `top1_correct` per episode), accumulate
+(`accumulate_recognition`: `accuracies`, the novelty thresholds), summarize."""
 
 from __future__ import annotations
 
+import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,10 +25,20 @@ from . import reference as ref
 from .methods import call
 
 
-def score_recognition(episodes_path, pred_path, lenient=False) -> dict:
+@dataclass
+class RecognitionMatch:
+    """Per split (val, test): each episode's top-1 correctness, whether its query is a known product, and the
+    method's novelty score; rows of the prediction file refused (lenient)."""
+
+    by_split: dict
+    n_bad_rows: int
+    episodes_path: Path
+
+
+def match_recognition(episodes_path, pred_path, lenient=False) -> RecognitionMatch:
+    """Each val and test episode's prediction against its answer (top-1 over the candidates)."""
     eps = read_episodes(episodes_path)
     pred, problems = read_recognition_pred(pred_path, eps, lenient)
-    res = {"n_bad_rows": len(problems)}
     by_split = {}
     for split in ("val", "test"):
         sel = [e for e in eps if e["split"] == split]
@@ -43,16 +55,28 @@ def score_recognition(episodes_path, pred_path, lenient=False) -> dict:
         by_split[split] = (recognition.top1_correct(scores, ans), known, nov)
     if "test" not in by_split:
         raise InputError(episodes_path, "no test episodes with predictions")
-    correct, known, nov = by_split["test"]
+    return RecognitionMatch(by_split, len(problems), Path(episodes_path))
+
+
+def accumulate_recognition(m: RecognitionMatch) -> dict:
+    """Top-1 accuracy on known, novel and mixed test episodes; known-vs-novel accuracy at the novelty threshold
+    chosen on val (and, optimistically, on test)."""
+    res = {"n_bad_rows": m.n_bad_rows}
+    correct, known, nov = m.by_split["test"]
     res.update(recognition.accuracies(correct, known))
     t_opt = recognition.choose_threshold(nov, known)
     res["kvn_optimistic"] = recognition.kvn_accuracy(nov, known, t_opt)
-    if "val" in by_split:
-        t_val = recognition.choose_threshold(by_split["val"][2], by_split["val"][1])
+    if "val" in m.by_split:
+        t_val = recognition.choose_threshold(m.by_split["val"][2], m.by_split["val"][1])
         res["kvn"], res["kvn_threshold"] = recognition.kvn_accuracy(nov, known, t_val), t_val
     else:
         res["kvn"], res["kvn_threshold"] = float("nan"), None
     return res
+
+
+def score_recognition(episodes_path, pred_path, lenient=False) -> dict:
+    """A prediction file scored: match and accumulate in one call (what the task's phases do)."""
+    return accumulate_recognition(match_recognition(episodes_path, pred_path, lenient))
 
 
 def run_recognition_method(root: Path, method, pred_path: Path) -> None:
@@ -93,21 +117,36 @@ class RecognitionTask:
         raise InputError(None, "no embedded mini benchmark for task 'recognition' yet; pass --dataset (a products "
                                "folder: generators run products, or shelftote convert arc2017-image-matching)")
 
-    def evaluate(self, params, method, out) -> dict:
+    def run(self, params, method, out) -> tuple[Path, Path, Path | None]:
+        """(episodes.json, the predictions CSV, a folder of the run's to remove after matching): the method on every
+        val and test episode, its answers in predictions.csv under `out` (or a folder of the run's), or the given
+        predictions."""
         root = Path(params.dataset)
-        if method:
-            if out:
-                pred_path = out / "predictions.csv"
-                run_recognition_method(root, method, pred_path)
-                r = score_recognition(root / "episodes.json", pred_path)
-            else:
-                with tempfile.TemporaryDirectory() as tmp:
-                    run_recognition_method(root, method, Path(tmp) / "predictions.csv")
-                    r = score_recognition(root / "episodes.json", Path(tmp) / "predictions.csv")
-        else:
-            r = score_recognition(root / "episodes.json", Path(params.predictions))
-        r["task"] = "recognition"
-        return r
+        if not method:
+            return root / "episodes.json", Path(params.predictions), None
+        tmp = None if out else Path(tempfile.mkdtemp(prefix="shelftote-recognition-"))
+        pred_path = (out or tmp) / "predictions.csv"
+        try:
+            run_recognition_method(root, method, pred_path)
+        except BaseException:
+            if tmp:
+                shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        return root / "episodes.json", pred_path, tmp
+
+    def match(self, params, run) -> RecognitionMatch:
+        episodes, pred_path, tmp = run
+        try:
+            return match_recognition(episodes, pred_path)
+        finally:
+            if tmp:
+                shutil.rmtree(tmp, ignore_errors=True)
+
+    def accumulate(self, params, matched) -> dict:
+        return accumulate_recognition(matched)
+
+    def summarize(self, params, accumulated) -> dict:
+        return {**accumulated, "task": "recognition"}
 
     def score(self, params) -> dict:
         return score_recognition(params.episodes, params.pred, params.lenient)

@@ -4,8 +4,10 @@ F-score from the means) by the thesis's breakdowns; plus pooled pixel P/R/F/IoU,
 one mask per object and view: the label image's object, the thresholded prediction scored by its mean
 confidence).
 
-Phases: read (label images, the prediction folder), match (`segmentation.confusion_per_object` per frame),
-accumulate (`apc16_object_pr`, `apc16_summary` per breakdown; COCOeval), summarize (`table`)."""
+Phases (shelftote.protocol.Task): run (the method's maps written, or the prediction folder given), match
+(`match_segmentation`: `segmentation.confusion_per_object` per frame, `apc16_object_pr` per pair, COCO's masks),
+accumulate (`accumulate_segmentation`: `apc16_summary` per breakdown, pooled pixels, COCOeval), summarize (the COCO
+files written, the dataset's hash)."""
 
 from __future__ import annotations
 
@@ -70,16 +72,25 @@ def run_segmentation_method(ds: Dataset, split: str, method, out_dir: Path | Non
     return root
 
 
-def evaluate_segmentation(ds: Dataset, split: str, pred_root: Path, with_coco: bool = True,
-                          coco_out: Path | None = None) -> dict:
-    """APC 2016 protocol per (scene, object), breakdowns over those pairs; pooled pixel P/R/F/IoU; COCO AP.
+@dataclass
+class SegmentationMatch:
+    """Per (scene, object) pair: the APC 2016 protocol's P and R with the pair's breakdown attributes; the pooled
+    pixel counts (tp, fp, fn); COCO's ground truth and detections (None without COCO)."""
+
+    items: list
+    pooled: np.ndarray
+    coco_gt: dict | None
+    coco_dt: list | None
+
+
+def match_segmentation(ds: Dataset, split: str, pred_root: Path, with_coco: bool = True) -> SegmentationMatch:
+    """Each view's thresholded confidence maps against its label image: per (scene, object) the APC 2016
+    protocol's precision and recall over the views, pooled pixel counts, and COCO's ground truth and detections.
 
     COCO's ground truth is the one the APC protocol scores: one mask per object and view from the label images
     (instances of one product merged, as the labels hold them), images numbered over the split, each naming its
-    scene_id and im_id. With `coco_out`, that ground truth and the predictions scored against it are written
-    there as `coco_gt.json` and `coco_results.json` (the results in its image ids), so that pycocotools run on the
-    two files gives the AP reported here."""
-    from shelftote.coco import rle, segm_ap
+    scene_id and im_id; the detections are in its image ids."""
+    from shelftote.coco import rle
 
     thresholds = read_thresholds(pred_root)
     items, pooled = [], np.zeros(3, np.int64)
@@ -133,27 +144,54 @@ def evaluate_segmentation(ds: Dataset, split: str, pred_root: Path, with_coco: b
                           "env": sc.environment, "clutter": sc.clutter, "occ": float(np.mean(occ)) if occ else None})
     if not items:
         raise InputError(ds.root, f"split {split!r} has no segmentation labels to score")
+    return SegmentationMatch(items, pooled, coco_gt if with_coco else None, coco_dt if with_coco else None)
+
+
+def accumulate_segmentation(ds: Dataset, m: SegmentationMatch) -> dict:
+    """The APC 2016 summary by the thesis's breakdowns and per object, pooled pixel P / R / F / IoU, and COCO mask
+    AP (pycocotools) where there is COCO ground truth."""
+    from shelftote.coco import segm_ap
+
+    items = m.items
     fl = breakdowns.flags([it["obj_id"] for it in items], ds.models_info)
     bm = breakdowns.masks([it["venue"] for it in items], [it["env"] for it in items],
                           [it["clutter"] for it in items], [it["occ"] for it in items],
                           fl["deformable"], fl["no_depth"], fl["thin"])
     table = {}
     for col in ref.BREAKDOWN_COLUMNS:
-        sel = [(it["P"], it["R"]) for it, m in zip(items, bm[col]) if m]
+        sel = [(it["P"], it["R"]) for it, keep in zip(items, bm[col]) if keep]
         table[col] = segmentation.apc16_summary(sel) if sel else {"f_score": float("nan"), "n_objects": 0}
     per_object = {}
     for oid in sorted({it["obj_id"] for it in items}):
         per_object[int(oid)] = segmentation.apc16_summary([(it["P"], it["R"]) for it in items if it["obj_id"] == oid])
     out = {"task": "segmentation", "metric": "apc16", "table": table, "per_object": per_object,
-           "pixel": segmentation.pixel_prf(*(int(x) for x in pooled)), "n_pairs": len(items)}
-    if with_coco and coco_gt["annotations"]:
-        out["coco"] = segm_ap(coco_gt, coco_dt)
-        if coco_out is not None:
-            from shelftote.atomic import atomic_file
+           "pixel": segmentation.pixel_prf(*(int(x) for x in m.pooled)), "n_pairs": len(items)}
+    if m.coco_gt is not None and m.coco_gt["annotations"]:
+        out["coco"] = segm_ap(m.coco_gt, m.coco_dt)
+    return out
 
-            for name, obj in (("coco_gt.json", coco_gt), ("coco_results.json", coco_dt)):
-                with atomic_file(Path(coco_out) / name) as f:
-                    json.dump(obj, f)
+
+def write_coco(m: SegmentationMatch, folder: Path) -> None:
+    """`coco_gt.json` and `coco_results.json`: the ground truth and detections COCO was scored on, so that
+    pycocotools run on the two files gives the AP reported."""
+    from shelftote.atomic import atomic_file
+
+    if m.coco_gt is None or not m.coco_gt["annotations"]:
+        return
+    for name, obj in (("coco_gt.json", m.coco_gt), ("coco_results.json", m.coco_dt)):
+        with atomic_file(Path(folder) / name) as f:
+            json.dump(obj, f)
+
+
+def evaluate_segmentation(ds: Dataset, split: str, pred_root: Path, with_coco: bool = True,
+                          coco_out: Path | None = None) -> dict:
+    """APC 2016 protocol per (scene, object), breakdowns over those pairs; pooled pixel P/R/F/IoU; COCO AP: match
+    and accumulate in one call (what the task's phases do). With `coco_out`, COCO's ground truth and the
+    predictions scored against it are written there (`write_coco`)."""
+    m = match_segmentation(ds, split, pred_root, with_coco)
+    out = accumulate_segmentation(ds, m)
+    if coco_out is not None:
+        write_coco(m, coco_out)
     return out
 
 
@@ -188,11 +226,32 @@ class SegmentationTask:
 
         return mini_benchmark("segmentation", regenerate=params.regenerate)
 
-    def evaluate(self, params, method, out) -> dict:
+    def run(self, params, method, out) -> tuple[Dataset, Path, Path | None]:
+        """(dataset, prediction folder, out): the method's confidence maps and thresholds written (under `out`,
+        or a folder of the run's), or the given prediction folder."""
         ds = Dataset(params.dataset)
         ds.require_split(params.split)
         root = run_segmentation_method(ds, params.split, method, out) if method else Path(params.predictions)
-        result = evaluate_segmentation(ds, params.split, root, with_coco=not params.no_coco, coco_out=out)
+        return ds, root, out
+
+    def match(self, params, run) -> tuple[Dataset, SegmentationMatch, Path | None]:
+        ds, root, out = run
+        try:
+            return ds, match_segmentation(ds, params.split, root, with_coco=not params.no_coco), out
+        finally:
+            if not params.predictions and not out:  # the run's own folder of maps, read once
+                import shutil
+
+                shutil.rmtree(root, ignore_errors=True)
+
+    def accumulate(self, params, matched) -> tuple[Dataset, SegmentationMatch, dict, Path | None]:
+        ds, m, out = matched
+        return ds, m, accumulate_segmentation(ds, m), out
+
+    def summarize(self, params, accumulated) -> dict:
+        ds, m, result, out = accumulated
+        if out:
+            write_coco(m, out)
         result["dataset_sha256"] = ds.metadata_hash()
         return result
 

@@ -92,6 +92,12 @@ def check_log(path, rows) -> None:
 
 
 def score_log(rows) -> dict:
+    """A throw log scored: `accumulate_log` of its rows (each row is one step's outcome, matched already)."""
+    return accumulate_log(rows)
+
+
+def accumulate_log(rows) -> dict:
+    """Grasp and throw success per object set (and their columns by name) and over all sets."""
     per = metrics.by_set(rows)
     return {"per_set": per, **{f"{k}_{s}": v[k] for s, v in per.items() for k in ("grasp_success", "throw_success")},
             "overall": metrics.summarize(rows)}
@@ -130,12 +136,14 @@ class ThrowTask:
             t = self.title.split(",")[0] + ", simulation, %"
         return t + (" (with air drag)" if drag else "")
 
-    def evaluate(self, params, method, out) -> dict:
+    def run(self, params, method, out) -> tuple[list, dict]:
+        """(the throw log, what the result records of how it was made): the method's steps in the environment on
+        every object set (throws.csv under `out`), or the given log, checked."""
+        self.title = self._title(params.boxes, params.drag)
         if method is None:
             rows = T.read_throws_csv(params.predictions)
             check_log(params.predictions, rows)
-            self.title = self._title(params.boxes, params.drag)
-            return {"task": self.name, "boxes": params.boxes, "drag": params.drag, **score_log(rows)}
+            return rows, {"boxes": params.boxes, "drag": params.drag}
         for attr in ("reset", "act", "observe"):
             if not callable(getattr(method, attr, None)):
                 raise InputError(None, f"method {method.name!r} has no {attr}(); a throw method has reset(info), "
@@ -146,14 +154,24 @@ class ThrowTask:
         rows, points = run_method(method, sets, params.boxes, params.steps, params.seed, params.drag)
         if out:
             T.write_throws_csv(out / "throws.csv", rows)
-        self.title = self._title(params.boxes, params.drag)
         from shelftote import environments
 
-        return {"task": self.name, "boxes": params.boxes, "drag": params.drag, "steps_per_set": params.steps,
-                "seed": params.seed,
-                "environment": environments.config("Toss-v0", boxes=params.boxes, drag=params.drag).to_json(),
-                "durations_s": {"grasp": metrics.GRASP_S, "throw": metrics.THROW_S}, "grasp_points": points,
-                **score_log(rows)}
+        return rows, {"boxes": params.boxes, "drag": params.drag, "steps_per_set": params.steps, "seed": params.seed,
+                      "environment": environments.config("Toss-v0", boxes=params.boxes, drag=params.drag).to_json(),
+                      "durations_s": {"grasp": metrics.GRASP_S, "throw": metrics.THROW_S}, "grasp_points": points}
+
+    def match(self, params, run) -> tuple[list, dict]:
+        """The log's rows are the matched records already: one step's grasp and throw outcome each (the
+        environment judged the landing box against the target)."""
+        return run
+
+    def accumulate(self, params, matched) -> tuple[dict, dict]:
+        rows, info = matched
+        return info, accumulate_log(rows)
+
+    def summarize(self, params, accumulated) -> dict:
+        info, acc = accumulated
+        return {"task": self.name, **info, **acc}
 
     def score(self, params) -> dict:
         rows = T.read_throws_csv(params.throws)

@@ -8,8 +8,9 @@ A task follows `shelftote.protocol.Task` (checked when it is loaded):
   shelftote.params.EvalParams) and of `shelftote score TASK`, from which the CLI makes its options;
 - `default_dataset(params)`: the dataset when `--dataset` is not given (the embedded mini benchmark), or raise
   InputError;
-- `evaluate(params, method, out)` -> result dict: run `method` (or read `params.predictions`), match, accumulate,
-  in the three phases of pycocotools' cocoeval; writes the raw predictions under `out` when given;
+- `run(params, method, out)`, `match(params, run)`, `accumulate(params, matched)`, `summarize(params,
+  accumulated)` -> result dict: the phases that `shelftote.protocol.evaluate` runs in order (cocoeval's
+  evaluate, accumulate and summarize after the run); `run` writes the raw predictions under `out` when given;
 - `score(params)` -> dict: `shelftote score TASK` on prediction files;
 - `table(result, label)` -> (column titles, [(row name, values)]): our rows, then the thesis's, named
   "thesis: ...";

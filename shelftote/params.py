@@ -9,11 +9,13 @@ same parser) and results.json (`asdict`) name the same parameters the same way.
         drag: bool = option(False, "quadratic air drag")          # a bool field is a flag: --drag
 
 A field `a_b` is the option `--a-b`; a bool field defaulting to False is a flag (`store_true`); `choices` and
-`required` are argparse's."""
+`required` are argparse's; a number needs `parse` (a checking type of shelftote/argtypes.py), as every numeric
+option does."""
 
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass, field
 
 from . import argtypes
@@ -42,6 +44,8 @@ def add_arguments(parser, cls, skip=()) -> None:
         if f.default is False and m["parse"] is None:
             parser.add_argument(flag_of(f.name), action="store_true", help=m["help"])
             continue
+        if m["parse"] is None and m["choices"] is None and re.search(r"\b(int|float)\b", str(f.type)):
+            raise TypeError(f"{cls.__name__}.{f.name} is a number without its checking type (parse=argtypes...)")
         kw = {"help": m["help"], "default": f.default}
         for k, v in (("type", m["parse"]), ("choices", m["choices"]), ("metavar", m["metavar"])):
             if v is not None:

@@ -67,9 +67,19 @@ class Policy(abc.ABC):
 
 
 class Task(abc.ABC):
-    """A benchmark's evaluation, in the phases of pycocotools' cocoeval: `evaluate(params, method, out)` runs the
-    method (or reads `params.predictions`), matches predictions to ground truth, accumulates and summarizes into
-    the result dict; `table` shapes it like the thesis's table.
+    """A benchmark's evaluation, in explicit phases as pycocotools' cocoeval has them (evaluate, accumulate,
+    summarize), driven by `evaluate` below:
+
+    1. `run(params, method, out)`: the predictions to score: `method` run on the dataset (or its environment), its
+       raw predictions written under `out` when given, or, with no method, `params.predictions` read and checked;
+    2. `match(params, run)`: each prediction paired with the ground truth and its errors computed, one record per
+       scored item (an estimate, an image, an episode, a test run): cocoeval's `evaluate`;
+    3. `accumulate(params, matched)`: the records pooled by the table's breakdowns: cocoeval's `accumulate`;
+    4. `summarize(params, accumulated)` -> results.json's `result`: cocoeval's `summarize`.
+
+    What passes between the phases is the task's own (a dataclass, a dict, an iterator where the predictions are
+    too large to hold at once: the affordance maps stream from `run` into `match`, so their time is `match`'s).
+    `table` shapes the result like the thesis's table.
 
     Its parameters are two dataclasses (shelftote/params.py), from which `shelftote eval` and `shelftote score`
     make their options: `Params`, a subclass of `params.EvalParams` with the task's own options of `shelftote
@@ -94,7 +104,16 @@ class Task(abc.ABC):
     def default_dataset(self, params) -> Path: ...
 
     @abc.abstractmethod
-    def evaluate(self, params, method, out) -> dict: ...
+    def run(self, params, method, out): ...
+
+    @abc.abstractmethod
+    def match(self, params, run): ...
+
+    @abc.abstractmethod
+    def accumulate(self, params, matched): ...
+
+    @abc.abstractmethod
+    def summarize(self, params, accumulated) -> dict: ...
 
     @abc.abstractmethod
     def score(self, params) -> dict: ...
@@ -107,6 +126,26 @@ class Task(abc.ABC):
 
     def html_extra(self, result: dict) -> str:
         return ""
+
+
+PHASES = ("run", "match", "accumulate", "summarize")
+
+
+def evaluate(task, params, method, out) -> dict:
+    """`task`'s phases in order (run, match, accumulate, summarize); the result gains `phase_time_s`, the seconds
+    each took."""
+    import time
+
+    times, value = {}, None
+    for i, phase in enumerate(PHASES):
+        t0 = time.perf_counter()
+        fn = getattr(task, phase)
+        value = fn(params, method, out) if i == 0 else fn(params, value)
+        times[phase] = time.perf_counter() - t0
+    if not isinstance(value, dict):
+        raise TypeError(f"task {task.name!r}: summarize must return the result dict, got {type(value).__name__}")
+    value["phase_time_s"] = times
+    return value
 
 
 class Generator(abc.ABC):

@@ -66,3 +66,28 @@ def test_the_eval_command_is_made_from_the_task_parameters():
         task = tasks.get(name)
         flags = {s for a in cli.eval_parser(tasks.names(), task)._actions for s in a.option_strings}
         assert {params.flag_of(n) for n in params.names(task.Params)} <= flags, name
+
+
+def test_a_number_without_its_checking_type_is_refused():
+    @dataclass
+    class Bare:
+        steps: int = params.option(10, "steps")
+
+    with pytest.raises(TypeError, match="Bare.steps is a number without its checking type"):
+        _parser(Bare)
+
+
+def test_the_train_commands_options_are_their_dataclasses():
+    """`shelftote train WHAT`'s options are the fields of its dataclass, each with help, parsed back into it."""
+    from baselines import train_cli
+
+    p = train_cli.parser()
+    for what, (cls, _) in train_cli.COMMANDS.items():
+        sub = p._subparsers._group_actions[0].choices[what]
+        flags = {a.dest for a in sub._actions if a.dest != "help"}
+        assert flags == set(params.names(cls)), what
+        assert all(a.help for a in sub._actions), what
+    a = train_cli._params(p.parse_args(["push-grasp", "--method", "vpg", "--steps", "5", "--heuristic-bootstrap"]))
+    assert isinstance(a, train_cli.PushGraspTrain) and a.steps == 5 and a.heuristic_bootstrap and a.objects == 10
+    with pytest.raises(SystemExit):
+        p.parse_args(["throw", "--method", "physics-only"])  # --steps is required

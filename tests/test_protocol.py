@@ -49,7 +49,9 @@ def _task(**members):
         pass
 
     body = {"name": "x", "title": "x", "Params": P, "ScoreParams": S, "default_dataset": lambda self, p: None,
-            "evaluate": lambda self, p, m, o: {}, "score": lambda self, p: {}, "table": lambda self, r, label: ([], [])}
+            "run": lambda self, p, m, o: ["run"], "match": lambda self, p, r: r + ["match"],
+            "accumulate": lambda self, p, r: r + ["accumulate"], "summarize": lambda self, p, r: {"seen": r},
+            "score": lambda self, p: {}, "table": lambda self, r, label: ([], [])}
     body.update(members)
     return type("T", (), {k: v for k, v in body.items() if v is not None})()
 
@@ -58,6 +60,17 @@ def test_a_task_without_a_phase_is_refused():
     protocol.check(_task(), protocol.Task, "task 'x'")  # the whole task passes
     with pytest.raises(InputError, match="task 'x': missing score"):
         protocol.check(_task(score=None), protocol.Task, "task 'x'")
+    for phase in protocol.PHASES:
+        with pytest.raises(InputError, match=f"task 'x': missing {phase}"):
+            protocol.check(_task(**{phase: None}), protocol.Task, "task 'x'")
+
+
+def test_the_phases_run_in_order_each_timed():
+    r = protocol.evaluate(_task(), None, None, None)
+    assert r["seen"] == ["run", "match", "accumulate"]
+    assert list(r["phase_time_s"]) == ["run", "match", "accumulate", "summarize"]
+    with pytest.raises(TypeError, match="summarize must return the result dict"):
+        protocol.evaluate(_task(summarize=lambda self, p, r: r), None, None, None)
 
 
 def test_a_task_without_its_parameters_is_refused():
