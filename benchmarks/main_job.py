@@ -53,6 +53,7 @@ def main() -> None:
     for k in UNSET:  # a user's shell: the shipped models, the default mini benchmark
         os.environ.pop(k, None)
     from shelftote.cli import main as shelftote_main
+    from shelftote.protocol import PHASES
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "results"
@@ -66,7 +67,7 @@ def main() -> None:
     for m in METHODS:
         ph = res[m]["result"]["phase_time_s"]
         inside += sum(ph.values())
-        phases.append(f"{m}: " + ", ".join(f"{k} {v:.1f} s" for k, v in ph.items()))
+        phases.append(f"{m}: " + ", ".join(f"{k} {ph[k]:.1f} s" for k in PHASES))
         lines.append(numbers_line(m, res[m]["result"]))
     cfg = res[METHODS[0]]["config"]
     weights = cfg.get("weights_sha256", {})

@@ -509,9 +509,9 @@ class PoseTask:
 
         return mini_benchmark("pose", regenerate=params.regenerate)
 
-    def run(self, params, method, out) -> tuple[Dataset, PoseRows, str]:
-        """(dataset, estimates, their source's name): the method's estimates on every scene, or the prediction
-        file's checked against the dataset; predictions.csv (and BOP's results file) under `out`."""
+    def run(self, params, method, out) -> tuple[Dataset, PoseRows, str, Path | None]:
+        """(dataset, estimates, their source's name, out): the method's estimates on every scene, or the prediction
+        file's checked against the dataset."""
         ds = Dataset(params.dataset)
         ds.require_split(params.split)
         if method:
@@ -519,28 +519,29 @@ class PoseTask:
         else:
             est = read_pose_csv(params.predictions)[0]
             check_predictions_against(ds, params.split, est, params.predictions)
-        if out:
-            write_pose_csv(out / "predictions.csv", est)
-            if not params.no_bop and (ds.root / "models").is_dir():
-                from .bop_export import write_bop_results
+        return ds, est, params.predictions or getattr(method, "name", None), out
 
-                write_bop_results(out, ds, params.split, est, getattr(method, "name", None) or "predictions")
-        return ds, est, params.predictions or getattr(method, "name", None)
-
-    def match(self, params, run) -> tuple[PoseMatch, str]:
-        ds, est, source = run
+    def match(self, params, run) -> tuple[PoseMatch, str, Path | None]:
+        ds, est, source, out = run
         return match_pose(ds, params.split, est, with_bop=not params.no_bop,
-                          vsd_sampling=params.vsd_sampling), source
+                          vsd_sampling=params.vsd_sampling), source, out
 
-    def accumulate(self, params, matched) -> tuple[PoseMatch, dict, str]:
-        m, source = matched
-        return m, accumulate_pose(m), source
+    def accumulate(self, params, matched) -> tuple[PoseMatch, dict, str, Path | None]:
+        m, source, out = matched
+        return m, accumulate_pose(m), source, out
 
     def summarize(self, params, accumulated) -> dict:
-        m, acc, source = accumulated
+        """The result; predictions.csv (and, with BOP, its results file) under `out`, once everything scored."""
+        m, acc, source, out = accumulated
         result = summarize_pose(m, acc)
         note_beyond_instances(result, source)
         result["dataset_sha256"] = m.ds.metadata_hash()
+        if out:
+            write_pose_csv(out / "predictions.csv", m.est)
+            if "bop" in result:
+                from .bop_export import write_bop_results
+
+                write_bop_results(out, m.ds, params.split, m.est, source if not params.predictions else "predictions")
         return result
 
     def score(self, params) -> dict:

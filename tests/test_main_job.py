@@ -60,7 +60,7 @@ def test_the_main_job_gives_the_readmes_numbers(tmp_path):
         # BOP AR to 0.01: its third decimal has moved between runs on one mini benchmark (the cause is not
         # isolated; the thresholded apc16 accuracies did not move)
         assert abs(float(ours[3]) - float(theirs[3])) < 0.01
-        assert list(r["result"]["phase_time_s"]) == ["run", "match", "accumulate", "summarize"]
+        assert set(r["result"]["phase_time_s"]) == {"run", "match", "accumulate", "summarize"}
 
 
 def test_pose_icp_gtseg_gives_the_same_estimates_alone_and_after_pose_icp(monkeypatch):

@@ -155,9 +155,6 @@ class PushGraspEnv(Tabletop, _Env):
             self._meshes[name] = (np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64))
         return self._meshes[name]
 
-    def _build(self):
-        self._new_scene()
-
     def _add_block(self, mesh: str, pose: np.ndarray, color) -> None:
         v, f = self._mesh(mesh)
         e = self._build_object(f"block-{len(self.objects)}-{mesh}", v, f, str(self.blocks_dir / mesh), pose, color,
@@ -166,12 +163,9 @@ class PushGraspEnv(Tabletop, _Env):
         self.kinds.append((mesh, tuple(float(c) for c in color)))
         self.placed.append(np.asarray(pose, dtype=np.float64))
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        if gymnasium is not None:
-            super().reset(seed=seed)
-        options = options or {}
-        self.rng = self._reset_rng(seed)
-        self._build()
+    def _initialize_episode(self, options: dict) -> dict:
+        """The blocks: placed as given, as a hand-made case, or dropped at random (every one inside the workspace,
+        re-dropped until so); the no-change counters reset."""
         self.objects, self.kinds, self.placed = [], [], []
         self.redrops = 0
         self.case = options.get("case")
@@ -192,8 +186,7 @@ class PushGraspEnv(Tabletop, _Env):
             self.redrops = self._drop_random(n)  # settled, and every block inside
         self.no_change = [0, 0]
         self.steps = 0
-        self.obs = self._observe()
-        return self.obs, {**self._info(), "redrops": self.redrops}
+        return {**self._info(), "redrops": self.redrops}
 
     def _drop_random(self, n: int) -> int:
         """Drop `n` random blocks (module doc); a block that comes to rest outside the workspace (thrown out by
@@ -269,13 +262,13 @@ class PushGraspEnv(Tabletop, _Env):
         """The scene of `snapshot` (the objects at their poses, at rest); returns (obs, info)."""
         self.rng = np.random.default_rng()
         self.rng.bit_generator.state = snap["rng"]
-        self._build()
+        self._load_scene()
         self.objects, self.kinds, self.placed = [], [], []
         self.case = snap.get("case")
         for o in snap["objects"]:
             self._add_block(o["mesh"], np.asarray(o["pose"], np.float64), o["color"])
         self.no_change, self.steps = list(snap["no_change"]), int(snap["steps"])
-        self.obs = self._observe()
+        self.obs = self._get_obs()
         return self.obs, self._info()
 
     def _info(self) -> dict:
@@ -349,7 +342,7 @@ class PushGraspEnv(Tabletop, _Env):
         else:
             success = self.grasp(rotation, y, x)
         self._settle(0.6)
-        self.obs = self._observe()
+        self.obs = self._get_obs()
         diff = np.abs(self.obs["depth"] - before)
         change_value = int(((diff > self.cfg.change_min_m) & (diff < 0.3)).sum())
         changed = change_value > self.cfg.change_px or success

@@ -49,6 +49,38 @@ class Tabletop:
     table_half: tuple = (0.5, 0.5, 0.05)
     collision_cache = "tabletop-collision"
 
+    # --- reset, in hooks named by when they run (as ManiSkill names its own) ----------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Gymnasium's reset, through the hooks a subclass fills in, in this order:
+
+        1. `_configure_episode(options)`: the episode's options read and checked, before anything is built;
+        2. `_load_scene()`: a fresh SAPIEN scene (`_new_scene`: the table and the camera) and its static parts;
+        3. `_initialize_episode(options)`: the objects placed and settled, the episode's counters reset; returns
+           the info dict;
+        4. `_get_obs()`: the observation (`self.obs`).
+
+        The random state is seeded (`_reset_rng`) between 1 and 2."""
+        if hasattr(super(), "reset"):  # gymnasium.Env's, where gymnasium is installed
+            super().reset(seed=seed)
+        options = options or {}
+        self._configure_episode(options)
+        self.rng = self._reset_rng(seed)
+        self._load_scene()
+        info = self._initialize_episode(options)
+        self.obs = self._get_obs()
+        return self.obs, info
+
+    def _configure_episode(self, options: dict) -> None:
+        """Read and check the episode's `options` (nothing built yet)."""
+
+    def _load_scene(self) -> None:
+        """A fresh scene with the static parts (the default: the table and the camera)."""
+        self._new_scene()
+
+    def _initialize_episode(self, options: dict) -> dict:
+        raise NotImplementedError
+
     # --- scene ------------------------------------------------------------------------------------------------
 
     def _new_scene(self):
@@ -147,7 +179,7 @@ class Tabletop:
             return None
         return None if getattr(self, "_camera_rgb", None) is None else self._camera_rgb.copy()
 
-    def _observe(self) -> dict:
+    def _get_obs(self) -> dict:
         from shelftote.heightmap import heightmap
 
         from generators.pictures import convert_pictures, fetch_pictures

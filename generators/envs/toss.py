@@ -141,7 +141,7 @@ class TossEnv(Tabletop, _Env):
         b.add_box_visual(half_size=half, material=sapien.render.RenderMaterial(base_color=[*color, 1], roughness=0.9))
         b.build_static(name=name).set_pose(sapien.Pose(center))
 
-    def _build(self) -> None:
+    def _load_scene(self) -> None:
         self._new_scene()  # the platform (the "table") and the camera
         (x0, x1), (y0, y1), _ = self.workspace
         m = BIN_MARGIN_M  # the walls' inner faces just outside the heightmap's outermost cells
@@ -216,27 +216,25 @@ class TossEnv(Tabletop, _Env):
     def _new_target(self) -> None:
         self.target_box = int(self.rng.integers(len(T.BOXES[self.cfg_boxes])))
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        if gymnasium is not None:
-            super().reset(seed=seed)
-        options = options or {}
+    def _configure_episode(self, options: dict) -> None:
+        """The object set, the boxes and the number of objects in the bin, checked."""
         self.cfg_objects = options.get("objects", self.cfg.objects)
         self.cfg_boxes = options.get("boxes", self.cfg.boxes)
         self.n_copies = int(options.get("n_copies", T.N_COPIES))
         self._check(self.cfg_objects, self.cfg_boxes)
         if self.n_copies < 1:
             raise InputError(None, f"n_copies must be at least 1, got {self.n_copies}")
-        self.rng = self._reset_rng(seed)
+
+    def _initialize_episode(self, options: dict) -> dict:
+        """The bin filled (objects dropped and settled), the counters reset, the first target drawn."""
         self.objects, self.kinds = [], []
-        self._build()
         self._fill()
         self.steps = self.failed = 0
         self._new_target()
-        self.obs = self._observation()
-        return self.obs, {}
+        return {}
 
-    def _observation(self) -> dict:
-        o = self._observe()
+    def _get_obs(self) -> dict:
+        o = super()._get_obs()
         o["target_box"] = self.target_box
         o["target"] = T.target_point(self.cfg_boxes, self.target_box)
         return o
@@ -255,11 +253,11 @@ class TossEnv(Tabletop, _Env):
         self.cfg_objects, self.cfg_boxes = snap["objects_set"], snap["boxes"]
         self.n_copies = int(snap.get("n_copies", T.N_COPIES))
         self.objects, self.kinds = [], []
-        self._build()
+        self._load_scene()
         for o in snap["objects"]:
             self._add_object(o["name"], np.asarray(o["pose"]), o["color"])
         self.target_box, self.steps, self.failed = int(snap["target_box"]), int(snap["steps"]), int(snap["failed"])
-        self.obs = self._observation()
+        self.obs = self._get_obs()
         return self.obs, {}
 
     # --- flight -----------------------------------------------------------------------------------------------
@@ -440,7 +438,7 @@ class TossEnv(Tabletop, _Env):
         info["throw_success"] = bool(reward)
         self.steps += 1
         self._new_target()
-        self.obs = self._observation()
+        self.obs = self._get_obs()
         return self.obs, reward, False, False, info
 
     def close(self) -> None:
