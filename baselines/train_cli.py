@@ -30,22 +30,19 @@ def main(argv: list[str]) -> int:
 
 def run(argv: list[str]) -> dict:
     """`shelftote train ARGV`'s work; returns the summary `main` prints (out, wall_s and what was trained)."""
-    return _train(_params(parser().parse_args(argv)))
+    return _train(*_params(parser().parse_args(argv)))
 
 
 def train(what: str, **params) -> dict:
     """`shelftote.train(WHAT, **params)` (shelftote/api.py)."""
     from shelftote.api import argv_of, parsed
 
-    return _train(_params(parsed(parser().parse_args, [what, *argv_of(params)])))
+    return _train(*_params(parsed(parser().parse_args, [what, *argv_of(params)])))
 
 
-def _params(namespace):
-    """The command's parameters dataclass from what its parser read (`what` beside it)."""
-    cls = COMMANDS[namespace.what][0]
-    p = params.of(cls, namespace)
-    p.what = namespace.what
-    return p
+def _params(namespace) -> tuple:
+    """(the command, its parameters dataclass) from what its parser read."""
+    return namespace.what, params.of(COMMANDS[namespace.what][0], namespace)
 
 
 OUT_HELP = "checkpoint folder (default: where the registered method looks)"
@@ -175,12 +172,12 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def _train(a) -> dict:
+def _train(what: str, a) -> dict:
     from shelftote.atomic import check_output_folder
 
     from .training import default_checkpoint
 
-    if a.what == "throw":
+    if what == "throw":
         from dataclasses import replace
 
         from shelftote.errors import InputError
@@ -193,7 +190,7 @@ def _train(a) -> dict:
         m = tossing.train(a.method, out, a.steps, cfg, save_every=a.save_every, log=_log)
         return {"out": str(out), "wall_s": m["wall_s"], "steps": m["steps"],
                 "final_throw_success": m["final_throw_success"]}
-    if a.what == "push-grasp":
+    if what == "push-grasp":
         from dataclasses import replace
 
         from shelftote.errors import InputError
@@ -207,7 +204,7 @@ def _train(a) -> dict:
         m = vpg.train(a.method, out, a.steps, cfg, save_every=a.save_every, log=_log)
         return {"out": str(out), "wall_s": m["wall_s"], "steps": m["steps"], "runs": m["runs"],
                 "final_grasp_success": m["final_grasp_success"]}
-    if a.what == "fcn-seg":
+    if what == "fcn-seg":
         cfg = fcn_seg.TrainConfig(a.variant, a.epochs, a.batch, a.lr, a.fraction, a.seed,
                                   environment=a.environment, workers=a.workers, trunk=a.trunk,
                                   scale=fcn_seg.SCALE if a.trunk == trunks.SCRATCH else 2)
@@ -215,8 +212,8 @@ def _train(a) -> dict:
         check_output_folder(out)
         m = fcn_seg.train(a.data, out, cfg, a.split, log=_log)
         summary = {"frames": m["frames"], "final_loss": m["loss"][-1]}
-    elif a.what in ("suction-fcn", "grasp-fcn"):
-        kind = a.what.split("-")[0]
+    elif what in ("suction-fcn", "grasp-fcn"):
+        kind = what.split("-")[0]
         per_angle = getattr(a, "per_angle", False)  # grasp-fcn's option
         scale = (4 if a.trunk == trunks.SCRATCH else 2) if kind == "suction" else 2
         cfg = affordance_fcn.AffordanceTrainConfig(kind, a.epochs, a.batch, a.lr, a.seed, a.width, scale, per_angle,

@@ -92,11 +92,13 @@ def main() -> None:
 
         from shelftote.hashing import file_sha256
 
-        head = "| masks | " + " | ".join(names) + " | mean P / R / F | F vs original's masks |"
-        rows = [head, "|" + "---|" * (len(names) + 3)]
+        head = "| masks | trained on | " + " | ".join(names) + " | mean P / R / F | F vs original's masks |"
+        rows = [head, "|" + "---|" * (len(names) + 4)]
+        looks = {s.split("=", 1)[0]: training_look(Path(s.split("=", 1)[1])) for s in a.model}
         for label, r in results.items():
             m = r["mean"]
-            rows.append(f"| {label} | " + " | ".join("—" if r[n]["f"] != r[n]["f"] else f"{r[n]['f']}" for n in names)
+            rows.append(f"| {label} | {looks.get(label, '-')} | "
+                        + " | ".join("—" if r[n]["f"] != r[n]["f"] else f"{r[n]['f']}" for n in names)
                         + f" | {m['precision']} / {m['recall']} / {m['f']} | "
                         + ("-" if label == "original system" else f"{m['f_vs_original']}") + " |")
         shas = ", ".join(f"{s.split('=', 1)[0]} {file_sha256(s.split('=', 1)[1])[:12]}" for s in a.model)
@@ -104,10 +106,11 @@ def main() -> None:
             "Segmentation on the real sample scene's 15 views (`python benchmarks/transfer.py --block "
             "transfer-pretrained --model LABEL=PATH ... --readme`): F-score per object against its ground-truth "
             "labels (`segm/`) over the 15 views, and the mean P / R / F over the objects, by the APC 2016 protocol "
-            "(as `shelftote eval --task segmentation` scores); the networks trained on the same 40 generated scenes "
-            f"(procedural products; weights sha256: {shas}); the original APC 2016 system's own masks scored the same "
-            "way.\n\n" + "\n".join(rows) + "\n\n![segmentation on the real sample](benchmarks/figures/"
-            "transfer-pretrained.png)\n"))
+            "(as `shelftote eval --task segmentation` scores); the networks trained on 40 generated scenes (seed 100), "
+            "with the products as procedural stand-ins (procedural) or with the real look (the scanned products, the "
+            f"bins textured from their scans; `models_dir`), as each one's manifest says (weights sha256: {shas}); "
+            "the original APC 2016 system's own masks scored the same way.\n\n" + "\n".join(rows)
+            + "\n\n![segmentation on the real sample](benchmarks/figures/transfer-pretrained.png)\n"))
     elif a.readme:
         sys.path.insert(0, str(Path(__file__).parent))
         import readme
@@ -132,6 +135,28 @@ def main() -> None:
             "masks scored against the same labels.\n\n"
             "| masks | precision | recall | F | F vs original's masks |\n|---|---|---|---|---|\n"
             + "\n".join(rows) + "\n\n![transfer](benchmarks/figures/transfer.png)\n"))
+
+
+def training_look(checkpoint: Path) -> str:
+    """What the generated scenes a checkpoint was trained on looked like, from its manifest: "procedural" (the
+    products as procedural stand-ins, `use_scans: false`) or "real look" (the scanned products and the bins
+    textured from their scans), read from the shipped manifest's data configuration or, for a model trained here,
+    from its data folder's generator_run.json; "unknown" where neither says."""
+    import yaml
+
+    man_path = Path(checkpoint).parent / "manifest.json"
+    if not man_path.is_file():
+        return "unknown"
+    man = json.loads(man_path.read_text())
+    cfg = None
+    configs = man.get("reference", {}).get("data_configs")
+    if configs:
+        cfg = yaml.safe_load(next(iter(configs.values()))) or {}
+    elif man.get("data") and (Path(man["data"]) / "generator_run.json").is_file():
+        cfg = json.loads((Path(man["data"]) / "generator_run.json").read_text()).get("config", {})
+    if cfg is None:
+        return "unknown"
+    return "real look" if cfg.get("use_scans", True) else "procedural"
 
 
 def figure(scene, names, ids, gt, orig, models, path: Path) -> None:

@@ -87,7 +87,9 @@ def test_the_train_commands_options_are_their_dataclasses():
         flags = {a.dest for a in sub._actions if a.dest != "help"}
         assert flags == set(params.names(cls)), what
         assert all(a.help for a in sub._actions), what
-    a = train_cli._params(p.parse_args(["push-grasp", "--method", "vpg", "--steps", "5", "--heuristic-bootstrap"]))
-    assert isinstance(a, train_cli.PushGraspTrain) and a.steps == 5 and a.heuristic_bootstrap and a.objects == 10
+    what, a = train_cli._params(p.parse_args(["push-grasp", "--method", "vpg", "--steps", "5",
+                                              "--heuristic-bootstrap"]))
+    assert what == "push-grasp" and isinstance(a, train_cli.PushGraspTrain)
+    assert a.steps == 5 and a.heuristic_bootstrap and a.objects == 10
     with pytest.raises(SystemExit):
         p.parse_args(["throw", "--method", "physics-only"])  # --steps is required
