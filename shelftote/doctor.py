@@ -49,7 +49,11 @@ def vulkan_status(timeout: float = 60.0) -> tuple[bool, str]:
 
 def report(check_vulkan: bool = True) -> tuple[list[tuple[str, str, str]], bool]:
     """Rows (what, status, detail) and whether the core is complete."""
-    rows = [("python", platform.python_version(), sys.executable), ("platform", platform.platform(), "")]
+    from . import machine
+
+    rows = [("python", platform.python_version(), sys.executable), ("platform", platform.platform(), ""),
+            ("machine", machine.summary(), "what generated data's bytes depend on (docs/evaluation.md, "
+                                           "'Numbers and the machine')")]
     core_ok = True
     for name, extra in PACKAGES:
         try:

@@ -34,6 +34,10 @@ def _both(tmp_path, task, cli_args, api_kwargs, env=None):
     r = shelftote.evaluate(task, out=api_out, **api_kwargs)
     assert r.out == api_out and r.task == task
     _same(cli_out, api_out)
+    from shelftote import machine
+
+    assert r.config["machine"] == machine.describe()  # what the numbers' bytes depend on, beside the data's hash
+    assert set(r.result["phase_time_s"]) == {"run", "match", "accumulate", "summarize"}
     return r
 
 
