@@ -130,11 +130,10 @@ def score(name: str, models: Path, work: Path) -> dict:
         shutil.rmtree(dest, ignore_errors=True)
         run_command(cmd, work, env)
         res = json.loads((dest / "results.json").read_text())
-        vals = {k[-1] if isinstance(k, tuple) else k: _pick(res["result"], k) for k in keys}
+        vals = _values(res["result"], keys)
         out[method] = {"command": cmd.replace(f" --out {dest}", ""), **vals}
         if dataset == "minibench":  # generated on this machine: the scores hold on its bytes (shelftote/machine.py)
-            out[method]["mini_benchmarks"] = {res["config"]["dataset_content_sha256"][:12]: _on_this_machine(
-                vals, res["config"])}
+            out[method]["mini_benchmarks"] = dict([_on_this_machine(vals, res["config"])])
     return out
 
 
@@ -143,10 +142,16 @@ def _scoring(name: str) -> list:
     return TRAINING[name][2] + DOWNSTREAM.get(name, [])
 
 
-def _on_this_machine(vals: dict, config: dict) -> dict:
+def _values(result: dict, keys) -> dict:
+    """{key: value} of a results.json's result, each key a name or a path of names (named by its last)."""
+    return {k[-1] if isinstance(k, tuple) else k: _pick(result, k) for k in keys}
+
+
+def _on_this_machine(vals: dict, config: dict) -> tuple[str, dict]:
+    """(the mini benchmark's content sha256 prefix, the manifest's entry for it: the scores and the machine)."""
     from shelftote import machine
 
-    return {**vals, "machine": machine.summary(config.get("machine"))}
+    return config["dataset_content_sha256"][:12], {**vals, "machine": machine.summary(config.get("machine"))}
 
 
 def rescore(only: list[str] | None = None) -> None:
@@ -173,9 +178,9 @@ def rescore(only: list[str] | None = None) -> None:
                 if res["config"].get("weights_sha256") and man["reference"]["model_sha256"] not in \
                         res["config"]["weights_sha256"].values():
                     raise SystemExit(f"{name}: {entry['command']} did not run the shipped weights")
-                vals = {k[-1] if isinstance(k, tuple) else k: _pick(res["result"], k) for k in keys}
-                h = res["config"]["dataset_content_sha256"][:12]
-                entry.setdefault("mini_benchmarks", {})[h] = _on_this_machine(vals, res["config"])
+                vals = _values(res["result"], keys)
+                h, on = _on_this_machine(vals, res["config"])
+                entry.setdefault("mini_benchmarks", {})[h] = on
                 print(f"{name}: {method} on mini benchmark {h}: {vals}", file=sys.stderr)
         path.write_text(json.dumps(man, indent=1) + "\n")
 

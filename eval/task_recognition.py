@@ -32,7 +32,6 @@ class RecognitionMatch:
 
     by_split: dict
     n_bad_rows: int
-    episodes_path: Path
 
 
 def match_recognition(episodes_path, pred_path, lenient=False) -> RecognitionMatch:
@@ -55,7 +54,7 @@ def match_recognition(episodes_path, pred_path, lenient=False) -> RecognitionMat
         by_split[split] = (recognition.top1_correct(scores, ans), known, nov)
     if "test" not in by_split:
         raise InputError(episodes_path, "no test episodes with predictions")
-    return RecognitionMatch(by_split, len(problems), Path(episodes_path))
+    return RecognitionMatch(by_split, len(problems))
 
 
 def accumulate_recognition(m: RecognitionMatch) -> dict:

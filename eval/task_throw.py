@@ -91,13 +91,9 @@ def check_log(path, rows) -> None:
         expected[r.set] = r.step + 1
 
 
-def score_log(rows) -> dict:
-    """A throw log scored: `accumulate_log` of its rows (each row is one step's outcome, matched already)."""
-    return accumulate_log(rows)
-
-
 def accumulate_log(rows) -> dict:
-    """Grasp and throw success per object set (and their columns by name) and over all sets."""
+    """A throw log scored: grasp and throw success per object set (and their columns by name) and over all sets
+    (each row is one step's outcome, matched already)."""
     per = metrics.by_set(rows)
     return {"per_set": per, **{f"{k}_{s}": v[k] for s, v in per.items() for k in ("grasp_success", "throw_success")},
             "overall": metrics.summarize(rows)}
@@ -176,7 +172,7 @@ class ThrowTask:
     def score(self, params) -> dict:
         rows = T.read_throws_csv(params.throws)
         check_log(params.throws, rows)
-        return score_log(rows)
+        return accumulate_log(rows)
 
     def table(self, result: dict, label: str):
         cols = ref.THROW_COLUMNS
