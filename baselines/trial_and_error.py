@@ -205,7 +205,7 @@ class TrainingRun:
         elapsed = time.perf_counter() - self.t0
         manifest = {"steps": n, **summary, "wall_s": round(self.wall_s(), 1),
                     "steps_per_hour": round(3600 * (n - self.start) / max(elapsed, 1e-9), 1) if n > self.start else None,
-                    "seed": self.cfg.seed, "environment": env.cfg.to_json()}
+                    "seed": self.cfg.seed, "environment": env.environment()}
         return save_checkpoint(self.out, self.name, self.cfg.to_json(), weights, manifest)
 
 

@@ -321,7 +321,7 @@ class PushGraspTask:
 
             journal = open_journal(out, {"method": method.name, "weights": protocol.optional(method, "fingerprint")(),
                                          "cases": cases, "seed": params.seed, "max_actions": params.max_actions,
-                                         "environment": env.cfg.to_json()})
+                                         "environment": env.environment()})
         try:
             rows = run_method(method, case_files, runs, params.seed, params.max_actions, env, pictures, journal=journal)
         except BaseException:
@@ -343,7 +343,7 @@ class PushGraspTask:
             for k, img in self._pictures.items():
                 cv2.imwrite(str(out / "first-heightmaps" / f"{k}.png"), img)
         return rows, {"runs_per_case": runs, "seed": params.seed, "max_actions": params.max_actions,
-                      "environment": env.cfg.to_json(), "change_threshold_px": env.cfg.change_px}
+                      "environment": env.environment(), "change_threshold_px": env.cfg.change_px}
 
     def match(self, params, run) -> tuple[list, dict, list]:
         """Each test run's counts (objects, actions, grasps, successes, completed) from the log."""

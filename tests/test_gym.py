@@ -1,13 +1,11 @@
 """The environments as Gymnasium users expect them: made by `gymnasium.make` in a fresh interpreter that imported
-only gymnasium (Gymnasium 1.x imports the module named before the colon), passing its environment checker, with
-rgb_array rendering and time limits."""
+only gymnasium (Gymnasium 1.x imports the module named before the colon), with nothing downloaded, passing its
+environment checker, with rgb_array rendering and time limits."""
 
 import subprocess
 import sys
 
 import pytest
-
-from tests.conftest import shared_path
 
 SCRIPT = """
 import gymnasium
@@ -19,16 +17,19 @@ for env_id, limit in (("Toss-v0", 1000), ("PushGrasp-v0", 50)):
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (480, 640, 3) and frame.dtype.name == "uint8" and frame.any()
+    if env_id == "PushGrasp-v0":
+        assert env.unwrapped.blocks()["source"] == "made"  # no vpg2018 download: the re-made blocks
     print(env_id, "ok")
 """
 
 
-def test_check_env_passes_for_both_in_a_fresh_interpreter():
+def test_check_env_passes_for_both_in_a_fresh_interpreter(tmp_path):
     pytest.importorskip("sapien")
     pytest.importorskip("gymnasium")
     import os
 
-    env = dict(os.environ, SHELFTOTE_VPG_DATA=str(shared_path("vpg2018")), OMP_NUM_THREADS="1")
+    env = {k: v for k, v in os.environ.items() if k != "SHELFTOTE_VPG_DATA"}
+    env.update(SHELFTOTE_DATA=str(tmp_path / "data"), OMP_NUM_THREADS="1")
     p = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, env=env, timeout=900)
     assert p.returncode == 0, p.stderr[-3000:]
     assert p.stdout.split() == ["Toss-v0", "ok", "PushGrasp-v0", "ok"]

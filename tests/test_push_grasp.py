@@ -232,17 +232,25 @@ def test_a_grasp_closing_on_nothing_over_a_packed_pair_leaves_it_and_the_same_gr
     assert info["grasp_success"] and reward == 1.0 and info["objects_left"] == 0
 
 
-def test_ideal_grasps_on_isolated_blocks_succeed(env):
+def failed_ideal_grasps(env) -> list[str]:
+    """The blocks that a hand-placed grasp did not lift, each dropped alone at a random pose (seeded)."""
     rng = np.random.default_rng(0)
     from scipy.spatial.transform import Rotation
 
+    failed = []
     for mesh in vpg.BLOCK_MESHES:
         T = np.eye(4)
         T[:3, :3] = Rotation.from_euler("xyz", rng.uniform(0, 2 * np.pi, 3)).as_matrix()
         T[:3, 3] = [-0.5, 0.0, 0.1]
         env.reset(seed=0, options={"objects": [{"mesh": mesh, "pose": T.tolist()}]})
         _, _, _, _, info = env.step(env.ideal_grasp(0))
-        assert info["grasp_success"], mesh
+        if not info["grasp_success"]:
+            failed.append(mesh)
+    return failed
+
+
+def test_ideal_grasps_on_isolated_blocks_succeed(env):
+    assert failed_ideal_grasps(env) == []
 
 
 def test_random_scenes_keep_every_block_inside_the_workspace(env):

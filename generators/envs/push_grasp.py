@@ -30,7 +30,8 @@ detection). A run ends (terminated) when the workspace is clear (fewer than `emp
 the pushes and grasps without change since their last change add up to more than `max_no_change` (the original's
 no_change_count; about 10 consecutive actions without change).
 
-Scenes: random drops of `n_objects` toy blocks (the 8 meshes of the original, shelftote.vpg.BLOCK_MESHES, colors
+Scenes: random drops of `n_objects` toy blocks (the 8 meshes of the original, shelftote.vpg.BLOCK_MESHES, from the
+vpg2018 download, or where it is not there re-made from their dimensions, generators.envs.blocks; colors
 in the original's palette's order) from 15 cm at random positions at least 10 cm inside the workspace's edges and random
 orientations, a block that comes to rest outside the workspace (knocked out by those it fell on) dropped again until
 every block lies inside (`info["redrops"]` after reset says how many drops were repeated); or a test case file (`options={"case": path}`), its objects placed as the original placed them, each
@@ -42,6 +43,7 @@ reset, CPU PhysX)."""
 
 from __future__ import annotations
 
+import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -113,7 +115,9 @@ def world_to_pixel(px: float, py: float) -> tuple[int, int]:
 
 class PushGraspEnv(Tabletop, _Env):
     """See the module doc. `reset(seed, options={"case": path} | {"n_objects": N} | {"objects": [{"mesh", "pose",
-    "color"}]})`, `step((primitive, rotation, y, x))`."""
+    "color"}]})`, `step((primitive, rotation, y, x))`. The block meshes: those in `blocks_dir`, else in
+    $SHELFTOTE_VPG_DATA or the vpg2018 download; where neither is there, or with `made_blocks`, the blocks re-made
+    in code (generators.envs.blocks); `blocks()` says which."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
     Config = PushGraspConfig
@@ -124,11 +128,13 @@ class PushGraspEnv(Tabletop, _Env):
     collision_cache = "vpg-collision"
 
     def __init__(self, config: PushGraspConfig | None = None, blocks_dir: str | Path | None = None,
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, made_blocks: bool = False):
         self.cfg = config or PushGraspConfig()
         self.render_mode = self._check_render_mode(render_mode)
         self.rng = None
-        self.blocks_dir = Path(blocks_dir) if blocks_dir else vpg.data_dir() / "blocks"
+        if made_blocks and blocks_dir:
+            raise InputError(None, "made_blocks and blocks_dir name two block sets; give one")
+        self.blocks_dir = None if made_blocks else self._blocks_folder(blocks_dir)
         self._meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.scene = None
         self.objects: list = []
@@ -144,8 +150,25 @@ class PushGraspEnv(Tabletop, _Env):
 
     # --- scene ------------------------------------------------------------------------------------------------
 
+    @staticmethod
+    def _blocks_folder(blocks_dir) -> Path | None:
+        """The folder of the block meshes: `blocks_dir`, else $SHELFTOTE_VPG_DATA's or the vpg2018 download's;
+        None (the blocks re-made in code, generators.envs.blocks) where no folder was named and nothing is
+        downloaded."""
+        if blocks_dir:
+            return Path(blocks_dir)
+        d = vpg.data_dir() / "blocks"
+        if os.environ.get("SHELFTOTE_VPG_DATA") or any(d.glob("*.obj")):
+            return d
+        return None
+
     def _mesh(self, name: str):
         if name not in self._meshes:
+            if self.blocks_dir is None:
+                from .blocks import block_mesh
+
+                self._meshes[name] = block_mesh(name)
+                return self._meshes[name]
             import trimesh
 
             p = self.blocks_dir / name
@@ -155,9 +178,26 @@ class PushGraspEnv(Tabletop, _Env):
             self._meshes[name] = (np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64))
         return self._meshes[name]
 
+    def blocks(self) -> dict:
+        """Which block meshes the scenes are made of: {"source": "files" (the meshes in `blocks_dir`) or "made"
+        (generators.envs.blocks), "sha256": over the 8 meshes' vertices and faces as loaded}."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for name in vpg.BLOCK_MESHES:
+            v, f = self._mesh(name)
+            h.update(name.encode() + np.ascontiguousarray(v, "<f8").tobytes()
+                     + np.ascontiguousarray(f, "<i8").tobytes())
+        return {"source": "made" if self.blocks_dir is None else "files", "sha256": h.hexdigest()}
+
+    def environment(self) -> dict:
+        """What a log or a trained policy records of the environment: its configuration, version and blocks."""
+        return {**self.cfg.to_json(), "blocks": self.blocks()}
+
     def _add_block(self, mesh: str, pose: np.ndarray, color) -> None:
         v, f = self._mesh(mesh)
-        e = self._build_object(f"block-{len(self.objects)}-{mesh}", v, f, str(self.blocks_dir / mesh), pose, color,
+        visual = None if self.blocks_dir is None else str(self.blocks_dir / mesh)
+        e = self._build_object(f"block-{len(self.objects)}-{mesh}", v, f, visual, pose, color,
                                self.cfg.density_kg_m3)
         self.objects.append(e)
         self.kinds.append((mesh, tuple(float(c) for c in color)))

@@ -49,6 +49,10 @@ class Tabletop:
     table_half: tuple = (0.5, 0.5, 0.05)
     collision_cache = "tabletop-collision"
 
+    def environment(self) -> dict:
+        """What a log or a trained policy records of the environment (its configuration and version)."""
+        return self.cfg.to_json()
+
     # --- reset, in hooks named by when they run (as ManiSkill names its own) ----------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
