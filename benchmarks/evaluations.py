@@ -127,7 +127,11 @@ class Trained:
     resolution: dict = field(default_factory=dict)
 
     def label(self, method: str, current: int) -> str:
-        return trained_label(method, self.env_version[method], current, self.resolution[method])
+        """The row's name; with its training length where the policies were not all trained equally long."""
+        notes = [self.resolution[method]] if self.resolution[method] else []
+        if len(set(self.steps.values())) > 1:
+            notes.append(f"{self.steps[method]} steps")
+        return trained_label(method, self.env_version[method], current, "; ".join(notes))
 
 
 def trained_policies(policies, curve) -> Trained:

@@ -16,6 +16,7 @@ from pathlib import Path
 from evaluations import cached_eval, fmt, pending_notes, standard_errors, trained_policies
 
 ROOT = Path(__file__).resolve().parents[1]
+THESIS_STEPS = 15000  # TossingBot's training length in simulation (then 1,000 test steps)
 
 
 def evaluate(method: str, out: Path, steps: int, extra: dict, tag: str, run_it: bool = True) -> dict | None:
@@ -101,18 +102,22 @@ def main() -> None:
         un = "\n".join(["| method | ours (sim) | thesis (sim / real) |", "|---|---|---|"]
                        + [f"| {label(m)} | {fmt(r['overall']['throw_success'])} | "
                           + " / ".join(fmt(v) for v in ref.TABLE_5_5[names.get(m, m)]) + " |" for m, r in uns.items()])
-        text = (f"Every policy trained {'/'.join(sorted(set(map(str, trained.values()))))} steps (the seen objects "
-                f"mixed, the training boxes, seed 0; the thesis trained 15,000), then {steps_of(res)} "
+        lengths = sorted(set(trained.values()))
+        as_thesis = "as the thesis" if lengths == [THESIS_STEPS] else f"the thesis trained {THESIS_STEPS:,}"
+        text = (f"Every policy trained {'/'.join(map(str, lengths))} steps (the seen objects "
+                f"mixed, the training boxes, seed 0; {as_thesis}), then {steps_of(res)} "
                 f"test steps per object set in environment version {ENV_VERSION} "
                 f"(`python benchmarks/throw_tables.py OUT --steps {a.steps} --readme`).\n\n"
                 f"Throwing success, % (Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\nGrasping success, % (Table 5.2):\n\n"
                 f"{table('grasp_success', ref.TABLE_5_2)}\n\nThrowing to the unseen box locations, seen objects, {steps_of(uns)} test steps, % "
-                f"(Table 5.5):\n\n{un}\n\nWith air drag (beyond the original simulation; {steps_of(drag)} test "
-                f"steps per set; throwing success, %):\n\n"
-                + "\n".join(["| method | balls | seen |", "|---|---|---|"]
-                            + [f"| {label(m)} | {fmt(r['per_set']['balls']['throw_success'])} | "
-                               f"{fmt(r['per_set']['seen']['throw_success'])} |" for m, r in drag.items()])
-                + "\n\nThe thesis's directions: "
+                f"(Table 5.5):\n\n{un}\n\n"
+                + (f"With air drag (beyond the original simulation; {steps_of(drag)} test steps per set; throwing "
+                   "success, %):\n\n"
+                   + "\n".join(["| method | balls | seen |", "|---|---|---|"]
+                                + [f"| {label(m)} | {fmt(r['per_set']['balls']['throw_success'])} | "
+                                   f"{fmt(r['per_set']['seen']['throw_success'])} |" for m, r in drag.items()])
+                   + "\n\n" if drag else "")
+                + "The thesis's directions: "
                 + "; ".join(f"{n}: {'yes' if ok else 'no'} ({d})" for n, ok, d in checks)
                 + ".\n\n" + "".join(n + "\n\n" for n in notes)
                 + "Learning curves: `benchmarks/figures/throw-learning-curves.png`.")

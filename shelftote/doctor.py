@@ -11,7 +11,7 @@ import sys
 PACKAGES = [("numpy", "core"), ("scipy", "core"), ("opencv-python-headless", "core"), ("open3d", "core"),
             ("trimesh", "core"), ("pillow", "core"), ("rich", "core"), ("pyyaml", "core"), ("scikit-image", "core"),
             ("matplotlib", "core"), ("pycocotools", "core"), ("sapien", "sim"), ("mani-skill", "sim"),
-            ("gymnasium", "sim"), ("coacd", "sim"), ("torch", "models"), ("pycolmap", "models"), ("ray", "dist"),
+            ("gymnasium", "sim"), ("coacd", "sim"), ("manifold3d", "sim"), ("torch", "models"), ("pycolmap", "models"), ("ray", "dist"),
             ("pytest", "dev"), ("selenium", "dev")]
 
 VULKAN_HELP = ("install Mesa's lavapipe Vulkan driver (Mesa >= 24.3): on Debian 12 add the bookworm-backports "

@@ -72,3 +72,11 @@ def test_the_download_is_used_where_it_is_there_and_made_blocks_on_request(monke
     assert files.blocks()["sha256"] != made.blocks()["sha256"]
     with pytest.raises(InputError, match="give one"):
         PushGraspEnv(blocks_dir=data / "blocks", made_blocks=True)
+
+
+def test_doctor_says_which_blocks_push_grasp_uses(no_download, monkeypatch):
+    from generators.envs.push_grasp import doctor_check
+
+    assert doctor_check()[:2] == ("vpg2018 blocks", "made")
+    monkeypatch.setenv("SHELFTOTE_VPG_DATA", str(shared_path("vpg2018")))
+    assert doctor_check()[1] == "files"

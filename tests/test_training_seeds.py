@@ -35,3 +35,13 @@ def test_throw_rates_are_over_throws_per_set():
     assert table["throw success on rods"]["residual-physics"] == {0: (90.0, 200)}
     text = "\n".join(lines)
     assert "Throw success on hammers, 1 training seed:" in text and "in 0 of 1 seeds; pooled no" in text
+
+
+def test_a_table_row_names_its_training_length_where_lengths_differ():
+    from evaluations import Trained
+
+    t = Trained(steps={"a": 15000, "b": 4000}, env_version={"a": 2, "b": 1}, resolution={"a": "", "b": "40 mm cells"})
+    assert t.label("a", 2) == "a (15000 steps)"
+    assert t.label("b", 2) == "b (trained in environment version 1; 40 mm cells; 4000 steps)"
+    same = Trained(steps={"a": 15000}, env_version={"a": 2}, resolution={"a": ""})
+    assert same.label("a", 2) == "a"

@@ -113,6 +113,18 @@ def world_to_pixel(px: float, py: float) -> tuple[int, int]:
     return tabletop.world_to_pixel(vpg.WORKSPACE_M, vpg.PIXEL_M, px, py)
 
 
+def doctor_check() -> tuple[str, str, str]:
+    """`shelftote doctor`'s row on the blocks PushGrasp-v0 is made of (entry-point group shelftote.checks)."""
+    d = PushGraspEnv._blocks_folder(None)
+    if d is None:
+        return ("vpg2018 blocks", "made", "not downloaded: PushGrasp-v0's random scenes use the blocks re-made from "
+                                          "their dimensions; `shelftote download vpg2018` for the originals and the "
+                                          "11 test cases")
+    missing = [m for m in vpg.BLOCK_MESHES if not (d / m).is_file()]
+    return ("vpg2018 blocks", "missing" if missing else "files",
+            f"{d}" + (f": {', '.join(missing)} missing" if missing else ""))
+
+
 class PushGraspEnv(Tabletop, _Env):
     """See the module doc. `reset(seed, options={"case": path} | {"n_objects": N} | {"objects": [{"mesh", "pose",
     "color"}]})`, `step((primitive, rotation, y, x))`. The block meshes: those in `blocks_dir`, else in
