@@ -118,11 +118,13 @@ def standard_errors(p: float, n: int, q: float, m: int) -> str:
 class Trained:
     """The policies of a benchmark as trained where the methods look ($SHELFTOTE_MODELS/NAME/): the steps of each
     finished one (manifest.json), its learning curve (from training.csv; a shipped reference model has none), the
-    environment version and resolution it was trained at, and the steps so far of those still training."""
+    environment version and resolution it was trained at, the steps so far of those still training, and those
+    with no training there at all."""
 
     steps: dict = field(default_factory=dict)
     curves: dict = field(default_factory=dict)
     unfinished: dict = field(default_factory=dict)
+    absent: list = field(default_factory=list)  # no training begun where the methods look
     env_version: dict = field(default_factory=dict)
     resolution: dict = field(default_factory=dict)
 
@@ -144,7 +146,10 @@ def trained_policies(policies, curve) -> Trained:
         folder = default_checkpoint(m).parent
         rows = read_log_csv(folder / "training.csv") if (folder / "training.csv").is_file() else []
         if not (folder / "manifest.json").is_file():
-            t.unfinished[m] = len(rows)
+            if (folder / "training.csv").is_file():
+                t.unfinished[m] = len(rows)
+            else:
+                t.absent.append(m)
             continue
         manifest = json.loads((folder / "manifest.json").read_text())
         t.steps[m] = manifest["steps"]
@@ -155,9 +160,12 @@ def trained_policies(policies, curve) -> Trained:
     return t
 
 
-def pending_notes(unfinished: dict, missing: list[str]) -> list[str]:
-    """The lines under a table naming the trainings not finished and the evaluations not made."""
+def pending_notes(unfinished: dict, missing: list[str], absent: list[str] = ()) -> list[str]:
+    """The lines under a table naming the trainings not finished, the policies not trained where the methods
+    look, and the evaluations not made."""
     notes = []
+    if absent:
+        notes.append("Not trained for this table (no training where the methods look): " + ", ".join(absent) + ".")
     if unfinished:
         notes.append("Not trained to the end yet (steps so far): "
                      + ", ".join(f"{m} ({n})" for m, n in unfinished.items()) + ".")

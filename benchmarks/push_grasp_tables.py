@@ -97,7 +97,7 @@ def main() -> None:
                       f"{'yes' if g('vpg-myopic', 'action_efficiency') < g('vpg', 'action_efficiency') else 'no'} "
                       f"({fmt(g('vpg-myopic', 'action_efficiency'))} against {fmt(g('vpg', 'action_efficiency'))}, "
                       "averaged over completed runs)")
-    notes = pending_notes(unfinished, missing)
+    notes = pending_notes(unfinished, missing, t.absent)
     if a.readme:
         sys.path.insert(0, os.path.dirname(__file__))
         import readme

@@ -89,7 +89,7 @@ def main() -> None:
     def steps_of(runs):
         return "/".join(map(str, sorted({s["steps"] for r in runs.values() for s in r["per_set"].values()}))) or "no"
 
-    notes = pending_notes(unfinished, missing)
+    notes = pending_notes(unfinished, missing, t.absent)
     summary = {"trained_steps": trained, "unfinished_training": unfinished, "not_evaluated": missing, "throw": {m: {c: r["per_set"][c]["throw_success"] for c in cols}
                                                    for m, r in res.items()},
                "unseen_boxes": {m: r["overall"]["throw_success"] for m, r in uns.items()},
