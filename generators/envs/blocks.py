@@ -30,7 +30,8 @@ SEGMENTS = 24  # sides of a full circle
 
 
 def _chamfer_corners(profile: np.ndarray, c: float, sharp: np.ndarray) -> np.ndarray:
-    """The outline with each sharp corner cut by `c` along both its edges (a 2 mm bevel seen end-on)."""
+    """The outline with each sharp corner cut by `c` along both its edges (the bevel seen end-on), in the ring's
+    order: a cut corner's point toward the previous corner first."""
     out = []
     n = len(profile)
     for i in range(n):
@@ -41,9 +42,7 @@ def _chamfer_corners(profile: np.ndarray, c: float, sharp: np.ndarray) -> np.nda
         for q in (profile[i - 1], profile[(i + 1) % n]):
             d = q - p
             out.append(p + c * d / np.linalg.norm(d))
-    pts = np.asarray(out)
-    # keep the ring's order: the point toward the previous corner comes first
-    return pts
+    return np.asarray(out)
 
 
 def _inset(profile: np.ndarray, c: float) -> np.ndarray:
@@ -94,8 +93,7 @@ def _frame(v: np.ndarray, f: np.ndarray, axes: str):
 
 
 def _box(sx: float, sy: float, sz: float):
-    v, f = _prism(_rect(sx, sy), sz, np.ones(4, bool))
-    return v, f
+    return _prism(_rect(sx, sy), sz, np.ones(4, bool))
 
 
 def _triangular_prism():
