@@ -193,6 +193,16 @@ def pct(a: int, b: int) -> str:
     return f"{100.0 * a / b:.1f}" if b else "—"
 
 
+def per_case(cases: dict) -> str:
+    """'00 1/4, 01 1/5, ...': the successes of `case_first_grasps`' grasps, case by case."""
+    return ", ".join(f"{c} {sum(x['success'] for x in rows)}/{len(rows)}" for c, rows in cases.items())
+
+
+def failed_changes(cases: dict) -> list[int]:
+    """The heightmap change (pixels) of each failed grasp of `case_first_grasps`."""
+    return [row["change_px"] for rows in cases.values() for row in rows if not row["success"]]
+
+
 def failures(per: dict) -> str:
     """What the descents of the failed grasps met, per shape that failed (the reason a target is missed)."""
     parts = [f"{k}: " + ", ".join(f"{n} on {w}" for w, n in v["failed_descent_met"].items())
@@ -213,11 +223,10 @@ def readme_block(r: dict, args) -> str:
         f"{m} {v['successes']}/{v['grasps']}" for m, v in iso.items()) + f"; all "
         f"{pct(sum(v['successes'] for v in iso.values()), sum(v['grasps'] for v in iso.values()))} %."
         + failures(iso))
-    fails = [row["change_px"] for rows in r["cases"].values() for row in rows if not row["success"]]
+    fails = failed_changes(r["cases"])
     below = sum(c <= tau for c in fails)
     lines.append("")
-    lines.append("Ideal first grasps in the 11 challenging cases: " + ", ".join(
-        f"{c} {sum(x['success'] for x in rows)}/{len(rows)}" for c, rows in r["cases"].items())
+    lines.append("Ideal first grasps in the 11 challenging cases: " + per_case(r["cases"])
         + f"; of the {len(fails)} failed grasps {below} ({pct(below, len(fails))} %, target >= 90 %) changed the "
         f"heightmap by no more than the push threshold ({tau} px; largest change {max(fails) if fails else 0} px).")
     p = r["pushes"]["pushes"]

@@ -144,9 +144,10 @@ def trained_policies(policies, curve) -> Trained:
     t = Trained()
     for m in policies:
         folder = default_checkpoint(m).parent
-        rows = read_log_csv(folder / "training.csv") if (folder / "training.csv").is_file() else []
+        log = folder / "training.csv"
+        rows = read_log_csv(log) if log.is_file() else []
         if not (folder / "manifest.json").is_file():
-            if (folder / "training.csv").is_file():
+            if log.is_file():
                 t.unfinished[m] = len(rows)
             else:
                 t.absent.append(m)

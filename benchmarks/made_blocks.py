@@ -17,10 +17,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import calibration  # noqa: E402
 
 
-def pct(k: int, n: int) -> str:
-    return f"{100 * k / n:.1f}" if n else "—"
-
-
 def measure(trials: int) -> dict:
     from generators.envs.blocks import compare
     from generators.envs.push_grasp import PushGraspEnv
@@ -59,14 +55,13 @@ def block(r: dict, trials: int) -> str:
     lines.append("")
     for label in ("made", "original"):
         cases = r[label]["cases"]
-        fails = [row["change_px"] for rows in cases.values() for row in rows if not row["success"]]
-        ok = sum(row["success"] for rows in cases.values() for row in rows)
+        fails = calibration.failed_changes(cases)
         n = sum(len(rows) for rows in cases.values())
         below = sum(c <= tau for c in fails)
-        lines.append(f"Ideal first grasps in the 11 challenging cases, {label} blocks: {ok}/{n} succeeded ("
-                     + ", ".join(f"{c} {sum(x['success'] for x in rows)}/{len(rows)}" for c, rows in cases.items())
-                     + f"); {below} of the {len(fails)} failed grasps ({pct(below, len(fails))} %) changed the "
-                     f"heightmap by no more than the push threshold ({tau} px).")
+        lines.append(f"Ideal first grasps in the 11 challenging cases, {label} blocks: {n - len(fails)}/{n} succeeded ("
+                     + calibration.per_case(cases)
+                     + f"); {below} of the {len(fails)} failed grasps ({calibration.pct(below, len(fails))} %) "
+                     f"changed the heightmap by no more than the push threshold ({tau} px).")
         lines.append("")
     lines.append("Surface distance: both ways, over 20,000 points sampled on each surface; the larger of the two.")
     return "\n".join(lines) + "\n"
