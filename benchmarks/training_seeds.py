@@ -7,8 +7,11 @@ holds in each seed and pooled over them, with both rates, their counts and the d
     python benchmarks/training_seeds.py OUT --comparison push-grasp --models 0=MODELS_0 1=MODELS_1 2=MODELS_2 --readme
 
 MODELS_N is a folder as SHELFTOTE_MODELS names one (METHOD/model.pt and manifest.json inside); the seed a policy
-was trained with is read from its manifest and must be N. Evaluations are cached in OUT/seed-N/METHOD-SET (run
-again to add seeds). The block written is `seeds-push-grasp` or `seeds-throw`."""
+was trained with is read from its manifest and must be N, and every policy must have been trained for the same
+number of steps. Evaluations are cached in OUT/seed-N/METHOD-SET (run again to add seeds). The throw comparison
+tests `--test-steps` per object set (default the thesis's 1,000). The block written is
+`seeds-COMPARISON-STEPS`, STEPS the training length (`seeds-throw-15000`), so that comparisons at different
+training lengths stand side by side."""
 
 from __future__ import annotations
 
@@ -26,23 +29,33 @@ ROOT = Path(__file__).resolve().parents[1]
 COMPARISONS = {
     "push-grasp": ("vpg", "grasp-only", {"cases": "challenging", "runs": 3},
                    [("completion of the challenging cases", lambda r: (r["completion"], r["runs"]), "runs")]),
-    "throw": ("residual-physics", "physics-only", {"objects": "rods,hammers", "steps": 300},
+    "throw": ("residual-physics", "physics-only", {"objects": "rods,hammers", "steps": 1000},
               [(f"throw success on {s}", (lambda s: lambda r: (r["per_set"][s]["throw_success"],
                                                                r["per_set"][s]["grasps"]))(s), "throws")
                for s in ("rods", "hammers")]),
 }
 
 
-def evaluate(comparison: str, method: str, seed: int, models: Path, out: Path) -> dict:
-    a, b, params, _ = COMPARISONS[comparison]
+def evaluate(comparison: str, method: str, seed: int, models: Path, out: Path, params: dict) -> dict:
     man = json.loads((models / method / "manifest.json").read_text())
     if int(man.get("seed", man.get("config", {}).get("seed", -1))) != seed:
         raise SystemExit(f"{models / method}: trained with seed {man.get('seed')}, not {seed}")
     with environment(SHELFTOTE_MODELS=str(models), SHELFTOTE_NO_REFERENCE_MODELS="1"):
         tag = params.get("cases", params.get("objects", "")).replace(",", "-")
+        tag += f"-{params['steps']}" if "steps" in params else ""
         r = cached_eval(out / f"seed-{seed}" / f"{method}-{tag}", comparison, method, params)
     final = man.get("final_throw_success" if comparison == "throw" else "final_grasp_success")
     return {"result": r, "steps": man.get("steps"), "final": final}
+
+
+def training_length(results: dict) -> int:
+    """The one number of training steps of every (seed, policy) in `results`; a comparison over seeds mixes no
+    lengths (SystemExit naming each policy's steps where they differ)."""
+    steps = {r["steps"] for per in results.values() for r in per.values()}
+    if len(steps) != 1:
+        trained = "; ".join(f"seed {s} {m} {r['steps']}" for s, per in sorted(results.items()) for m, r in per.items())
+        raise SystemExit(f"the policies were trained for different numbers of steps ({trained}); compare one length")
+    return steps.pop()
 
 
 def summarise(comparison: str, results: dict) -> tuple[dict, list[str]]:
@@ -85,33 +98,40 @@ def main() -> None:
     p.add_argument("out", type=Path)
     p.add_argument("--comparison", choices=sorted(COMPARISONS), required=True)
     p.add_argument("--models", nargs="+", required=True, help="SEED=FOLDER, one per training seed")
+    p.add_argument("--test-steps", type=int, help="throw: test steps per object set (default 1000, the thesis's)")
     p.add_argument("--readme", action="store_true")
     a = p.parse_args()
     first, second, params, _ = COMPARISONS[a.comparison]
+    if a.test_steps is not None:
+        if "steps" not in params:
+            raise SystemExit(f"--test-steps: the {a.comparison} comparison runs the cases, not test steps")
+        params = {**params, "steps": a.test_steps}
     folders = {}
     for item in a.models:
         seed, _, folder = item.partition("=")
         if not seed.isdigit() or not folder:
             raise SystemExit(f"--models {item!r}: expected SEED=FOLDER")
         folders[int(seed)] = Path(folder)
-    results = {s: {m: evaluate(a.comparison, m, s, f, a.out) for m in (first, second)} for s, f in sorted(folders.items())}
+    results = {s: {m: evaluate(a.comparison, m, s, f, a.out, params) for m in (first, second)}
+               for s, f in sorted(folders.items())}
+    steps = training_length(results)
     table, lines = summarise(a.comparison, results)
-    steps = sorted({r["steps"] for per in results.values() for r in per.values()})
     print(json.dumps({"steps": steps, "table": {t: {m: {str(s): v for s, v in d.items()} for m, d in per.items()}
                                                 for t, per in table.items()}}))
     if a.readme:
         import readme
 
         how = ", ".join(f"{k} {v}" for k, v in params.items())
+        test = f" --test-steps {params['steps']}" if "steps" in params else ""
         head = (f"Over training seeds (`python benchmarks/training_seeds.py OUT --comparison {a.comparison} --models "
-                f"SEED=FOLDER ... --readme`): each policy trained {'/'.join(map(str, steps))} steps per seed, "
+                f"SEED=FOLDER ...{test} --readme`): each policy trained {steps} steps per seed, "
                 f"evaluated with {how}.\n\n")
         finals = "; ".join(f"{m} " + ", ".join(f"seed {sd} {100 * results[sd][m]['final']:.1f}" for sd in sorted(results)
                                             if results[sd][m]["final"] is not None) for m in (first, second))
         what = "throw" if a.comparison == "throw" else "grasp"
         tail = (f"\nAt the end of training, {what} success (the training curve's last value, from each manifest): "
                 f"{finals} %; a seed whose policy never learned shows here.") if finals.strip() else ""
-        readme.update(f"seeds-{a.comparison}", head + "\n".join(lines) + tail)
+        readme.update(f"seeds-{a.comparison}-{steps}", head + "\n".join(lines) + tail)
 
 
 if __name__ == "__main__":

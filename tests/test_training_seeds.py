@@ -4,6 +4,8 @@ and the direction per seed and pooled over the seeds' runs, on hand-made results
 import sys
 from pathlib import Path
 
+import pytest
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 import training_seeds as ts  # noqa: E402
@@ -35,6 +37,14 @@ def test_throw_rates_are_over_throws_per_set():
     assert table["throw success on rods"]["residual-physics"] == {0: (90.0, 200)}
     text = "\n".join(lines)
     assert "Throw success on hammers, 1 training seed:" in text and "in 0 of 1 seeds; pooled no" in text
+
+
+def test_a_comparison_is_at_one_training_length():
+    same = {0: {"vpg": _r(1.0), "grasp-only": _r(2.0)}, 1: {"vpg": _r(3.0), "grasp-only": _r(4.0)}}
+    assert ts.training_length(same) == 2500
+    mixed = {0: {"vpg": _r(1.0), "grasp-only": {**_r(2.0), "steps": 4000}}}
+    with pytest.raises(SystemExit, match="seed 0 vpg 2500; seed 0 grasp-only 4000"):
+        ts.training_length(mixed)
 
 
 def test_a_table_row_names_its_training_length_where_lengths_differ():
