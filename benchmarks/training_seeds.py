@@ -24,6 +24,9 @@ from pathlib import Path
 from evaluations import cached_eval, environment, standard_errors
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from shelftote.errors import InputError, exit_status  # noqa: E402
 
 # comparison: (a, b, what the evaluation is given, [(title, rate key, count of what the rate is over)])
 COMPARISONS = {
@@ -36,10 +39,19 @@ COMPARISONS = {
 }
 
 
-def evaluate(comparison: str, method: str, seed: int, models: Path, out: Path, params: dict) -> dict:
-    man = json.loads((models / method / "manifest.json").read_text())
+def trained_manifest(method: str, seed: int, models: Path) -> dict:
+    """MODELS/METHOD/manifest.json of a policy whose training finished with seed `seed` (else InputError)."""
+    manifest = models / method / "manifest.json"
+    if not manifest.is_file():
+        raise InputError(models / method, "no manifest.json (its training has not finished)")
+    man = json.loads(manifest.read_text())
     if int(man.get("seed", man.get("config", {}).get("seed", -1))) != seed:
-        raise SystemExit(f"{models / method}: trained with seed {man.get('seed')}, not {seed}")
+        raise InputError(models / method, f"trained with seed {man.get('seed')}, not {seed}")
+    return man
+
+
+def evaluate(comparison: str, method: str, seed: int, models: Path, out: Path, params: dict, man: dict) -> dict:
+    """The evaluation of the policy in MODELS/METHOD (its manifest `man`), cached in OUT/seed-SEED."""
     with environment(SHELFTOTE_MODELS=str(models), SHELFTOTE_NO_REFERENCE_MODELS="1"):
         tag = params.get("cases", params.get("objects", "")).replace(",", "-")
         tag += f"-{params['steps']}" if "steps" in params else ""
@@ -49,12 +61,14 @@ def evaluate(comparison: str, method: str, seed: int, models: Path, out: Path, p
 
 
 def training_length(results: dict) -> int:
-    """The one number of training steps of every (seed, policy) in `results`; a comparison over seeds mixes no
-    lengths (SystemExit naming each policy's steps where they differ)."""
+    """The one number of training steps of every (seed, policy) in `results` ({seed: {method: {"steps": ...}}},
+    manifests or evaluations); a comparison over seeds mixes no lengths (InputError naming each policy's steps
+    where they differ)."""
     steps = {r["steps"] for per in results.values() for r in per.values()}
     if len(steps) != 1:
         trained = "; ".join(f"seed {s} {m} {r['steps']}" for s, per in sorted(results.items()) for m, r in per.items())
-        raise SystemExit(f"the policies were trained for different numbers of steps ({trained}); compare one length")
+        raise InputError(None, f"the policies were trained for different numbers of steps ({trained}); "
+                               "compare one length")
     return steps.pop()
 
 
@@ -93,7 +107,6 @@ def summarise(comparison: str, results: dict) -> tuple[dict, list[str]]:
 
 
 def main() -> None:
-    sys.path.insert(0, str(ROOT))
     p = argparse.ArgumentParser()
     p.add_argument("out", type=Path)
     p.add_argument("--comparison", choices=sorted(COMPARISONS), required=True)
@@ -104,17 +117,18 @@ def main() -> None:
     first, second, params, _ = COMPARISONS[a.comparison]
     if a.test_steps is not None:
         if "steps" not in params:
-            raise SystemExit(f"--test-steps: the {a.comparison} comparison runs the cases, not test steps")
+            raise InputError(None, f"--test-steps: the {a.comparison} comparison runs the cases, not test steps")
         params = {**params, "steps": a.test_steps}
     folders = {}
     for item in a.models:
         seed, _, folder = item.partition("=")
         if not seed.isdigit() or not folder:
-            raise SystemExit(f"--models {item!r}: expected SEED=FOLDER")
+            raise InputError(None, f"--models {item!r}: expected SEED=FOLDER")
         folders[int(seed)] = Path(folder)
-    results = {s: {m: evaluate(a.comparison, m, s, f, a.out, params) for m in (first, second)}
-               for s, f in sorted(folders.items())}
-    steps = training_length(results)
+    manifests = {s: {m: trained_manifest(m, s, f) for m in (first, second)} for s, f in sorted(folders.items())}
+    steps = training_length(manifests)  # before any evaluation is run
+    results = {s: {m: evaluate(a.comparison, m, s, folders[s], a.out, params, man) for m, man in per.items()}
+               for s, per in manifests.items()}
     table, lines = summarise(a.comparison, results)
     print(json.dumps({"steps": steps, "table": {t: {m: {str(s): v for s, v in d.items()} for m, d in per.items()}
                                                 for t, per in table.items()}}))
@@ -135,4 +149,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except (InputError, OSError, KeyboardInterrupt) as e:
+        sys.exit(exit_status("training_seeds", e))

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from shelftote.errors import InputError
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 import training_seeds as ts  # noqa: E402
@@ -43,7 +45,7 @@ def test_a_comparison_is_at_one_training_length():
     same = {0: {"vpg": _r(1.0), "grasp-only": _r(2.0)}, 1: {"vpg": _r(3.0), "grasp-only": _r(4.0)}}
     assert ts.training_length(same) == 2500
     mixed = {0: {"vpg": _r(1.0), "grasp-only": {**_r(2.0), "steps": 4000}}}
-    with pytest.raises(SystemExit, match="seed 0 vpg 2500; seed 0 grasp-only 4000"):
+    with pytest.raises(InputError, match="seed 0 vpg 2500; seed 0 grasp-only 4000"):
         ts.training_length(mixed)
 
 
