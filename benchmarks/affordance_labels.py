@@ -35,6 +35,6 @@ def main(n: int = 6) -> None:
 
 
 if __name__ == "__main__":
-    from evaluations import exit_after
+    from evaluations import run_main
 
-    exit_after(lambda: main(int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 6))
+    run_main(lambda: main(int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 6), hard_exit=True)

@@ -310,4 +310,6 @@ def write(r: dict, args) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from evaluations import run_main
+
+    run_main(main)

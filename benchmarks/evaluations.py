@@ -55,7 +55,9 @@ def run_command(cmd: str, cwd: Path, env: dict[str, str] | None = None) -> None:
     elif argv[0] == "generators":
         from generators.cli import main as run
     else:
-        raise SystemExit(f"{cmd}: not a shelftote or generators command")
+        from shelftote.errors import InputError
+
+        raise InputError(None, f"{cmd}: not a shelftote or generators command")
     here = Path.cwd()
     with environment(**(env or {})):
         try:
@@ -68,16 +70,24 @@ def run_command(cmd: str, cwd: Path, env: dict[str, str] | None = None) -> None:
         raise SystemExit(f"{cmd}: exit {rc}")
 
 
-def exit_after(main) -> None:
-    """Run `main()`, then leave with os._exit once output is flushed: SAPIEN on lavapipe can crash in interpreter
-    teardown after a successful run (as `generators`' own entry point does)."""
-    import os
+def run_main(main, hard_exit: bool = False) -> None:
+    """A benchmark script's entry point: run `main()`; bad input (`InputError`), an unusable path or an interruption
+    leaves with one line on stderr and `exit_status`'s code (2 for bad input), a bug with its traceback. With
+    `hard_exit`, a successful run leaves by os._exit once output is flushed: SAPIEN on lavapipe can crash in
+    interpreter teardown after a successful run (as `generators`' own entry point does)."""
     import sys
 
-    main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)
+    from shelftote.errors import InputError, exit_status
+
+    try:
+        main()
+    except (InputError, OSError, KeyboardInterrupt) as e:
+        sys.stdout.flush()
+        sys.exit(exit_status(Path(sys.argv[0]).stem, e))
+    if hard_exit:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
 
 
 def fmt(v) -> str:

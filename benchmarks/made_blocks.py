@@ -24,8 +24,10 @@ def measure(trials: int) -> dict:
 
     data = vpg.data_dir()
     if not all((data / "blocks" / m).is_file() for m in vpg.BLOCK_MESHES):
-        raise SystemExit(f"{data / 'blocks'}: the vpg2018 blocks are not here (shelftote download vpg2018, or set "
-                         "SHELFTOTE_VPG_DATA)")
+        from shelftote.errors import InputError
+
+        raise InputError(data / "blocks", "the vpg2018 blocks are not here (shelftote download vpg2018, or set "
+                                          "SHELFTOTE_VPG_DATA)")
     r = {"data": calibration.data_hash(data), "trials": trials,
          "geometry": {m: compare(m, str(data / "blocks" / m)) for m in vpg.BLOCK_MESHES}}
     for label, env in (("original", PushGraspEnv(blocks_dir=data / "blocks")),
@@ -86,4 +88,6 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from evaluations import run_main
+
+    run_main(main)

@@ -78,7 +78,9 @@ def main() -> None:
         shelftote.generate("shelftote", out=data, **recipe(color, work))
         print(f"generated the color network's training data in {time.perf_counter() - t:.0f} s", file=sys.stderr)
     if SegmentationFrames(data).fingerprint() != color["data_sha256"]:
-        raise SystemExit(f"{data}: not the data the shipped fcn-seg-color was trained on (sha256 differs)")
+        from shelftote.errors import InputError
+
+        raise InputError(data, "not the data the shipped fcn-seg-color was trained on (sha256 differs)")
     models = work / "models"
     for label, fraction in FRACTIONS:
         out = models / f"fcn-seg-color-{fraction}"
@@ -136,6 +138,6 @@ def main() -> None:
 
 if __name__ == "__main__":
     sys.path.insert(0, str(Path(__file__).parent))
-    from evaluations import exit_after
+    from evaluations import run_main
 
-    exit_after(main)
+    run_main(main, hard_exit=True)

@@ -57,4 +57,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from evaluations import run_main
+
+    run_main(main)

@@ -86,6 +86,6 @@ def main() -> None:
 
 if __name__ == "__main__":
     sys.path.insert(0, str(Path(__file__).parent))
-    from evaluations import exit_after
+    from evaluations import run_main
 
-    exit_after(main)
+    run_main(main, hard_exit=True)

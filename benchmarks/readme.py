@@ -13,6 +13,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from shelftote.errors import InputError
+
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 
@@ -25,8 +27,8 @@ def where(key: str) -> Path:
     """The one file holding the block `key`."""
     hits = [p for p in files() if p.is_file() and f"<!-- bench:{key} -->" in p.read_text()]
     if len(hits) != 1:
-        raise SystemExit(f"block <!-- bench:{key} --> is in {len(hits)} files ({', '.join(map(str, hits)) or 'none'}); "
-                         "it must be in exactly one")
+        raise InputError(None, f"block <!-- bench:{key} --> is in {len(hits)} files "
+                               f"({', '.join(map(str, hits)) or 'none'}); it must be in exactly one")
     return hits[0]
 
 
@@ -36,7 +38,7 @@ def update(key: str, text: str, readme: Path | None = None) -> None:
     body = readme.read_text()
     pat = re.compile(rf"(<!-- bench:{re.escape(key)} -->\n).*?(<!-- /bench:{re.escape(key)} -->)", re.S)
     if not pat.search(body):
-        raise SystemExit(f"{readme}: no block <!-- bench:{key} --> ... <!-- /bench:{key} --> to write into")
+        raise InputError(readme, f"no block <!-- bench:{key} --> ... <!-- /bench:{key} --> to write into")
     readme.write_text(pat.sub(lambda m: m.group(1) + text.rstrip("\n") + "\n" + m.group(2), body, count=1))
 
 
@@ -45,5 +47,5 @@ def block(key: str, readme: Path | None = None) -> str:
     readme = readme or where(key)
     m = re.search(rf"<!-- bench:{re.escape(key)} -->\n(.*?)<!-- /bench:{re.escape(key)} -->", readme.read_text(), re.S)
     if not m:
-        raise SystemExit(f"{readme}: no block <!-- bench:{key} --> ... <!-- /bench:{key} -->")
+        raise InputError(readme, f"no block <!-- bench:{key} --> ... <!-- /bench:{key} -->")
     return m.group(1).rstrip("\n")

@@ -39,6 +39,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    from evaluations import exit_after
+    from evaluations import run_main
 
-    exit_after(main)
+    run_main(main, hard_exit=True)

@@ -26,7 +26,7 @@ from evaluations import cached_eval, environment, standard_errors
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from shelftote.errors import InputError, exit_status  # noqa: E402
+from shelftote.errors import InputError  # noqa: E402
 
 # comparison: (a, b, what the evaluation is given, [(title, rate key, count of what the rate is over)])
 COMPARISONS = {
@@ -149,7 +149,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except (InputError, OSError, KeyboardInterrupt) as e:
-        sys.exit(exit_status("training_seeds", e))
+    from evaluations import run_main
+
+    run_main(main)

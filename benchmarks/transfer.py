@@ -189,4 +189,6 @@ def figure(scene, names, ids, gt, orig, models, path: Path) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from evaluations import run_main
+
+    run_main(main)
