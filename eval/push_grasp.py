@@ -10,6 +10,12 @@ runs:
 The original divides by zero (and stops) on a run without a grasp; here such a run has grasp success 0 (it
 cannot be completed, so the averages do not see it). Averages over no completed run are None.
 
+How each run ended (ours, not the original's: a diagnostic beside the rates, `ending`): completed; "no change",
+the environment's stop (the pushes and grasps without change since that primitive's last change add up to more
+than `max_no_change`, replayed from the log's changed column as PushGrasp-v0 counts them); "action cap", a run
+of as many actions as the evaluation's cap; else "other" (the log ends for another reason: the workspace
+cleared with objects left ungrasped, or a cap the log does not say).
+
 Training curves (`plot.py`), at each step s of a training log (one row per executed action, in order):
 - grasp success: the successful grasps among the last 200 grasp attempts before s, divided by
   min(200, max(s, 1)), and, for s < 200, weighted by s / 200 (so a success rate over "the last 200 attempts"
@@ -27,6 +33,8 @@ import numpy as np
 from .curves import success_over_last
 
 INTERVAL = 200
+MAX_NO_CHANGE = 10  # the original's: a run restarts when no_change_count[0] + no_change_count[1] > 10
+ENDINGS = ("completed", "no change", "action cap", "other")
 
 
 @dataclass(frozen=True)
@@ -37,6 +45,7 @@ class RunStats:
     actions: int
     grasps: int
     successes: int
+    ended: str = "other"
 
     @property
     def completed(self) -> bool:
@@ -55,16 +64,33 @@ class RunStats:
         return self.grasps / self.actions if self.actions else 0.0
 
 
-def run_stats(rows, objects: dict[str, int]) -> list[RunStats]:
+def ending(rs, objects: int, max_no_change: int = MAX_NO_CHANGE, cap: int | None = None) -> str:
+    """How one run's actions (`rs`, in step order) ended: one of ENDINGS (the module doc)."""
+    if sum(r.grasp_success for r in rs if r.primitive == "grasp") >= objects:
+        return "completed"
+    no_change = {"push": 0, "grasp": 0}
+    for r in rs:
+        no_change[r.primitive] = 0 if r.changed else no_change[r.primitive] + 1
+    if sum(no_change.values()) > max_no_change:
+        return "no change"
+    return "action cap" if cap is not None and len(rs) == cap else "other"
+
+
+def run_stats(rows, objects: dict[str, int], max_no_change: int = MAX_NO_CHANGE,
+              caps: dict[str, int] | None = None) -> list[RunStats]:
     """One RunStats per (case, run) of an action log (shelftote.vpg.ActionRow rows, any order), in the order the
-    runs first appear. `objects`: objects per case."""
+    runs first appear. `objects`: objects per case; `max_no_change` and `caps` (actions per case) say how the
+    evaluation stopped a run, for `ending`."""
     runs: dict[tuple[str, int], list] = {}
     for r in rows:
         runs.setdefault((r.case, r.run), []).append(r)
     out = []
     for (case, run), rs in runs.items():
+        rs = sorted(rs, key=lambda r: r.step)
         g = [r for r in rs if r.primitive == "grasp"]
-        out.append(RunStats(case, run, int(objects[case]), len(rs), len(g), sum(r.grasp_success for r in g)))
+        n = int(objects[case])
+        out.append(RunStats(case, run, n, len(rs), len(g), sum(r.grasp_success for r in g),
+                            ending(rs, n, max_no_change, (caps or {}).get(case))))
     return out
 
 
@@ -81,7 +107,8 @@ def summarize(stats: list[RunStats]) -> dict:
             "completion": pct(len(done) / len(stats)) if stats else None,
             "grasp_success": pct(_mean([s.grasp_success for s in done])),
             "action_efficiency": pct(_mean([s.action_efficiency for s in done])),
-            "grasp_to_push": pct(_mean([s.grasp_to_push for s in done]))}
+            "grasp_to_push": pct(_mean([s.grasp_to_push for s in done])),
+            "ended": {e: sum(s.ended == e for s in stats) for e in ENDINGS}}
 
 
 def per_case(stats: list[RunStats]) -> dict[str, dict]:

@@ -95,6 +95,11 @@ def _check_action(action, name: str, where: str) -> tuple[int, int, int, int]:
     return a
 
 
+def action_cap(max_actions: int | None, n_objects: int) -> int:
+    """The most actions a run may take: `max_actions`, by default 5 per object and at least 50."""
+    return max_actions or max(50, 5 * n_objects)
+
+
 def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int | None, env, pictures: dict | None,
                log=None, journal: Path | None = None) -> list[vpg.ActionRow]:
     """Every run of every case; returns the action log. `pictures` gets each case's first heightmap (run 0).
@@ -124,7 +129,7 @@ def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int
             pictures[case["name"]] = {"color": obs["color"].copy(), "depth": obs["depth"].copy()}
         where = f"case {case['name']} run {run}"
         call(method, "reset", where, {"name": case["name"], "n_objects": case["n_objects"], "run": run, "seed": s})
-        cap = max_actions or max(50, 5 * case["n_objects"])
+        cap = action_cap(max_actions, case["n_objects"])
         for step in range(cap):
             a = _check_action(call(method, "act", f"{where} step {step}", obs), method.name, f"{where} step {step}")
             next_obs, reward, done, _, info = env.step(a)
@@ -240,7 +245,7 @@ def accumulate_log(rows: list[vpg.ActionRow], stats: list) -> dict:
     return {**metrics.summarize(stats), "per_case": metrics.per_case(stats), "case_means": metrics.case_means(stats),
             "repeated_runs": repeated_runs(rows),
             "per_run": [{"case": s.case, "run": s.run, "objects": s.objects, "actions": s.actions, "grasps": s.grasps,
-                         "successes": s.successes, "completed": s.completed} for s in stats]}
+                         "successes": s.successes, "completed": s.completed, "ended": s.ended} for s in stats]}
 
 
 def _png_b64(img: np.ndarray) -> str:
@@ -348,7 +353,11 @@ class PushGraspTask:
     def match(self, params, run) -> tuple[list, dict, list]:
         """Each test run's counts (objects, actions, grasps, successes, completed) from the log."""
         rows, info = run
-        return rows, info, metrics.run_stats(rows, case_objects(params.cases))
+        objects = case_objects(params.cases)
+        if "environment" not in info:  # a given log: how its runs were stopped is not known beyond the defaults
+            return rows, info, metrics.run_stats(rows, objects)
+        caps = {c: action_cap(params.max_actions, n) for c, n in objects.items()}
+        return rows, info, metrics.run_stats(rows, objects, info["environment"]["max_no_change"], caps)
 
     def accumulate(self, params, matched) -> tuple[dict, dict]:
         rows, info, stats = matched
@@ -392,6 +401,12 @@ class PushGraspTask:
         from .report import fmt
 
         parts = []
+        ended = result.get("ended")
+        if ended:
+            parts.append("<h2>How the runs ended</h2><p>" + html.escape(", ".join(
+                f"{k} {v}" for k, v in ended.items())) + f" (of {result.get('runs')} runs; no change: more than "
+                f"{result.get('environment', {}).get('max_no_change', metrics.MAX_NO_CHANGE)} pushes and grasps "
+                "without change since their last change, the environment's stop)</p>")
         per = result.get("per_case", {})
         if per:
             body = "".join(f"<tr><th>{html.escape(n)}</th><td>{v['runs']}</td><td>{fmt(v['completion'])}</td>"

@@ -69,6 +69,27 @@ def test_metrics_when_nothing_completes():
     assert s[1].grasp_success == 0.0  # no grasp at all: 0, where the original divides by zero
 
 
+def test_how_a_run_ended_replays_the_environments_no_change_counters():
+    def run(*acts):  # (primitive, changed); no grasp succeeds
+        return [vpg.ActionRow("a", 0, k, p, 0, 0, 0, False, ch) for k, (p, ch) in enumerate(acts)]
+
+    g, G, p, P = ("grasp", False), ("grasp", True), ("push", False), ("push", True)
+    assert m.ending(run(*[g] * 11), 1) == "no change"  # more than 10 grasps without change
+    assert m.ending(run(*[g] * 10), 1) == "other"
+    assert m.ending(run(*[g] * 6, *[p] * 5), 1) == "no change"  # the two counters add up
+    # a change resets only its own primitive's counter, as PushGrasp-v0 counts
+    assert m.ending(run(*[g] * 10, P, g), 1) == "no change"
+    assert m.ending(run(*[g] * 5, G, *[g] * 5), 1) == "other"
+    assert m.ending(run(*[g] * 5, G, *[g] * 5), 1, cap=11) == "action cap"
+    assert m.ending(run(*[g] * 3), 1, max_no_change=2) == "no change"
+    done = [vpg.ActionRow("a", 0, 0, "grasp", 0, 0, 0, True, True)]
+    assert m.ending(done, 1) == "completed"
+    s = m.run_stats(run(*[g] * 11) + [vpg.ActionRow("a", 1, k, "grasp", 0, 0, 0, True, True) for k in range(2)],
+                    {"a": 2}, caps={"a": 2})
+    assert [x.ended for x in s] == ["no change", "completed"]
+    assert m.summarize(s)["ended"] == {"completed": 1, "no change": 1, "action cap": 0, "other": 0}
+
+
 def test_training_curves_follow_plot_py():
     prims = ["grasp", "push", "grasp", "grasp", "push", "grasp", "grasp"]
     ok = [True, False, False, True, False, True, True]
@@ -350,9 +371,12 @@ def test_eval_cli_writes_the_log_results_and_report(tmp_path):
     assert {x.case for x in rows} == {f"test-10-obj-{k:02d}" for k in range(11)} and len(rows) <= 22
     res = json.loads((out / "results.json").read_text())["result"]
     assert res["runs"] == 11 and res["change_threshold_px"] == 300
+    assert res["ended"] == {"completed": 0, "no change": 0, "action cap": 11, "other": 0}
+    assert all(r["ended"] == "action cap" for r in res["per_run"])
     assert not (out / "runs.partial").exists()  # the journal goes once the log is written
     page = (out / "report.html").read_text()
     assert "Table 4.2" in page and "Table 4.3" in page and page.count("data:image/png") >= 12
+    assert "How the runs ended" in page and "action cap 11" in page
     again = shelftote_cli("score", "push-grasp", "--actions", out / "actions.csv", "--cases", "challenging")
     assert json.loads(again.stdout)["completion"] == res["completion"]
 
