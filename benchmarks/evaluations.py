@@ -11,6 +11,8 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from shelftote.errors import InputError, exit_status
+
 
 def cached_eval(dest: Path, task: str, method: str, params: dict, run_it: bool = True) -> dict | None:
     """`shelftote.evaluate(TASK, METHOD, out=DEST, **params)`'s result, run unless DEST has one; None when it has
@@ -55,8 +57,6 @@ def run_command(cmd: str, cwd: Path, env: dict[str, str] | None = None) -> None:
     elif argv[0] == "generators":
         from generators.cli import main as run
     else:
-        from shelftote.errors import InputError
-
         raise InputError(None, f"{cmd}: not a shelftote or generators command")
     here = Path.cwd()
     with environment(**(env or {})):
@@ -76,8 +76,6 @@ def run_main(main, hard_exit: bool = False) -> None:
     `hard_exit`, a successful run leaves by os._exit once output is flushed: SAPIEN on lavapipe can crash in
     interpreter teardown after a successful run (as `generators`' own entry point does)."""
     import sys
-
-    from shelftote.errors import InputError, exit_status
 
     try:
         main()

@@ -30,10 +30,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shelftote.vpg import MAX_NO_CHANGE
+
 from .curves import success_over_last
 
 INTERVAL = 200
-MAX_NO_CHANGE = 10  # the original's: a run restarts when no_change_count[0] + no_change_count[1] > 10
 ENDINGS = ("completed", "no change", "action cap", "other")
 
 

@@ -405,7 +405,7 @@ class PushGraspTask:
         if ended:
             parts.append("<h2>How the runs ended</h2><p>" + html.escape(", ".join(
                 f"{k} {v}" for k, v in ended.items())) + f" (of {result.get('runs')} runs; no change: more than "
-                f"{result.get('environment', {}).get('max_no_change', metrics.MAX_NO_CHANGE)} pushes and grasps "
+                f"{result.get('environment', {}).get('max_no_change', vpg.MAX_NO_CHANGE)} pushes and grasps "
                 "without change since their last change, the environment's stop)</p>")
         per = result.get("per_case", {})
         if per:

@@ -40,6 +40,7 @@ PIXEL_M = 0.002
 HEIGHTMAP_SIZE = 224
 BLOCK_MESHES = ("0.obj", "1.obj", "2.obj", "3.obj", "4.obj", "6.obj", "7.obj", "8.obj")
 CASE_OBJECTS = (4, 5, 3, 5, 5, 6, 3, 6, 6, 5, 4)  # the 11 challenging arrangements, files 00-10
+MAX_NO_CHANGE = 10  # the original's: a run restarts when no_change_count[0] + no_change_count[1] > 10
 # rows: the simulator frame's x, y, z axes written in the mesh's axes. Fitted to the 11 test cases: of the maps
 # that rest every in-workspace object 0.8-1.0 mm above the table (the data README's maps do that too), these are
 # the ones under which no two objects interpenetrate (the README's put 200 cm^3 of 0.obj inside its neighbours:

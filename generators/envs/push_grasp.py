@@ -82,7 +82,7 @@ class PushGraspConfig:
     change_min_m: float = 0.01
     empty_px: int = 10  # the original's test-time emptiness threshold (300 in training)
     empty_height_m: float = 0.02
-    max_no_change: int = 10
+    max_no_change: int = vpg.MAX_NO_CHANGE
     push_reward: float = 0.5
     density_kg_m3: float = 500.0
     camera_height_m: float = 0.7
