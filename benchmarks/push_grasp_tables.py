@@ -5,8 +5,10 @@ learning curves of the training runs in one plot (benchmarks/figures/push-grasp-
 
 Run: python benchmarks/push_grasp_tables.py OUT [--runs 10] [--runs30 10] [--no-eval] [--readme]
 (trained checkpoints where the methods look: $SHELFTOTE_MODELS/NAME/, each folder's training.csv beside it).
-A policy whose training has not finished (no manifest.json) is listed with the steps it has; with --no-eval, a
-table has the policies whose evaluation in OUT has finished, and names the others."""
+Prints the tables (with --readme, also into their block). A policy whose training has not finished (no
+manifest.json) is listed with the steps it has; with --no-eval, a table has the policies whose evaluation in OUT
+has finished, and names the others. The figure is redrawn only when every trained policy has its training log
+(else it would lose their curves); the block says so."""
 
 import argparse
 import json
@@ -17,6 +19,7 @@ from pathlib import Path
 from evaluations import cached_eval, fmt, pending_notes, standard_errors, trained_policies
 
 ROOT = Path(__file__).resolve().parents[1]
+FIGURE = "push-grasp-learning-curves.png"
 
 
 def evaluate(method: str, cases: str, runs: int, out: Path, run_it: bool = True) -> dict | None:
@@ -27,7 +30,7 @@ def main() -> None:
     sys.path.insert(0, str(ROOT))
     from baselines import vpg as bv
     from eval import reference as ref
-    from eval.push_grasp import training_curves
+    from eval.push_grasp import ENDINGS, training_curves
 
     p = argparse.ArgumentParser()
     p.add_argument("out")
@@ -39,13 +42,16 @@ def main() -> None:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     from generators.envs.push_grasp import ENV_VERSION
+    from shelftote.vpg import MAX_NO_CHANGE
 
     t = trained_policies(bv.POLICIES, lambda rows: training_curves(
         [r["primitive"] for r in rows], [r["grasp_success"] == "1" for r in rows]))
     steps, curves, unfinished = t.steps, t.curves, t.unfinished
     trained = [m for m in bv.POLICIES if m in steps]
-    (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
-    bv.plot_learning_curve(ROOT / "benchmarks" / "figures" / "push-grasp-learning-curves.png", curves)
+    no_log = [m for m in trained if m not in curves]
+    if not no_log:
+        (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
+        bv.plot_learning_curve(ROOT / "benchmarks" / "figures" / FIGURE, curves)
     chall = {m: evaluate(m, "challenging", a.runs, out, not a.no_eval) for m in trained}
     rand = {m: evaluate(m, "random-30", a.runs30, out, not a.no_eval) for m in bv.TABLE_4_1 if m in steps}
     missing = [f"{m} on {c}" for c, d in (("the challenging cases", chall), ("random-30", rand)) for m, r in d.items()
@@ -63,15 +69,20 @@ def main() -> None:
     def label(m: str) -> str:
         return t.label(m, ENV_VERSION)
 
+    def ended(r: dict) -> str:
+        """How the runs ended, counted in ENDINGS' order; an evaluation made before endings were counted: —."""
+        return " / ".join(str(r["ended"].get(e, 0)) for e in ENDINGS) if r.get("ended") else "—"
+
     def table(results, thesis, means: bool = False):
         head = "| method | " + " | ".join(ref.PUSH_GRASP_TITLES[c] for c in cols)
         if means:
             head += " | " + " | ".join(f"{ref.PUSH_GRASP_TITLES[c]}, mean over cases" for c in cols)
-        lines = [head + " | thesis |", "|---" * (5 + (3 if means else 0)) + "|"]
+        lines = [head + " | runs ended: " + " / ".join(ENDINGS) + " | thesis |",
+                 "|---" * (6 + (3 if means else 0)) + "|"]
         for m, r in results.items():
             th = thesis.get(bv.POLICIES[m].thesis or "")
             cells = [fmt(r.get(c)) for c in cols] + ([fmt(r["case_means"].get(c)) for c in cols] if means else [])
-            lines.append(f"| {label(m)} | " + " | ".join(cells) + " | "
+            lines.append(f"| {label(m)} | " + " | ".join(cells) + f" | {ended(r)} | "
                          + (" / ".join(fmt(v) for v in th) if th else "—") + " |")
         return "\n".join(lines)
 
@@ -85,35 +96,46 @@ def main() -> None:
 
     n_steps = sorted(set(steps.values()))
     summary = {"steps": steps, "unfinished_training": unfinished, "not_evaluated": missing,
-               "challenging": {m: {c: r.get(c) for c in cols} for m, r in chall.items()},
-               "random-30": {m: {c: r.get(c) for c in cols} for m, r in rand.items()}}
+               "challenging": {m: {**{c: r.get(c) for c in cols}, "ended": r.get("ended")} for m, r in chall.items()},
+               "random-30": {m: {**{c: r.get(c) for c in cols}, "ended": r.get("ended")} for m, r in rand.items()}}
     print(json.dumps(summary))
     checks = []
     if {"vpg", "grasp-only"} <= set(chall):
         checks.append(direction("VPG above grasp-only on completion", "vpg", "grasp-only", chall))
+    if {"vpg", "pg-reactive"} <= set(chall):
+        checks.append(direction("VPG above P+G reactive on completion", "vpg", "pg-reactive", chall))
     if {"vpg", "vpg-myopic"} <= set(chall):
         g = lambda m, c: chall[m].get(c) or 0.0  # noqa: E731
         checks.append(f"VPG-myopic below VPG on action efficiency: "
                       f"{'yes' if g('vpg-myopic', 'action_efficiency') < g('vpg', 'action_efficiency') else 'no'} "
                       f"({fmt(g('vpg-myopic', 'action_efficiency'))} against {fmt(g('vpg', 'action_efficiency'))}, "
                       "averaged over completed runs)")
+    for b, name in (("grasp-only", "grasp-only"), ("pg-reactive", "P+G reactive")):
+        if {"vpg", b} <= set(rand):
+            checks.append(direction(f"VPG above {name} on completion of 30 random blocks", "vpg", b, rand))
     notes = pending_notes(unfinished, missing, t.absent)
+    text = (f"Every policy trained {'/'.join(map(str, n_steps))} steps (random scenes of 10 blocks, seed 0), "
+            f"evaluated in environment version {ENV_VERSION}, "
+            f"with test-time learning (`python benchmarks/push_grasp_tables.py OUT --runs {a.runs} "
+            f"--runs30 {a.runs30} --readme`). Thesis numbers: completion / grasp success / action efficiency.\n\n"
+            + f"11 challenging arrangements, {runs_of(chall)} each, every run's blocks placed with its own "
+            "seeded jitter (up to 1 mm and 1 degree; Table 4.2):"
+            + " pooled over the runs, and the mean over the cases of each case's rate (the thesis's way)"
+            + f"\n\n{table(chall, ref.TABLE_4_2, means=True)}\n\n"
+            f"30 random blocks, {runs_of(rand)} (Table 4.1):\n\n{table(rand, ref.TABLE_4_1)}\n\n"
+            "The thesis's directions: " + ("; ".join(checks) or "none measured (a pair not evaluated)")
+            + ".\n\n" + "".join(n + "\n\n" for n in notes)
+            + "How the runs ended: completed; no change (the environment's stop, more than "
+            f"{MAX_NO_CHANGE} pushes and grasps without a change since their last one, as the original "
+            "restarts); action cap (5 actions per block, at least 50); other.\n\n"
+            + (f"Learning curves: `benchmarks/figures/{FIGURE}`." if not no_log else
+               f"Learning curves: `benchmarks/figures/{FIGURE}`, not redrawn by this run: no training log "
+               f"(training.csv) beside {', '.join(no_log)}, whose curves it would have dropped."))
+    print(text)
     if a.readme:
         sys.path.insert(0, os.path.dirname(__file__))
         import readme
 
-        text = (f"Every policy trained {'/'.join(map(str, n_steps))} steps (random scenes of 10 blocks, seed 0), "
-                f"evaluated in environment version {ENV_VERSION}, "
-                f"with test-time learning (`python benchmarks/push_grasp_tables.py OUT --runs {a.runs} "
-                f"--runs30 {a.runs30} --readme`). Thesis numbers: completion / grasp success / action efficiency.\n\n"
-                + f"11 challenging arrangements, {runs_of(chall)} each, every run's blocks placed with its own "
-                "seeded jitter (up to 1 mm and 1 degree; Table 4.2):"
-                + " pooled over the runs, and the mean over the cases of each case's rate (the thesis's way)"
-                + f"\n\n{table(chall, ref.TABLE_4_2, means=True)}\n\n"
-                f"30 random blocks, {runs_of(rand)} (Table 4.1):\n\n{table(rand, ref.TABLE_4_1)}\n\n"
-                "The thesis's directions: " + "; ".join(checks)
-                + ".\n\n" + "".join(n + "\n\n" for n in notes)
-                + "Learning curves: `benchmarks/figures/push-grasp-learning-curves.png`.")
         readme.update("push-grasp-tables", text)
 
 

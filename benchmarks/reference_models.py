@@ -238,6 +238,10 @@ def ship(models: Path, work: Path, scores_from: Path | None, only: list[str] | N
         dest = SHIPPED / name
         dest.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(src / "model.pt", dest / "model.pt")
+        if name in POLICIES:  # the training log, so that the learning curves redraw from a clone
+            (dest / "training.csv").unlink(missing_ok=True)
+            if (src / "training.csv").is_file():
+                shutil.copyfile(src / "training.csv", dest / "training.csv")
         man["reference"] = {**ref, "model_sha256": _sha256(dest / "model.pt")}
         man.pop("data", None)  # a path on the machine that trained it; data_sha256 and the command identify it
         (dest / "manifest.json").write_text(json.dumps(man, indent=1) + "\n")
