@@ -127,7 +127,8 @@ def main() -> None:
             + ".\n\n" + "".join(n + "\n\n" for n in notes)
             + "How the runs ended: completed; no change (the environment's stop, more than "
             f"{MAX_NO_CHANGE} pushes and grasps without a change since their last one, as the original "
-            "restarts); action cap (5 actions per block, at least 50); other.\n\n"
+            "restarts); action cap (5 actions per block, at least 50); other (in these runs: PushGrasp-v0's "
+            "stop on an empty view while blocks were left unpicked, pushed out of it).\n\n"
             + (f"Learning curves: `benchmarks/figures/{FIGURE}`." if not no_log else
                f"Learning curves: `benchmarks/figures/{FIGURE}`, not redrawn by this run: no training log "
                f"(training.csv) beside {', '.join(no_log)}, whose curves it would have dropped."))
