@@ -41,8 +41,9 @@ def main() -> None:
     a = p.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    from eval.task_push_grasp import action_cap
     from generators.envs.push_grasp import ENV_VERSION
-    from shelftote.vpg import MAX_NO_CHANGE
+    from shelftote.vpg import CASE_OBJECTS, MAX_NO_CHANGE
 
     t = trained_policies(bv.POLICIES, lambda rows: training_curves(
         [r["primitive"] for r in rows], [r["grasp_success"] == "1" for r in rows]))
@@ -127,7 +128,8 @@ def main() -> None:
             + ".\n\n" + "".join(n + "\n\n" for n in notes)
             + "How the runs ended: completed; no change (the environment's stop, more than "
             f"{MAX_NO_CHANGE} pushes and grasps without a change since their last one, as the original "
-            "restarts); action cap (5 actions per block, at least 50); other (in these runs: PushGrasp-v0's "
+            f"restarts); action cap (the evaluation's default: {action_cap(None, max(CASE_OBJECTS))} actions on the "
+            f"challenging cases, {action_cap(None, 30)} on 30 blocks); other (in these runs: PushGrasp-v0's "
             "stop on an empty view while blocks were left unpicked, pushed out of it).\n\n"
             + (f"Learning curves: `benchmarks/figures/{FIGURE}`." if not no_log else
                f"Learning curves: `benchmarks/figures/{FIGURE}`, not redrawn by this run: no training log "
