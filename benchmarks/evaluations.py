@@ -116,6 +116,12 @@ def resolution_note(manifest: dict) -> str:
     return ""
 
 
+def verdict(a: float, b: float) -> str:
+    """Whether a direction of the thesis holds: "yes" when `a` is above `b`, "tied" when they are equal (as two
+    rates of 0 are: neither is above), "no" when `a` is below."""
+    return "yes" if a > b else "tied" if a == b else "no"
+
+
 def standard_errors(p: float, n: int, q: float, m: int) -> str:
     """How far apart two rates p (over n trials) and q (over m) are, in standard errors of their difference."""
     se = math.sqrt(p * (1 - p) / max(n, 1) + q * (1 - q) / max(m, 1))

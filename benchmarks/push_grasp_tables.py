@@ -16,7 +16,7 @@ import os
 import sys
 from pathlib import Path
 
-from evaluations import cached_eval, fmt, pending_notes, standard_errors, trained_policies
+from evaluations import cached_eval, fmt, pending_notes, standard_errors, trained_policies, verdict
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURE = "push-grasp-learning-curves.png"
@@ -92,7 +92,7 @@ def main() -> None:
         errors of the difference of two proportions."""
         ra, rb = results[a], results[b]
         pa, pb = (ra.get(c) or 0.0) / 100, (rb.get(c) or 0.0) / 100
-        return (f"{name}: {'yes' if pa > pb else 'no'} ({100 * pa:.1f} against {100 * pb:.1f} over {ra['runs']} and "
+        return (f"{name}: {verdict(pa, pb)} ({100 * pa:.1f} against {100 * pb:.1f} over {ra['runs']} and "
                 f"{rb['runs']} runs, {standard_errors(pa, ra['runs'], pb, rb['runs'])})")
 
     n_steps = sorted(set(steps.values()))
@@ -108,7 +108,7 @@ def main() -> None:
     if {"vpg", "vpg-myopic"} <= set(chall):
         g = lambda m, c: chall[m].get(c) or 0.0  # noqa: E731
         checks.append(f"VPG-myopic below VPG on action efficiency: "
-                      f"{'yes' if g('vpg-myopic', 'action_efficiency') < g('vpg', 'action_efficiency') else 'no'} "
+                      f"{verdict(g('vpg', 'action_efficiency'), g('vpg-myopic', 'action_efficiency'))} "
                       f"({fmt(g('vpg-myopic', 'action_efficiency'))} against {fmt(g('vpg', 'action_efficiency'))}, "
                       "averaged over completed runs)")
     for b, name in (("grasp-only", "grasp-only"), ("pg-reactive", "P+G reactive")):

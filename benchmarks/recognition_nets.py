@@ -63,7 +63,7 @@ def score(m, inputs: dict) -> dict:
 def directions(r: dict, suffix: str) -> list[str]:
     """The thesis's directions on one trunk's rows: two-stage best on mixed; K-net and N-net above the nearest
     neighbour on novel; each with both rates, their episodes and the difference in standard errors."""
-    from evaluations import standard_errors
+    from evaluations import standard_errors, verdict
 
     def vs(a: str, b: str, col: str) -> str:
         ra, rb = r[a + suffix], r[b + suffix]
@@ -71,12 +71,13 @@ def directions(r: dict, suffix: str) -> list[str]:
         na = ra[n] if n else ra["test_episodes"]
         nb = rb[n] if n else rb["test_episodes"]
         pa, pb = ra[col] / 100, rb[col] / 100
-        return (f"{a} {'above' if pa > pb else 'not above'} {b} on {col}: {100 * pa:.1f} against {100 * pb:.1f} "
+        rel = "above" if pa > pb else "tied with" if pa == pb else "not above"
+        return (f"{a} {rel} {b} on {col}: {100 * pa:.1f} against {100 * pb:.1f} "
                 f"over {na} and {nb} episodes, {standard_errors(pa, na, pb, nb)}")
 
     others = [v for v in VARIANTS if v != "recog-two-stage"]
     best = max(others, key=lambda v: r[v + suffix]["mixed"])
-    return [f"two-stage best on mixed: {'yes' if r['recog-two-stage' + suffix]['mixed'] > r[best + suffix]['mixed'] else 'no'} "
+    return [f"two-stage best on mixed: {verdict(r['recog-two-stage' + suffix]['mixed'], r[best + suffix]['mixed'])} "
             f"({vs('recog-two-stage', best, 'mixed')})",
             vs("recog-k-net", "recog-nn", "novel"), vs("recog-n-net", "recog-nn", "novel")]
 

@@ -13,7 +13,7 @@ import os
 import sys
 from pathlib import Path
 
-from evaluations import cached_eval, fmt, pending_notes, standard_errors, trained_policies
+from evaluations import cached_eval, fmt, pending_notes, standard_errors, trained_policies, verdict
 
 ROOT = Path(__file__).resolve().parents[1]
 THESIS_STEPS = 15000  # TossingBot's training length in simulation (then 1,000 test steps)
@@ -70,11 +70,12 @@ def main() -> None:
         return "\n".join(lines)
 
     def check(name, a, b, c, runs=res):
-        """(name, a's throw success on set c above b's?, the two with their difference in standard errors)."""
+        """(name, whether a's throw success on set c is above b's, the two with their difference in standard errors)."""
         x, y = runs[a]["per_set"][c], runs[b]["per_set"][c]
         p, q = (x["throw_success"] or 0.0) / 100, (y["throw_success"] or 0.0) / 100
         sd = standard_errors(p, x["grasps"], q, y["grasps"])
-        return name, p > q, f"{fmt(100 * p)} against {fmt(100 * q)} over {x['grasps']} and {y['grasps']} throws, {sd}"
+        return name, verdict(p, q), (f"{fmt(100 * p)} against {fmt(100 * q)} over {x['grasps']} and "
+                                     f"{y['grasps']} throws, {sd}")
 
     checks = []
     if {"residual-physics", "physics-only"} <= set(res):
@@ -90,8 +91,8 @@ def main() -> None:
         return "/".join(map(str, sorted({s["steps"] for r in runs.values() for s in r["per_set"].values()}))) or "no"
 
     notes = pending_notes(unfinished, missing, t.absent)
-    summary = {"trained_steps": trained, "unfinished_training": unfinished, "not_evaluated": missing, "throw": {m: {c: r["per_set"][c]["throw_success"] for c in cols}
-                                                   for m, r in res.items()},
+    summary = {"trained_steps": trained, "unfinished_training": unfinished, "not_evaluated": missing,
+               "throw": {m: {c: r["per_set"][c]["throw_success"] for c in cols} for m, r in res.items()},
                "unseen_boxes": {m: r["overall"]["throw_success"] for m, r in uns.items()},
                "drag": {m: {c: r["per_set"][c]["throw_success"] for c in ("balls", "seen")} for m, r in drag.items()}}
     print(json.dumps(summary))
@@ -108,8 +109,9 @@ def main() -> None:
                 f"mixed, the training boxes, seed 0; {as_thesis}), then {steps_of(res)} "
                 f"test steps per object set in environment version {ENV_VERSION} "
                 f"(`python benchmarks/throw_tables.py OUT --steps {a.steps} --readme`).\n\n"
-                f"Throwing success, % (Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\nGrasping success, % (Table 5.2):\n\n"
-                f"{table('grasp_success', ref.TABLE_5_2)}\n\nThrowing to the unseen box locations, seen objects, {steps_of(uns)} test steps, % "
+                f"Throwing success, % (Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\n"
+                f"Grasping success, % (Table 5.2):\n\n{table('grasp_success', ref.TABLE_5_2)}\n\n"
+                f"Throwing to the unseen box locations, seen objects, {steps_of(uns)} test steps, % "
                 f"(Table 5.5):\n\n{un}\n\n"
                 + (f"With air drag (beyond the original simulation; {steps_of(drag)} test steps per set; throwing "
                    "success, %):\n\n"
@@ -118,7 +120,7 @@ def main() -> None:
                                    f"{fmt(r['per_set']['seen']['throw_success'])} |" for m, r in drag.items()])
                    + "\n\n" if drag else "")
                 + "The thesis's directions: "
-                + "; ".join(f"{n}: {'yes' if ok else 'no'} ({d})" for n, ok, d in checks)
+                + "; ".join(f"{n}: {v} ({d})" for n, v, d in checks)
                 + ".\n\n" + "".join(n + "\n\n" for n in notes)
                 + "Learning curves: `benchmarks/figures/throw-learning-curves.png`.")
         readme.update("throw-tables", text)

@@ -21,7 +21,7 @@ import statistics
 import sys
 from pathlib import Path
 
-from evaluations import cached_eval, environment, standard_errors
+from evaluations import cached_eval, environment, standard_errors, verdict
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -84,7 +84,7 @@ def summarise(comparison: str, results: dict) -> tuple[dict, list[str]]:
         for s in seeds:
             (pa, na), (pb, nb) = per[a][s], per[b][s]
             rows.append(f"| {s} | {pa:.1f} ({na} {unit}) | {pb:.1f} ({nb} {unit}) | "
-                        f"{'yes' if pa > pb else 'no'}, {standard_errors(pa / 100, na, pb / 100, nb)} |")
+                        f"{verdict(pa, pb)}, {standard_errors(pa / 100, na, pb / 100, nb)} |")
 
         def mean_sd(m):
             v = [per[m][s][0] for s in seeds]
@@ -100,7 +100,7 @@ def summarise(comparison: str, results: dict) -> tuple[dict, list[str]]:
         held = sum(per[a][s][0] > per[b][s][0] for s in seeds)
         lines += [f"{title.capitalize()}, {len(seeds)} training seed{'s' if len(seeds) > 1 else ''}:", "",
                   *rows, "",
-                  f"{a} above {b}: in {held} of {len(seeds)} seeds; pooled {'yes' if pa > pb else 'no'} "
+                  f"{a} above {b}: in {held} of {len(seeds)} seeds; pooled {verdict(pa, pb)} "
                   f"({100 * pa:.1f} against {100 * pb:.1f} over {na} and {nb} {unit}, "
                   f"{standard_errors(pa, na, pb, nb)}).", ""]
     return table, lines
@@ -140,8 +140,9 @@ def main() -> None:
         head = (f"Over training seeds (`python benchmarks/training_seeds.py OUT --comparison {a.comparison} --models "
                 f"SEED=FOLDER ...{test} --readme`): each policy trained {steps} steps per seed, "
                 f"evaluated with {how}.\n\n")
-        finals = "; ".join(f"{m} " + ", ".join(f"seed {sd} {100 * results[sd][m]['final']:.1f}" for sd in sorted(results)
-                                            if results[sd][m]["final"] is not None) for m in (first, second))
+        finals = "; ".join(f"{m} " + ", ".join(f"seed {sd} {100 * results[sd][m]['final']:.1f}"
+                                               for sd in sorted(results) if results[sd][m]["final"] is not None)
+                           for m in (first, second))
         what = "throw" if a.comparison == "throw" else "grasp"
         tail = (f"\nAt the end of training, {what} success (the training curve's last value, from each manifest): "
                 f"{finals} %; a seed whose policy never learned shows here.") if finals.strip() else ""

@@ -1,5 +1,5 @@
 """benchmarks/push_grasp_tables.py on made evaluations (--no-eval): its tables say how the runs ended, its
-direction checks name both rates and their standard errors, and it leaves the learning-curve figure alone when
+direction checks name both rates and their standard errors (equal rates read "tied"), and it leaves the learning-curve figure alone when
 a trained policy has no training log."""
 
 import json
@@ -39,6 +39,7 @@ def test_tables_from_made_evaluations(tmp_path):
     _evaluation(out, "pg-reactive-challenging", 10, 33, {"completed": 10, "no change": 23, "action cap": 0,
                                                          "other": 0})
     _evaluation(out, "vpg-random-30", 3, 3, {"completed": 3, "no change": 0, "action cap": 0, "other": 0})
+    _evaluation(out, "pg-reactive-random-30", 3, 3, {"completed": 3, "no change": 0, "action cap": 0, "other": 0})
     before = FIGURE.stat().st_mtime_ns if FIGURE.exists() else None
     env = {**os.environ, "SHELFTOTE_MODELS": str(models)}
     p = subprocess.run([sys.executable, str(BENCH / "push_grasp_tables.py"), str(out), "--runs", "3", "--runs30",
@@ -47,13 +48,16 @@ def test_tables_from_made_evaluations(tmp_path):
     summary, text = p.stdout.split("\n", 1)
     summary = json.loads(summary)
     assert summary["challenging"]["grasp-only"]["ended"]["no change"] == 30
-    assert sorted(summary["not_evaluated"]) == ["grasp-only on random-30", "pg-reactive on random-30"]
+    assert summary["not_evaluated"] == ["grasp-only on random-30"]
     assert "| runs ended: completed / no change / action cap / other | thesis |" in text
     assert "| vpg | 90.9 | 50.0 | 40.0 | 90.9 | 50.0 | 40.0 | 30 / 2 / 1 / 0 | 82.7 / 77.2 / 60.1 |" in text
     assert "| pg-reactive (heightmap 2x downscaled) | 30.3 |" in text
     assert ("VPG above grasp-only on completion: yes (90.9 against 9.1 over 33 and 33 runs, 11.6 standard errors)"
             in text)
     assert "VPG above P+G reactive on completion: yes (90.9 against 30.3" in text
-    assert "30 random blocks" not in text.split("The thesis's directions")[1]  # no random-30 pair evaluated
+    # equal rates: neither is above the other, and the line says so rather than "no"
+    assert ("VPG above P+G reactive on completion of 30 random blocks: tied (100.0 against 100.0 over 3 and 3 runs, "
+            "no spread)" in text)
+    assert "grasp-only on completion of 30 random blocks" not in text  # that pair is not evaluated
     assert "not redrawn by this run: no training log (training.csv) beside grasp-only, pg-reactive, vpg" in text
     assert (FIGURE.stat().st_mtime_ns if FIGURE.exists() else None) == before
