@@ -80,13 +80,15 @@ def save_checkpoint(out: str | Path, method: str, config: dict, state, manifest:
 def config_from(cls, recorded: dict, where: str | Path | None = None):
     """The configuration dataclass `cls` of a checkpoint's recorded fields, by one rule for every trained baseline:
     a field the checkpoint does not record (added since it was written) takes the value its `metadata["absent"]`
-    names where there is one (the behaviour from before the field existed), else its default; a recorded field
-    this version does not know is an error naming `where`."""
+    names where there is one (the behaviour from before the field existed), else its default; a field `cls`
+    has retired (its `RETIRED`: recorded by older checkpoints, no longer part of how a model is trained) is
+    dropped; a recorded field this version does not know is an error naming `where`."""
     import dataclasses
 
     fields = {f.name: f for f in dataclasses.fields(cls)}
     if not isinstance(recorded, dict):
         raise InputError(where, f"its configuration is a {type(recorded).__name__}, not a mapping")
+    recorded = {k: v for k, v in recorded.items() if k not in getattr(cls, "RETIRED", ())}
     unknown = sorted(set(recorded) - set(fields))
     if unknown:
         raise InputError(where, f"its configuration has fields this version does not know: {', '.join(unknown)} "

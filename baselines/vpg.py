@@ -32,9 +32,13 @@ rotation and pixel.
   seed whose grasps never succeed early (benchmarks/heuristic_bootstrap.py).
 
 Optimizer: SGD, momentum 0.9, learning rate 1e-4, weight decay 2e-5 (the original code's value; the thesis
-prints 2^-5). At test time (`shelftote eval --task push-grasp`) the policies keep learning from each action with
-learning rate 1e-5 and no exploration or replay, and the trained weights are restored before each run, as the
-thesis. The reactive policies' networks output two classes (failure, success); their cross entropy is taken at
+prints 2^-5). At test time (`shelftote eval --task push-grasp`) the policies keep learning from each action, with
+no exploration or replay, and the trained weights are restored before each run, as the original. Their test
+learning rate is the original code's, 1e-4 (`PushGraspPolicy.test_lr`): the thesis prints 1e-5, but the code
+that made its numbers makes one optimizer with 1e-4 and keeps it in testing. It matters where a greedy policy
+repeats an action that changes nothing: at 1e-5 the learning does not move it off that pixel within the 10
+tries before the no-change stop (benchmarks/push_grasp_tables.py measures the tables with it). The reactive
+policies' networks output two classes (failure, success); their cross entropy is taken at
 the executed pixel only, as the original's.
 
 The thesis's towers are ImageNet-pretrained DenseNet-121s; no weights can be downloaded here, so these towers are
@@ -51,6 +55,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -78,7 +83,6 @@ class VpgConfig(LearnerConfig):
     gamma: float = 0.5
     push_rewards: bool = True
     depth: bool = True
-    test_lr: float = 1e-5
     n_objects: int = 10
     # the networks see the heightmap downscaled by this (1: the native 224 x 224; checkpoints from before the
     # field existed were trained at 2, 112 x 112)
@@ -86,6 +90,8 @@ class VpgConfig(LearnerConfig):
     # the original's --heuristic_bootstrap (off by default there and here): in training, a primitive whose last
     # two tries changed nothing is placed by a hand-made rule instead of the network (`heuristic_action`)
     heuristic_bootstrap: bool = False
+    # recorded by checkpoints made before the test-time learning rate became the evaluation's (PushGraspPolicy)
+    RETIRED: ClassVar[tuple[str, ...]] = ("test_lr",)
 
     @property
     def frames(self) -> RotatedMaps:
@@ -365,6 +371,7 @@ class PushGraspPolicy(TrainedPolicy):
 
     task = "push-grasp"
     train_hint = "push-grasp --steps 2500"
+    test_lr = 1e-4  # the original code's (its one optimizer, made with 1e-4, learns in testing too)
 
     def __init__(self, checkpoint: str | Path | None = None):
         super().__init__(checkpoint)
@@ -374,7 +381,7 @@ class PushGraspPolicy(TrainedPolicy):
         if self._agent is None:
             ck = self.loaded()
             with fitting(self.checkpoint):
-                agent = Agent(ck["config"], lr=ck["config"].test_lr)
+                agent = Agent(ck["config"], lr=self.test_lr)
                 agent.load(ck["state"])  # checked here; each run's reset loads a fresh copy
             self._agent = agent
         return self._agent
@@ -384,7 +391,7 @@ class PushGraspPolicy(TrainedPolicy):
 
         agent = self._load()
         agent.load(copy.deepcopy(self.loaded()["state"]))
-        agent.set_lr(agent.cfg.test_lr)
+        agent.set_lr(self.test_lr)
         self._maps = None
 
     def act(self, obs: dict):

@@ -71,14 +71,19 @@ def main() -> None:
         return t.label(m, ENV_VERSION)
 
     def ended(r: dict) -> str:
-        """How the runs ended, counted in ENDINGS' order; an evaluation made before endings were counted: —."""
-        return " / ".join(str(r["ended"].get(e, 0)) for e in ENDINGS) if r.get("ended") else "—"
+        """How the runs ended, counted in ENDINGS' order, and of the blocks the runs left, how many lay outside the
+        workspace (wholly or in part) at their end; an evaluation made before either was counted: — or nothing."""
+        text = " / ".join(str(r["ended"].get(e, 0)) for e in ENDINGS) if r.get("ended") else "—"
+        if r.get("objects_outside_at_end") is not None:
+            left = sum(p["objects"] - p["successes"] for p in r["per_run"])
+            text += f"; {r['objects_outside_at_end']} of {left} blocks left outside"
+        return text
 
     def table(results, thesis, means: bool = False):
         head = "| method | " + " | ".join(ref.PUSH_GRASP_TITLES[c] for c in cols)
         if means:
             head += " | " + " | ".join(f"{ref.PUSH_GRASP_TITLES[c]}, mean over cases" for c in cols)
-        lines = [head + " | runs ended: " + " / ".join(ENDINGS) + " | thesis |",
+        lines = [head + " | runs ended: " + " / ".join(ENDINGS) + "; blocks left outside the workspace | thesis |",
                  "|---" * (6 + (3 if means else 0)) + "|"]
         for m, r in results.items():
             th = thesis.get(bv.POLICIES[m].thesis or "")
@@ -117,7 +122,8 @@ def main() -> None:
     notes = pending_notes(unfinished, missing, t.absent)
     text = (f"Every policy trained {'/'.join(map(str, n_steps))} steps (random scenes of 10 blocks, seed 0), "
             f"evaluated in environment version {ENV_VERSION}, "
-            f"with test-time learning (`python benchmarks/push_grasp_tables.py OUT --runs {a.runs} "
+            f"with test-time learning at learning rate {bv.PushGraspPolicy.test_lr:g} (the original code's; the "
+            f"thesis prints 1e-5) (`python benchmarks/push_grasp_tables.py OUT --runs {a.runs} "
             f"--runs30 {a.runs30} --readme`). Thesis numbers: completion / grasp success / action efficiency.\n\n"
             + f"11 challenging arrangements, {runs_of(chall)} each, every run's blocks placed with its own "
             "seeded jitter (up to 1 mm and 1 degree; Table 4.2):"
@@ -130,7 +136,10 @@ def main() -> None:
             f"{MAX_NO_CHANGE} pushes and grasps without a change since their last one, as the original "
             f"restarts); action cap (the evaluation's default: {action_cap(None, max(CASE_OBJECTS))} actions on the "
             f"challenging cases, {action_cap(None, 30)} on 30 blocks); other (in these runs: PushGrasp-v0's "
-            "stop on an empty view while blocks were left unpicked, pushed out of it).\n\n"
+            "stop on an empty view while blocks were left unpicked, pushed out of it). Blocks left outside: of the "
+            "blocks the runs did not pick, those that lay at the run's end not wholly inside the workspace (pushed "
+            "out of it; the heightmap shows at most a sliver of them), counted by evaluations made since it was "
+            "recorded.\n\n"
             + (f"Learning curves: `benchmarks/figures/{FIGURE}`." if not no_log else
                f"Learning curves: `benchmarks/figures/{FIGURE}`, not redrawn by this run: no training log "
                f"(training.csv) beside {', '.join(no_log)}, whose curves it would have dropped."))

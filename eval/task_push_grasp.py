@@ -9,7 +9,11 @@ Case sets (`--cases`):
 - `random-30`, `random-10`: random drops of 30 / 10 blocks, one scene per run (30 runs by default).
 
 A run ends when the environment ends it (the workspace clear, or 10 actions in a row without a change) or after
-`--max-actions` actions (default 5 per object, at least 50; the original had no such cap).
+`--max-actions` actions (default 5 per object, at least 50; the original had no such cap). Beside the rates, the
+result says how each run ended (`ended`) and, for the runs made in the environment, how many of the blocks a
+run left lay not wholly inside the workspace at its end (`per_run[].objects_outside`, summed in
+`objects_outside_at_end`: pushed out of it, they can only show as a sliver at the heightmap's edge; a given
+log does not have them). `test_lr`: the learning rate a reference policy keeps learning at during the runs.
 
 The method protocol (`task = "push-grasp"`): `reset(case)` before each run (`case`: {"name", "n_objects", "run",
 "seed"}), `act(obs)` -> (primitive 0 push | 1 grasp, rotation 0-15, y, x) on the heightmap `obs` ({"color":
@@ -101,21 +105,24 @@ def action_cap(max_actions: int | None, n_objects: int) -> int:
 
 
 def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int | None, env, pictures: dict | None,
-               log=None, journal: Path | None = None) -> list[vpg.ActionRow]:
-    """Every run of every case; returns the action log. `pictures` gets each case's first heightmap (run 0).
-    With `journal` (a folder), each finished run's actions are written there as it ends and runs found there
-    are not run again: an interrupted evaluation resumes where it stopped, with the same result (each run
-    starts from its own seed and, for the reference policies, from the trained weights)."""
+               log=None, journal: Path | None = None, outside: dict | None = None) -> list[vpg.ActionRow]:
+    """Every run of every case; returns the action log. `pictures` gets each case's first heightmap (run 0);
+    `outside` gets, per (case name, run), how many of the objects left at the run's end lay not wholly inside
+    the workspace (the environment's `objects_outside`). With `journal` (a folder), each finished run's actions
+    are written there as it ends and runs found there are not run again: an interrupted evaluation resumes where
+    it stopped, with the same result (each run starts from its own seed and, for the reference policies, from
+    the trained weights)."""
     from shelftote.progress import track
 
     per_job: dict[tuple[int, int], list[vpg.ActionRow]] = {}
+    ends: dict[tuple[int, int], int | None] = {}
     jobs = [(ci, c, r) for ci, c in enumerate(cases) for r in range(runs)]
     if journal is not None:
         for ci, case, run in jobs:
             f = journal / f"{ci:03d}-{run:04d}.csv"
             done = _journal_run(f)
             if done is not None:
-                per_job[(ci, run)] = done
+                per_job[(ci, run)], ends[(ci, run)] = done
                 if pictures is not None and run == 0:  # the first heightmap of a case whose run 0 is done
                     obs, _ = env.reset(seed=run_seed(seed, ci, 0), options=_reset_options(case))
                     pictures[case["name"]] = {"color": obs["color"].copy(), "depth": obs["depth"].copy()}
@@ -124,7 +131,7 @@ def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int
         rows: list[vpg.ActionRow] = []
         per_job[(ci, run)] = rows
         s = run_seed(seed, ci, run)
-        obs, _ = env.reset(seed=s, options=_reset_options(case))
+        obs, info = env.reset(seed=s, options=_reset_options(case))
         if pictures is not None and run == 0:
             pictures[case["name"]] = {"color": obs["color"].copy(), "depth": obs["depth"].copy()}
         where = f"case {case['name']} run {run}"
@@ -141,15 +148,19 @@ def run_method(method, cases: list[dict], runs: int, seed: int, max_actions: int
             obs = next_obs
             if done:
                 break
+        ends[(ci, run)] = info.get("objects_outside")
         if journal is not None:
-            _journal_write(journal / f"{ci:03d}-{run:04d}.csv", rows)
+            _journal_write(journal / f"{ci:03d}-{run:04d}.csv", rows, ends[(ci, run)])
         if log:
             log(f"{where}: {sum(r.grasp_success for r in rows)} of {case['n_objects']} grasped in {step + 1} actions")
+    if outside is not None:
+        outside.update({(c["name"], run): ends[(ci, run)] for ci, c, run in jobs})
     return [r for ci, _, run in jobs for r in per_job[(ci, run)]]
 
 
-def _journal_write(f: Path, rows: list[vpg.ActionRow]) -> None:
-    """A finished run's actions, then its seal (`.sha256`: the CSV's hash and row count), each written whole."""
+def _journal_write(f: Path, rows: list[vpg.ActionRow], outside: int | None) -> None:
+    """A finished run's actions, then its seal (`.sha256`: the CSV's hash and row count, and the objects left
+    outside the workspace at its end), each written whole."""
     import json
 
     from shelftote.atomic import atomic_file
@@ -157,11 +168,12 @@ def _journal_write(f: Path, rows: list[vpg.ActionRow]) -> None:
 
     vpg.write_actions_csv(f, rows)
     with atomic_file(f.with_suffix(".sha256")) as out:
-        json.dump({"sha256": file_sha256(f), "rows": len(rows)}, out)
+        json.dump({"sha256": file_sha256(f), "rows": len(rows), "objects_outside": outside}, out)
 
 
-def _journal_run(f: Path) -> list[vpg.ActionRow] | None:
-    """A run the journal holds whole (its CSV matches its seal), else None (it is run again)."""
+def _journal_run(f: Path) -> tuple[list[vpg.ActionRow], int | None] | None:
+    """A run the journal holds whole (its CSV matches its seal): its actions and the objects it left outside
+    the workspace; else None (it is run again)."""
     import json
 
     from shelftote.hashing import file_sha256
@@ -176,7 +188,7 @@ def _journal_run(f: Path) -> list[vpg.ActionRow] | None:
         rows = vpg.read_actions_csv(f)
     except (OSError, ValueError, InputError):
         return None
-    return rows if len(rows) == want.get("rows") else None
+    return (rows, want.get("objects_outside")) if len(rows) == want.get("rows") else None
 
 
 def _reset_options(case: dict) -> dict:
@@ -327,8 +339,10 @@ class PushGraspTask:
             journal = open_journal(out, {"method": method.name, "weights": protocol.optional(method, "fingerprint")(),
                                          "cases": cases, "seed": params.seed, "max_actions": params.max_actions,
                                          "environment": env.environment()})
+        outside: dict = {}
         try:
-            rows = run_method(method, case_files, runs, params.seed, params.max_actions, env, pictures, journal=journal)
+            rows = run_method(method, case_files, runs, params.seed, params.max_actions, env, pictures,
+                              journal=journal, outside=outside)
         except BaseException:
             if journal is not None and not any(journal.glob("*.csv")):  # nothing finished to resume from
                 import shutil
@@ -348,7 +362,8 @@ class PushGraspTask:
             for k, img in self._pictures.items():
                 cv2.imwrite(str(out / "first-heightmaps" / f"{k}.png"), img)
         return rows, {"runs_per_case": runs, "seed": params.seed, "max_actions": params.max_actions,
-                      "environment": env.environment(), "change_threshold_px": env.cfg.change_px}
+                      "environment": env.environment(), "change_threshold_px": env.cfg.change_px,
+                      "test_lr": getattr(method, "test_lr", None), "objects_outside": outside}
 
     def match(self, params, run) -> tuple[list, dict, list]:
         """Each test run's counts (objects, actions, grasps, successes, completed) from the log."""
@@ -361,7 +376,14 @@ class PushGraspTask:
 
     def accumulate(self, params, matched) -> tuple[dict, dict]:
         rows, info, stats = matched
-        return info, accumulate_log(rows, stats)
+        info = dict(info)
+        outside = info.pop("objects_outside", None)  # {(case, run): n} of the runs made here; a given log has none
+        acc = accumulate_log(rows, stats)
+        if outside:
+            for r in acc["per_run"]:
+                r["objects_outside"] = outside.get((r["case"], r["run"]))
+            acc["objects_outside_at_end"] = sum(r["objects_outside"] or 0 for r in acc["per_run"])
+        return info, acc
 
     def summarize(self, params, accumulated) -> dict:
         info, acc = accumulated

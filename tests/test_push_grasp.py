@@ -231,6 +231,16 @@ def test_grasp_and_push_primitives(env):
         assert info["changed"] and reward == 0.5
 
 
+def test_a_block_pushed_over_the_workspace_edge_is_counted_outside(env):
+    from generators.envs.push_grasp import world_to_pixel
+
+    # 4.obj (a 5 cm cube) 2 cm from the workspace's +y edge (0.224), pushed 10 cm towards it (rotation 4: +y)
+    _, info = env.reset(seed=0, options=one_block("4.obj", 0.0251, y=0.18))
+    assert info["objects_outside"] == 0
+    _, _, _, _, info = env.step((0, 4, *world_to_pixel(-0.5, 0.18 - 0.045)))
+    assert np.array(info["object_poses"][0])[1, 3] > 0.2 and info["objects_outside"] == 1
+
+
 def test_a_grasp_closing_on_nothing_over_a_packed_pair_leaves_it_and_the_same_grasp_takes_a_lone_block(env):
     """The gripper's guarded descent lands on the pair (10 cm wide: more than the 8.5 cm opening), backs off and
     closes just clear of its top: the heightmap changes by less than the push threshold. The same grasp over one
@@ -327,7 +337,10 @@ def test_an_interrupted_evaluation_resumes_with_the_same_log(env, tmp_path):
     from eval.task_push_grasp import case_list, open_journal, run_method
 
     cases = case_list("challenging", shared_path("vpg2018"))[2:4]
-    whole = run_method(Scripted(), cases, 2, 7, 3, env, None)
+    whole_outside: dict = {}
+    whole = run_method(Scripted(), cases, 2, 7, 3, env, None, outside=whole_outside)
+    assert sorted(whole_outside) == sorted((c["name"], r) for c in cases for r in range(2))
+    assert all(isinstance(n, int) and n >= 0 for n in whole_outside.values())
 
     class Interrupted(Scripted):
         calls = 0
@@ -349,7 +362,10 @@ def test_an_interrupted_evaluation_resumes_with_the_same_log(env, tmp_path):
             seen.append((case["name"], case["run"]))
             super().reset(case)
 
-    resumed = run_method(Counting(), cases, 2, 7, 3, env, None, journal=open_journal(tmp_path, {"method": "scripted"}))
+    resumed_outside: dict = {}
+    resumed = run_method(Counting(), cases, 2, 7, 3, env, None, journal=open_journal(tmp_path, {"method": "scripted"}),
+                         outside=resumed_outside)
+    assert resumed_outside == whole_outside  # the journal keeps each finished run's count
     assert [(r.case, r.run, r.step, r.primitive, r.rotation, r.y, r.x, r.grasp_success, r.changed) for r in resumed] \
         == [(r.case, r.run, r.step, r.primitive, r.rotation, r.y, r.x, r.grasp_success, r.changed) for r in whole]
     assert seen == [(cases[1]["name"], 0), (cases[1]["name"], 1)]  # only the runs not yet done
@@ -370,9 +386,11 @@ def test_eval_cli_writes_the_log_results_and_report(tmp_path):
     rows = vpg.read_actions_csv(out / "actions.csv")
     assert {x.case for x in rows} == {f"test-10-obj-{k:02d}" for k in range(11)} and len(rows) <= 22
     res = json.loads((out / "results.json").read_text())["result"]
-    assert res["runs"] == 11 and res["change_threshold_px"] == 300
+    assert res["runs"] == 11 and res["change_threshold_px"] == 300 and res["test_lr"] is None  # not a policy's
     assert res["ended"] == {"completed": 0, "no change": 0, "action cap": 11, "other": 0}
     assert all(r["ended"] == "action cap" for r in res["per_run"])
+    # two actions on the cases leave their blocks inside the workspace: counted, and none outside
+    assert all(r["objects_outside"] == 0 for r in res["per_run"]) and res["objects_outside_at_end"] == 0
     assert not (out / "runs.partial").exists()  # the journal goes once the log is written
     page = (out / "report.html").read_text()
     assert "Table 4.2" in page and "Table 4.3" in page and page.count("data:image/png") >= 12

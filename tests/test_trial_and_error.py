@@ -4,6 +4,7 @@ checkpoint's configuration, no code run from a checkpoint, one table of policies
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ class _Cfg:
     a: int = 1
     added: int = field(default=5, metadata={"absent": 2})
     plain_added: int = 7
+    RETIRED: ClassVar[tuple[str, ...]] = ("gone",)
 
 
 def test_one_rule_for_a_checkpoints_configuration():
@@ -25,6 +27,7 @@ def test_one_rule_for_a_checkpoints_configuration():
 
     assert config_from(_Cfg, {"a": 3}) == _Cfg(a=3, added=2, plain_added=7)  # absent: the old behaviour
     assert config_from(_Cfg, {"a": 3, "added": 5}) == _Cfg(a=3)
+    assert config_from(_Cfg, {"a": 3, "gone": 0.1}) == _Cfg(a=3, added=2)  # retired: dropped
     with pytest.raises(InputError, match="does not know: future"):
         config_from(_Cfg, {"a": 3, "future": 1}, "ck.pt")
     with pytest.raises(InputError, match="not a mapping"):
@@ -38,11 +41,16 @@ def test_shipped_policies_keep_the_resolution_they_were_trained_at():
     for cls in (*vpg.POLICIES.values(), *tossing.POLICIES.values()):
         if not cls().checkpoint.is_file():
             continue
-        cfg = cls().loaded()["config"]
+        policy = cls()
+        cfg = policy.loaded()["config"]
         if isinstance(cfg, vpg.VpgConfig):
             assert cfg.frame_scale in (1, 2)
+            policy.reset({"name": "a case", "n_objects": 3, "run": 0, "seed": 0})
+            assert policy._load().optimizer.param_groups[0]["lr"] == vpg.PushGraspPolicy.test_lr
         else:
             assert cfg.cell_mm in (20, 40)
+    # the test-time learning rate is the evaluation's (the original code's), whatever a checkpoint recorded
+    assert all(cls.test_lr == 1e-4 for cls in vpg.POLICIES.values())
     # new training runs: the originals' resolutions
     assert vpg.VpgConfig().frames.padded == 320 and vpg.VpgConfig().frame_scale == 1
     assert tossing.TossNetConfig().cell_mm == 20

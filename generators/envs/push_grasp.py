@@ -324,8 +324,11 @@ class PushGraspEnv(Tabletop, _Env):
         return self.obs, self._info()
 
     def _info(self) -> dict:
+        """The objects left, their poses, and how many of them no longer lie wholly inside the workspace (pushed
+        or knocked out of it: a grasp cannot reach what the heightmap does not show)."""
         return {"objects_left": len(self.objects), "object_poses": [e.get_pose().to_transformation_matrix().tolist()
-                                                                    for e in self.objects]}
+                                                                    for e in self.objects],
+                "objects_outside": sum(not self._inside(e) for e in self.objects)}
 
     # --- observation ------------------------------------------------------------------------------------------
 
