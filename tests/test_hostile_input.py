@@ -145,8 +145,9 @@ def test_a_journal_run_cut_at_a_line_boundary_is_run_again(tmp_path):
 
     f = tmp_path / "000-0000.csv"
     rows = [vpg.ActionRow("test-10-obj-00", 0, k, "grasp", 0, 10, 10, True, True) for k in range(4)]
-    _journal_write(f, rows)
-    assert [r.step for r in _journal_run(f)] == [0, 1, 2, 3]
+    _journal_write(f, rows, 2)
+    kept, outside = _journal_run(f)
+    assert [r.step for r in kept] == [0, 1, 2, 3] and outside == 2
     lines = f.read_text().splitlines(keepends=True)
     f.write_text("".join(lines[:-1]))  # one action lost, at a line boundary
     assert _journal_run(f) is None
