@@ -120,9 +120,10 @@ def main() -> None:
         if {"vpg", b} <= set(rand):
             checks.append(direction(f"VPG above {name} on completion of 30 random blocks", "vpg", b, rand))
     notes = pending_notes(unfinished, missing, t.absent)
+    test_lr = f"{bv.PushGraspPolicy.test_lr:.0e}".replace("e-0", "e-")  # 1e-4
     text = (f"Every policy trained {'/'.join(map(str, n_steps))} steps (random scenes of 10 blocks, seed 0), "
             f"evaluated in environment version {ENV_VERSION}, "
-            f"with test-time learning at learning rate {bv.PushGraspPolicy.test_lr:g} (the original code's; the "
+            f"with test-time learning at learning rate {test_lr} (the original code's; the "
             f"thesis prints 1e-5) (`python benchmarks/push_grasp_tables.py OUT --runs {a.runs} "
             f"--runs30 {a.runs30} --readme`). Thesis numbers: completion / grasp success / action efficiency.\n\n"
             + f"11 challenging arrangements, {runs_of(chall)} each, every run's blocks placed with its own "
