@@ -395,6 +395,8 @@ def test_eval_cli_writes_the_log_results_and_report(tmp_path):
     page = (out / "report.html").read_text()
     assert "Table 4.2" in page and "Table 4.3" in page and page.count("data:image/png") >= 12
     assert "How the runs ended" in page and "action cap 11" in page
+    left = sum(r["objects"] - r["successes"] for r in res["per_run"])
+    assert f"Of the {left} blocks the runs left unpicked, 0 lay outside the workspace" in page
     again = shelftote_cli("score", "push-grasp", "--actions", out / "actions.csv", "--cases", "challenging")
     assert json.loads(again.stdout)["completion"] == res["completion"]
 
