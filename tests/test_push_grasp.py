@@ -6,14 +6,12 @@ import os
 
 import numpy as np
 import pytest
-
-from shelftote import vpg
-from shelftote.errors import InputError
-
 from conftest import shared_path
 from helpers import shelftote_cli
 
 from eval import push_grasp as m
+from shelftote import vpg
+from shelftote.errors import InputError
 
 
 def rows_of(spec):
@@ -193,7 +191,8 @@ def test_case_jitter_is_seeded_and_small(env):
 
     case = data / "test-cases" / "test-10-obj-02.txt"
     written = [vpg.mesh_to_world(o) for o in vpg.read_test_case(case)]
-    exact = PushGraspEnv(PushGraspConfig(case_jitter_m=0.0, case_jitter_deg=0.0, settle_s=0.1), blocks_dir=data / "blocks")
+    exact = PushGraspEnv(PushGraspConfig(case_jitter_m=0.0, case_jitter_deg=0.0, settle_s=0.1),
+                         blocks_dir=data / "blocks")
     exact.reset(seed=5, options={"case": case})
     assert all(np.array_equal(p, w) for p, w in zip(exact.placed, written))
     env = PushGraspEnv(PushGraspConfig(settle_s=0.1), blocks_dir=data / "blocks")

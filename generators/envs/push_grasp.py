@@ -31,15 +31,16 @@ the pushes and grasps without change since their last change add up to more than
 no_change_count; about 10 consecutive actions without change).
 
 Scenes: random drops of `n_objects` toy blocks (the 8 meshes of the original, shelftote.vpg.BLOCK_MESHES, from the
-vpg2018 download, or where it is not there re-made from their dimensions, generators.envs.blocks; colors
-in the original's palette's order) from 15 cm at random positions at least 10 cm inside the workspace's edges and random
-orientations, a block that comes to rest outside the workspace (knocked out by those it fell on) dropped again until
-every block lies inside (`info["redrops"]` after reset says how many drops were repeated); or a test case file (`options={"case": path}`), its objects placed as the original placed them, each
-shifted in the table's plane by up to `case_jitter_m` and turned about the vertical by up to `case_jitter_deg`, drawn
-from the reset seed (the original's runs of a case varied because V-REP's physics did; ours is deterministic, so
-without the jitter a case's runs would be copies of each other; 0 and 0 place the case exactly as written).
-Collision shapes: the blocks' convex parts (CoACD; one part for the convex blocks, five for 1.obj's groove). Same seed, same scene, same physics (a fresh SAPIEN scene per
-reset, CPU PhysX)."""
+vpg2018 download, or where it is not there re-made from their dimensions, generators.envs.blocks; colors in the
+original's palette's order) from 15 cm at random positions at least 10 cm inside the workspace's edges and random
+orientations, a block that comes to rest outside the workspace (knocked out by those it fell on) dropped again
+until every block lies inside (`info["redrops"]` after reset says how many drops were repeated); or a test case
+file (`options={"case": path}`), its objects placed as the original placed them, each shifted in the table's plane
+by up to `case_jitter_m` and turned about the vertical by up to `case_jitter_deg`, drawn from the reset seed (the
+original's runs of a case varied because V-REP's physics did; ours is deterministic, so without the jitter a case's
+runs would be copies of each other; 0 and 0 place the case exactly as written). Collision shapes: the blocks'
+convex parts (CoACD; one part for the convex blocks, five for 1.obj's groove). Same seed, same scene, same physics
+(a fresh SAPIEN scene per reset, CPU PhysX)."""
 
 from __future__ import annotations
 
@@ -151,7 +152,8 @@ class PushGraspEnv(Tabletop, _Env):
         self.scene = None
         self.objects: list = []
         self.case = None
-        self.physics_steps, self.physics_s = 0, 0.0  # counted over the environment's life (benchmarks/push_grasp_speed.py)
+        # counted over the environment's life (benchmarks/push_grasp_speed.py)
+        self.physics_steps, self.physics_s = 0, 0.0
         if gymnasium is not None:
             from gymnasium import spaces
 
@@ -307,7 +309,8 @@ class PushGraspEnv(Tabletop, _Env):
         counters and the random state (`restore` rebuilds it; for resuming a training run)."""
         return {"objects": [{"mesh": m, "color": list(c), "pose": e.get_pose().to_transformation_matrix().tolist()}
                             for e, (m, c) in zip(self.objects, self.kinds)],
-                "no_change": list(self.no_change), "steps": self.steps, "case": None if self.case is None else str(self.case),
+                "no_change": list(self.no_change), "steps": self.steps,
+                "case": None if self.case is None else str(self.case),
                 "rng": self.rng.bit_generator.state}
 
     def restore(self, snap: dict):
@@ -340,7 +343,8 @@ class PushGraspEnv(Tabletop, _Env):
         half = int(round(0.01 / vpg.PIXEL_M))  # the finger width: 2 cm
         tip_z = max(self._surface(y, x, half) + cfg.push_clearance_m, cfg.push_clearance_m)
         (x0, x1), (y0, y1), _ = vpg.WORKSPACE_M
-        end = np.array([np.clip(p[0] + d[0] * cfg.push_length_m, x0, x1), np.clip(p[1] + d[1] * cfg.push_length_m, y0, y1)])
+        end = np.array([np.clip(p[0] + d[0] * cfg.push_length_m, x0, x1),
+                        np.clip(p[1] + d[1] * cfg.push_length_m, y0, y1)])
         length = float(np.linalg.norm(end - p))
         if length > 0:
             self.gripper().push(p, (end - p) / length, tip_z, length, cfg.push_speed_m_s)
