@@ -1,6 +1,7 @@
-"""benchmarks/push_grasp_tables.py on made evaluations (--no-eval): its tables say how the runs ended, its
-direction checks name both rates and their standard errors (equal rates read "tied"), and it leaves the learning-curve figure alone when
-a trained policy has no training log."""
+"""benchmarks/push_grasp_tables.py on made evaluations (--no-eval): its tables say how the runs ended and how
+many blocks they left outside the workspace, its direction checks name both rates and their standard errors
+(equal rates read "tied"), and it leaves the learning-curve figure alone when a trained policy has no training
+log."""
 
 import json
 import os
@@ -56,7 +57,8 @@ def test_tables_from_made_evaluations(tmp_path):
     summary = json.loads(summary)
     assert summary["challenging"]["grasp-only"]["ended"]["no change"] == 30
     assert summary["not_evaluated"] == ["grasp-only on random-30"]
-    assert "| runs ended: completed / no change / action cap / other; blocks left outside the workspace | thesis |" in text
+    assert ("| runs ended: completed / no change / action cap / other; blocks left outside the workspace | thesis |"
+            in text)
     assert "| 33.3 | 50.0 | 40.0 | 1 / 2 / 0 / 0; 7 of 20 blocks left outside | 100.0 / 67.7 / 60.9 |" in text
     assert "| 33.3 | 50.0 | 40.0 | 1 / 2 / 0 / 0 | 54.5 / 59.4 / 47.7 |" in text  # made before outside was counted
     assert "| vpg | 90.9 | 50.0 | 40.0 | 90.9 | 50.0 | 40.0 | 30 / 2 / 1 / 0 | 82.7 / 77.2 / 60.1 |" in text
