@@ -30,7 +30,7 @@ def main() -> None:
     sys.path.insert(0, str(ROOT))
     from baselines import vpg as bv
     from eval import reference as ref
-    from eval.push_grasp import ENDINGS, training_curves
+    from eval.push_grasp import ENDINGS, training_curves, unpicked
 
     p = argparse.ArgumentParser()
     p.add_argument("out")
@@ -75,8 +75,7 @@ def main() -> None:
         workspace (wholly or in part) at their end; an evaluation made before either was counted: — or nothing."""
         text = " / ".join(str(r["ended"].get(e, 0)) for e in ENDINGS) if r.get("ended") else "—"
         if r.get("objects_outside_at_end") is not None:
-            left = sum(p["objects"] - p["successes"] for p in r["per_run"])
-            text += f"; {r['objects_outside_at_end']} of {left} blocks left outside"
+            text += f"; {r['objects_outside_at_end']} of {unpicked(r['per_run'])} blocks left outside"
         return text
 
     def table(results, thesis, means: bool = False):

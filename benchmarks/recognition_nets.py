@@ -71,7 +71,7 @@ def directions(r: dict, suffix: str) -> list[str]:
         na = ra[n] if n else ra["test_episodes"]
         nb = rb[n] if n else rb["test_episodes"]
         pa, pb = ra[col] / 100, rb[col] / 100
-        rel = "above" if pa > pb else "tied with" if pa == pb else "not above"
+        rel = {"yes": "above", "tied": "tied with", "no": "not above"}[verdict(pa, pb)]
         return (f"{a} {rel} {b} on {col}: {100 * pa:.1f} against {100 * pb:.1f} "
                 f"over {na} and {nb} episodes, {standard_errors(pa, na, pb, nb)}")
 

@@ -119,6 +119,12 @@ def per_case(stats: list[RunStats]) -> dict[str, dict]:
     return {c: summarize(v) for c, v in cases.items()}
 
 
+def unpicked(per_run: list[dict]) -> int:
+    """The blocks a result's runs left on the table: each run's objects less its successful grasps, summed
+    (`per_run` as results.json holds it)."""
+    return sum(r["objects"] - r["successes"] for r in per_run)
+
+
 def case_means(stats: list[RunStats]) -> dict:
     """Each metric of `summarize` per case, then averaged over the cases where it is defined: the thesis's
     Table 4.2 reports the mean over the 11 cases of each case's rates (the original evaluator scores one case's

@@ -430,7 +430,7 @@ class PushGraspTask:
                 f"{result.get('environment', {}).get('max_no_change', vpg.MAX_NO_CHANGE)} pushes and grasps "
                 "without change since their last change, the environment's stop)</p>")
         if result.get("objects_outside_at_end") is not None:
-            left = sum(r["objects"] - r["successes"] for r in result.get("per_run", []))
+            left = metrics.unpicked(result.get("per_run", []))
             parts.append(f"<p>Of the {left} blocks the runs left unpicked, {result['objects_outside_at_end']} lay "
                          "outside the workspace (wholly or in part) at their run's end.</p>")
         per = result.get("per_case", {})
