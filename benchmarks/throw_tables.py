@@ -1,7 +1,8 @@
 """Tables 5.1, 5.2 and 5.5 of the thesis, measured: the throwing policies, each trained by `shelftote train
 throw` for the same number of steps, evaluated with `shelftote eval --task throw` on every object set (STEPS
 steps each) at the training box locations, and (Table 5.5) on the seen objects at the unseen locations; their
-learning curves in one plot (benchmarks/figures/throw-learning-curves.png).
+learning curves in one plot (benchmarks/figures/throw-learning-curves.png; redrawn only where every policy's
+training log is at hand, so that a run does not drop the curves of policies trained elsewhere).
 
 Run: python benchmarks/throw_tables.py OUT [--steps 200] [--no-eval] [--readme]
 A policy whose training has not finished (no manifest.json) is named with the steps it has; with --no-eval the
@@ -17,6 +18,7 @@ from evaluations import cached_eval, fmt, pending_notes, standard_errors, traine
 
 ROOT = Path(__file__).resolve().parents[1]
 THESIS_STEPS = 15000  # TossingBot's training length in simulation (then 1,000 test steps)
+FIGURE = "throw-learning-curves.png"
 
 
 def evaluate(method: str, out: Path, steps: int, extra: dict, tag: str, run_it: bool = True) -> dict | None:
@@ -42,8 +44,10 @@ def main() -> None:
     t = trained_policies(tossing.POLICIES, lambda rows: training_curves(
         [{k: r[k] == "1" for k in ("grasp_success", "throw_success")} for r in rows]))
     trained, curves, unfinished = t.steps, t.curves, t.unfinished
-    (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
-    tossing.plot_learning_curve(ROOT / "benchmarks" / "figures" / "throw-learning-curves.png", curves)
+    no_log = [m for m in trained if m not in curves]
+    if not no_log:
+        (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
+        tossing.plot_learning_curve(ROOT / "benchmarks" / "figures" / FIGURE, curves)
     run_it = not a.no_eval
     order = [m for m, cls in tossing.POLICIES.items() if not cls.config.drag]  # Tables 5.1, 5.2
     res = {m: evaluate(m, out, a.steps, {}, "train", run_it) for m in order if m in trained}
@@ -96,33 +100,36 @@ def main() -> None:
                "unseen_boxes": {m: r["overall"]["throw_success"] for m, r in uns.items()},
                "drag": {m: {c: r["per_set"][c]["throw_success"] for c in ("balls", "seen")} for m, r in drag.items()}}
     print(json.dumps(summary))
+    un = "\n".join(["| method | ours (sim) | thesis (sim / real) |", "|---|---|---|"]
+                   + [f"| {label(m)} | {fmt(r['overall']['throw_success'])} | "
+                      + " / ".join(fmt(v) for v in ref.TABLE_5_5[names.get(m, m)]) + " |" for m, r in uns.items()])
+    lengths = sorted(set(trained.values()))
+    as_thesis = "as the thesis" if lengths == [THESIS_STEPS] else f"the thesis trained {THESIS_STEPS:,}"
+    text = (f"Every policy trained {'/'.join(map(str, lengths))} steps (the seen objects "
+            f"mixed, the training boxes, seed 0; {as_thesis}), then {steps_of(res)} "
+            f"test steps per object set in environment version {ENV_VERSION} "
+            f"(`python benchmarks/throw_tables.py OUT --steps {a.steps} --readme`).\n\n"
+            f"Throwing success, % (Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\n"
+            f"Grasping success, % (Table 5.2):\n\n{table('grasp_success', ref.TABLE_5_2)}\n\n"
+            f"Throwing to the unseen box locations, seen objects, {steps_of(uns)} test steps, % "
+            f"(Table 5.5):\n\n{un}\n\n"
+            + (f"With air drag (beyond the original simulation; {steps_of(drag)} test steps per set; throwing "
+               "success, %):\n\n"
+               + "\n".join(["| method | balls | seen |", "|---|---|---|"]
+                            + [f"| {label(m)} | {fmt(r['per_set']['balls']['throw_success'])} | "
+                               f"{fmt(r['per_set']['seen']['throw_success'])} |" for m, r in drag.items()])
+               + "\n\n" if drag else "")
+            + "The thesis's directions: "
+            + "; ".join(f"{n}: {v} ({d})" for n, v, d in checks)
+            + ".\n\n" + "".join(n + "\n\n" for n in notes)
+            + (f"Learning curves: `benchmarks/figures/{FIGURE}`." if not no_log else
+               f"Learning curves: `benchmarks/figures/{FIGURE}`, not redrawn by this run: no training log "
+               f"(training.csv) beside {', '.join(no_log)}, whose curves it would have dropped."))
+    print(text)
     if a.readme:
         sys.path.insert(0, os.path.dirname(__file__))
         import readme
 
-        un = "\n".join(["| method | ours (sim) | thesis (sim / real) |", "|---|---|---|"]
-                       + [f"| {label(m)} | {fmt(r['overall']['throw_success'])} | "
-                          + " / ".join(fmt(v) for v in ref.TABLE_5_5[names.get(m, m)]) + " |" for m, r in uns.items()])
-        lengths = sorted(set(trained.values()))
-        as_thesis = "as the thesis" if lengths == [THESIS_STEPS] else f"the thesis trained {THESIS_STEPS:,}"
-        text = (f"Every policy trained {'/'.join(map(str, lengths))} steps (the seen objects "
-                f"mixed, the training boxes, seed 0; {as_thesis}), then {steps_of(res)} "
-                f"test steps per object set in environment version {ENV_VERSION} "
-                f"(`python benchmarks/throw_tables.py OUT --steps {a.steps} --readme`).\n\n"
-                f"Throwing success, % (Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\n"
-                f"Grasping success, % (Table 5.2):\n\n{table('grasp_success', ref.TABLE_5_2)}\n\n"
-                f"Throwing to the unseen box locations, seen objects, {steps_of(uns)} test steps, % "
-                f"(Table 5.5):\n\n{un}\n\n"
-                + (f"With air drag (beyond the original simulation; {steps_of(drag)} test steps per set; throwing "
-                   "success, %):\n\n"
-                   + "\n".join(["| method | balls | seen |", "|---|---|---|"]
-                                + [f"| {label(m)} | {fmt(r['per_set']['balls']['throw_success'])} | "
-                                   f"{fmt(r['per_set']['seen']['throw_success'])} |" for m, r in drag.items()])
-                   + "\n\n" if drag else "")
-                + "The thesis's directions: "
-                + "; ".join(f"{n}: {v} ({d})" for n, v, d in checks)
-                + ".\n\n" + "".join(n + "\n\n" for n in notes)
-                + "Learning curves: `benchmarks/figures/throw-learning-curves.png`.")
         readme.update("throw-tables", text)
 
 

@@ -331,7 +331,11 @@ class PushGraspEnv(Tabletop, _Env):
         or knocked out of it: a grasp cannot reach what the heightmap does not show)."""
         return {"objects_left": len(self.objects), "object_poses": [e.get_pose().to_transformation_matrix().tolist()
                                                                     for e in self.objects],
-                "objects_outside": sum(not self._inside(e) for e in self.objects)}
+                "objects_outside": self.objects_outside()}
+
+    def objects_outside(self) -> int:
+        """How many of the objects left no longer lie wholly inside the workspace (`_inside`)."""
+        return sum(not self._inside(e) for e in self.objects)
 
     # --- observation ------------------------------------------------------------------------------------------
 

@@ -1,0 +1,68 @@
+"""benchmarks/throw_tables.py on made evaluations (--no-eval): its rows name a policy's training length where
+the policies were not trained equally long, the thesis's rows stand beside ours, its direction checks name
+both rates, their throws and standard errors, the evaluations not made are named, and it leaves the
+learning-curve figure alone when a trained policy has no training log."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+FIGURE = BENCH / "figures" / "throw-learning-curves.png"
+SETS = ("balls", "cubes", "rods", "hammers", "seen", "unseen")
+
+
+def _policy(models: Path, name: str, steps: int) -> None:
+    (models / name).mkdir(parents=True)
+    (models / name / "manifest.json").write_text(json.dumps({
+        "method": name, "steps": steps, "environment": {"version": 2},
+        "config": {"throw": name, "cell_mm": 20}}))
+
+
+def _summary(steps: int, grasps: int, hits: int) -> dict:
+    return {"steps": steps, "grasps": grasps, "throws_in_box": hits, "grasp_success": 100.0 * grasps / steps,
+            "throw_success": 100.0 * hits / grasps, "mpph": None}
+
+
+def _evaluation(out: Path, name: str, hits: dict, sets=SETS) -> None:
+    """A made evaluation of 100 steps per set, 80 of them grasped; `hits[set]`: throws in the box (else 60)."""
+    per = {s: _summary(100, 80, hits.get(s, 60)) for s in sets}
+    total = _summary(100 * len(sets), 80 * len(sets), sum(v["throws_in_box"] for v in per.values()))
+    (out / name).mkdir(parents=True)
+    (out / name / "results.json").write_text(json.dumps({"result": {"per_set": per, "overall": total}}))
+
+
+def test_tables_from_made_evaluations(tmp_path):
+    models, out = tmp_path / "models", tmp_path / "out"
+    _policy(models, "physics-only", 15000)
+    _policy(models, "residual-physics", 15000)
+    _policy(models, "regression", 4000)
+    _evaluation(out, "physics-only-train", {"rods": 60, "hammers": 50})
+    _evaluation(out, "residual-physics-train", {"rods": 70, "hammers": 50})
+    _evaluation(out, "regression-train", {"seen": 20})
+    _evaluation(out, "physics-only-unseen-boxes", {"seen": 40}, sets=("seen",))
+    before = FIGURE.stat().st_mtime_ns if FIGURE.exists() else None
+    env = {**os.environ, "SHELFTOTE_MODELS": str(models)}
+    p = subprocess.run([sys.executable, str(BENCH / "throw_tables.py"), str(out), "--steps", "100", "--no-eval"],
+                       capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300)
+    assert p.returncode == 0, p.stderr
+    summary, text = p.stdout.split("\n", 1)
+    summary = json.loads(summary)
+    assert summary["throw"]["residual-physics"]["rods"] == 87.5
+    assert summary["unseen_boxes"] == {"physics-only": 50.0}
+    assert "Every policy trained 4000/15000 steps" in text
+    assert "| physics-only (15000 steps) | 75.0 | 75.0 | 75.0 | 62.5 | 75.0 | 75.0 |" in text
+    assert "| thesis: physics-only | 98.6 | 83.5 | 77.2 | 70.4 | 82.6 | 50.0 |" in text
+    assert "| regression (4000 steps) | 75.0 | 75.0 | 75.0 | 75.0 | 25.0 | 75.0 |" in text
+    assert "| physics-only (15000 steps) | 50.0 | 79.6 / 62.2 |" in text
+    assert ("residual-physics above physics-only on rods: yes (87.5 against 75.0 over 80 and 80 throws, "
+            "2.1 standard errors)" in text)
+    # equal rates read "tied", not "no"
+    assert "... and on hammers: tied (62.5 against 62.5 over 80 and 80 throws, 0.0 standard errors)" in text
+    assert "Not evaluated yet: residual-physics (unseen boxes)" in text
+    assert "Not trained for this table (no training where the methods look): regression-pop" in text
+    assert ("not redrawn by this run: no training log (training.csv) beside regression, physics-only, "
+            "residual-physics," in text)
+    assert (FIGURE.stat().st_mtime_ns if FIGURE.exists() else None) == before
