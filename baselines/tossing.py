@@ -274,8 +274,8 @@ def train(name: str, out: str | Path, steps: int, cfg: TossNetConfig | None = No
     if name not in VARIANTS:
         raise InputError(None, f"unknown throw method {name!r}; one of {', '.join(VARIANTS)}")
     cfg = cfg or VARIANTS[name]
-    env = environments.make("Toss-v0", env_config or environments.config("Toss-v0", objects=cfg.objects, boxes=cfg.boxes,
-                                                                         drag=cfg.drag))
+    env = environments.make("Toss-v0", env_config or environments.config("Toss-v0", objects=cfg.objects,
+                                                                         boxes=cfg.boxes, drag=cfg.drag))
     agent = Agent(cfg)
     tr = TrainingRun(out, name, cfg, LOG_FIELDS, log)
     resumed = tr.resume(agent, env)
@@ -315,9 +315,13 @@ def train(name: str, out: str | Path, steps: int, cfg: TossNetConfig | None = No
         if n and np.isfinite(curves["throw_success"][-1]) else None})
 
 
+CURVE_COLUMNS = ("grasp_success", "throw_success")  # the training log's columns its learning curves are drawn from
+
+
 def plot_learning_curve(path: Path, curves: dict[str, dict]) -> None:
     """Throw success (solid) and grasp success (dashed) over the last 1,000 attempts, per training step."""
-    plot_learning_curves(path, curves, [("throw_success", "throw success", "-"), ("grasp_success", "grasp success", "--")],
+    plot_learning_curves(path, curves, [("throw_success", "throw success", "-"),
+                                        ("grasp_success", "grasp success", "--")],
                          "success rate (last 1,000 attempts)", {"fontsize": 6, "loc": "lower right", "ncol": 2})
 
 

@@ -23,6 +23,7 @@ and its metrics (`eval/push_grasp.py`, `eval/throw.py`)."""
 from __future__ import annotations
 
 import csv
+import gzip
 import io
 import time
 from dataclasses import asdict, dataclass
@@ -99,9 +100,27 @@ def log_csv(fields: tuple[str, ...], rows: list[dict]) -> str:
 
 
 def read_log_csv(path: str | Path) -> list[dict]:
-    """A `training.csv` back as rows of strings (the table scripts' learning curves)."""
-    with open(path, newline="") as f:
+    """A `training.csv` (or the `training.csv.gz` of `write_curve_log`) back as rows of strings (the table
+    scripts' learning curves)."""
+    opener = gzip.open if str(path).endswith(".gz") else open
+    with opener(path, "rt", newline="") as f:
         return list(csv.DictReader(f))
+
+
+def write_curve_log(log: str | Path, dest: str | Path, columns) -> None:
+    """The training log `log` cut to its step and `columns` (those its learning curves are drawn from), gzipped
+    into `dest`: what a shipped reference model keeps of its log, so that its curve redraws from a clone at a
+    small share of the log's size. The same log gives the same bytes (no name or time in the gzip header)."""
+    from shelftote.atomic import atomic_file
+
+    columns = list(columns)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["step", *columns])
+    for r in read_log_csv(log):
+        w.writerow([r["step"], *(r[c] for c in columns)])
+    with atomic_file(dest, "wb") as f:
+        f.write(gzip.compress(buf.getvalue().encode(), mtime=0))
 
 
 def replay_other_outcome(outcomes: np.ndarray, labels: np.ndarray, predicted: np.ndarray, rng: np.random.Generator,
@@ -203,8 +222,8 @@ class TrainingRun:
             self.save(agent, env, extra)
         n = len(self.rows)
         elapsed = time.perf_counter() - self.t0
-        manifest = {"steps": n, **summary, "wall_s": round(self.wall_s(), 1),
-                    "steps_per_hour": round(3600 * (n - self.start) / max(elapsed, 1e-9), 1) if n > self.start else None,
+        per_hour = round(3600 * (n - self.start) / max(elapsed, 1e-9), 1) if n > self.start else None
+        manifest = {"steps": n, **summary, "wall_s": round(self.wall_s(), 1), "steps_per_hour": per_hour,
                     "seed": self.cfg.seed, "environment": env.environment()}
         return save_checkpoint(self.out, self.name, self.cfg.to_json(), weights, manifest)
 

@@ -356,6 +356,9 @@ def train(name: str, out: str | Path, steps: int, cfg: VpgConfig | None = None, 
         {"run": run, "no_change": no_change})
 
 
+CURVE_COLUMNS = ("primitive", "grasp_success")  # the training log's columns its learning curves are drawn from
+
+
 def plot_learning_curve(path: Path, curves: dict[str, dict]) -> None:
     """Grasp success over the last 200 attempts (solid) and push-then-grasp success (dashed) per training step."""
     plot_learning_curves(path, curves, [("grasp_success", "grasp success", "-"),

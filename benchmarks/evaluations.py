@@ -131,9 +131,9 @@ def standard_errors(p: float, n: int, q: float, m: int) -> str:
 @dataclass
 class Trained:
     """The policies of a benchmark as trained where the methods look ($SHELFTOTE_MODELS/NAME/): the steps of each
-    finished one (manifest.json), its learning curve (from training.csv; a shipped reference model has none), the
-    environment version and resolution it was trained at, the steps so far of those still training, and those
-    with no training there at all."""
+    finished one (manifest.json), its learning curve (from training.csv, or a shipped reference model's
+    training.csv.gz), the environment version and resolution it was trained at, the steps so far of those still
+    training, and those with no training there at all."""
 
     steps: dict = field(default_factory=dict)
     curves: dict = field(default_factory=dict)
@@ -158,10 +158,10 @@ def trained_policies(policies, curve) -> Trained:
     t = Trained()
     for m in policies:
         folder = default_checkpoint(m).parent
-        log = folder / "training.csv"
-        rows = read_log_csv(log) if log.is_file() else []
+        log = next((f for f in (folder / "training.csv", folder / "training.csv.gz") if f.is_file()), None)
+        rows = read_log_csv(log) if log else []
         if not (folder / "manifest.json").is_file():
-            if log.is_file():
+            if log:
                 t.unfinished[m] = len(rows)
             else:
                 t.absent.append(m)

@@ -142,7 +142,8 @@ def main() -> None:
             "recorded.\n\n"
             + (f"Learning curves: `benchmarks/figures/{FIGURE}`." if not no_log else
                f"Learning curves: `benchmarks/figures/{FIGURE}`, not redrawn by this run: no training log "
-               f"(training.csv) beside {', '.join(no_log)}, whose curves it would have dropped."))
+               f"(training.csv, or a reference model's training.csv.gz) beside {', '.join(no_log)}, whose curves it "
+               "would have dropped."))
     print(text)
     if a.readme:
         sys.path.insert(0, os.path.dirname(__file__))

@@ -101,7 +101,8 @@ def _policies() -> dict:
                       f"shelftote eval --task throw --objects balls,seen --drag --method {m}",
                       ["grasp_success_seen", "throw_success_seen"])
         else:
-            out[m] = (f"throw-tables/{m}-train/results.json", f"shelftote eval --task throw --objects seen --method {m}",
+            out[m] = (f"throw-tables/{m}-train/results.json",
+                      f"shelftote eval --task throw --objects seen --method {m}",
                       ["grasp_success_seen", "throw_success_seen"])
     return out
 
@@ -206,6 +207,9 @@ def stage(name: str, src: Path, staged: Path) -> Path:
 
 
 def ship(models: Path, work: Path, scores_from: Path | None, only: list[str] | None = None) -> dict:
+    from baselines import tossing, vpg
+    from baselines.trial_and_error import write_curve_log
+
     shipped = {}
     for name in only or [*TRAINING, *POLICIES]:
         src = models / name
@@ -238,10 +242,11 @@ def ship(models: Path, work: Path, scores_from: Path | None, only: list[str] | N
         dest = SHIPPED / name
         dest.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(src / "model.pt", dest / "model.pt")
-        if name in POLICIES:  # the training log, so that the learning curves redraw from a clone
-            (dest / "training.csv").unlink(missing_ok=True)
+        if name in POLICIES:  # the log's outcome columns, so that the learning curves redraw from a clone
+            (dest / "training.csv.gz").unlink(missing_ok=True)
             if (src / "training.csv").is_file():
-                shutil.copyfile(src / "training.csv", dest / "training.csv")
+                family = vpg if kind == "push-grasp" else tossing
+                write_curve_log(src / "training.csv", dest / "training.csv.gz", family.CURVE_COLUMNS)
         man["reference"] = {**ref, "model_sha256": _sha256(dest / "model.pt")}
         man.pop("data", None)  # a path on the machine that trained it; data_sha256 and the command identify it
         (dest / "manifest.json").write_text(json.dumps(man, indent=1) + "\n")

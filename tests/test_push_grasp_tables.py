@@ -70,5 +70,6 @@ def test_tables_from_made_evaluations(tmp_path):
     assert ("VPG above P+G reactive on completion of 30 random blocks: tied (33.3 against 33.3 over 3 and 3 runs, "
             "0.0 standard errors)" in text)
     assert "grasp-only on completion of 30 random blocks" not in text  # that pair is not evaluated
-    assert "not redrawn by this run: no training log (training.csv) beside grasp-only, pg-reactive, vpg" in text
+    assert ("not redrawn by this run: no training log (training.csv, or a reference model's training.csv.gz) "
+            "beside grasp-only, pg-reactive, vpg" in text)
     assert (FIGURE.stat().st_mtime_ns if FIGURE.exists() else None) == before

@@ -9,7 +9,6 @@ import os
 import pytest
 
 from baselines import training
-
 from tests.helpers import shelftote_cli
 
 SHIPPED = sorted(p for p in training.REFERENCE_MODELS.iterdir() if (p / "model.pt").is_file()) \
@@ -31,7 +30,7 @@ def test_manifest_is_complete_and_the_weights_are_its_own(folder):
 
 
 def test_they_stay_small():
-    total = sum((p / "model.pt").stat().st_size for p in SHIPPED)
+    total = sum(f.stat().st_size for p in SHIPPED for f in p.iterdir())
     assert total < 50e6, f"{total / 1e6:.1f} MB"  # "tens of MB at most"
 
 
@@ -87,3 +86,15 @@ def test_every_mini_benchmark_score_names_the_data_it_was_measured_on():
             assert on and all(len(h) == 12 and "machine" in v for h, v in on.items()), folder.name
             first = next(iter(on.values()))
             assert all(first[k] == v for k, v in vals.items() if k not in ("command", "mini_benchmarks")), folder.name
+
+
+@pytest.mark.parametrize("folder", [p for p in SHIPPED if (p / "training.csv.gz").is_file()],
+                         ids=lambda p: p.name)
+def test_a_shipped_policy_keeps_the_columns_of_its_learning_curve(folder):
+    from baselines import tossing, vpg
+    from baselines.trial_and_error import read_log_csv
+
+    family = vpg if folder.name in vpg.POLICIES else tossing
+    rows = read_log_csv(folder / "training.csv.gz")
+    man = json.loads((folder / "manifest.json").read_text())
+    assert list(rows[0]) == ["step", *family.CURVE_COLUMNS] and len(rows) == man["steps"]

@@ -1,13 +1,16 @@
 """benchmarks/throw_tables.py on made evaluations (--no-eval): its rows name a policy's training length where
 the policies were not trained equally long, the thesis's rows stand beside ours, its direction checks name
 both rates, their throws and standard errors, the evaluations not made are named, and it leaves the
-learning-curve figure alone when a trained policy has no training log."""
+learning-curve figure alone when a trained policy has no training log (a shipped model's training.csv.gz is
+one)."""
 
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+from baselines.trial_and_error import write_curve_log
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 FIGURE = BENCH / "figures" / "throw-learning-curves.png"
@@ -39,6 +42,12 @@ def test_tables_from_made_evaluations(tmp_path):
     _policy(models, "physics-only", 15000)
     _policy(models, "residual-physics", 15000)
     _policy(models, "regression", 4000)
+    # a shipped reference model's log: its curves' columns only, gzipped
+    (models / "regression" / "training.csv").write_text(
+        "step,rotation,grasp_success,throw_success\n0,3,1,0\n1,5,0,0\n2,1,1,1\n")
+    write_curve_log(models / "regression" / "training.csv", models / "regression" / "training.csv.gz",
+                    ("grasp_success", "throw_success"))
+    (models / "regression" / "training.csv").unlink()
     _evaluation(out, "physics-only-train", {"rods": 60, "hammers": 50})
     _evaluation(out, "residual-physics-train", {"rods": 70, "hammers": 50})
     _evaluation(out, "regression-train", {"seen": 20})
@@ -63,6 +72,6 @@ def test_tables_from_made_evaluations(tmp_path):
     assert "... and on hammers: tied (62.5 against 62.5 over 80 and 80 throws, 0.0 standard errors)" in text
     assert "Not evaluated yet: residual-physics (unseen boxes)" in text
     assert "Not trained for this table (no training where the methods look): regression-pop" in text
-    assert ("not redrawn by this run: no training log (training.csv) beside regression, physics-only, "
-            "residual-physics," in text)
+    assert ("not redrawn by this run: no training log (training.csv, or a reference model's training.csv.gz) "
+            "beside physics-only, residual-physics, whose" in text)
     assert (FIGURE.stat().st_mtime_ns if FIGURE.exists() else None) == before

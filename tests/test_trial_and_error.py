@@ -134,3 +134,29 @@ def test_training_log_csv():
     text = log_csv(("a", "b", "c"), [plain({"a": np.float64(0.5), "b": [1, np.int64(2)], "c": None}),
                                      {"a": True, "b": "x", "c": 1.0}])
     assert text.splitlines() == ["step,a,b,c", "0,0.5,1;2,", "1,1,x,1"]
+
+
+def test_a_shipped_curve_log_draws_the_curves_of_the_whole_log(tmp_path):
+    """write_curve_log keeps the step and the curves' columns; the curves drawn from it are those of the whole
+    training log, and the same log gives the same bytes."""
+    from baselines import tossing
+    from baselines.trial_and_error import log_csv, read_log_csv, write_curve_log
+    from eval.throw import training_curves
+
+    rng = np.random.default_rng(0)
+    rows = [{"rotation": int(rng.integers(16)), "grasp_success": int(g), "throw_success": int(g and rng.random() < .8),
+             "release_speed": float(rng.random())} for g in rng.random(300) < 0.6]
+    (tmp_path / "training.csv").write_text(log_csv(("rotation", "grasp_success", "throw_success", "release_speed"),
+                                                   rows))
+    write_curve_log(tmp_path / "training.csv", tmp_path / "a.csv.gz", tossing.CURVE_COLUMNS)
+    write_curve_log(tmp_path / "training.csv", tmp_path / "b.csv.gz", tossing.CURVE_COLUMNS)
+    assert (tmp_path / "a.csv.gz").read_bytes() == (tmp_path / "b.csv.gz").read_bytes()
+    kept = read_log_csv(tmp_path / "a.csv.gz")
+    assert list(kept[0]) == ["step", "grasp_success", "throw_success"] and len(kept) == 300
+
+    def curves(log):
+        return training_curves([{k: r[k] == "1" for k in ("grasp_success", "throw_success")} for r in log])
+
+    full, small = curves(read_log_csv(tmp_path / "training.csv")), curves(kept)
+    for k in full:
+        np.testing.assert_array_equal(full[k], small[k])
