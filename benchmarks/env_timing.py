@@ -59,3 +59,9 @@ def policy_speed(module, method: str, obs: dict, configs: dict, warmup: int, ste
             m = module.train(method, tmp, steps, cfg, save_every=1000, log=lambda s: None)
         out[key] = {"forward_16_rotations_s": round(t_fwd, 3), "train_steps_per_hour": round(m["steps_per_hour"])}
     return out
+
+
+def thread_words(n: int) -> str:
+    """"1 torch thread", "2 torch threads": how a results line names the threads it ran on."""
+    return f"{n} torch thread" + ("" if n == 1 else "s")
+

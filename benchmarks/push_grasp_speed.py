@@ -30,7 +30,7 @@ def main(n: int = 30) -> None:
     from dataclasses import replace
 
     import torch
-    from env_timing import policy_speed, threads, time_steps
+    from env_timing import policy_speed, thread_words, threads, time_steps
 
     from baselines import vpg as bv
     from generators.envs.push_grasp import PushGraspEnv
@@ -56,9 +56,10 @@ def main(n: int = 30) -> None:
     if "--readme" in sys.argv:
         import readme
 
+        ended = f", {r['actions']} of {n} actions: the episode ended" if r["actions"] < n else ""
         readme.update("push-grasp-speed", f"Speed (`python benchmarks/push_grasp_speed.py {n} --threads "
-                      f"{r['threads']} --readme`, {r['threads']} threads): {r['s_per_action']:.3f} s per primitive "
-                      "action end to end (physics, "
+                      f"{r['threads']} --readme`, {thread_words(r['threads'])}{ended}): "
+                      f"{r['s_per_action']:.3f} s per primitive action end to end (physics, "
                       f"rendering, heightmap; {r['physics_steps_per_action']:.0f} physics steps), of which the physics "
                       f"engine's own steps {r['s_per_action_physics']:.3f} s (ratio {r['ratio']:.2f}) and counting the "
                       f"blocks left outside the workspace {1000 * r['s_per_action_outside_count']:.2f} ms; both "

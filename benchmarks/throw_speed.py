@@ -18,9 +18,9 @@ def main(n: int = 30) -> None:
     from dataclasses import replace
 
     import torch
+    from env_timing import policy_speed, thread_words, threads, time_steps
 
     from baselines import tossing
-    from env_timing import policy_speed, threads, time_steps
     from generators.envs.toss import TossConfig, TossEnv
     from shelftote import tossing as T
 
@@ -52,15 +52,16 @@ def main(n: int = 30) -> None:
     if "--readme" in sys.argv:
         import readme
 
-        readme.update("throw-speed", f"Speed (`python benchmarks/throw_speed.py {n} --threads {r['threads']} --readme`, {r['threads']} threads, "
+        readme.update("throw-speed", f"Speed (`python benchmarks/throw_speed.py {n} --threads {r['threads']} "
+                      f"--readme`, {thread_words(r['threads'])}, "
                       f"{r['throws']} of {n} steps threw): {r['s_per_step']:.3f} s per grasp-and-throw step end to end "
                       f"({r['physics_steps_per_step']:.0f} physics steps), of which the physics engine's own steps "
                       f"{r['s_per_step_physics']:.3f} s (ratio {r['ratio']:.2f}); the network over 16 rotations "
                       f"with the thesis's 20 mm perception cells {r['forward_16_rotations_s']:.3f} s (40 mm, as the "
                       f"first policies: {r['cells_40mm']['forward_16_rotations_s']:.3f} s); `residual-physics` "
                       f"training {r['train_steps_per_hour']:.0f} steps per hour at 20 mm against "
-                      f"{r['cells_40mm']['train_steps_per_hour']:.0f} at 40 mm ({r['train_cost_ratio']:.2f}x the cost), "
-                      f"so the thesis's 15,000 steps take {r['hours_for_15000_steps']:.1f} h.")
+                      f"{r['cells_40mm']['train_steps_per_hour']:.0f} at 40 mm ({r['train_cost_ratio']:.2f}x the "
+                      f"cost), so the thesis's 15,000 steps take {r['hours_for_15000_steps']:.1f} h.")
     sys.stdout.flush()
     os._exit(0)
 
