@@ -85,6 +85,9 @@ def main() -> None:
     if {"residual-physics", "physics-only"} <= set(res):
         checks += [check("residual-physics above physics-only on rods", "residual-physics", "physics-only", "rods"),
                    check("... and on hammers", "residual-physics", "physics-only", "hammers")]
+    for b in ("regression", "regression-pop"):  # the thesis: learning the throw on top of physics beats learning it
+        if {"residual-physics", b} <= set(res):
+            checks.append(check(f"residual-physics above {b} (seen)", "residual-physics", b, "seen"))
     if {"regression-pop", "regression"} <= set(res):
         checks.append(check("regression-PoP above regression (seen)", "regression-pop", "regression", "seen"))
     if {"residual-physics-drag", "physics-only"} <= set(drag):

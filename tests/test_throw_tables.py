@@ -1,8 +1,8 @@
 """benchmarks/throw_tables.py on made evaluations (--no-eval): its rows name a policy's training length where
-the policies were not trained equally long, the thesis's rows stand beside ours, its direction checks name
-both rates, their throws and standard errors, the evaluations not made are named, and it leaves the
-learning-curve figure alone when a trained policy has no training log (a shipped model's training.csv.gz is
-one)."""
+the policies were not trained equally long, the thesis's rows stand beside ours, its direction checks
+(residual-physics against physics-only and against regression) name both rates, their throws and standard
+errors, the evaluations not made are named, and it leaves the learning-curve figure alone when a trained
+policy has no training log (a shipped model's training.csv.gz is one)."""
 
 import json
 import os
@@ -68,6 +68,8 @@ def test_tables_from_made_evaluations(tmp_path):
     assert "| physics-only (15000 steps) | 50.0 | 79.6 / 62.2 |" in text
     assert ("residual-physics above physics-only on rods: yes (87.5 against 75.0 over 80 and 80 throws, "
             "2.1 standard errors)" in text)
+    assert ("residual-physics above regression (seen): yes (75.0 against 25.0 over 80 and 80 throws, "
+            "7.3 standard errors)" in text)
     # equal rates read "tied", not "no"
     assert "... and on hammers: tied (62.5 against 62.5 over 80 and 80 throws, 0.0 standard errors)" in text
     assert "Not evaluated yet: residual-physics (unseen boxes)" in text
