@@ -149,6 +149,15 @@ class Trained:
             notes.append(f"{self.steps[method]} steps")
         return trained_label(method, self.env_version[method], current, "; ".join(notes))
 
+    def keep_length(self, steps: int) -> dict:
+        """Drop the finished policies trained for another number of steps than `steps`; returns them as
+        {name: (their steps, their environment version)}."""
+        other = {m: (n, self.env_version[m]) for m, n in self.steps.items() if n != steps}
+        for m in other:
+            for d in (self.steps, self.curves, self.env_version, self.resolution):
+                d.pop(m, None)
+        return other
+
 
 def trained_policies(policies, curve) -> Trained:
     """`Trained` of the policy names `policies`; `curve(rows)` turns a training log's rows into its curves."""
@@ -187,3 +196,15 @@ def pending_notes(unfinished: dict, missing: list[str], absent: list[str] = ()) 
     if missing:
         notes.append("Not evaluated yet: " + ", ".join(missing) + ".")
     return notes
+
+
+def learning_curve_line(figure: str, trained, no_log) -> str:
+    """The tables' line on their learning-curve figure, redrawn only where some policy is trained and every trained
+    one has its training log (`no_log`: those that have none), so that a run never drops a curve it cannot draw."""
+    where = f"Learning curves: `benchmarks/figures/{figure}`"
+    if not trained:
+        return where + ", not redrawn by this run: no trained policy."
+    if no_log:
+        return (where + ", not redrawn by this run: no training log (training.csv, or a reference model's "
+                f"training.csv.gz) beside {', '.join(no_log)}, whose curves it would have dropped.")
+    return where + "."

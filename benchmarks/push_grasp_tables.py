@@ -16,7 +16,7 @@ import os
 import sys
 from pathlib import Path
 
-from evaluations import cached_eval, fmt, pending_notes, standard_errors, trained_policies, verdict
+from evaluations import cached_eval, fmt, learning_curve_line, pending_notes, standard_errors, trained_policies, verdict
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURE = "push-grasp-learning-curves.png"
@@ -50,7 +50,7 @@ def main() -> None:
     steps, curves, unfinished = t.steps, t.curves, t.unfinished
     trained = [m for m in bv.POLICIES if m in steps]
     no_log = [m for m in trained if m not in curves]
-    if not no_log:
+    if trained and not no_log:
         (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
         bv.plot_learning_curve(ROOT / "benchmarks" / "figures" / FIGURE, curves)
     chall = {m: evaluate(m, "challenging", a.runs, out, not a.no_eval) for m in trained}
@@ -140,10 +140,7 @@ def main() -> None:
             "blocks the runs did not pick, those that lay at the run's end not wholly inside the workspace (pushed "
             "out of it; the heightmap shows at most a sliver of them), counted by evaluations made since it was "
             "recorded.\n\n"
-            + (f"Learning curves: `benchmarks/figures/{FIGURE}`." if not no_log else
-               f"Learning curves: `benchmarks/figures/{FIGURE}`, not redrawn by this run: no training log "
-               f"(training.csv, or a reference model's training.csv.gz) beside {', '.join(no_log)}, whose curves it "
-               "would have dropped."))
+            + learning_curve_line(FIGURE, trained, no_log))
     print(text)
     if a.readme:
         sys.path.insert(0, os.path.dirname(__file__))

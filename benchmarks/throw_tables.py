@@ -4,9 +4,11 @@ steps each) at the training box locations, and (Table 5.5) on the seen objects a
 learning curves in one plot (benchmarks/figures/throw-learning-curves.png; redrawn only where every policy's
 training log is at hand, so that a run does not drop the curves of policies trained elsewhere).
 
-Run: python benchmarks/throw_tables.py OUT [--steps 200] [--no-eval] [--readme]
+Run: python benchmarks/throw_tables.py OUT [--steps 200] [--trained-steps N] [--no-eval] [--readme]
 A policy whose training has not finished (no manifest.json) is named with the steps it has; with --no-eval the
-tables hold the evaluations already in OUT and name the others."""
+tables hold the evaluations already in OUT and name the others; with --trained-steps N only the policies trained N
+steps enter the tables (so that a clone, whose shipped policies were trained for different lengths, makes the
+same tables), and the others are named under them."""
 
 import argparse
 import json
@@ -14,7 +16,7 @@ import os
 import sys
 from pathlib import Path
 
-from evaluations import cached_eval, fmt, pending_notes, standard_errors, trained_policies, verdict
+from evaluations import cached_eval, fmt, learning_curve_line, pending_notes, standard_errors, trained_policies, verdict
 
 ROOT = Path(__file__).resolve().parents[1]
 THESIS_STEPS = 15000  # TossingBot's training length in simulation (then 1,000 test steps)
@@ -35,6 +37,8 @@ def main() -> None:
     p.add_argument("out")
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--no-eval", action="store_true", help="use the evaluations already in OUT only")
+    p.add_argument("--trained-steps", type=int, help="only the policies trained this many steps (the others are "
+                                                      "named under the tables)")
     p.add_argument("--readme", action="store_true")
     a = p.parse_args()
     out = Path(a.out)
@@ -43,9 +47,10 @@ def main() -> None:
 
     t = trained_policies(tossing.POLICIES, lambda rows: training_curves(
         [{k: r[k] == "1" for k in ("grasp_success", "throw_success")} for r in rows]))
+    other = t.keep_length(a.trained_steps) if a.trained_steps else {}
     trained, curves, unfinished = t.steps, t.curves, t.unfinished
     no_log = [m for m in trained if m not in curves]
-    if not no_log:
+    if trained and not no_log:
         (ROOT / "benchmarks" / "figures").mkdir(exist_ok=True)
         tossing.plot_learning_curve(ROOT / "benchmarks" / "figures" / FIGURE, curves)
     run_it = not a.no_eval
@@ -98,6 +103,9 @@ def main() -> None:
         return "/".join(map(str, sorted({s["steps"] for r in runs.values() for s in r["per_set"].values()}))) or "no"
 
     notes = pending_notes(unfinished, missing, t.absent)
+    if other:
+        notes.append(f"Trained for another length, so not in these tables (`--trained-steps {a.trained_steps}`): "
+                     + ", ".join(f"{m} ({n} steps, environment version {v})" for m, (n, v) in other.items()) + ".")
     summary = {"trained_steps": trained, "unfinished_training": unfinished, "not_evaluated": missing,
                "throw": {m: {c: r["per_set"][c]["throw_success"] for c in cols} for m, r in res.items()},
                "unseen_boxes": {m: r["overall"]["throw_success"] for m, r in uns.items()},
@@ -106,12 +114,18 @@ def main() -> None:
     un = "\n".join(["| method | ours (sim) | thesis (sim / real) |", "|---|---|---|"]
                    + [f"| {label(m)} | {fmt(r['overall']['throw_success'])} | "
                       + " / ".join(fmt(v) for v in ref.TABLE_5_5[names.get(m, m)]) + " |" for m, r in uns.items()])
+    from baselines.training import REFERENCE_MODELS, models_root
+
+    # the tables of the shipped reference policies: what a clone runs to make them again
+    shipped = "SHELFTOTE_MODELS=baselines/reference_models " if models_root().resolve() == REFERENCE_MODELS.resolve() \
+        else ""
     lengths = sorted(set(trained.values()))
     as_thesis = "as the thesis" if lengths == [THESIS_STEPS] else f"the thesis trained {THESIS_STEPS:,}"
     text = (f"Every policy trained {'/'.join(map(str, lengths))} steps (the seen objects "
             f"mixed, the training boxes, seed 0; {as_thesis}), then {steps_of(res)} "
             f"test steps per object set in environment version {ENV_VERSION} "
-            f"(`python benchmarks/throw_tables.py OUT --steps {a.steps} --readme`).\n\n"
+            f"(`{shipped}python benchmarks/throw_tables.py OUT --steps {a.steps}"
+            + (f" --trained-steps {a.trained_steps}" if a.trained_steps else "") + " --readme`).\n\n"
             f"Throwing success, % (Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\n"
             f"Grasping success, % (Table 5.2):\n\n{table('grasp_success', ref.TABLE_5_2)}\n\n"
             f"Throwing to the unseen box locations, seen objects, {steps_of(uns)} test steps, % "
@@ -125,10 +139,7 @@ def main() -> None:
             + "The thesis's directions: "
             + "; ".join(f"{n}: {v} ({d})" for n, v, d in checks)
             + ".\n\n" + "".join(n + "\n\n" for n in notes)
-            + (f"Learning curves: `benchmarks/figures/{FIGURE}`." if not no_log else
-               f"Learning curves: `benchmarks/figures/{FIGURE}`, not redrawn by this run: no training log "
-               f"(training.csv, or a reference model's training.csv.gz) beside {', '.join(no_log)}, whose curves it "
-               "would have dropped."))
+            + learning_curve_line(FIGURE, trained, no_log))
     print(text)
     if a.readme:
         sys.path.insert(0, os.path.dirname(__file__))

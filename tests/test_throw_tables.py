@@ -62,6 +62,7 @@ def test_tables_from_made_evaluations(tmp_path):
     assert summary["throw"]["residual-physics"]["rods"] == 87.5
     assert summary["unseen_boxes"] == {"physics-only": 50.0}
     assert "Every policy trained 4000/15000 steps" in text
+    assert "(`python benchmarks/throw_tables.py OUT --steps 100 --readme`)" in text  # not the shipped policies
     assert "| physics-only (15000 steps) | 75.0 | 75.0 | 75.0 | 62.5 | 75.0 | 75.0 |" in text
     assert "| thesis: physics-only | 98.6 | 83.5 | 77.2 | 70.4 | 82.6 | 50.0 |" in text
     assert "| regression (4000 steps) | 75.0 | 75.0 | 75.0 | 75.0 | 25.0 | 75.0 |" in text
@@ -76,4 +77,25 @@ def test_tables_from_made_evaluations(tmp_path):
     assert "Not trained for this table (no training where the methods look): regression-pop" in text
     assert ("not redrawn by this run: no training log (training.csv, or a reference model's training.csv.gz) "
             "beside physics-only, residual-physics, whose" in text)
+    assert (FIGURE.stat().st_mtime_ns if FIGURE.exists() else None) == before
+    # only the policies trained for the thesis's length: regression (4000 steps) named under the tables
+    p = subprocess.run([sys.executable, str(BENCH / "throw_tables.py"), str(out), "--steps", "100", "--no-eval",
+                        "--trained-steps", "15000"], capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300)
+    assert p.returncode == 0, p.stderr
+    text = p.stdout.split("\n", 1)[1]
+    assert "Every policy trained 15000 steps" in text and "--trained-steps 15000 --readme`" in text
+    assert "| regression" not in text and "| physics-only | 75.0 | 75.0 | 75.0 | 62.5 | 75.0 | 75.0 |" in text
+    assert ("Trained for another length, so not in these tables (`--trained-steps 15000`): regression (4000 steps, "
+            "environment version 2)." in text)
+
+
+def test_no_trained_policy_leaves_the_figure_alone(tmp_path):
+    (tmp_path / "models").mkdir()
+    before = FIGURE.stat().st_mtime_ns if FIGURE.exists() else None
+    env = {**os.environ, "SHELFTOTE_MODELS": str(tmp_path / "models")}
+    p = subprocess.run([sys.executable, str(BENCH / "throw_tables.py"), str(tmp_path / "out"), "--no-eval"],
+                       capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "not redrawn by this run: no trained policy." in p.stdout
+    assert "Not trained for this table (no training where the methods look): regression," in p.stdout
     assert (FIGURE.stat().st_mtime_ns if FIGURE.exists() else None) == before
