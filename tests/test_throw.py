@@ -7,13 +7,11 @@ import os
 
 import numpy as np
 import pytest
-
-from shelftote import tossing as T
-from shelftote.errors import InputError
-
 from helpers import shelftote_cli
 
 from eval import throw as m
+from shelftote import tossing as T
+from shelftote.errors import InputError
 
 DOWN = np.diag([1.0, -1.0, -1.0])  # a grasp frame: fingers down
 
@@ -163,7 +161,8 @@ def test_a_ball_grasped_ideally_leaves_the_opening_fingers_at_the_commanded_velo
     v = T.ballistic_speed(T.release_point(tgt), tgt)
     _, reward, _, _, info = env.step((*env.ideal_grasp(0), v))
     assert info["grasp_success"] and info["separated_after_s"] is not None and info["separated_after_s"] < 0.1
-    expected = T.release_velocity(T.release_point(tgt), tgt, v) + np.array([0, 0, -T.GRAVITY]) * info["separated_after_s"]
+    expected = (T.release_velocity(T.release_point(tgt), tgt, v)
+                + np.array([0, 0, -T.GRAVITY]) * info["separated_after_s"])
     assert np.linalg.norm(np.array(info["release_velocity"]) - expected) < 0.1 * v
     assert np.linalg.norm(np.array(info["hand_velocity"]) - T.release_velocity(T.release_point(tgt), tgt, v)) < 0.05 * v
     assert np.linalg.norm(np.array(info["landing"][:2]) - tgt[:2]) < 0.05 and reward == 1.0
@@ -296,6 +295,32 @@ def test_training_resumes(tmp_path):
     assert len(rows) == 4 and [r["step"] for r in rows] == ["0", "1", "2", "3"]
     with pytest.raises(InputError):
         tossing.train("regression-pop", tmp_path, 5, replace(cfg, width=8), log=said.append)
+
+
+def test_a_resumed_training_is_reproducible_from_its_checkpoint(tmp_path):
+    """Two resumptions of one checkpoint give the same bytes; before the resumption the log is an uninterrupted
+    run's (after it, it is not: the physics engine's own state is not in the checkpoint, docs/tasks/push-grasp.md)."""
+    pytest.importorskip("sapien")
+    pytest.importorskip("torch")
+    import shutil
+    from dataclasses import replace
+
+    from baselines import tossing
+    from baselines.trial_and_error import read_log_csv
+
+    cfg = replace(tossing.VARIANTS["regression"], width=4)
+    tossing.train("regression", tmp_path / "whole", 4, cfg, save_every=1, log=lambda s: None)
+    tossing.train("regression", tmp_path / "a", 2, cfg, save_every=1, log=lambda s: None)
+    shutil.copytree(tmp_path / "a", tmp_path / "b")
+    for run in ("a", "b"):
+        tossing.train("regression", tmp_path / run, 4, cfg, save_every=1, log=lambda s: None)
+    a, b = (tmp_path / "a" / "training.csv").read_bytes(), (tmp_path / "b" / "training.csv").read_bytes()
+    assert a == b and (tmp_path / "a" / "model.pt").read_bytes() == (tmp_path / "b" / "model.pt").read_bytes()
+    whole, resumed = read_log_csv(tmp_path / "whole" / "training.csv"), read_log_csv(tmp_path / "a" / "training.csv")
+    def actions(rows):
+        return [(r["rotation"], r["y"], r["x"]) for r in rows[:2]]
+
+    assert len(resumed) == 4 and actions(resumed) == actions(whole)
 
 
 def test_bin_refilled_after_failed_grasps_in_a_row(env):
