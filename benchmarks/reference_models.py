@@ -294,13 +294,13 @@ def check(name: str, work: Path, to_readme: bool = False) -> int:
 
 
 def readme_block() -> str:
-    """The README's table of every model in the package."""
+    """The README's table of every model in the package, each with the megabytes of all it ships."""
     rows, total = [], 0
     order = [*TRAINING, *POLICIES]
     for folder in sorted((p for p in SHIPPED.iterdir() if (p / "manifest.json").is_file()),
                          key=lambda p: order.index(p.name) if p.name in order else len(order)):
         name, man = folder.name, json.loads((folder / "manifest.json").read_text())
-        size = (SHIPPED / name / "model.pt").stat().st_size
+        size = sum(f.stat().st_size for f in folder.iterdir() if f.is_file())  # all it ships: weights, manifest, log
         total += size
         ref = man["reference"]
         trained = (f"{man['config'].get('epochs')} epochs" if "epochs" in man.get("config", {})
