@@ -113,14 +113,9 @@ def write_curve_log(log: str | Path, dest: str | Path, columns) -> None:
     small share of the log's size. The same log gives the same bytes (no name or time in the gzip header)."""
     from shelftote.atomic import atomic_file
 
-    columns = list(columns)
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["step", *columns])
-    for r in read_log_csv(log):
-        w.writerow([r["step"], *(r[c] for c in columns)])
+    text = log_csv(tuple(columns), read_log_csv(log))  # its rows are the log's steps in order
     with atomic_file(dest, "wb") as f:
-        f.write(gzip.compress(buf.getvalue().encode(), mtime=0))
+        f.write(gzip.compress(text.encode(), mtime=0))
 
 
 def replay_other_outcome(outcomes: np.ndarray, labels: np.ndarray, predicted: np.ndarray, rng: np.random.Generator,
