@@ -24,9 +24,14 @@ parameter (v_hat(p), or p's distance) and the label is the executed speed (regre
 minus v_hat(p) (residual). The residual's last layer starts at zero, so that residual-physics starts as
 physics-only and learns only what the ballistics miss (our choice; the thesis does not say how it was initialized).
 Exploration: epsilon-greedy grasps (a random rotation and a random pixel on an
-object), epsilon 0.5 x 0.9998^step down to 0.1; prioritized replay after each step (one earlier step with the
-other grasp label, ranked by surprise |predicted - label| of its grasp, drawn with a power law). SGD momentum
-0.9, learning rate 1e-4, weight decay 2e-5 (the thesis prints 2^-5). Training scenes: the seen objects mixed,
+object), epsilon 0.5 x 0.9998^step down to 0.1. With `explore_throws` (off in the policies trained before it
+existed), also random release speeds early in training, as the original explored its throws: each throw, with
+probability 0.5 x 0.9998^step and no floor, is thrown at a speed drawn uniformly from `EXPLORE_SPEEDS_M_S`
+instead of the policy's, so that a regression sees landings over the whole range of box distances (without
+it, a regression that once throws near one row of boxes only sees landings there, and fits a flat speed).
+Prioritized replay after each step (one earlier step with the other grasp label, ranked by surprise
+|predicted - label| of its grasp, drawn with a power law). SGD momentum 0.9, learning rate 1e-4, weight decay
+2e-5 (the thesis prints 2^-5). Training scenes: the seen objects mixed,
 the training boxes. Testing (`shelftote eval --task throw`): no exploration, no learning.
 
 The thesis's perception module is a 7-layer ResNet trained from scratch on a GPU; these networks are smaller,
@@ -59,6 +64,9 @@ H, W = T.HEIGHTMAP_SHAPE
 FRAMES = RotatedMaps(H, W)  # network frames at half resolution (10 mm pixels), 128 x 128
 CELL_STRIDES = {20: (1, 2, 1), 40: (1, 2, 2)}  # the perception module's block strides on 10 mm pixels
 SPEED_UNIT = 3.0  # m/s: the control image and the network's speed outputs in these units
+# explored throws' release speeds: every box's ballistic speed (training boxes 1.4-3.1 m/s, unseen 1.8-3.3) with a
+# margin on each side
+EXPLORE_SPEEDS_M_S = (1.0, 3.5)
 DIST_UNIT = 1.0  # m
 
 
@@ -72,9 +80,15 @@ class TossNetConfig(LearnerConfig):
     objects: str = "seen"
     boxes: str = "train"
     drag: bool = False  # train with the environment's air drag on
+    explore_throws: bool = False  # random release speeds early in training (see the module's docstring)
     # the perception module's feature cells in mm (the thesis's: 20 mm; checkpoints from before the field existed
     # were trained at 40)
     cell_mm: int = field(default=20, metadata={"absent": 40})
+
+    def throw_explore_prob(self, step: int) -> float:
+        """The probability that training step `step` throws at a random speed: the grasps' epsilon without its
+        floor, so that exploring throws fades out (0.5 at the start, 0.07 at step 10,000)."""
+        return self.explore_start * self.explore_decay ** step if self.explore_throws else 0.0
 
     def __post_init__(self):
         if self.cell_mm not in CELL_STRIDES:
@@ -184,6 +198,14 @@ class Agent:
         speed = float(np.clip(maps["speed"][r, y, x], 0.3, 10.0))
         return (r, y, x, speed), float(maps["grasp"][r, y, x]), explored
 
+    def explore_speed(self, action, explore: float, rng: np.random.Generator):
+        """`action` with, at probability `explore`, its release speed drawn from `EXPLORE_SPEEDS_M_S`; explored?
+        Draws nothing from `rng` when `explore` is 0, so that a policy without throw exploration trains as it
+        did before the option existed."""
+        if explore <= 0 or rng.uniform() >= explore:
+            return action, False
+        return (*action[:3], float(rng.uniform(*EXPLORE_SPEEDS_M_S))), True
+
     def labels(self, action, info: dict) -> dict:
         """Grasp label, throw label and the control parameter of the throw's training pass (hindsight)."""
         g = float(info["throw_success"] if self.cfg.grasp_label == "throw" else info["grasp_success"])
@@ -245,16 +267,17 @@ class Agent:
 
 LOG_FIELDS = ("rotation", "y", "x", "release_speed", "ballistic_speed", "object", "grasp_success", "target_box",
               "landed_box", "throw_success", "grasp_label", "throw_label", "control", "predicted", "explored",
-              "grasp_point")
+              "grasp_point", "speed_explored")
 
 
-def _row(action, info: dict, lab: dict, predicted: float, explored: bool) -> dict:
+def _row(action, info: dict, lab: dict, predicted: float, explored: bool, speed_explored: bool) -> dict:
     return plain({"rotation": action[0], "y": action[1], "x": action[2], "release_speed": info["release_speed"],
                   "ballistic_speed": info["ballistic_speed"], "object": info["object"],
                   "grasp_success": bool(info["grasp_success"]), "target_box": info["target_box"],
                   "landed_box": info["landed_box"], "throw_success": bool(info["throw_success"]),
                   "grasp_label": lab["grasp"], "throw_label": lab["throw"], "control": lab["control"],
-                  "predicted": predicted, "explored": bool(explored), "grasp_point": info.get("grasp_point")})
+                  "predicted": predicted, "explored": bool(explored), "grasp_point": info.get("grasp_point"),
+                  "speed_explored": bool(speed_explored)})
 
 
 def replay_pick(rows: list[dict], rng: np.random.Generator) -> int | None:
@@ -289,10 +312,11 @@ def train(name: str, out: str | Path, steps: int, cfg: TossNetConfig | None = No
     for step in tr.steps(steps):
         maps = agent.maps(obs)
         action, predicted, explored = agent.choose(obs, maps, cfg.explore_prob(step), tr.rng)
+        action, speed_explored = agent.explore_speed(action, cfg.throw_explore_prob(step), tr.rng)
         tr.store.save(step, obs)
         next_obs, _, _, _, info = env.step(action)
         lab = agent.labels(action, info)
-        tr.rows.append(_row(action, info, lab, predicted, explored))
+        tr.rows.append(_row(action, info, lab, predicted, explored, speed_explored))
         agent.learn(obs, action, lab)
         if cfg.replay:
             k = replay_pick(tr.rows, tr.rng)

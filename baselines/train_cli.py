@@ -148,6 +148,8 @@ class ThrowTrain:
     steps: int = option(None, "grasp-and-throw steps in all (a resumed run trains up to it)", parse=argtypes.count,
                         required=True)
     seed: int = option(0, "seed of the bin's drops, the exploration and the initialisation", parse=argtypes.seed)
+    explore_throws: bool = option(False, "also throw at random release speeds early in training, as the original "
+                                         "explored its throws (0.5 x 0.9998^step of the throws)")
     save_every: int = option(50, "checkpoint every N steps", parse=argtypes.count)
     out: str | None = option(None, "training folder (default: where the registered method looks)")
 
@@ -184,7 +186,7 @@ def _train(what: str, a) -> dict:
 
         if a.steps < 1 or a.save_every < 1:
             raise InputError(None, "--steps and --save-every must be at least 1")
-        cfg = replace(tossing.VARIANTS[a.method], seed=a.seed)
+        cfg = replace(tossing.VARIANTS[a.method], seed=a.seed, explore_throws=a.explore_throws)
         out = Path(a.out) if a.out else default_checkpoint(a.method).parent
         check_output_folder(out)
         m = tossing.train(a.method, out, a.steps, cfg, save_every=a.save_every, log=_log)

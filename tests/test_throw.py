@@ -396,3 +396,34 @@ def test_regression_pop_pretraining_fits_the_ballistic_speeds():
                                                                                        o["target"])))
         errors[steps] = float(np.mean(e))
     assert errors[0] > 1.0 and errors[400] < 0.25  # m/s, over the 12 training boxes
+
+
+def test_explored_throws_draw_their_speeds_and_leave_the_default_untouched(tmp_path):
+    pytest.importorskip("sapien")
+    pytest.importorskip("torch")
+    from dataclasses import replace
+
+    from baselines import tossing
+    from baselines.trial_and_error import read_log_csv
+
+    agent = tossing.Agent(replace(tossing.VARIANTS["regression"], width=4))
+    rng = np.random.default_rng(0)
+    state = dict(rng.bit_generator.state)
+    assert agent.explore_speed((1, 2, 3, 1.5), 0.0, rng) == ((1, 2, 3, 1.5), False)
+    assert rng.bit_generator.state == state  # no throw exploration: the random stream as before the option
+    speeds = [agent.explore_speed((1, 2, 3, 1.5), 1.0, rng) for _ in range(200)]
+    assert all(e and a[:3] == (1, 2, 3) for a, e in speeds)
+    lo, hi = tossing.EXPLORE_SPEEDS_M_S
+    v = np.array([a[3] for a, _ in speeds])
+    assert v.min() >= lo and v.max() <= hi and v.max() - v.min() > 0.8 * (hi - lo)
+    cfg = tossing.VARIANTS["regression"]
+    assert cfg.throw_explore_prob(0) == 0.0
+    on = replace(cfg, explore_throws=True)
+    assert on.throw_explore_prob(0) == 0.5 and on.throw_explore_prob(10_000) < 0.07 < on.explore_prob(10_000)
+
+    cfg = replace(on, width=4, explore_start=1.0, explore_decay=1.0)  # every throw explored
+    tossing.train("regression", tmp_path, 6, cfg, save_every=6, log=lambda s: None)
+    rows = read_log_csv(tmp_path / "training.csv")
+    thrown = [float(r["release_speed"]) for r in rows if r["release_speed"]]
+    assert {r["speed_explored"] for r in rows} == {"1"} and thrown and all(lo <= s <= hi for s in thrown)
+    assert json.loads((tmp_path / "manifest.json").read_text())["config"]["explore_throws"] is True
