@@ -1,8 +1,9 @@
-"""Tables 5.1, 5.2 and 5.5 of the thesis, measured: the throwing policies, each trained by `shelftote train
-throw` for the same number of steps, evaluated with `shelftote eval --task throw` on every object set (STEPS
-steps each) at the training box locations, and (Table 5.5) on the seen objects at the unseen locations; their
-learning curves in one plot (benchmarks/figures/throw-learning-curves.png; redrawn only where every policy's
-training log is at hand, so that a run does not drop the curves of policies trained elsewhere).
+"""Tables 5.1, 5.2 and 5.5 of the thesis, measured: the throwing policies, each trained by `shelftote train throw`
+for the same number of steps, evaluated with `shelftote eval --task throw` on every object set (STEPS steps each)
+at the training box locations, and (Table 5.5) on the seen objects at the unseen locations; the release speeds
+each chose by row of boxes (does its throw follow the target?); their learning curves in one plot
+(benchmarks/figures/throw-learning-curves.png; redrawn only where every policy's training log is at hand, so that
+a run does not drop the curves of policies trained elsewhere).
 
 Run: python benchmarks/throw_tables.py OUT [--steps 200] [--trained-steps N] [--no-eval] [--readme]
 A policy whose training has not finished (no manifest.json) is named with the steps it has; with --no-eval the
@@ -25,6 +26,26 @@ FIGURE = "throw-learning-curves.png"
 
 def evaluate(method: str, out: Path, steps: int, extra: dict, tag: str, run_it: bool = True) -> dict | None:
     return cached_eval(out / f"{method}-{tag}", "throw", method, {"steps": steps, **extra}, run_it)
+
+
+def release_speeds(out: Path, res: dict, label) -> str:
+    """The table of `eval.throw.speeds_by_box_row` on the seen set of each Table 5.1 evaluation in `out` that
+    kept its throws.csv; empty when none did."""
+    from eval.throw import speeds_by_box_row
+    from shelftote import tossing as T
+
+    lines = []
+    for m in res:
+        path = out / f"{m}-train" / "throws.csv"
+        if path.is_file():
+            rows = speeds_by_box_row([r for r in T.read_throws_csv(path) if r.set == "seen"])
+            if not lines:
+                lines = ["| method | " + " | ".join(f"row {i + 1} (x {r['x_m']:.2f} m)" for i, r in enumerate(rows))
+                         + " |", "|---" * (len(rows) + 1) + "|"]
+            lines.append(f"| {label(m)} | " + " | ".join(
+                "-" if r["throws"] == 0 else f"{r['release_speed']:.2f} / {r['ballistic_speed']:.2f}" for r in rows)
+                + " |")
+    return "\n".join(lines)
 
 
 def main() -> None:
@@ -111,6 +132,7 @@ def main() -> None:
                "unseen_boxes": {m: r["overall"]["throw_success"] for m, r in uns.items()},
                "drag": {m: {c: r["per_set"][c]["throw_success"] for c in ("balls", "seen")} for m, r in drag.items()}}
     print(json.dumps(summary))
+    speeds = release_speeds(out, res, label)
     un = "\n".join(["| method | ours (sim) | thesis (sim / real) |", "|---|---|---|"]
                    + [f"| {label(m)} | {fmt(r['overall']['throw_success'])} | "
                       + " / ".join(fmt(v) for v in ref.TABLE_5_5[names.get(m, m)]) + " |" for m, r in uns.items()])
@@ -128,7 +150,10 @@ def main() -> None:
             + (f" --trained-steps {a.trained_steps}" if a.trained_steps else "") + " --readme`).\n\n"
             f"Throwing success, % (Table 5.1):\n\n{table('throw_success', ref.TABLE_5_1)}\n\n"
             f"Grasping success, % (Table 5.2):\n\n{table('grasp_success', ref.TABLE_5_2)}\n\n"
-            f"Throwing to the unseen box locations, seen objects, {steps_of(uns)} test steps, % "
+            + (f"The release speeds chosen, by row of target boxes (seen objects, the Table 5.1 run's throws; mean "
+               f"release speed / mean ballistic speed of the targets, m/s; no such table in the thesis):\n\n"
+               f"{speeds}\n\n" if speeds else "")
+            +             f"Throwing to the unseen box locations, seen objects, {steps_of(uns)} test steps, % "
             f"(Table 5.5):\n\n{un}\n\n"
             + (f"With air drag (beyond the original simulation; {steps_of(drag)} test steps per set; throwing "
                "success, %):\n\n"

@@ -47,3 +47,20 @@ def training_curves(rows, interval: int = INTERVAL) -> dict[str, np.ndarray]:
     throws = np.flatnonzero(gs)
     return {"grasp_success": rate_over_last(np.arange(n), gs.astype(np.int64), n, interval),
             "throw_success": rate_over_last(throws, ts[throws].astype(np.int64), n, interval)}
+
+
+def speeds_by_box_row(rows, boxes: str = "train") -> list[dict]:
+    """The release speeds a policy chose, per row of target boxes (the rows at one distance along x from the
+    robot, nearest first): over the steps whose grasp succeeded, the mean release speed and the mean ballistic
+    speed of their targets (m/s; None where none was thrown) and how many. A policy whose throw does not follow
+    the target shows one speed in every row (rows: ThrowRows)."""
+    from shelftote import tossing as T
+
+    out = []
+    for x in sorted({bx for bx, _ in T.BOXES[boxes]}):
+        ks = {k for k, (bx, _) in enumerate(T.BOXES[boxes]) if bx == x}
+        sel = [r for r in rows if r.grasp_success and r.target_box in ks and np.isfinite(r.release_speed)]
+        out.append({"x_m": x, "throws": len(sel),
+                    "release_speed": float(np.mean([r.release_speed for r in sel])) if sel else None,
+                    "ballistic_speed": float(np.mean([r.ballistic_speed for r in sel])) if sel else None})
+    return out

@@ -1,7 +1,8 @@
 """benchmarks/throw_tables.py on made evaluations (--no-eval): its rows name a policy's training length where
 the policies were not trained equally long, the thesis's rows stand beside ours, its direction checks
 (residual-physics against physics-only and against regression) name both rates, their throws and standard
-errors, the evaluations not made are named, and it leaves the learning-curve figure alone when a trained
+errors, the evaluations not made are named, the release speeds by row of boxes come from the throws.csv an
+evaluation kept, and it leaves the learning-curve figure alone when a trained
 policy has no training log (a shipped model's training.csv.gz is one)."""
 
 import json
@@ -52,6 +53,15 @@ def test_tables_from_made_evaluations(tmp_path):
     _evaluation(out, "residual-physics-train", {"rods": 70, "hammers": 50})
     _evaluation(out, "regression-train", {"seen": 20})
     _evaluation(out, "physics-only-unseen-boxes", {"seen": 40}, sets=("seen",))
+    from shelftote import tossing as T
+
+    throws = []  # regression throws 1.5 m/s at every box; its first two steps' grasps fail
+    for k in range(12):
+        tgt = T.target_point("train", k)
+        v_hat = T.ballistic_speed(T.release_point(tgt), tgt)
+        throws.append(T.ThrowRow("seen", k, "ball" if k > 1 else "", k > 1, k, -1, 1.5 if k > 1 else float("nan"),
+                                 v_hat))
+    T.write_throws_csv(out / "regression-train" / "throws.csv", throws)
     before = FIGURE.stat().st_mtime_ns if FIGURE.exists() else None
     env = {**os.environ, "SHELFTOTE_MODELS": str(models)}
     p = subprocess.run([sys.executable, str(BENCH / "throw_tables.py"), str(out), "--steps", "100", "--no-eval"],
@@ -67,6 +77,8 @@ def test_tables_from_made_evaluations(tmp_path):
     assert "| thesis: physics-only | 98.6 | 83.5 | 77.2 | 70.4 | 82.6 | 50.0 |" in text
     assert "| regression (4000 steps) | 75.0 | 75.0 | 75.0 | 75.0 | 25.0 | 75.0 |" in text
     assert "| physics-only (15000 steps) | 50.0 | 79.6 / 62.2 |" in text
+    assert "| method | row 1 (x 1.00 m) | row 2 (x 1.25 m) | row 3 (x 1.50 m) | row 4 (x 1.75 m) |" in text
+    assert "| regression (4000 steps) | 1.50 / 1.55 | 1.50 / 2.13 | 1.50 / 2.62 | 1.50 / 3.04 |" in text
     assert ("residual-physics above physics-only on rods: yes (87.5 against 75.0 over 80 and 80 throws, "
             "2.1 standard errors)" in text)
     assert ("residual-physics above regression (seen): yes (75.0 against 25.0 over 80 and 80 throws, "
