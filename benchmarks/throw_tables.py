@@ -114,6 +114,10 @@ def main() -> None:
     for b in ("regression", "regression-pop"):  # the thesis: learning the throw on top of physics beats learning it
         if {"residual-physics", b} <= set(res):
             checks.append(check(f"residual-physics above {b} (seen)", "residual-physics", b, "seen"))
+    if {"residual-physics", "residual-physics-width"} <= set(res):  # Fig. 5.8: grasps learned from the throws
+        checks += [check("residual-physics (grasps supervised by the throws) above residual-physics-width (by the "
+                         "grasps) on hammers", "residual-physics", "residual-physics-width", "hammers"),
+                   check("... and seen", "residual-physics", "residual-physics-width", "seen")]
     if {"regression-pop", "regression"} <= set(res):
         checks.append(check("regression-PoP above regression (seen)", "regression-pop", "regression", "seen"))
     if {"residual-physics-drag", "physics-only"} <= set(drag):

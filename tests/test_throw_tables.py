@@ -43,6 +43,7 @@ def test_tables_from_made_evaluations(tmp_path):
     _policy(models, "physics-only", 15000)
     _policy(models, "residual-physics", 15000)
     _policy(models, "regression", 4000)
+    _policy(models, "residual-physics-width", 15000)
     # a shipped reference model's log: its curves' columns only, gzipped
     (models / "regression" / "training.csv").write_text(
         "step,rotation,grasp_success,throw_success\n0,3,1,0\n1,5,0,0\n2,1,1,1\n")
@@ -52,6 +53,7 @@ def test_tables_from_made_evaluations(tmp_path):
     _evaluation(out, "physics-only-train", {"rods": 60, "hammers": 50})
     _evaluation(out, "residual-physics-train", {"rods": 70, "hammers": 50})
     _evaluation(out, "regression-train", {"seen": 20})
+    _evaluation(out, "residual-physics-width-train", {"hammers": 40})
     _evaluation(out, "physics-only-unseen-boxes", {"seen": 40}, sets=("seen",))
     from shelftote import tossing as T
 
@@ -83,12 +85,14 @@ def test_tables_from_made_evaluations(tmp_path):
             "2.1 standard errors)" in text)
     assert ("residual-physics above regression (seen): yes (75.0 against 25.0 over 80 and 80 throws, "
             "7.3 standard errors)" in text)
+    assert ("residual-physics (grasps supervised by the throws) above residual-physics-width (by the grasps) on "
+            "hammers: yes (62.5 against 50.0 over 80 and 80 throws, 1.6 standard errors); ... and seen: tied" in text)
     # equal rates read "tied", not "no"
     assert "... and on hammers: tied (62.5 against 62.5 over 80 and 80 throws, 0.0 standard errors)" in text
     assert "Not evaluated yet: residual-physics (unseen boxes)" in text
     assert "Not trained for this table (no training where the methods look): regression-pop" in text
     assert ("not redrawn by this run: no training log (training.csv, or a reference model's training.csv.gz) "
-            "beside physics-only, residual-physics, whose" in text)
+            "beside physics-only, residual-physics, residual-physics-width, whose" in text)
     assert (FIGURE.stat().st_mtime_ns if FIGURE.exists() else None) == before
     # only the policies trained for the thesis's length: regression (4000 steps) named under the tables
     p = subprocess.run([sys.executable, str(BENCH / "throw_tables.py"), str(out), "--steps", "100", "--no-eval",
