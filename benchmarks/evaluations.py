@@ -93,6 +93,15 @@ def fmt(v) -> str:
     return "—" if v is None else f"{v:.1f}"
 
 
+def speeds_by_row_columns(by_row: list[dict]) -> tuple[str, str]:
+    """The header and the cells of `eval.throw.speeds_by_box_row`'s rows as markdown table columns: one column
+    per row of boxes, "mean release speed / mean ballistic speed" (m/s), a dash where nothing was thrown."""
+    head = " | ".join(f"row {i + 1} (x {r['x_m']:.2f} m)" for i, r in enumerate(by_row))
+    cells = " | ".join("-" if r["throws"] == 0 else f"{r['release_speed']:.2f} / {r['ballistic_speed']:.2f}"
+                       for r in by_row)
+    return head, cells
+
+
 def env_version(manifest: dict) -> int:
     """The environment version a policy's manifest says it was trained in (1: before versions were recorded)."""
     return manifest.get("environment", {}).get("version", 1)

@@ -52,7 +52,7 @@ def summary(rows: list[dict]) -> dict:
 def main() -> None:
     sys.path.insert(0, str(ROOT))
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from evaluations import fmt, standard_errors, verdict
+    from evaluations import fmt, speeds_by_row_columns, standard_errors, verdict
 
     from baselines import tossing
     from baselines.trial_and_error import read_log_csv
@@ -82,9 +82,11 @@ def main() -> None:
             if recorded.get("explore_throws", False) != cfg.explore_throws or recorded.get("seed") != a.seed:
                 raise InputError(manifest, f"not {a.method} seed {a.seed} "
                                            f"{'with' if cfg.explore_throws else 'without'} --explore-throws")
-        if not log.is_file() or len(read_log_csv(log)) < a.steps:
+        rows = read_log_csv(log) if log.is_file() else []
+        if len(rows) < a.steps:
             tossing.train(a.method, folder, a.steps, cfg, log=lambda s: print(s, file=sys.stderr))
-        rows = read_log_csv(log)[:a.steps]
+            rows = read_log_csv(log)
+        rows = rows[:a.steps]
         # the hash of the lines read: the header and the first STEPS steps
         sha[tag] = hashlib.sha256(b"\n".join(log.read_bytes().split(b"\n")[:a.steps + 1])).hexdigest()[:12]
         res[tag] = summary(rows[-a.last:])
@@ -94,15 +96,13 @@ def main() -> None:
     print(json.dumps(res))
     x, y = res["explore"], res["plain"]
     px, py = (x["own_throw_success"] or 0) / 100, (y["own_throw_success"] or 0) / 100
-    rows_ = x["by_row"]
-    lines = ["| training | throws it chose (of all throws) | throw success | "
-             + " | ".join(f"row {i + 1} (x {r['x_m']:.2f} m)" for i, r in enumerate(rows_)) + " |",
-             "|---" * (3 + len(rows_)) + "|"]
+    head, _ = speeds_by_row_columns(x["by_row"])
+    lines = [f"| training | throws it chose (of all throws) | throw success | {head} |",
+             "|---" * (3 + len(x["by_row"])) + "|"]
     for tag, title in (("plain", "without"), ("explore", "with --explore-throws")):
         r = res[tag]
-        lines.append(f"| {title} | {r['own_throws']} ({r['throws']}) | {fmt(r['own_throw_success'])} % | " + " | ".join(
-            "-" if b["throws"] == 0 else f"{b['release_speed']:.2f} / {b['ballistic_speed']:.2f}" for b in r["by_row"])
-            + " |")
+        lines.append(f"| {title} | {r['own_throws']} ({r['throws']}) | {fmt(r['own_throw_success'])} % | "
+                     f"{speeds_by_row_columns(r['by_row'])[1]} |")
     text = (f"{a.method}, training seed {a.seed}, {a.steps} training steps each (the seen objects mixed, the "
             f"training boxes, environment version {ENV_VERSION}), over training steps {a.steps - a.last}-{a.steps - 1} "
             f"and the throws the policy chose itself; with the option {x['explored_throws']} of its {x['all_throws']} "

@@ -17,7 +17,16 @@ import os
 import sys
 from pathlib import Path
 
-from evaluations import cached_eval, fmt, learning_curve_line, pending_notes, standard_errors, trained_policies, verdict
+from evaluations import (
+    cached_eval,
+    fmt,
+    learning_curve_line,
+    pending_notes,
+    speeds_by_row_columns,
+    standard_errors,
+    trained_policies,
+    verdict,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 THESIS_STEPS = 15000  # TossingBot's training length in simulation (then 1,000 test steps)
@@ -39,12 +48,10 @@ def release_speeds(out: Path, res: dict, label) -> str:
         path = out / f"{m}-train" / "throws.csv"
         if path.is_file():
             rows = speeds_by_box_row([r for r in T.read_throws_csv(path) if r.set == "seen"])
+            head, cells = speeds_by_row_columns(rows)
             if not lines:
-                lines = ["| method | " + " | ".join(f"row {i + 1} (x {r['x_m']:.2f} m)" for i, r in enumerate(rows))
-                         + " |", "|---" * (len(rows) + 1) + "|"]
-            lines.append(f"| {label(m)} | " + " | ".join(
-                "-" if r["throws"] == 0 else f"{r['release_speed']:.2f} / {r['ballistic_speed']:.2f}" for r in rows)
-                + " |")
+                lines = [f"| method | {head} |", "|---" * (len(rows) + 1) + "|"]
+            lines.append(f"| {label(m)} | {cells} |")
     return "\n".join(lines)
 
 
@@ -157,7 +164,7 @@ def main() -> None:
             + (f"The release speeds chosen, by row of target boxes (seen objects, the Table 5.1 run's throws; mean "
                f"release speed / mean ballistic speed of the targets, m/s; no such table in the thesis):\n\n"
                f"{speeds}\n\n" if speeds else "")
-            +             f"Throwing to the unseen box locations, seen objects, {steps_of(uns)} test steps, % "
+            + f"Throwing to the unseen box locations, seen objects, {steps_of(uns)} test steps, % "
             f"(Table 5.5):\n\n{un}\n\n"
             + (f"With air drag (beyond the original simulation; {steps_of(drag)} test steps per set; throwing "
                "success, %):\n\n"
