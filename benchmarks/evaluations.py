@@ -114,15 +114,20 @@ def trained_label(method: str, version: int, current: int, note: str = "") -> st
     return method if not parts else f"{method} ({'; '.join(parts)})"
 
 
-def resolution_note(manifest: dict) -> str:
-    """'' for a policy at the originals' resolution; else what it saw (configurations written before the
-    resolution fields existed were trained at the old one, as `baselines.training.config_from` reads them)."""
+def training_note(manifest: dict) -> str:
+    """'' for a policy trained as the current definition trains it by default; else how it differs: the input
+    resolution it saw (configurations written before the resolution fields existed were trained at the old one, as
+    `baselines.training.config_from` reads them), and a throwing policy's exploration of its release speeds."""
     cfg = manifest.get("config", {})
     if "learning" in cfg and cfg.get("frame_scale", 2) != 1:  # a push-grasp policy
         return "heightmap 2x downscaled"
-    if "throw" in cfg and cfg.get("cell_mm", 40) != 20:  # a throwing policy
-        return f"{cfg.get('cell_mm', 40)} mm cells"
-    return ""
+    notes = []
+    if "throw" in cfg:  # a throwing policy
+        if cfg.get("cell_mm", 40) != 20:
+            notes.append(f"{cfg.get('cell_mm', 40)} mm cells")
+        if cfg.get("explore_throws"):
+            notes.append("throws explored")
+    return "; ".join(notes)
 
 
 def verdict(a: float, b: float) -> str:
@@ -141,19 +146,19 @@ def standard_errors(p: float, n: int, q: float, m: int) -> str:
 class Trained:
     """The policies of a benchmark as trained where the methods look ($SHELFTOTE_MODELS/NAME/): the steps of each
     finished one (manifest.json), its learning curve (from training.csv, or a shipped reference model's
-    training.csv.gz), the environment version and resolution it was trained at, the steps so far of those still
-    training, and those with no training there at all."""
+    training.csv.gz), the environment version it was trained in and how else it was trained (`training_note`), the
+    steps so far of those still training, and those with no training there at all."""
 
     steps: dict = field(default_factory=dict)
     curves: dict = field(default_factory=dict)
     unfinished: dict = field(default_factory=dict)
     absent: list = field(default_factory=list)  # no training begun where the methods look
     env_version: dict = field(default_factory=dict)
-    resolution: dict = field(default_factory=dict)
+    note: dict = field(default_factory=dict)  # training_note of each
 
     def label(self, method: str, current: int) -> str:
         """The row's name; with its training length where the policies were not all trained equally long."""
-        notes = [self.resolution[method]] if self.resolution[method] else []
+        notes = [self.note[method]] if self.note[method] else []
         if len(set(self.steps.values())) > 1:
             notes.append(f"{self.steps[method]} steps")
         return trained_label(method, self.env_version[method], current, "; ".join(notes))
@@ -163,7 +168,7 @@ class Trained:
         {name: (their steps, their environment version)}."""
         other = {m: (n, self.env_version[m]) for m, n in self.steps.items() if n != steps}
         for m in other:
-            for d in (self.steps, self.curves, self.env_version, self.resolution):
+            for d in (self.steps, self.curves, self.env_version, self.note):
                 d.pop(m, None)
         return other
 
@@ -187,7 +192,7 @@ def trained_policies(policies, curve) -> Trained:
         manifest = json.loads((folder / "manifest.json").read_text())
         t.steps[m] = manifest["steps"]
         t.env_version[m] = env_version(manifest)
-        t.resolution[m] = resolution_note(manifest)
+        t.note[m] = training_note(manifest)
         if rows:
             t.curves[m] = curve(rows)
     return t

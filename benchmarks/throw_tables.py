@@ -135,6 +135,10 @@ def main() -> None:
         return "/".join(map(str, sorted({s["steps"] for r in runs.values() for s in r["per_set"].values()}))) or "no"
 
     notes = pending_notes(unfinished, missing, t.absent)
+    explored = [m for m in res if "throws explored" in t.note.get(m, "")]
+    if explored:
+        notes.insert(0, "Throws explored: trained with `--explore-throws` (early in training, throws at random release "
+                        "speeds, as the original explored them): " + ", ".join(explored) + "; the others without.")
     if other:
         notes.append(f"Trained for another length, so not in these tables (`--trained-steps {a.trained_steps}`): "
                      + ", ".join(f"{m} ({n} steps, environment version {v})" for m, (n, v) in other.items()) + ".")

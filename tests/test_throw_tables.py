@@ -2,8 +2,8 @@
 the policies were not trained equally long, the thesis's rows stand beside ours, its direction checks
 (residual-physics against physics-only and against regression) name both rates, their throws and standard
 errors, the evaluations not made are named, the release speeds by row of boxes come from the throws.csv an
-evaluation kept, and it leaves the learning-curve figure alone when a trained
-policy has no training log (a shipped model's training.csv.gz is one)."""
+evaluation kept, a policy trained with --explore-throws is named so, and it leaves the learning-curve figure alone
+when a trained policy has no training log (a shipped model's training.csv.gz is one)."""
 
 import json
 import os
@@ -18,11 +18,11 @@ FIGURE = BENCH / "figures" / "throw-learning-curves.png"
 SETS = ("balls", "cubes", "rods", "hammers", "seen", "unseen")
 
 
-def _policy(models: Path, name: str, steps: int) -> None:
+def _policy(models: Path, name: str, steps: int, **config) -> None:
     (models / name).mkdir(parents=True)
     (models / name / "manifest.json").write_text(json.dumps({
         "method": name, "steps": steps, "environment": {"version": 2},
-        "config": {"throw": name, "cell_mm": 20}}))
+        "config": {"throw": name, "cell_mm": 20, **config}}))
 
 
 def _summary(steps: int, grasps: int, hits: int) -> dict:
@@ -43,7 +43,7 @@ def test_tables_from_made_evaluations(tmp_path):
     _policy(models, "physics-only", 15000)
     _policy(models, "residual-physics", 15000)
     _policy(models, "regression", 4000)
-    _policy(models, "residual-physics-width", 15000)
+    _policy(models, "residual-physics-width", 15000, explore_throws=True)
     # a shipped reference model's log: its curves' columns only, gzipped
     (models / "regression" / "training.csv").write_text(
         "step,rotation,grasp_success,throw_success\n0,3,1,0\n1,5,0,0\n2,1,1,1\n")
@@ -90,6 +90,9 @@ def test_tables_from_made_evaluations(tmp_path):
     # equal rates read "tied", not "no"
     assert "... and on hammers: tied (62.5 against 62.5 over 80 and 80 throws, 0.0 standard errors)" in text
     assert "Not evaluated yet: residual-physics (unseen boxes)" in text
+    # a policy trained with --explore-throws says so in its rows and under the tables
+    assert "| residual-physics-width (throws explored; 15000 steps) | 75.0 |" in text
+    assert "with `--explore-throws`" in text and "): residual-physics-width; the others without." in text
     assert "Not trained for this table (no training where the methods look): regression-pop" in text
     assert ("not redrawn by this run: no training log (training.csv, or a reference model's training.csv.gz) "
             "beside physics-only, residual-physics, residual-physics-width, whose" in text)

@@ -24,7 +24,8 @@ def test_per_seed_spread_and_pooled_direction():
     per = table["completion of the challenging cases"]
     assert per["vpg"] == {0: (100.0, 33), 1: (50.0, 33)}
     text = "\n".join(lines)
-    assert "| 0 | 100.0 (33 runs) | 0.0 (33 runs) | yes" in text and "| 1 | 50.0 (33 runs) | 60.0 (33 runs) | no" in text
+    assert "| 0 | 100.0 (33 runs) | 0.0 (33 runs) | yes" in text
+    assert "| 1 | 50.0 (33 runs) | 60.0 (33 runs) | no" in text
     assert "| mean ± sd (min-max) | 75.0 ± 35.4 (50.0-100.0) | 30.0 ± 42.4 (0.0-60.0) |" in text
     # pooled: 49.5 of 66 runs against 19.8 of 66
     assert "vpg above grasp-only: in 1 of 2 seeds; pooled yes (75.0 against 30.0 over 66 and 66 runs" in text
@@ -52,8 +53,8 @@ def test_a_comparison_is_at_one_training_length():
 def test_a_table_row_names_its_training_length_where_lengths_differ():
     from evaluations import Trained
 
-    t = Trained(steps={"a": 15000, "b": 4000}, env_version={"a": 2, "b": 1}, resolution={"a": "", "b": "40 mm cells"})
+    t = Trained(steps={"a": 15000, "b": 4000}, env_version={"a": 2, "b": 1}, note={"a": "", "b": "40 mm cells"})
     assert t.label("a", 2) == "a (15000 steps)"
     assert t.label("b", 2) == "b (trained in environment version 1; 40 mm cells; 4000 steps)"
-    same = Trained(steps={"a": 15000}, env_version={"a": 2}, resolution={"a": ""})
+    same = Trained(steps={"a": 15000}, env_version={"a": 2}, note={"a": ""})
     assert same.label("a", 2) == "a"
