@@ -80,6 +80,7 @@ class TossNetConfig(LearnerConfig):
     objects: str = "seen"
     boxes: str = "train"
     drag: bool = False  # train with the environment's air drag on
+    follow_through: str = "straight"  # the environment's, while the fingers open (shelftote.tossing.FOLLOW_THROUGH)
     explore_throws: bool = False  # random release speeds early in training (see the module's docstring)
     # the perception module's feature cells in mm (the thesis's: 20 mm; checkpoints from before the field existed
     # were trained at 40)
@@ -297,8 +298,8 @@ def train(name: str, out: str | Path, steps: int, cfg: TossNetConfig | None = No
     if name not in VARIANTS:
         raise InputError(None, f"unknown throw method {name!r}; one of {', '.join(VARIANTS)}")
     cfg = cfg or VARIANTS[name]
-    env = environments.make("Toss-v0", env_config or environments.config("Toss-v0", objects=cfg.objects,
-                                                                         boxes=cfg.boxes, drag=cfg.drag))
+    env = environments.make("Toss-v0", env_config or environments.config(
+        "Toss-v0", objects=cfg.objects, boxes=cfg.boxes, drag=cfg.drag, follow_through=cfg.follow_through))
     agent = Agent(cfg)
     tr = TrainingRun(out, name, cfg, LOG_FIELDS, log)
     resumed = tr.resume(agent, env)

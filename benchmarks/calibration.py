@@ -14,7 +14,8 @@ learned policy:
 4. ideal grasps on each isolated throwing object (Toss-v0 with one object in the bin, `TossEnv.ideal_grasp`):
    success per object (target >= 95 %);
 5. throws at the ballistic speed after hand-placed grasps in a full bin, per object set, with the object swung
-   in the fingers and let go by opening (`release="fingers"`) beside the ideal launch (`release="ideal"`);
+   in the fingers and let go by opening (`release="fingers"`), the hand going on straight (the default) or
+   turning on with the swing (`follow_through="turning"`), beside the ideal launch (`release="ideal"`);
    the grasps at the centre of mass, and spread along the object's length (uniform within +-5 cm of it on the
    rods and hammers, as a learned grasping policy spreads them): physics-only throws. The thesis's simulation,
    physics-only (its learned grasps): balls 98.6, cubes 83.5, rods 77.2, hammers 70.4 %.
@@ -157,15 +158,23 @@ def isolated_throw_objects(trials: int) -> dict:
     return out
 
 
+# the releases the physics-only throws are measured with: {key: TossConfig fields}
+RELEASES = {"fingers": {"release": "fingers"}, "fingers-turning": {"release": "fingers", "follow_through": "turning"},
+            "ideal": {"release": "ideal"}}
+RELEASE_LABELS = {"fingers": "swung in the fingers, let go by opening, the hand on straight",
+                  "fingers-turning": "swung in the fingers, let go by opening, the hand turning on",
+                  "ideal": "ideal launch (the swinging hand's velocities)"}
+
+
 def oracle_throws(steps: int) -> dict:
     from generators.envs.toss import TossConfig, TossEnv
     from shelftote import tossing as T
 
     out = {}
     for spread in (0.0, 0.05):
-        for release in ("fingers", "ideal"):
+        for release in RELEASES:
             for objects in ("balls", "cubes", "rods", "hammers"):
-                env = TossEnv(TossConfig(objects=objects, release=release))
+                env = TossEnv(TossConfig(objects=objects, **RELEASES[release]))
                 obs, _ = env.reset(seed=0)
                 rng = np.random.default_rng(1)
                 grasps = hits = 0
@@ -247,16 +256,22 @@ def readme_block(r: dict, args) -> str:
               "| grasps | release | balls | cubes | rods | hammers |", "|---|---|---|---|---|---|"]
     o = r["oracle_throws"]
     for spread, glabel in (("0.0", "at the centre of mass"), ("0.05", "spread along the object")):
-        for rel, label in (("fingers", "swung in the fingers, let go by opening"), ("ideal", "ideal launch")):
+        for rel, label in RELEASE_LABELS.items():
+            if f"{spread}/{rel}/balls" not in o:  # measured before the release was
+                continue
             lines.append(f"| {glabel} | {label} | " + " | ".join(
                 pct(o[f"{spread}/{rel}/{s}"]["throws_in_box"], o[f"{spread}/{rel}/{s}"]["grasps"])
                 for s in THESIS_PHYSICS_ONLY) + " |")
     lines.append("| thesis: physics-only, its learned grasps | its simulation | "
                  + " | ".join(str(v) for v in THESIS_PHYSICS_ONLY.values()) + " |")
-    ratio = [o[f"0.0/fingers/{s}"]["release_speed_ratio"] for s in THESIS_PHYSICS_ONLY]
+    ratios = []
+    for rel, label in (("fingers", "the hand on straight"), ("fingers-turning", "turning on")):
+        ratio = [o.get(f"0.0/{rel}/{s}", {}).get("release_speed_ratio") for s in THESIS_PHYSICS_ONLY]
+        if any(x is not None for x in ratio):
+            ratios.append(f"{label}: " + ", ".join(f"{s} {x:.2f}" for s, x in zip(THESIS_PHYSICS_ONLY, ratio)
+                                                  if x is not None))
     lines += ["", "Median speed when the object left the fingers over the commanded release speed (grasps at the "
-              "centre of mass): " + ", ".join(f"{s} {x:.2f}" for s, x in zip(THESIS_PHYSICS_ONLY, ratio)
-                                            if x is not None)
+              "centre of mass), " + "; ".join(ratios)
               + " (gravity acts from the release point until the opening fingers let go)."]
     return "\n".join(lines) + "\n"
 

@@ -11,7 +11,8 @@ was trained with is read from its manifest and must be N, and every policy must 
 number of steps. Evaluations are cached in OUT/seed-N/METHOD-SET (run again to add seeds). The throw comparison
 tests `--test-steps` per object set (default the thesis's 1,000). The block written is
 `seeds-COMPARISON-STEPS`, STEPS the training length (`seeds-throw-15000`), so that comparisons at different
-training lengths stand side by side."""
+training lengths stand side by side; throwing policies trained with `--follow-through turning` are evaluated
+with it, and their block is `seeds-throw-STEPS-turning`."""
 
 from __future__ import annotations
 
@@ -55,6 +56,7 @@ def evaluate(comparison: str, method: str, seed: int, models: Path, out: Path, p
     with environment(SHELFTOTE_MODELS=str(models), SHELFTOTE_NO_REFERENCE_MODELS="1"):
         tag = params.get("cases", params.get("objects", "")).replace(",", "-")
         tag += f"-{params['steps']}" if "steps" in params else ""
+        tag += f"-{params['follow_through']}" if "follow_through" in params else ""
         r = cached_eval(out / f"seed-{seed}" / f"{method}-{tag}", comparison, method, params)
     final = man.get("final_throw_success" if comparison == "throw" else "final_grasp_success")
     return {"result": r, "steps": man.get("steps"), "final": final}
@@ -70,6 +72,19 @@ def training_length(results: dict) -> int:
         raise InputError(None, f"the policies were trained for different numbers of steps ({trained}); "
                                "compare one length")
     return steps.pop()
+
+
+def follow_through(manifests: dict) -> str:
+    """The one follow-through of the throw (shelftote.tossing.FOLLOW_THROUGH) every policy in `manifests`
+    ({seed: {method: manifest}}) was trained with, which their evaluations then use (manifests written before the
+    option existed: "straight"); InputError naming each where they differ."""
+    got = {(s, m): man.get("environment", {}).get("follow_through", "straight")
+           for s, per in manifests.items() for m, man in per.items()}
+    if len(set(got.values())) > 1:
+        raise InputError(None, "the policies were trained with different follow-throughs ("
+                         + "; ".join(f"seed {s} {m} {v}" for (s, m), v in sorted(got.items()))
+                         + "); compare one")
+    return next(iter(got.values()), "straight")
 
 
 def summarise(comparison: str, results: dict) -> tuple[dict, list[str]]:
@@ -127,6 +142,10 @@ def main() -> None:
         folders[int(seed)] = Path(folder)
     manifests = {s: {m: trained_manifest(m, s, f) for m in (first, second)} for s, f in sorted(folders.items())}
     steps = training_length(manifests)  # before any evaluation is run
+    block = f"seeds-{a.comparison}-{steps}"
+    if a.comparison == "throw" and follow_through(manifests) != "straight":  # evaluated as they were trained
+        params = {**params, "follow_through": follow_through(manifests)}
+        block += f"-{params['follow_through']}"
     results = {s: {m: evaluate(a.comparison, m, s, folders[s], a.out, params, man) for m, man in per.items()}
                for s, per in manifests.items()}
     table, lines = summarise(a.comparison, results)
@@ -146,7 +165,7 @@ def main() -> None:
         what = "throw" if a.comparison == "throw" else "grasp"
         tail = (f"\nAt the end of training, {what} success (the training curve's last value, from each manifest): "
                 f"{finals} %; a seed whose policy never learned shows here.") if finals.strip() else ""
-        readme.update(f"seeds-{a.comparison}-{steps}", head + "\n".join(lines) + tail)
+        readme.update(block, head + "\n".join(lines) + tail)
 
 
 if __name__ == "__main__":

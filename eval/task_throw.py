@@ -1,7 +1,8 @@
 """The throwing task (thesis Chapter 5, Tables 5.1, 5.2 and 5.5): a method grasps from the bin of `Toss-v0`
 (generators/envs/toss.py) and throws at the target box, `--steps` steps per object set (`--objects`: any of
 balls, cubes, rods, hammers, seen, unseen, comma separated; all six by default), at the training box
-locations or the unseen ones (`--boxes`), with or without air drag (`--drag`). Every step is logged
+locations or the unseen ones (`--boxes`), with or without air drag (`--drag`), the hand going on straight or
+turning through the release (`--follow-through`). Every step is logged
 (`throws.csv`, shelftote.tossing) and scored by eval/throw.py.
 
 The method protocol (`task = "throw"`): `reset(info)` before each object set (`info`: {"objects", "boxes",
@@ -52,7 +53,8 @@ def _check_action(action, name: str, where: str):
     return (r, y, x, v)
 
 
-def run_method(method, sets: list[str], boxes: str, steps: int, seed: int, drag: bool) -> tuple[list, dict]:
+def run_method(method, sets: list[str], boxes: str, steps: int, seed: int, drag: bool,
+               follow_through: str = "straight") -> tuple[list, dict]:
     """Every step of every set; returns (throw rows, successful grasp points per object in its frame)."""
     from shelftote import environments
     from shelftote.progress import track
@@ -60,7 +62,8 @@ def run_method(method, sets: list[str], boxes: str, steps: int, seed: int, drag:
     rows: list[T.ThrowRow] = []
     points: dict[str, list] = {}
     for s in sets:
-        env = environments.make("Toss-v0", environments.config("Toss-v0", objects=s, boxes=boxes, drag=drag))
+        env = environments.make("Toss-v0", environments.config("Toss-v0", objects=s, boxes=boxes, drag=drag,
+                                                               follow_through=follow_through))
         # from the set's place among all sets, not in this run's list: a set's steps are the same whichever
         # other sets are evaluated beside it
         set_seed = int(np.random.SeedSequence([seed, SETS.index(s)]).generate_state(1)[0])
@@ -106,6 +109,8 @@ class ThrowParams(EvalParams):
                         choices=tuple(T.BOXES))
     steps: int = option(1000, "steps per object set", parse=argtypes.count)
     drag: bool = option(False, "quadratic air drag on the objects")
+    follow_through: str = option("straight", "the hand while the fingers open at the release point: straight on, "
+                                             "or turning on with the swing", choices=T.FOLLOW_THROUGH)
     seed: int = option(0, "seed of the bin's drops and the policy's randomness", parse=argtypes.seed)
 
 
@@ -125,21 +130,22 @@ class ThrowTask:
     def default_dataset(self, params):
         return "Toss-v0"
 
-    def _title(self, boxes: str, drag: bool) -> str:
+    def _title(self, boxes: str, drag: bool, follow_through: str = "straight") -> str:
         if boxes == "unseen":
             t = "Table 5.5-shaped: throwing to unseen box locations, simulation, %"
         else:
             t = self.title.split(",")[0] + ", simulation, %"
-        return t + (" (with air drag)" if drag else "")
+        return (t + (" (with air drag)" if drag else "")
+                + (" (the hand turning through the release)" if follow_through == "turning" else ""))
 
     def run(self, params, method, out) -> tuple[list, dict]:
         """(the throw log, what the result records of how it was made): the method's steps in the environment on
         every object set (throws.csv under `out`), or the given log, checked."""
-        self.title = self._title(params.boxes, params.drag)
+        self.title = self._title(params.boxes, params.drag, params.follow_through)
         if method is None:
             rows = T.read_throws_csv(params.predictions)
             check_log(params.predictions, rows)
-            return rows, {"boxes": params.boxes, "drag": params.drag}
+            return rows, {"boxes": params.boxes, "drag": params.drag, "follow_through": params.follow_through}
         for attr in ("reset", "act", "observe"):
             if not callable(getattr(method, attr, None)):
                 raise InputError(None, f"method {method.name!r} has no {attr}(); a throw method has reset(info), "
@@ -147,13 +153,16 @@ class ThrowTask:
         if params.steps < 1:
             raise InputError(None, f"--steps must be at least 1, got {params.steps}")
         sets = parse_sets(params.objects)
-        rows, points = run_method(method, sets, params.boxes, params.steps, params.seed, params.drag)
+        rows, points = run_method(method, sets, params.boxes, params.steps, params.seed, params.drag,
+                                  params.follow_through)
         if out:
             T.write_throws_csv(out / "throws.csv", rows)
         from shelftote import environments
 
-        return rows, {"boxes": params.boxes, "drag": params.drag, "steps_per_set": params.steps, "seed": params.seed,
-                      "environment": environments.config("Toss-v0", boxes=params.boxes, drag=params.drag).to_json(),
+        return rows, {"boxes": params.boxes, "drag": params.drag, "follow_through": params.follow_through,
+                      "steps_per_set": params.steps, "seed": params.seed,
+                      "environment": environments.config("Toss-v0", boxes=params.boxes, drag=params.drag,
+                                                         follow_through=params.follow_through).to_json(),
                       "durations_s": {"grasp": metrics.GRASP_S, "throw": metrics.THROW_S}, "grasp_points": points}
 
     def match(self, params, run) -> tuple[list, dict]:

@@ -48,6 +48,9 @@ HEIGHTMAP_SHAPE = (140, 180)  # rows (y), columns (x)
 RELEASE_DISTANCE_M = 0.7  # c_d
 RELEASE_HEIGHT_M = 0.04  # c_h
 RELEASE_ANGLE_DEG = 45.0
+# the hand while the fingers open at the release point: straight on at the release velocity, or turning on at
+# the swing's angular speed (generators.envs.gripper.Gripper.throw)
+FOLLOW_THROUGH = ("straight", "turning")
 GRAVITY = 9.81
 FLOOR_Z = -0.30
 BOX_HEIGHT_M = 0.20

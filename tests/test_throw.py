@@ -185,6 +185,32 @@ def test_a_rod_held_off_its_centre_of_mass_lands_off_the_ideal_point():
     assert err[0.0] < 0.04 and err[0.04] > err[0.0] + 0.03, err
 
 
+def test_a_turning_follow_through_lets_the_ball_go_spinning_with_the_swing():
+    """follow_through="turning": the hand keeps turning while the fingers open, so a ball held at its centre of
+    mass leaves spinning at about the swing's angular speed (within 25 %) and still lands within 5 cm of the
+    target; with the default straight follow-through it leaves spinning at under a third of it."""
+    from generators.envs.gripper import swing_axis
+    from generators.envs.toss import TossConfig, TossEnv
+
+    spin = {}
+    for ft in ("straight", "turning"):
+        env = TossEnv(TossConfig(objects="balls", follow_through=ft))
+        obs, _ = env.reset(seed=0, options={"n_copies": 1})
+        tgt = np.asarray(obs["target"])
+        r = T.release_point(tgt)
+        v = T.ballistic_speed(r, tgt)
+        _, reward, _, _, info = env.step((*env.ideal_grasp(0), v))
+        assert info["grasp_success"] and info["separated_after_s"] is not None, ft
+        omega = swing_axis(T.release_velocity(r, tgt, v), env.cfg.swing_radius_m)[2]
+        spin[ft] = float(np.linalg.norm(info["release_angular_velocity"])) / omega
+        if ft == "turning":
+            assert np.linalg.norm(np.array(info["landing"][:2]) - tgt[:2]) < 0.05 and reward == 1.0
+        env.close()
+    assert abs(spin["turning"] - 1.0) < 0.25 and spin["straight"] < 1 / 3, spin
+    with pytest.raises(InputError, match="follow_through must be one of straight, turning"):
+        TossEnv(TossConfig(follow_through="sideways"))
+
+
 def test_ideal_grasps_on_lone_training_objects_succeed():
     for objects in ("balls", "cubes", "rods", "hammers"):
         env, _ = _lone(objects, seed=2)
@@ -254,14 +280,18 @@ def test_train_and_eval_cli(tmp_path):
     pytest.importorskip("sapien")
     pytest.importorskip("torch")
     env = {**os.environ, "SHELFTOTE_MODELS": str(tmp_path / "m")}
-    r = shelftote_cli("train", "throw", "--method", "residual-physics", "--steps", "3", "--save-every", "2", env=env)
+    r = shelftote_cli("train", "throw", "--method", "residual-physics", "--steps", "3", "--save-every", "2",
+                      "--follow-through", "turning", env=env)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout.strip().splitlines()[-1])["steps"] == 3
     assert (tmp_path / "m" / "residual-physics" / "learning-curve.png").is_file()
+    manifest = json.loads((tmp_path / "m" / "residual-physics" / "manifest.json").read_text())
+    assert manifest["config"]["follow_through"] == "turning" == manifest["environment"]["follow_through"]
     out = tmp_path / "out"
     r = shelftote_cli("eval", "--task", "throw", "--objects", "hammers", "--steps", "3", "--method",
-                      "residual-physics", "--out", out, env=env)
+                      "residual-physics", "--follow-through", "turning", "--out", out, env=env)
     assert r.returncode == 0, r.stderr
+    assert json.loads((out / "results.json").read_text())["result"]["environment"]["follow_through"] == "turning"
     rows = T.read_throws_csv(out / "throws.csv")
     assert len(rows) == 3 and {x.set for x in rows} == {"hammers"}
     saved = json.loads((out / "results.json").read_text())
@@ -275,6 +305,8 @@ def test_train_and_eval_cli(tmp_path):
     method.write_text(SCRIPTED)
     r = shelftote_cli("eval", "--task", "throw", "--objects", "balls,bad", "--method", method, env=env)
     assert r.returncode == 2 and "--objects" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = shelftote_cli("eval", "--task", "throw", "--follow-through", "sideways", "--method", method, env=env)
+    assert r.returncode == 2 and "argument --follow-through: invalid choice: 'sideways'" in r.stderr  # argparse's
 
 
 def test_training_resumes(tmp_path):

@@ -58,3 +58,13 @@ def test_a_table_row_names_its_training_length_where_lengths_differ():
     assert t.label("b", 2) == "b (trained in environment version 1; 40 mm cells; 4000 steps)"
     same = Trained(steps={"a": 15000}, env_version={"a": 2}, note={"a": ""})
     assert same.label("a", 2) == "a"
+
+
+def test_throwing_policies_are_compared_at_one_follow_through():
+    def man(ft=None):
+        return {"environment": {"version": 2, **({"follow_through": ft} if ft else {})}}
+
+    assert ts.follow_through({0: {"a": man(), "b": man("straight")}}) == "straight"  # older manifests: straight
+    assert ts.follow_through({0: {"a": man("turning"), "b": man("turning")}}) == "turning"
+    with pytest.raises(InputError, match="seed 0 a turning; seed 0 b straight"):
+        ts.follow_through({0: {"a": man("turning"), "b": man()}})

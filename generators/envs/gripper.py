@@ -26,8 +26,10 @@ simulation, PyBullet in TossingBot's):
   kept (placed, not moved: the arm's transport is idealised), then the hand swings from rest about a horizontal
   axis `swing_radius_m` up and behind the grasp point, with constant angular acceleration over `swing_s`, so that
   at the release point its grasp point moves at the commanded velocity; there the fingers open at their speed
-  while the hand follows through straight on at that velocity (no longer turning), and the object leaves when
-  it no longer touches them. Its release velocity is
+  while the hand follows through straight on at that velocity (no longer turning; `follow_through="turning"`:
+  it keeps turning at the release's angular speed, as an arm's swing does, so that the object leaves spinning
+  with it and its centre of mass moves at that turn's speed where it is, not the grasp point's), and the object
+  leaves when it no longer touches them. Its release velocity is
   the one it has then (`release_velocity`), set by the grasp's offset from its centre of mass, its slip and
   turn in the fingers during the swing, and the fingers' opening.
 """
@@ -40,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shelftote.constants import PHYSICS_STEP_S as DT
+from shelftote.tossing import FOLLOW_THROUGH
 
 URDF = "assets/robots/panda/panda_v2_gripper.urdf"  # inside the mani_skill wheel
 TIP_M = 0.1129  # panda_hand -> the finger pads' lowest point
@@ -311,9 +314,11 @@ class Gripper:
         return np.concatenate([M[:3, 3], Rotation.from_matrix(M[:3, :3]).as_euler("XYZ")])
 
     def throw(self, obj, rel: np.ndarray, release_tcp: np.ndarray, velocity: np.ndarray, swing_radius: float,
-              swing_s: float, open_s: float = 0.1) -> dict:
+              swing_s: float, open_s: float = 0.1, follow_through: str = "straight") -> dict:
         """Swing the held object `obj` (its pose `rel` in the grasp point's frame) so that the grasp point passes
-        `release_tcp` (4x4) moving at `velocity` (m/s), opening the fingers there (module doc). Returns
+        `release_tcp` (4x4) moving at `velocity` (m/s), opening the fingers there (module doc); while they open
+        the hand goes on straight at that velocity (`follow_through="straight"`) or keeps turning about the
+        swing's axis at the release's angular speed (`"turning"`, as an arm's swing does). Returns
         {"release_velocity": the object's centre-of-mass velocity when it left the fingers (or when `open_s` was
         up), "release_angular_velocity", "separated_after_s": seconds from the release point to separation
         (None: still touching), "hand_velocity": the grasp point's velocity at the release point}. The gripper
@@ -325,13 +330,18 @@ class Gripper:
         center = release_tcp[:3, 3] + swing_radius * n  # on the swing's axis
         alpha = omega / swing_s  # constant angular acceleration from rest
 
+        if follow_through not in FOLLOW_THROUGH:
+            raise ValueError(f"follow_through must be one of {', '.join(FOLLOW_THROUGH)}, got {follow_through!r}")
+
         def tcp_at(t: float) -> np.ndarray:  # t from the swing's start at rest; the release point at t = swing_s
             H = np.eye(4)
-            if t > swing_s:  # the follow-through: straight on at the release velocity, not turning
+            if t > swing_s and follow_through == "straight":  # on at the release velocity, no longer turning
                 H[:3, :3] = release_tcp[:3, :3]
                 H[:3, 3] = release_tcp[:3, 3] + v * (t - swing_s)
                 return H
-            R = _rotation_about(axis, alpha * t * t / 2 - omega * swing_s / 2)
+            # the swing: from rest at constant angular acceleration to the release point; then on at its speed
+            angle = alpha * t * t / 2 - omega * swing_s / 2 if t <= swing_s else omega * (t - swing_s)
+            R = _rotation_about(axis, angle)
             H[:3, :3] = R @ release_tcp[:3, :3]
             H[:3, 3] = center + R @ (release_tcp[:3, 3] - center)
             return H

@@ -23,7 +23,8 @@ Action: (rotation 0-15, y, x, release_speed m/s).
   thesis gives no arm geometry) up and behind the grasp point over `swing_s`, so that the grasp point passes the
   release point (c_d = 0.7 m from the base towards the target, c_h = 0.04 m high) moving at `release_speed`
   45 degrees up towards the target; there the fingers open at their speed while the hand follows through
-  straight on, and the object flies from when it no longer touches them (`Gripper.throw`). The grasp's offset
+  straight on (`follow_through="turning"`: it keeps turning, as an arm's swing does), and the object flies from
+  when it no longer touches them (`Gripper.throw`). The grasp's offset
   from the centre of mass, the object's turn and slip in the fingers and the opening fingers all shape the
   flight, as in the original's simulation ("grasping offsets from CoM can significantly change projectile
   trajectories"); info["release_velocity"] is the velocity it had when it left the fingers,
@@ -80,6 +81,7 @@ class TossConfig:
     descent_force_n: float = 10.0
     lift_m: float = 0.10
     release: str = "fingers"  # "fingers": swung in the hand and let go by opening; "ideal": launched as commanded
+    follow_through: str = "straight"  # the hand while the fingers open (`Gripper.throw`): "straight" or "turning"
     swing_radius_m: float = 0.8
     swing_s: float = 0.25
     camera_height_m: float = 1.2
@@ -108,6 +110,9 @@ class TossEnv(Tabletop, _Env):
         self.render_mode = self._check_render_mode(render_mode)
         self.rng = None
         self._check(self.cfg.objects, self.cfg.boxes, self.cfg.release)
+        if self.cfg.follow_through not in T.FOLLOW_THROUGH:
+            raise InputError(None, f"follow_through must be one of {', '.join(T.FOLLOW_THROUGH)}, "
+                                   f"got {self.cfg.follow_through!r}")
         self.scene = None
         self.objects: list = []
         self.kinds: list = []
@@ -340,7 +345,8 @@ class TossEnv(Tabletop, _Env):
         r, v = self._release(target, speed)
         H = self.gripper().tcp()
         H[:3, 3] = r
-        out = self.gripper().throw(e, rel, H, v, self.cfg.swing_radius_m, self.cfg.swing_s)
+        out = self.gripper().throw(e, rel, H, v, self.cfg.swing_radius_m, self.cfg.swing_s,
+                                   follow_through=self.cfg.follow_through)
         out.update(self.fly(e, name, float(target[2]), self.cfg.drag if drag is None else drag))
         self.scene.remove_entity(e)
         return out
