@@ -142,10 +142,10 @@ def main() -> None:
         folders[int(seed)] = Path(folder)
     manifests = {s: {m: trained_manifest(m, s, f) for m in (first, second)} for s, f in sorted(folders.items())}
     steps = training_length(manifests)  # before any evaluation is run
-    block = f"seeds-{a.comparison}-{steps}"
+    suffix = ""  # of the block's key
     if a.comparison == "throw" and follow_through(manifests) != "straight":  # evaluated as they were trained
         params = {**params, "follow_through": follow_through(manifests)}
-        block += f"-{params['follow_through']}"
+        suffix = f"-{params['follow_through']}"
     results = {s: {m: evaluate(a.comparison, m, s, folders[s], a.out, params, man) for m, man in per.items()}
                for s, per in manifests.items()}
     table, lines = summarise(a.comparison, results)
@@ -165,7 +165,7 @@ def main() -> None:
         what = "throw" if a.comparison == "throw" else "grasp"
         tail = (f"\nAt the end of training, {what} success (the training curve's last value, from each manifest): "
                 f"{finals} %; a seed whose policy never learned shows here.") if finals.strip() else ""
-        readme.update(block, head + "\n".join(lines) + tail)
+        readme.update(f"seeds-{a.comparison}-{steps}{suffix}", head + "\n".join(lines) + tail)
 
 
 if __name__ == "__main__":
