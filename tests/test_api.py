@@ -123,8 +123,8 @@ def test_throw_scores_a_log(tmp_path):
     assert r.result["per_set"]["balls"]["throw_success"] == pytest.approx(100 * 4 / 6, abs=0.05)
     # the task's own parameters, as the Params dataclass holds them, are in results.json
     cfg = json.loads((tmp_path / "cli" / "results.json").read_text())["config"]
-    assert cfg["params"] == {"objects": "balls,cubes,rods,hammers,seen,unseen", "boxes": "train", "steps": 1000, "drag": False,
-                             "seed": 0} == r.config["params"]
+    assert cfg["params"] == {"objects": "balls,cubes,rods,hammers,seen,unseen", "boxes": "train", "steps": 1000,
+                             "drag": False, "follow_through": "straight", "seed": 0} == r.config["params"]
 
 
 def test_parameters_go_through_the_commands_parsers(tmp_path):
