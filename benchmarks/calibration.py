@@ -158,12 +158,11 @@ def isolated_throw_objects(trials: int) -> dict:
     return out
 
 
-# the releases the physics-only throws are measured with: {key: TossConfig fields}
-RELEASES = {"fingers": {"release": "fingers"}, "fingers-turning": {"release": "fingers", "follow_through": "turning"},
-            "ideal": {"release": "ideal"}}
-RELEASE_LABELS = {"fingers": "swung in the fingers, let go by opening, the hand on straight",
-                  "fingers-turning": "swung in the fingers, let go by opening, the hand turning on",
-                  "ideal": "ideal launch (the swinging hand's velocities)"}
+# the releases the physics-only throws are measured with: {key: (TossConfig fields, the block's label)}
+RELEASES = {"fingers": ({"release": "fingers"}, "swung in the fingers, let go by opening, the hand on straight"),
+            "fingers-turning": ({"release": "fingers", "follow_through": "turning"},
+                                "swung in the fingers, let go by opening, the hand turning on"),
+            "ideal": ({"release": "ideal"}, "ideal launch (the swinging hand's velocities)")}
 
 
 def oracle_throws(steps: int) -> dict:
@@ -174,7 +173,7 @@ def oracle_throws(steps: int) -> dict:
     for spread in (0.0, 0.05):
         for release in RELEASES:
             for objects in ("balls", "cubes", "rods", "hammers"):
-                env = TossEnv(TossConfig(objects=objects, **RELEASES[release]))
+                env = TossEnv(TossConfig(objects=objects, **RELEASES[release][0]))
                 obs, _ = env.reset(seed=0)
                 rng = np.random.default_rng(1)
                 grasps = hits = 0
@@ -256,7 +255,7 @@ def readme_block(r: dict, args) -> str:
               "| grasps | release | balls | cubes | rods | hammers |", "|---|---|---|---|---|---|"]
     o = r["oracle_throws"]
     for spread, glabel in (("0.0", "at the centre of mass"), ("0.05", "spread along the object")):
-        for rel, label in RELEASE_LABELS.items():
+        for rel, (_, label) in RELEASES.items():
             if f"{spread}/{rel}/balls" not in o:  # measured before the release was
                 continue
             lines.append(f"| {glabel} | {label} | " + " | ".join(

@@ -143,9 +143,10 @@ def main() -> None:
     manifests = {s: {m: trained_manifest(m, s, f) for m in (first, second)} for s, f in sorted(folders.items())}
     steps = training_length(manifests)  # before any evaluation is run
     suffix = ""  # of the block's key
-    if a.comparison == "throw" and follow_through(manifests) != "straight":  # evaluated as they were trained
-        params = {**params, "follow_through": follow_through(manifests)}
-        suffix = f"-{params['follow_through']}"
+    ft = follow_through(manifests) if a.comparison == "throw" else "straight"
+    if ft != "straight":  # evaluated as they were trained
+        params = {**params, "follow_through": ft}
+        suffix = f"-{ft}"
     results = {s: {m: evaluate(a.comparison, m, s, folders[s], a.out, params, man) for m, man in per.items()}
                for s, per in manifests.items()}
     table, lines = summarise(a.comparison, results)

@@ -109,10 +109,7 @@ class TossEnv(Tabletop, _Env):
         self.cfg = config or TossConfig()
         self.render_mode = self._check_render_mode(render_mode)
         self.rng = None
-        self._check(self.cfg.objects, self.cfg.boxes, self.cfg.release)
-        if self.cfg.follow_through not in T.FOLLOW_THROUGH:
-            raise InputError(None, f"follow_through must be one of {', '.join(T.FOLLOW_THROUGH)}, "
-                                   f"got {self.cfg.follow_through!r}")
+        self._check(self.cfg.objects, self.cfg.boxes, self.cfg.release, self.cfg.follow_through)
         self.scene = None
         self.objects: list = []
         self.kinds: list = []
@@ -128,9 +125,12 @@ class TossEnv(Tabletop, _Env):
             self.action_space = spaces.Box(np.array([0, 0, 0, 0], np.float32), np.array([15, H - 1, W - 1, 10], np.float32))
 
     @staticmethod
-    def _check(objects: str, boxes: str, release: str = "fingers") -> None:
+    def _check(objects: str, boxes: str, release: str = "fingers", follow_through: str = "straight") -> None:
         if release not in RELEASES:
             raise InputError(None, f"release must be one of {', '.join(RELEASES)}, got {release!r}")
+        if follow_through not in T.FOLLOW_THROUGH:
+            raise InputError(None, f"follow_through must be one of {', '.join(T.FOLLOW_THROUGH)}, "
+                                   f"got {follow_through!r}")
         if objects not in T.OBJECT_SETS:
             raise InputError(None, f"objects must be one of {', '.join(T.OBJECT_SETS)}, got {objects!r}")
         if boxes not in T.BOXES:
