@@ -21,8 +21,14 @@ of the grasp (label: the throw landed in the target box; for the ablation: the g
 of the throw (y = 1 when an object was thrown). Throw labels by hindsight: the thrown object came down through
 the target plane at p; the speed that reaches p is the executed speed, so the training pass sees p's control
 parameter (v_hat(p), or p's distance) and the label is the executed speed (regression) or the executed speed
-minus v_hat(p) (residual). The residual's last layer starts at zero, so that residual-physics starts as
-physics-only and learns only what the ballistics miss (our choice; the thesis does not say how it was initialized).
+minus v_hat(p) (residual). Which p (`landing`): "crossing" (the policies trained so far), where the object's
+centre of mass came down through the plane, with no label when it never did; or "free-flight", where its free
+flight would have come down through it, continued from before it first touched anything (Toss-v0's
+`free_flight_landing`). A throw that hits a rim on the way in has a crossing point far from where it was headed
+(it bounces on), or none (it stays on the rim), so the crossing labels of rods and hammers, which hit rims most,
+are both noisy and censored: the throws that fall short onto the near rim leave no label. The residual's last
+layer starts at zero, so that residual-physics starts as physics-only and learns only what the ballistics miss
+(our choice; the thesis does not say how it was initialized).
 Exploration: epsilon-greedy grasps (a random rotation and a random pixel on an
 object), epsilon 0.5 x 0.9998^step down to 0.1. With `explore_throws` (off in the policies trained before it
 existed), also random release speeds early in training, as the original explored its throws: each throw, with
@@ -82,6 +88,8 @@ class TossNetConfig(LearnerConfig):
     drag: bool = False  # train with the environment's air drag on
     follow_through: str = "straight"  # the environment's, while the fingers open (shelftote.tossing.FOLLOW_THROUGH)
     explore_throws: bool = False  # random release speeds early in training (see the module's docstring)
+    # the landing point a throw's label is computed from (shelftote.tossing.LANDINGS; see the module's docstring)
+    landing: str = "crossing"
     # the perception module's feature cells in mm (the thesis's: 20 mm; checkpoints from before the field existed
     # were trained at 40)
     cell_mm: int = field(default=20, metadata={"absent": 40})
@@ -94,6 +102,8 @@ class TossNetConfig(LearnerConfig):
     def __post_init__(self):
         if self.cell_mm not in CELL_STRIDES:
             raise ValueError(f"cell_mm must be one of {sorted(CELL_STRIDES)}, not {self.cell_mm}")
+        if self.landing not in T.LANDINGS:
+            raise ValueError(f"landing must be one of {', '.join(T.LANDINGS)}, not {self.landing!r}")
 
 
 def make_net(cfg: TossNetConfig):
@@ -211,7 +221,7 @@ class Agent:
         """Grasp label, throw label and the control parameter of the throw's training pass (hindsight)."""
         g = float(info["throw_success"] if self.cfg.grasp_label == "throw" else info["grasp_success"])
         out = {"grasp": g, "throw": None, "control": None}
-        land = info.get("landing")
+        land = info.get("landing" if self.cfg.landing == "crossing" else "free_flight_landing")
         if info["grasp_success"] and land is not None and self.cfg.throw != "physics":
             target = np.asarray(info["target"], np.float64)
             release = T.release_point(target)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from shelftote import argtypes, params
 from shelftote.params import option
-from shelftote.tossing import FOLLOW_THROUGH
+from shelftote.tossing import FOLLOW_THROUGH, LANDINGS
 
 from . import affordance_fcn, fcn_seg, recognition_nets, tossing, trunks, vpg
 
@@ -153,6 +153,9 @@ class ThrowTrain:
                                          "explored its throws (0.5 x 0.9998^step of the throws)")
     follow_through: str = option("straight", "the environment's hand while the fingers open at the release point: "
                                              "straight on, or turning on with the swing", choices=FOLLOW_THROUGH)
+    landing: str = option("crossing", "the landing point a throw's hindsight label is computed from: where the "
+                                      "object came down through the boxes' top, or where its free flight would "
+                                      "have, continued from before it first touched anything", choices=LANDINGS)
     save_every: int = option(50, "checkpoint every N steps", parse=argtypes.count)
     out: str | None = option(None, "training folder (default: where the registered method looks)")
 
@@ -190,7 +193,7 @@ def _train(what: str, a) -> dict:
         if a.steps < 1 or a.save_every < 1:
             raise InputError(None, "--steps and --save-every must be at least 1")
         cfg = replace(tossing.VARIANTS[a.method], seed=a.seed, explore_throws=a.explore_throws,
-                      follow_through=a.follow_through)
+                      follow_through=a.follow_through, landing=a.landing)
         out = Path(a.out) if a.out else default_checkpoint(a.method).parent
         check_output_folder(out)
         m = tossing.train(a.method, out, a.steps, cfg, save_every=a.save_every, log=_log)

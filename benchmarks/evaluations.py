@@ -14,16 +14,24 @@ from pathlib import Path
 from shelftote.errors import InputError, exit_status
 
 
-def cached_eval(dest: Path, task: str, method: str, params: dict, run_it: bool = True) -> dict | None:
+def cached_eval(dest: Path, task: str, method: str, params: dict, run_it: bool = True,
+                weights: Path | None = None) -> dict | None:
     """`shelftote.evaluate(TASK, METHOD, out=DEST, **params)`'s result, run unless DEST has one; None when it has
-    none and `run_it` is off."""
+    none and `run_it` is off. With `weights` (the method's trained weights), a result DEST has of other weights
+    is refused (InputError), not returned."""
     if not (dest / "results.json").is_file():
         if not run_it:
             return None
         import shelftote
 
         return shelftote.evaluate(task, method, out=dest, **params).result
-    return json.loads((dest / "results.json").read_text())["result"]
+    saved = json.loads((dest / "results.json").read_text())
+    if weights is not None:
+        from shelftote.hashing import file_sha256
+
+        if file_sha256(weights) not in saved.get("config", {}).get("weights_sha256", {}).values():
+            raise InputError(dest, f"an evaluation of other weights than {weights}'s; use another OUT")
+    return saved["result"]
 
 
 @contextlib.contextmanager
@@ -117,7 +125,8 @@ def trained_label(method: str, version: int, current: int, note: str = "") -> st
 def training_note(manifest: dict) -> str:
     """'' for a policy trained as the current definition trains it by default; else how it differs: the input
     resolution it saw (configurations written before the resolution fields existed were trained at the old one, as
-    `baselines.training.config_from` reads them), and a throwing policy's exploration of its release speeds."""
+    `baselines.training.config_from` reads them), and a throwing policy's exploration of its release speeds and
+    the landing points its throw labels came from."""
     cfg = manifest.get("config", {})
     if "learning" in cfg and cfg.get("frame_scale", 2) != 1:  # a push-grasp policy
         return "heightmap 2x downscaled"
@@ -127,6 +136,8 @@ def training_note(manifest: dict) -> str:
             notes.append(f"{cfg.get('cell_mm', 40)} mm cells")
         if cfg.get("explore_throws"):
             notes.append("throws explored")
+        if cfg.get("landing", "crossing") != "crossing":
+            notes.append(f"{cfg['landing']} landings")
     return "; ".join(notes)
 
 

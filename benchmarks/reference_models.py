@@ -237,7 +237,11 @@ def ship(models: Path, work: Path, scores_from: Path | None, only: list[str] | N
             elif kind == "throw":
                 n = sorted({v["steps"] for v in r.get("per_set", {}).values()})
                 eval_cmd += f" --steps {n[0]}" if len(n) == 1 else ""
-            flags = " --explore-throws" if man.get("config", {}).get("explore_throws") else ""
+            cfg = man.get("config", {})
+            flags = (" --explore-throws" if cfg.get("explore_throws") else "") + \
+                "".join(f" --{k.replace('_', '-')} {cfg[k]}" for k, default in (("follow_through", "straight"),
+                                                                              ("landing", "crossing"))
+                        if cfg.get(k, default) != default)
             ref = {"train_command": f"shelftote train {kind} --method {name} --steps {man.get('steps')}{flags}",
                    "scores": {name: {"command": eval_cmd, **{k: _pick(r, k) for k in keys}}}}
         dest = SHIPPED / name

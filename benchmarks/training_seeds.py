@@ -12,7 +12,8 @@ number of steps. Evaluations are cached in OUT/seed-N/METHOD-SET (run again to a
 tests `--test-steps` per object set (default the thesis's 1,000). The block written is
 `seeds-COMPARISON-STEPS`, STEPS the training length (`seeds-throw-15000`), so that comparisons at different
 training lengths stand side by side; throwing policies trained with `--follow-through turning` are evaluated
-with it, and their block is `seeds-throw-STEPS-turning`."""
+with it, and their block is `seeds-throw-STEPS-turning`; a residual trained with `--landing free-flight` adds
+`-free-flight` to it. A cached evaluation of other weights than the policy's is refused."""
 
 from __future__ import annotations
 
@@ -57,7 +58,8 @@ def evaluate(comparison: str, method: str, seed: int, models: Path, out: Path, p
         tag = params.get("cases", params.get("objects", "")).replace(",", "-")
         tag += f"-{params['steps']}" if "steps" in params else ""
         tag += f"-{params['follow_through']}" if "follow_through" in params else ""
-        r = cached_eval(out / f"seed-{seed}" / f"{method}-{tag}", comparison, method, params)
+        r = cached_eval(out / f"seed-{seed}" / f"{method}-{tag}", comparison, method, params,
+                        weights=models / method / "model.pt")
     final = man.get("final_throw_success" if comparison == "throw" else "final_grasp_success")
     return {"result": r, "steps": man.get("steps"), "final": final}
 
@@ -85,6 +87,16 @@ def follow_through(manifests: dict) -> str:
                          + "; ".join(f"seed {s} {m} {v}" for (s, m), v in sorted(got.items()))
                          + "); compare one")
     return next(iter(got.values()), "straight")
+
+
+def landing(manifests: dict, method: str) -> str:
+    """The one landing point (shelftote.tossing.LANDINGS) the throw labels of `method` came from over the seeds
+    of `manifests` (configurations written before the option existed: "crossing"); InputError where they differ."""
+    got = {s: per[method].get("config", {}).get("landing", "crossing") for s, per in manifests.items()}
+    if len(set(got.values())) > 1:
+        raise InputError(None, f"{method}'s seeds were trained with different landing points ("
+                         + "; ".join(f"seed {s} {v}" for s, v in sorted(got.items())) + "); compare one")
+    return next(iter(got.values()), "crossing")
 
 
 def summarise(comparison: str, results: dict) -> tuple[dict, list[str]]:
@@ -147,6 +159,9 @@ def main() -> None:
     if ft != "straight":  # evaluated as they were trained
         params = {**params, "follow_through": ft}
         suffix = f"-{ft}"
+    labels = landing(manifests, first) if a.comparison == "throw" else "crossing"  # physics-only learns no throw
+    if labels != "crossing":
+        suffix += f"-{labels}"
     results = {s: {m: evaluate(a.comparison, m, s, folders[s], a.out, params, man) for m, man in per.items()}
                for s, per in manifests.items()}
     table, lines = summarise(a.comparison, results)
@@ -158,8 +173,9 @@ def main() -> None:
         how = ", ".join(f"{k} {v}" for k, v in params.items())
         test = f" --test-steps {params['steps']}" if "steps" in params else ""
         head = (f"Over training seeds (`python benchmarks/training_seeds.py OUT --comparison {a.comparison} --models "
-                f"SEED=FOLDER ...{test} --readme`): each policy trained {steps} steps per seed, "
-                f"evaluated with {how}.\n\n")
+                f"SEED=FOLDER ...{test} --readme`): each policy trained {steps} steps per seed"
+                + (f", {first}'s throw labels from {labels} landings" if labels != "crossing" else "")
+                + f", evaluated with {how}.\n\n")
         finals = "; ".join(f"{m} " + ", ".join(f"seed {sd} {100 * results[sd][m]['final']:.1f}"
                                                for sd in sorted(results) if results[sd][m]["final"] is not None)
                            for m in (first, second))

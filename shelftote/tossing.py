@@ -163,6 +163,30 @@ def release_velocity(release: np.ndarray, target: np.ndarray, speed: float) -> n
     return np.array([u[0] * c, u[1] * c, math.sin(math.radians(RELEASE_ANGLE_DEG))]) * speed
 
 
+LANDINGS = ("crossing", "free-flight")  # which landing point a throw's hindsight label is computed from
+
+
+def free_flight_crossing(p: np.ndarray, v: np.ndarray, z: float, drag_per_mass: float = 0.0, g: float = GRAVITY,
+                         dt: float = 1 / 240, max_s: float = 5.0) -> np.ndarray | None:
+    """Where a point at `p` moving at `v` comes down through the plane at height `z` in free flight: under gravity
+    and, with `drag_per_mass` (1/2 rho Cd A / m, 1/m) > 0, the quadratic drag -drag_per_mass |v| v; stepped as the
+    simulator steps a free body (semi-implicit Euler, steps of `dt`: the velocity first, then the position), so that
+    it continues a simulated flight where the simulator would have, and interpolated to the plane. None when its
+    path does not come down through `z` within `max_s` (it is below `z` already and falling, for one)."""
+    p, v = np.asarray(p, np.float64).copy(), np.asarray(v, np.float64).copy()
+    if p[2] < z and v[2] <= 0:
+        return None
+    for _ in range(int(max_s / dt)):
+        a = -drag_per_mass * np.linalg.norm(v) * v
+        a[2] -= g
+        v = v + a * dt
+        q = p + v * dt
+        if p[2] >= z > q[2]:
+            return p + (p[2] - z) / (p[2] - q[2]) * (q - p)
+        p = q
+    return None
+
+
 def box_of(point: np.ndarray, boxes: str) -> int:
     """The box (index) whose inside holds `point` (an object's resting centre of mass): within its opening
     and below its rim; -1 otherwise (the floor, a rim, anywhere else)."""

@@ -30,6 +30,22 @@ def test_ballistic_speed_passes_a_point_through_the_target():
             assert v[2] - T.GRAVITY * t < 0  # coming down into the box
 
 
+def test_free_flight_crossing_continues_a_flight_to_the_target_plane():
+    tgt = T.target_point("train", 7)
+    r = T.release_point(tgt)
+    v = T.release_velocity(r, tgt, T.ballistic_speed(r, tgt))
+    p = T.free_flight_crossing(r, v, tgt[2])
+    assert p[2] == tgt[2] and np.linalg.norm(p[:2] - tgt[:2]) < 0.02  # the simulator's stepping, not the parabola
+    fine = T.free_flight_crossing(r, v, tgt[2], dt=1e-5)
+    assert np.linalg.norm(fine[:2] - tgt[:2]) < 1e-3  # which it converges to
+    u = (tgt[:2] - r[:2]) / np.linalg.norm(tgt[:2] - r[:2])
+    assert (p[:2] - T.free_flight_crossing(r, v, tgt[2], drag_per_mass=0.2)[:2]) @ u > 0.05  # drag: short
+    mid = r + v * 0.3 + np.array([0, 0, -T.GRAVITY * 0.09 / 2])  # a point of the same flight, 0.3 s on
+    assert T.free_flight_crossing(mid, v - [0, 0, T.GRAVITY * 0.3], tgt[2]) == pytest.approx(p, abs=0.02)
+    assert T.free_flight_crossing(np.array([1.0, 0, -0.2]), np.array([1.0, 0, -1.0]), -0.1) is None  # below, falling
+    assert T.free_flight_crossing(np.array([1.0, 0, -0.2]), np.array([1.0, 0, 0.1]), -0.1) is None  # apex below
+
+
 def test_box_of():
     for k, (x, y) in enumerate(T.BOXES["train"]):
         assert T.box_of(np.array([x, y, T.FLOOR_Z + 0.02]), "train") == k
@@ -124,6 +140,7 @@ def test_ballistic_release_lands_a_centred_ball_on_the_target(env):
         out = env.launch("ball", DOWN, np.eye(4), T.ballistic_speed(T.release_point(tgt), tgt))
         assert np.linalg.norm(np.array(out["landing"][:2]) - tgt[:2]) < 0.03
         assert out["landed_box"] == env.target_box
+        assert out["free_flight_landing"] == out["landing"]  # it came down into the box touching nothing
 
 
 def test_off_centre_hammer_and_drag_change_the_flight(env):
@@ -228,11 +245,27 @@ def test_scripted_drops_land_in_their_boxes_and_on_the_floor(env):
         out = env.fly(e, "cube", T.FLOOR_Z + T.BOX_HEIGHT_M)
         env.scene.remove_entity(e)
         assert out["landed_box"] == k and out["landing"] is not None
+        assert out["free_flight_landing"] == out["landing"]
     e = env._object_builder("cube", (0.5, 0.5, 0.5)).build(name="drop")
     e.set_pose(sapien.Pose([1.125, 0.15, T.FLOOR_Z + 0.3]))
     out = env.fly(e, "cube", T.FLOOR_Z + T.BOX_HEIGHT_M)
     env.scene.remove_entity(e)
     assert out["landed_box"] == -1 and out["rest"][2] < T.FLOOR_Z + 0.03
+
+
+def test_a_drop_onto_a_rim_has_a_free_flight_landing_where_it_was_headed(env):
+    import sapien
+
+    x, y = T.BOXES["train"][4]
+    rim = x - T.BOX_OPENING_M[0] / 2 - T.BOX_WALL_M / 2  # the middle of the box's near wall
+    e = env._object_builder("cube", (0.5, 0.5, 0.5)).build(name="drop")
+    e.set_pose(sapien.Pose([rim, y, T.FLOOR_Z + 0.3]))
+    top = T.FLOOR_Z + T.BOX_HEIGHT_M
+    out = env.fly(e, "cube", top)
+    env.scene.remove_entity(e)
+    assert out["landed_box"] == -1 and out["rest"][2] > top  # it stayed on the rim
+    assert out["landing"] is None  # its centre of mass never came down through the boxes' top
+    assert out["free_flight_landing"] == pytest.approx([rim, y, top], abs=1e-3)  # straight down, where it fell
 
 
 SCRIPTED = '''
@@ -281,12 +314,13 @@ def test_train_and_eval_cli(tmp_path):
     pytest.importorskip("torch")
     env = {**os.environ, "SHELFTOTE_MODELS": str(tmp_path / "m")}
     r = shelftote_cli("train", "throw", "--method", "residual-physics", "--steps", "3", "--save-every", "2",
-                      "--follow-through", "turning", env=env)
+                      "--follow-through", "turning", "--landing", "free-flight", env=env)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout.strip().splitlines()[-1])["steps"] == 3
     assert (tmp_path / "m" / "residual-physics" / "learning-curve.png").is_file()
     manifest = json.loads((tmp_path / "m" / "residual-physics" / "manifest.json").read_text())
     assert manifest["config"]["follow_through"] == "turning" == manifest["environment"]["follow_through"]
+    assert manifest["config"]["landing"] == "free-flight"
     out = tmp_path / "out"
     r = shelftote_cli("eval", "--task", "throw", "--objects", "hammers", "--steps", "3", "--method",
                       "residual-physics", "--follow-through", "turning", "--out", out, env=env)
@@ -406,6 +440,31 @@ def test_residual_physics_starts_as_physics_only_and_learns_its_residual():
         agent.learn(obs, action, label)
     residual = agent.maps(obs)["speed"][action] - v_hat
     assert 0.05 * tossing.SPEED_UNIT < residual < 0.15 * tossing.SPEED_UNIT
+
+
+def test_throw_labels_come_from_the_configured_landing_point():
+    pytest.importorskip("torch")
+    from dataclasses import replace
+
+    from baselines import tossing
+
+    tgt = T.target_point("train", 5)
+    r = T.release_point(tgt)
+    v = T.ballistic_speed(r, tgt)
+    far = tgt + [0.3, 0.0, 0.0]  # where a bounce off the far rim took it down through the plane
+    info = {"grasp_success": True, "throw_success": False, "target": tgt.tolist(), "release_speed": v,
+            "landing": far.tolist(), "free_flight_landing": tgt.tolist()}
+    cfg = replace(tossing.VARIANTS["residual-physics"], width=4)
+    crossing = tossing.Agent(cfg).labels((0, 1, 2, v), info)
+    free = tossing.Agent(replace(cfg, landing="free-flight")).labels((0, 1, 2, v), info)
+    assert free["throw"] == pytest.approx(0.0, abs=1e-9)  # the executed speed was the ballistic speed of where it went
+    assert free["control"] == pytest.approx(v / tossing.SPEED_UNIT)
+    assert crossing["throw"] == pytest.approx((v - T.ballistic_speed(r, far)) / tossing.SPEED_UNIT)
+    assert crossing["throw"] < -0.05  # as if it had been thrown too fast
+    on_rim = tossing.Agent(cfg).labels((0, 1, 2, v), {**info, "landing": None})
+    assert on_rim["throw"] is None  # no crossing, no label: what the free-flight landing fixes
+    with pytest.raises(ValueError, match="landing"):
+        replace(cfg, landing="rest")
 
 
 def test_regression_pop_pretraining_fits_the_ballistic_speeds():

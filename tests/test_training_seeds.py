@@ -68,3 +68,40 @@ def test_throwing_policies_are_compared_at_one_follow_through():
     assert ts.follow_through({0: {"a": man("turning"), "b": man("turning")}}) == "turning"
     with pytest.raises(InputError, match="seed 0 a turning; seed 0 b straight"):
         ts.follow_through({0: {"a": man("turning"), "b": man()}})
+
+
+def test_a_residual_compares_over_seeds_with_one_landing_point():
+    man = lambda landing=None: {"config": {} if landing is None else {"landing": landing}}  # noqa: E731
+    assert ts.landing({0: {"residual-physics": man()}, 1: {"residual-physics": man("crossing")}},
+                      "residual-physics") == "crossing"  # a manifest from before the option: crossing
+    assert ts.landing({0: {"residual-physics": man("free-flight")}}, "residual-physics") == "free-flight"
+    with pytest.raises(InputError, match="seed 0 crossing; seed 1 free-flight"):
+        ts.landing({0: {"residual-physics": man()}, 1: {"residual-physics": man("free-flight")}}, "residual-physics")
+
+
+def test_a_cached_evaluation_of_other_weights_is_refused(tmp_path):
+    import json
+
+    from evaluations import cached_eval
+
+    from shelftote.hashing import file_sha256
+
+    weights = tmp_path / "model.pt"
+    weights.write_bytes(b"one policy")
+    dest = tmp_path / "eval"
+    dest.mkdir()
+    saved = {"config": {"weights_sha256": {str(weights): file_sha256(weights)}}, "result": {"x": 1}}
+    (dest / "results.json").write_text(json.dumps(saved))
+    assert cached_eval(dest, "throw", "m", {}, weights=weights) == {"x": 1}
+    weights.write_bytes(b"another policy, trained again into the same folder")
+    with pytest.raises(InputError, match="other weights"):
+        cached_eval(dest, "throw", "m", {}, weights=weights)
+
+
+def test_a_throwing_policy_names_how_its_training_differs():
+    from evaluations import training_note
+
+    assert training_note({"config": {"throw": "residual", "cell_mm": 20}}) == ""
+    assert training_note({"config": {"throw": "residual"}}) == "40 mm cells"  # from before the field existed
+    assert training_note({"config": {"throw": "residual", "cell_mm": 20, "explore_throws": True,
+                                     "landing": "free-flight"}}) == "throws explored; free-flight landings"

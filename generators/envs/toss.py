@@ -32,8 +32,13 @@ Action: (rotation 0-15, y, x, release_speed m/s).
   object at the release point with the swinging hand's velocities at that instant, no fingers touching it
   (the calibration's reference: benchmarks/calibration.py). The flight and the landing are simulated; optional
   quadratic drag (`drag=True`, shelftote.tossing.drag_params). The landing box is where the object comes to rest
-  (shelftote.tossing.box_of); the landing point is where its centre of mass came down through the target
-  plane (the boxes' top), which is what a throw's label is computed from. The thrown object leaves the scene.
+  (shelftote.tossing.box_of); the landing point (info["landing"]) is where its centre of mass came down
+  through the target plane (the boxes' top), and the free flight's landing point (info["free_flight_landing"])
+  where it would have come down through it had nothing been in its way: its flight continued
+  (shelftote.tossing.free_flight_crossing) from its last state before it first touched anything, a rim or a
+  wall (a velocity change in one physics step beyond gravity's and drag's by `FREE_FLIGHT_TOL_M_S`). The two are
+  the same for a throw that comes down into a box untouched; a throw's hindsight label is computed from one of
+  them (baselines.tossing). The thrown object leaves the scene.
 - Objects in the bin roll against an angular damping (generators.envs.tabletop.ROLLING_DAMPING: PhysX has no
   rolling resistance, and a lone ball or rod would roll on for ever); in flight they are undamped.
 
@@ -66,6 +71,8 @@ BIN_WALL_HEIGHT_M = 0.12
 BIN_WALL_M = 0.01
 BIN_MARGIN_M = 0.006
 RELEASES = ("fingers", "ideal")
+# a velocity change in one physics step beyond what gravity (and drag) make: the thrown object touched something
+FREE_FLIGHT_TOL_M_S = 0.02
 ENV_VERSION = 2  # what each version changed: docs/tasks/throw.md, "Environment versions"
 
 
@@ -274,32 +281,47 @@ class TossEnv(Tabletop, _Env):
 
     def fly(self, e, name: str, target_z: float, drag: bool = False) -> dict:
         """Simulate `e` from its current pose and velocities until it rests (or `max_flight_s`): returns the
-        landing point (where its centre of mass came down through z = target_z; None if it never did), its rest
-        position and the box it rests in (-1: none)."""
+        landing point (where its centre of mass came down through z = target_z; None if it never did), the free
+        flight's landing point (`free_flight_landing`: where it would have come down through z = target_z had
+        nothing been in its way, from its centre of mass's last state before it first touched something, as
+        shelftote.tossing.free_flight_crossing continues it; the same as the landing point when it came down
+        through the plane untouched), its rest position and the box it rests in (-1: none)."""
         rb = self._body(e)
         cd, area = T.drag_params(name)
         k_drag = 0.5 * T.AIR_DENSITY * cd * area
+        mass = float(rb.get_mass())
         com = lambda: (e.get_pose() * rb.get_cmass_local_pose()).p  # noqa: E731
         prev = np.asarray(com(), np.float64)
-        landing, still = None, 0
+        vel = np.asarray(rb.get_linear_velocity(), np.float64)
+        landing, free_landing, free, still = None, None, True, 0
         for k in range(int(self.cfg.max_flight_s / DT)):
+            f = -k_drag * np.linalg.norm(vel) * vel if drag else np.zeros(3)
             if drag:
-                v = np.asarray(rb.get_linear_velocity(), np.float64)
-                rb.add_force_torque((-k_drag * np.linalg.norm(v) * v).astype(np.float32), np.zeros(3, np.float32))
+                rb.add_force_torque(f.astype(np.float32), np.zeros(3, np.float32))
             self._physics_step()
             cur = np.asarray(com(), np.float64)
+            nvel = np.asarray(rb.get_linear_velocity(), np.float64)
+            if free and np.linalg.norm(nvel - vel - (f / mass + [0.0, 0.0, -T.GRAVITY]) * DT) > FREE_FLIGHT_TOL_M_S:
+                free = False  # something pushed it: the free flight ended at prev, vel
+                if free_landing is None:
+                    free_landing = T.free_flight_crossing(prev, vel, target_z, k_drag / mass if drag else 0.0)
             if landing is None and prev[2] >= target_z > cur[2]:
-                f = (prev[2] - target_z) / (prev[2] - cur[2])
-                landing = prev + f * (cur - prev)
-            prev = cur
+                s = (prev[2] - target_z) / (prev[2] - cur[2])
+                landing = prev + s * (cur - prev)
+                if free and free_landing is None:
+                    free_landing = landing
+            prev, vel = cur, nvel
             if cur[2] < T.FLOOR_Z - 0.5:
                 break
-            slow = np.linalg.norm(rb.get_linear_velocity()) < 0.02 and np.linalg.norm(rb.get_angular_velocity()) < 0.3
+            slow = np.linalg.norm(vel) < 0.02 and np.linalg.norm(rb.get_angular_velocity()) < 0.3
             still = still + 1 if slow else 0
             if still > int(0.25 / DT):
                 break
-        return {"landing": None if landing is None else landing.tolist(), "rest": prev.tolist(),
-                "landed_box": T.box_of(prev, self.cfg_boxes)}
+        if free and free_landing is None:  # never touched anything nor came down through the plane in time
+            free_landing = T.free_flight_crossing(prev, vel, target_z, k_drag / mass if drag else 0.0)
+        return {"landing": None if landing is None else landing.tolist(),
+                "free_flight_landing": None if free_landing is None else np.asarray(free_landing).tolist(),
+                "rest": prev.tolist(), "landed_box": T.box_of(prev, self.cfg_boxes)}
 
     def _release(self, target: np.ndarray, speed: float) -> tuple[np.ndarray, np.ndarray]:
         """The release point and the commanded release velocity (45 degrees up towards the target)."""
@@ -421,7 +443,7 @@ class TossEnv(Tabletop, _Env):
                 "descent_stopped_on": self.gripper().stopped_on,
                 "landed_box": -1, "grasp_point": None,
                 "release_speed": None, "ballistic_speed": T.ballistic_speed(T.release_point(target), target),
-                "landing": None, "rest": None, "refilled": False}
+                "landing": None, "free_flight_landing": None, "rest": None, "refilled": False}
         if success and k is not None:
             info["object"] = self.kinds[k][0]
             info["release_speed"] = speed
