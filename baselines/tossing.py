@@ -24,9 +24,9 @@ parameter (v_hat(p), or p's distance) and the label is the executed speed (regre
 minus v_hat(p) (residual). Which p (`landing`): "crossing" (the policies trained so far), where the object's
 centre of mass came down through the plane, with no label when it never did; or "free-flight", where its free
 flight would have come down through it, continued from before it first touched anything (Toss-v0's
-`free_flight_landing`). A throw that hits a rim on the way in has a crossing point far from where it was headed
-(it bounces on), or none (it stays on the rim), so the crossing labels of rods and hammers, which hit rims most,
-are both noisy and censored: the throws that fall short onto the near rim leave no label. The residual's last
+`free_flight_landing`). A throw that hits a rim on the way in crosses far from where it was headed (it bounces
+on), or nowhere (it stays on the rim), so the crossing labels of rods and hammers, which touch rims and walls
+most, have a long tail of throws that read as thrown too fast (benchmarks/throw_labels.py). The residual's last
 layer starts at zero, so that residual-physics starts as physics-only and learns only what the ballistics miss
 (our choice; the thesis does not say how it was initialized).
 Exploration: epsilon-greedy grasps (a random rotation and a random pixel on an

@@ -103,7 +103,7 @@ def block(per: dict, steps: int, follow_through: str, version: int) -> str:
              "before crossing | never crossed | landing point | labels | median | 5-95 % | misses labelled long / "
              "short / none |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    fmt = lambda v: "" if v is None else f"{v:+.1f}"  # noqa: E731
+    fmt = lambda v: "" if v is None else f"{round(v, 1) + 0.0:+.1f}"  # noqa: E731  (no "-0.0")
     for source, sets in per.items():
         for s, r in sets.items():
             for landing, name in (("crossing", "crossing"), ("free_flight", "free-flight")):
@@ -136,11 +136,13 @@ def load_policy(item: str, follow_through: str):
     got = man.get("environment", {}).get("follow_through", "straight")
     if got != follow_through:
         raise InputError(folder, f"trained with follow-through {got}, not {follow_through}")
-    note = training_note(man) or man.get("config", {}).get("landing", "crossing") + " landings"
+    note = training_note(man)  # names a landing point other than crossing
+    if man.get("config", {}).get("throw") != "physics" and "landings" not in note:  # physics-only learns no throw
+        note = "; ".join(x for x in (note, "crossing landings") if x)
     print(f"  {name} ({folder}): model.pt sha256 {file_sha256(folder / 'model.pt')}", flush=True)
     policy = POLICIES[name](folder / "model.pt")
     policy.reset({})
-    return f"{name} ({note}; {man.get('steps')} steps)", policy
+    return f"{name} ({note + '; ' if note else ''}{man.get('steps')} steps)", policy
 
 
 def main(argv=None) -> None:
