@@ -154,6 +154,19 @@ def control(cfg: TossNetConfig, release: np.ndarray, point: np.ndarray) -> float
     return T.ballistic_speed(release, point) / SPEED_UNIT
 
 
+def hindsight(target, land) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """The throw towards `target` that came down at `land` seen by hindsight: (its release point, the landing point
+    p at the target's height, the ballistic speed v_hat(p) that reaches p); None when p is out of a 45-degree
+    throw's reach."""
+    target = np.asarray(target, np.float64)
+    release = T.release_point(target)
+    p = np.array([land[0], land[1], target[2]])
+    try:
+        return release, p, T.ballistic_speed(release, p)
+    except ValueError:
+        return None
+
+
 class Agent:
     """The network, its optimizer and the learning rule of one variant."""
 
@@ -223,13 +236,10 @@ class Agent:
         out = {"grasp": g, "throw": None, "control": None}
         land = info.get("landing" if self.cfg.landing == "crossing" else "free_flight_landing")
         if info["grasp_success"] and land is not None and self.cfg.throw != "physics":
-            target = np.asarray(info["target"], np.float64)
-            release = T.release_point(target)
-            p = np.array([land[0], land[1], target[2]])
-            try:
-                v_hat = T.ballistic_speed(release, p)
-            except ValueError:
+            hit = hindsight(info["target"], land)
+            if hit is None:
                 return out
+            release, p, v_hat = hit
             v = float(info["release_speed"])
             out["throw"] = (v if self.cfg.throw == "regression" else v - v_hat) / SPEED_UNIT
             out["control"] = control(self.cfg, release, p)

@@ -165,9 +165,17 @@ RELEASES = {"fingers": ({"release": "fingers"}, "swung in the fingers, let go by
             "ideal": ({"release": "ideal"}, "ideal launch (the swinging hand's velocities)")}
 
 
+def hand_placed_throw(env, obs: dict, along_m: float = 0.0) -> tuple:
+    """The action of a physics-only throw after a hand-placed grasp (`TossEnv.ideal_grasp`, `along_m` along the
+    object): the grasp and the ballistic speed of `obs`'s target."""
+    from shelftote import tossing as T
+
+    tgt = np.asarray(obs["target"])
+    return (*env.ideal_grasp(along_m=along_m), T.ballistic_speed(T.release_point(tgt), tgt))
+
+
 def oracle_throws(steps: int) -> dict:
     from generators.envs.toss import TossConfig, TossEnv
-    from shelftote import tossing as T
 
     out = {}
     for spread in (0.0, 0.05):
@@ -180,10 +188,9 @@ def oracle_throws(steps: int) -> dict:
                 speeds = []
                 for _ in range(steps):
                     along = rng.uniform(-spread, spread) if objects in ("rods", "hammers") else 0.0
-                    r, y, x = env.ideal_grasp(along_m=along)
-                    tgt = np.asarray(obs["target"])
-                    v = T.ballistic_speed(T.release_point(tgt), tgt)
-                    obs, reward, _, _, info = env.step((r, y, x, v))
+                    action = hand_placed_throw(env, obs, along)
+                    v = action[3]
+                    obs, reward, _, _, info = env.step(action)
                     if info["grasp_success"]:
                         grasps += 1
                         hits += int(reward)

@@ -33,6 +33,8 @@ def throws(objects: str, steps: int, follow_through: str, policy=None, spread: f
     """One row per held throw, by hand-placed grasps at the ballistic speed or by `policy` (an eval method's
     `act`): {"hit", "speed" (executed), "ballistic" (the target's), "target", "crossing", "free_flight"} (the two
     landing points, or None)."""
+    from calibration import hand_placed_throw
+
     from generators.envs.toss import TossConfig, TossEnv
     from shelftote import tossing as T
 
@@ -43,10 +45,7 @@ def throws(objects: str, steps: int, follow_through: str, policy=None, spread: f
     for _ in range(steps):
         tgt = np.asarray(obs["target"])
         v_hat = T.ballistic_speed(T.release_point(tgt), tgt)
-        if policy is None:
-            action = (*env.ideal_grasp(along_m=rng.uniform(-spread, spread)), v_hat)
-        else:
-            action = policy.act(obs)
+        action = hand_placed_throw(env, obs, rng.uniform(-spread, spread)) if policy is None else policy.act(obs)
         obs, reward, _, _, info = env.step(action)
         if info["grasp_success"]:
             rows.append({"hit": bool(reward), "speed": float(action[3]), "ballistic": v_hat, "target": tgt.tolist(),
@@ -55,19 +54,13 @@ def throws(objects: str, steps: int, follow_through: str, policy=None, spread: f
 
 
 def label_pct(row: dict, landing: str) -> float | None:
-    """The residual's label (executed speed less the ballistic speed of the landing point) in % of the executed
-    speed, or None where `landing` gives no point (or one out of a 45-degree throw's reach)."""
-    from shelftote import tossing as T
+    """The residual's label (executed speed less the ballistic speed of the landing point,
+    baselines.tossing.hindsight) in % of the executed speed, or None where `landing` gives no point (or one out of a
+    45-degree throw's reach)."""
+    from baselines.tossing import hindsight
 
-    p = row[landing]
-    if p is None:
-        return None
-    tgt = np.asarray(row["target"])
-    try:
-        v_hat = T.ballistic_speed(T.release_point(tgt), np.array([p[0], p[1], tgt[2]]))
-    except ValueError:
-        return None
-    return 100 * (row["speed"] - v_hat) / row["speed"]
+    hit = None if row[landing] is None else hindsight(row["target"], row[landing])
+    return None if hit is None else 100 * (row["speed"] - hit[2]) / row["speed"]
 
 
 def summarise(rows: list[dict]) -> dict:

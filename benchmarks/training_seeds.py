@@ -76,27 +76,30 @@ def training_length(results: dict) -> int:
     return steps.pop()
 
 
+def the_one(got: dict, differ: str, default: str) -> str:
+    """The one value of `got` ({(seed, ...): value}; `default` when empty); InputError "`differ` (seed S ...
+    value; ...); compare one" where they differ."""
+    if len(set(got.values())) > 1:
+        raise InputError(None, f"{differ} (" + "; ".join(f"seed {' '.join(map(str, k))} {v}"
+                                                         for k, v in sorted(got.items())) + "); compare one")
+    return next(iter(got.values()), default)
+
+
 def follow_through(manifests: dict) -> str:
     """The one follow-through of the throw (shelftote.tossing.FOLLOW_THROUGH) every policy in `manifests`
     ({seed: {method: manifest}}) was trained with, which their evaluations then use (manifests written before the
     option existed: "straight"); InputError naming each where they differ."""
-    got = {(s, m): man.get("environment", {}).get("follow_through", "straight")
-           for s, per in manifests.items() for m, man in per.items()}
-    if len(set(got.values())) > 1:
-        raise InputError(None, "the policies were trained with different follow-throughs ("
-                         + "; ".join(f"seed {s} {m} {v}" for (s, m), v in sorted(got.items()))
-                         + "); compare one")
-    return next(iter(got.values()), "straight")
+    return the_one({(s, m): man.get("environment", {}).get("follow_through", "straight")
+                    for s, per in manifests.items() for m, man in per.items()},
+                   "the policies were trained with different follow-throughs", "straight")
 
 
 def landing(manifests: dict, method: str) -> str:
     """The one landing point (shelftote.tossing.LANDINGS) the throw labels of `method` came from over the seeds
     of `manifests` (configurations written before the option existed: "crossing"); InputError where they differ."""
-    got = {s: per[method].get("config", {}).get("landing", "crossing") for s, per in manifests.items()}
-    if len(set(got.values())) > 1:
-        raise InputError(None, f"{method}'s seeds were trained with different landing points ("
-                         + "; ".join(f"seed {s} {v}" for s, v in sorted(got.items())) + "); compare one")
-    return next(iter(got.values()), "crossing")
+    return the_one({(s,): per[method].get("config", {}).get("landing", "crossing")
+                    for s, per in manifests.items()},
+                   f"{method}'s seeds were trained with different landing points", "crossing")
 
 
 def summarise(comparison: str, results: dict) -> tuple[dict, list[str]]:

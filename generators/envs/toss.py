@@ -289,7 +289,7 @@ class TossEnv(Tabletop, _Env):
         rb = self._body(e)
         cd, area = T.drag_params(name)
         k_drag = 0.5 * T.AIR_DENSITY * cd * area
-        mass = float(rb.get_mass())
+        per_mass = k_drag / float(rb.get_mass()) if drag else 0.0  # the drag's deceleration per (m/s)^2
         com = lambda: (e.get_pose() * rb.get_cmass_local_pose()).p  # noqa: E731
         prev = np.asarray(com(), np.float64)
         vel = np.asarray(rb.get_linear_velocity(), np.float64)
@@ -301,10 +301,11 @@ class TossEnv(Tabletop, _Env):
             self._physics_step()
             cur = np.asarray(com(), np.float64)
             nvel = np.asarray(rb.get_linear_velocity(), np.float64)
-            if free and np.linalg.norm(nvel - vel - (f / mass + [0.0, 0.0, -T.GRAVITY]) * DT) > FREE_FLIGHT_TOL_M_S:
+            expected = vel + (-per_mass * np.linalg.norm(vel) * vel + [0.0, 0.0, -T.GRAVITY]) * DT
+            if free and np.linalg.norm(nvel - expected) > FREE_FLIGHT_TOL_M_S:
                 free = False  # something pushed it: the free flight ended at prev, vel
                 if free_landing is None:
-                    free_landing = T.free_flight_crossing(prev, vel, target_z, k_drag / mass if drag else 0.0)
+                    free_landing = T.free_flight_crossing(prev, vel, target_z, per_mass)
             if landing is None and prev[2] >= target_z > cur[2]:
                 s = (prev[2] - target_z) / (prev[2] - cur[2])
                 landing = prev + s * (cur - prev)
@@ -318,9 +319,9 @@ class TossEnv(Tabletop, _Env):
             if still > int(0.25 / DT):
                 break
         if free and free_landing is None:  # never touched anything nor came down through the plane in time
-            free_landing = T.free_flight_crossing(prev, vel, target_z, k_drag / mass if drag else 0.0)
+            free_landing = T.free_flight_crossing(prev, vel, target_z, per_mass)
         return {"landing": None if landing is None else landing.tolist(),
-                "free_flight_landing": None if free_landing is None else np.asarray(free_landing).tolist(),
+                "free_flight_landing": None if free_landing is None else free_landing.tolist(),
                 "rest": prev.tolist(), "landed_box": T.box_of(prev, self.cfg_boxes)}
 
     def _release(self, target: np.ndarray, speed: float) -> tuple[np.ndarray, np.ndarray]:
